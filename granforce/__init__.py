@@ -15,9 +15,24 @@ from pathlib import Path
 
 # Numba compiles each kernel once and caches it on disk; an installed package may live in a
 # read-only site-packages, so the cache goes to a user directory unless the caller chose one.
-os.environ.setdefault(
-    "NUMBA_CACHE_DIR", str(Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "granforce" / "numba")
-)
+# Numba keys a cached kernel on its own file only, so a kernel that calls an edited kernel in
+# another file would come back stale: one subdirectory per version of the kernel sources.
+_KERNEL_SOURCES = sorted((Path(__file__).parent / "dem").glob("*.py")) + [Path(__file__).parent / "photo" / "model.py"]
+
+
+def _kernel_cache_dir() -> str:
+    import hashlib
+
+    base = Path(os.environ.get("NUMBA_CACHE_DIR") or
+                Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "granforce" / "numba")
+    digest = hashlib.sha1()
+    for path in _KERNEL_SOURCES:
+        digest.update(path.read_bytes())
+    key = "kernels-" + digest.hexdigest()[:12]
+    return str(base if base.name == key else base / key)
+
+
+os.environ["NUMBA_CACHE_DIR"] = _kernel_cache_dir()
 
 __version__ = "0.1.0"
 

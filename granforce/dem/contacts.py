@@ -2,7 +2,9 @@
 
 The candidate list holds every disk pair within ``(R_i + R_j)(1 + skin)`` at build time; it
 stays valid while no disk has moved more than a quarter of the smallest skin gap since then,
-because two disks then cannot have closed that gap. Disk-wall pairs are not listed: every
+because two disks then cannot have closed that gap. The skin is as wide as a triangular
+lattice allows (next-nearest neighbours sit at sqrt(3) D) so that a whole relaxation from the
+touching lattice, top-row travel included, runs on the list it started with. Disk-wall pairs are not listed: every
 one is checked by the force kernel.
 """
 from __future__ import annotations
@@ -12,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-SKIN = 0.3
+SKIN = 0.6
 
 
 @njit(cache=True)
@@ -63,13 +65,19 @@ def list_still_valid(q, ref, radius, skin):
 
 
 @njit(cache=True)
-def band_width(pairs, npairs):
-    """Lower band storage width (number of stored diagonals) needed by these pairs."""
+def band_width(pairs, npairs, q, radius, active):
+    """Lower band storage width (number of stored diagonals) the Hessian needs: the widest
+    listed pair, and the wall (last dof) with every particle within a radius of touching it."""
     w = 2
     for c in range(npairs):
         off = 2 * abs(pairs[c, 1] - pairs[c, 0]) + 2
         if off > w:
             w = off
+    n = radius.size
+    wall = q[2 * n]
+    for i in range(n):
+        if active[i] and q[2 * i + 1] + 2.0 * radius[i] > wall:
+            w = max(w, 2 * n - 2 * i)
     return w
 
 

@@ -36,11 +36,19 @@ def fire_state(dt0, load):
 @njit(cache=True)
 def _fire_steps(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, skin, width, load, tol_abs, max_steps, f):
     m = q.size
+    n = radius.size
     res = np.inf
+    inv_mass = np.empty(m)
+    for a in range(m):
+        inv_mass[a] = 1.0 / mass[a]
+    rmin = radius[0]
+    for i in range(n):
+        rmin = min(rmin, radius[i])
+    limit2 = (0.5 * skin * rmin) ** 2   # list_still_valid's test, fused into the residual pass
+    p = 0.0
+    for a in range(m):
+        p += f[a] * v[a]
     for it in range(max_steps):
-        p = 0.0
-        for a in range(m):
-            p += f[a] * v[a]
         dt = st[_DT]
         if p > 0.0:
             st[_NPOS] += 1.0
@@ -61,30 +69,61 @@ def _fire_steps(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, sk
                 q[a] -= 0.5 * dt * v[a]
                 v[a] = 0.0
         st[_DT] = dt
-        vn = 0.0
-        fn = 0.0
-        for a in range(m):
-            v[a] += dt * f[a] / mass[a]
-            vn += v[a] * v[a]
-            fn += f[a] * f[a]
+        # x and y components in separate accumulators: two short dependency chains per sum
+        vx = 0.0
+        vy = 0.0
+        fx2 = 0.0
+        fy2 = 0.0
+        for i in range(n):
+            a = 2 * i
+            va = v[a] + dt * f[a] * inv_mass[a]
+            vb = v[a + 1] + dt * f[a + 1] * inv_mass[a + 1]
+            v[a] = va
+            v[a + 1] = vb
+            vx += va * va
+            vy += vb * vb
+            fx2 += f[a] * f[a]
+            fy2 += f[a + 1] * f[a + 1]
+        w = m - 1
+        v[w] += dt * f[w] * inv_mass[w]
+        vn = vx + vy + v[w] * v[w]
+        fn = fx2 + fy2 + f[w] * f[w]
         alpha = st[_ALPHA]
         if fn > 0.0:
             mix = alpha * np.sqrt(vn / fn)
+            keep = 1.0 - alpha
             for a in range(m):
-                v[a] = (1.0 - alpha) * v[a] + mix * f[a]
-        for a in range(m):
-            q[a] += dt * v[a]
+                v[a] = keep * v[a] + mix * f[a]
+                q[a] += dt * v[a]
+        else:
+            for a in range(m):
+                q[a] += dt * v[a]
         st[_STEP] += 1.0
         forces_energy(q, k, radius, active, pairs, cpair, npairs, width, load, f)
-        res = 0.0
-        for a in range(m):
-            if abs(f[a]) > res:
-                res = abs(f[a])
+        rx = 0.0
+        ry = 0.0
+        px = 0.0
+        py = 0.0
+        moved = False
+        for i in range(n):
+            a = 2 * i
+            fa = f[a]
+            fb = f[a + 1]
+            rx = max(rx, abs(fa))
+            ry = max(ry, abs(fb))
+            px += fa * v[a]
+            py += fb * v[a + 1]
+            dx = q[a] - ref[a]
+            dy = q[a + 1] - ref[a + 1]
+            if dx * dx + dy * dy > limit2:
+                moved = True
+        res = max(rx, ry, abs(f[m - 1]))
+        p = px + py + f[m - 1] * v[m - 1]
         if not np.isfinite(res):
             return NON_FINITE, it + 1, res
         if res < tol_abs:
             return CONVERGED, it + 1, res
-        if not list_still_valid(q, ref, radius, skin):
+        if moved:
             return NEED_REBUILD, it + 1, res
     return MAX_STEPS, max_steps, res
 

@@ -89,18 +89,17 @@ def max_abs(f, pinned_dof):
 
 
 @njit(cache=True)
-def assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band, border):
-    """Hessian of the energy over the particle dofs, as lower band storage
-    band[row, row - col] (row >= col), plus the top wall's coupling column ``border``
-    (border[a] = K[a, wall] for particle dofs, border[2n] = K[wall, wall]).
+def assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band):
+    """Hessian of the energy over all dofs, the top wall (the last dof) included, as upper
+    band storage band[col, row - col] = K[row, col] (row >= col). The wall couples only to the particles
+    touching it, the top row in a packing, so it fits the band the pairs need. Returns 0, or
+    the band width needed when a particle further down touches the wall (band then invalid).
     """
     n = radius.size
     nb = band.shape[1]
     for a in range(band.shape[0]):
         for b in range(nb):
             band[a, b] = 0.0
-    for a in range(border.size):
-        border[a] = 0.0
     wall = q[2 * n]
     for c in range(npairs):
         i = pairs[c, 0]
@@ -125,16 +124,17 @@ def assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band, 
             # diagonal blocks
             band[2 * i, 0] += kxx
             band[2 * i + 1, 0] += kyy
-            band[2 * i + 1, 1] += kxy
+            band[2 * i, 1] += kxy
             band[2 * j, 0] += kxx
             band[2 * j + 1, 0] += kyy
-            band[2 * j + 1, 1] += kxy
+            band[2 * j, 1] += kxy
             # off-diagonal block (hi rows, lo cols): -Kc
             off = 2 * (hi - lo)
-            band[2 * hi, off] -= kxx
-            band[2 * hi, off - 1] -= kxy          # (2hi, 2lo+1)
-            band[2 * hi + 1, off + 1] -= kxy      # (2hi+1, 2lo)
-            band[2 * hi + 1, off] -= kyy          # (2hi+1, 2lo+1)
+            band[2 * lo, off] -= kxx              # (2hi, 2lo)
+            band[2 * lo + 1, off - 1] -= kxy      # (2hi, 2lo+1)
+            band[2 * lo, off + 1] -= kxy          # (2hi+1, 2lo)
+            band[2 * lo + 1, off] -= kyy          # (2hi+1, 2lo+1)
+    need = 0
     for i in range(n):
         if not active[i]:
             continue
@@ -154,9 +154,14 @@ def assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band, 
         d = y + ri - wall
         if d > 0.0:
             s = kw * np.sqrt(d)
+            off = 2 * n - (2 * i + 1)
+            if off >= nb:
+                need = max(need, off + 1)
+                continue
             band[2 * i + 1, 0] += s
-            border[2 * i + 1] -= s
-            border[2 * n] += s
+            band[2 * n, 0] += s
+            band[2 * i + 1, off] -= s
+    return need
 
 
 @njit(cache=True)

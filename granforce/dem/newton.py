@@ -1,6 +1,6 @@
 """Static equilibrium by a safeguarded Newton iteration on the force balance.
 
-The Jacobian is the analytic Hessian of the Hertz energy (banded, bordered by the top wall).
+The Jacobian is the analytic Hessian of the Hertz energy (banded, the top wall included).
 Safeguards: a shift that makes the matrix positive definite where it is not (so every step
 descends in energy, which steers away from saddles), a step cap, and a backtracking line search
 on the energy (on the residual once energy changes are below round-off). Dofs with no
@@ -13,8 +13,8 @@ from numba import njit
 
 from granforce.dem.contacts import list_still_valid
 from granforce.dem.forces import assemble_stiffness, forces_energy, max_abs
-from granforce.dem.linalg import bordered_factor, bordered_solve, pin_dofs
-from granforce.dem.status import CONVERGED, MAX_STEPS, NEED_REBUILD, NON_FINITE, STALLED
+from granforce.dem.linalg import band_solve, factor, pin_dofs
+from granforce.dem.status import CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, NON_FINITE, STALLED
 
 
 # lowest Hessian eigenvalue / mean diagonal under which a state counts as soft (docs/solver.md)
@@ -32,33 +32,39 @@ def _pin_free_particles(band, active, pinned):
 
 
 @njit(cache=True)
-def stiffness_check(q, k, radius, active, pairs, cpair, npairs, width, band, work, border, z, pinned):
-    """Factor the unshifted Hessian: (positive definite?, softest eigenvalue / mean diagonal,
-    or 1.0 when that is known to be above SOFT_MODE)."""
-    assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band, border)
-    _pin_free_particles(band, active, pinned)
-    pin_dofs(band, border, pinned)
-    maxdiag = border[border.size - 1]
+def _max_diagonal(band):
+    big = 0.0
     for a in range(band.shape[0]):
-        if band[a, 0] > maxdiag:
-            maxdiag = band[a, 0]
-    ok, schur = bordered_factor(band, border, work, z, 0.0, 1e-13 * maxdiag)
-    if not ok:
-        return False, 0.0
-    mean = _mean_diagonal(band, border, pinned)
-    # Sylvester: K - s I positive definite means every eigenvalue is above s, so one more
-    # factorisation answers "is there a soft mode?"; only soft states pay for inverse iteration
-    stiff, _ = bordered_factor(band, border, work, z, -SOFT_MODE * mean, 1e-13 * maxdiag)
-    if stiff:
-        return True, 1.0
-    ok, schur = bordered_factor(band, border, work, z, 0.0, 1e-13 * maxdiag)
-    return True, _lowest_eigenvalue(work, border, z, schur, pinned) / mean
+        if band[a, 0] > big:
+            big = band[a, 0]
+    return big
 
 
 @njit(cache=True)
-def _mean_diagonal(band, border, pinned):
-    total = border[border.size - 1]
-    count = 1
+def stiffness_check(q, k, radius, active, pairs, cpair, npairs, width, band, work, pinned):
+    """Factor the Hessian: (positive definite?, softest eigenvalue / mean diagonal, or 1.0
+    when that is known to be above SOFT_MODE). A band too narrow for the wall's contacts
+    answers (False, -need)."""
+    need = assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band)
+    if need:
+        return False, -float(need)
+    _pin_free_particles(band, active, pinned)
+    pin_dofs(band, pinned)
+    floor = 1e-13 * _max_diagonal(band)
+    mean = _mean_diagonal(band, pinned)
+    # Sylvester: K - s I positive definite means every eigenvalue is above s, and so K is
+    # positive definite too; only the softer states need a second factorisation
+    if factor(band, work, -SOFT_MODE * mean, floor):
+        return True, 1.0
+    if not factor(band, work, 0.0, floor):
+        return False, 0.0
+    return True, _lowest_eigenvalue(work, pinned) / mean
+
+
+@njit(cache=True)
+def _mean_diagonal(band, pinned):
+    total = 0.0
+    count = 0
     for a in range(band.shape[0]):
         if not pinned[a]:
             total += band[a, 0]
@@ -67,22 +73,23 @@ def _mean_diagonal(band, border, pinned):
 
 
 @njit(cache=True)
-def _lowest_eigenvalue(work, border, z, schur, pinned):
+def _lowest_eigenvalue(work, pinned):
     """Inverse iteration on the factorised Hessian: the softest mode's eigenvalue. A soft
     mode is where a second equilibrium can hide (see granforce.dem.protocol)."""
-    m = border.size
+    m = work.shape[0]
     x = np.ones(m)
     y = np.empty(m)
     for a in range(m):
-        if a < m - 1 and pinned[a]:
+        if pinned[a]:
             x[a] = 0.0
     norm = np.sqrt(np.sum(x * x))
     lam = 0.0
     for it in range(8):
         for a in range(m):
             x[a] /= norm
-        bordered_solve(work, border, z, schur, x, y)
-        for a in range(m - 1):
+            y[a] = x[a]
+        band_solve(work, y)
+        for a in range(m):
             if pinned[a]:
                 y[a] = 0.0
         rq = 0.0
@@ -101,28 +108,28 @@ def _lowest_eigenvalue(work, border, z, schur, pinned):
 
 @njit(cache=True)
 def newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, load, tol_abs, max_iter, max_step,
-                 band, work, border, z, pinned, f, ftrial, qtrial, dq, rhs):
-    """Newton in place on q. Returns (status, iterations, residual)."""
+                 band, work, pinned, f, ftrial, qtrial, dq):
+    """Newton in place on q. Returns (status, iterations, residual); NEED_WIDER asks for a
+    wider band (its width in the residual slot)."""
     m = q.size
     e = forces_energy(q, k, radius, active, pairs, cpair, npairs, width, load, f)
     for it in range(max_iter):
-        assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band, border)
+        need = assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band)
+        if need:
+            return NEED_WIDER, it, float(need)
         _pin_free_particles(band, active, pinned)
         res = max_abs(f, pinned)
         if not np.isfinite(res):
             return NON_FINITE, it, res
         if res <= tol_abs:
             return CONVERGED, it, res
-        pin_dofs(band, border, pinned)
-        maxdiag = border[m - 1]
-        for a in range(m - 1):
-            if band[a, 0] > maxdiag:
-                maxdiag = band[a, 0]
+        pin_dofs(band, pinned)
+        floor = 1e-14 * _max_diagonal(band)
+        maxdiag = _max_diagonal(band)
         shift = 0.0
         ok = False
-        schur = 0.0
         for attempt in range(60):
-            ok, schur = bordered_factor(band, border, work, z, shift, 1e-14 * maxdiag)
+            ok = factor(band, work, shift, floor)
             if ok:
                 break
             # indefinite: a shift of a few per mille of the stiffest dof usually suffices
@@ -130,15 +137,16 @@ def newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, l
         if not ok:
             return STALLED, it, res
         for a in range(m):
-            rhs[a] = 0.0 if pinned[a] else f[a]
-        bordered_solve(work, border, z, schur, rhs, dq)
+            dq[a] = 0.0 if pinned[a] else f[a]
+        band_solve(work, dq)
         big = 0.0
         for a in range(m):
             big = max(big, abs(dq[a]))
         alpha = 1.0 if big <= max_step else max_step / big
         slope = 0.0
         for a in range(m):
-            slope += rhs[a] * dq[a]
+            if not pinned[a]:
+                slope += f[a] * dq[a]
         accepted = False
         for ls in range(40):
             for a in range(m):
@@ -158,7 +166,7 @@ def newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, l
         e = et
         if not list_still_valid(q, ref, radius, skin):
             return NEED_REBUILD, it + 1, rt
-    assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band, border)
+    need = assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band)
     _pin_free_particles(band, active, pinned)
     res = max_abs(f, pinned)
     return (CONVERGED if res <= tol_abs else MAX_STEPS), max_iter, res

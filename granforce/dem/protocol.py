@@ -30,7 +30,7 @@ from granforce.dem.forces import bottom_forces, pair_constants
 from granforce.dem.md import DRAG, md_relax
 from granforce.dem.fire import fire_relax, fire_state
 from granforce.dem.newton import SOFT_MODE, newton_relax, stiffness_check
-from granforce.dem.status import CAPACITY, CONVERGED, NEED_REBUILD, SADDLE
+from granforce.dem.status import CAPACITY, CONVERGED, NEED_REBUILD, NEED_WIDER, SADDLE
 
 METHODS = {"newton": 0, "fire": 1, "md": 2, "static": 3}
 SWITCH_TOL = 1e-3
@@ -55,40 +55,44 @@ def _polish(q, k, radius, active, pairs, cpair, npairs_in, ref, width, load, tol
             return CAPACITY, 0, np.inf, 0
         pair_constants(k, radius, pairs, npairs, cpair)
     total = 0
+    nb = band_width(pairs, npairs, q, radius, active)
     for rebuild in range(50):
-        nb = band_width(pairs, npairs)
-        band = np.zeros((m - 1, nb))
-        work = np.zeros((m - 1, nb))
-        border = np.zeros(m)
-        z = np.zeros(m - 1)
+        band = np.zeros((m, nb))
+        work = np.zeros((m, nb))
         pinned = np.zeros(m, dtype=np.bool_)
         f = np.zeros(m)
         ft = np.zeros(m)
         qt = np.zeros(m)
         dq = np.zeros(m)
-        rhs = np.zeros(m)
         status, it, res = newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, SKIN, width, load, tol_abs,
-                                       max_iter - total, 0.05, band, work, border, z, pinned, f, ft, qt, dq, rhs)
+                                       max_iter - total, 0.05, band, work, pinned, f, ft, qt, dq)
         total += it
+        if status == NEED_WIDER:
+            nb = int(res)
+            continue
         if status != NEED_REBUILD:
             return status, total, res, npairs
         npairs = build_pairs(q, radius, active, SKIN, pairs, ref)
         if npairs < 0:
             return CAPACITY, total, np.inf, 0
         pair_constants(k, radius, pairs, npairs, cpair)
+        nb = band_width(pairs, npairs, q, radius, active)
     return status, total, res, npairs
 
 
 @njit(cache=True)
 def _check(q, k, radius, active, pairs, cpair, npairs, width):
     m = q.size
-    nb = band_width(pairs, npairs)
-    band = np.zeros((m - 1, nb))
-    work = np.zeros((m - 1, nb))
-    border = np.zeros(m)
-    z = np.zeros(m - 1)
-    pinned = np.zeros(m, dtype=np.bool_)
-    return stiffness_check(q, k, radius, active, pairs, cpair, npairs, width, band, work, border, z, pinned)
+    nb = band_width(pairs, npairs, q, radius, active)
+    for attempt in range(2):
+        band = np.zeros((m, nb))
+        work = np.zeros((m, nb))
+        pinned = np.zeros(m, dtype=np.bool_)
+        ok, piv = stiffness_check(q, k, radius, active, pairs, cpair, npairs, width, band, work, pinned)
+        if piv >= 0.0:
+            return ok, piv
+        nb = int(-piv)
+    return False, 0.0
 
 
 @njit(cache=True)
@@ -201,9 +205,9 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
         status, iters, res, npairs = _polish(q, k, radius, active, pairs, cpair, -1, ref, width, load, tol_abs,
                                              max_newton)
     else:
+        first_tol = tol_abs if method == 1 else max(tol_abs, switch_tol * load)
         v = np.zeros(m)
         st = fire_state(dt0, load)
-        first_tol = tol_abs if method == 1 else max(tol_abs, switch_tol * load)
         status, steps, res, npairs = fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, -1, ref, SKIN,
                                                 width, load, first_tol, max_steps, f)
         iters = steps

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from granforce.dem.contacts import SKIN, band_width, build_pairs
+from granforce.dem.contacts import SKIN, build_pairs
 from granforce.dem.forces import assemble_stiffness, forces_energy, pair_constants
 from granforce.dem.protocol import _check
 from granforce.dem.scene import Scene
@@ -41,15 +41,11 @@ def dense_hessian(scene: Scene, genome: np.ndarray, q: np.ndarray) -> np.ndarray
     k = scene.stiffness(genome).astype(float)
     pairs, cpair, npairs = _pairs(scene, k, q)
     m = scene.n_dof
-    nb = band_width(pairs, npairs)
-    band = np.zeros((m - 1, nb))
-    border = np.zeros(m)
-    assemble_stiffness(np.ascontiguousarray(q, dtype=float), k, scene.radius, scene.active, pairs, cpair, npairs,
-                       scene.width, band, border)
+    q = np.ascontiguousarray(q, dtype=float)
+    band = np.zeros((m, m))
+    assemble_stiffness(q, k, scene.radius, scene.active, pairs, cpair, npairs, scene.width, band)
     h = np.zeros((m, m))
-    for r in range(m - 1):
-        for off in range(min(nb, r + 1)):
-            h[r, r - off] = h[r - off, r] = band[r, off]
-    h[:, m - 1] = border
-    h[m - 1, :] = border
+    for c in range(m):
+        for off in range(m - c):
+            h[c + off, c] = h[c, c + off] = band[c, off]
     return h

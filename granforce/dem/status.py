@@ -7,6 +7,7 @@ CAPACITY = 3
 SADDLE = 4
 STALLED = 5
 NEED_REBUILD = 9  # internal: the candidate list no longer covers the contacts
+NEED_WIDER = 10   # internal: a particle below the top row touches the wall; widen the band
 
 REASONS = {
     CONVERGED: "converged",

@@ -10,12 +10,15 @@ path. So the default ``newton`` method:
 2. polishes with Newton to the requested tolerance; a polish that fails, moves further than
    ``MOVE_LIMIT``, or lands on a state whose Hessian is not positive definite is thrown away,
    and FIRE instead runs on to the full tolerance;
-3. where the equilibrium has a soft mode (lowest Hessian eigenvalue under ``PROBE_BELOW``
-   times the mean diagonal; about 1 pattern in 10), probes for a second equilibrium with
-   Newton from a uniformly pre-compressed lattice; if the probe finds another stationary
-   state, the paper's damped dynamics (``md``) decides which state is reported;
+3. asks for a second opinion: a static Newton from the uniformly pre-compressed lattice,
+   and, where the equilibrium has a soft mode (lowest Hessian eigenvalue under
+   ``PROBE_BELOW`` times the mean diagonal; about 1 pattern in 10), from a strongly and a
+   weakly pre-compressed one too. If any of them finds another stationary state, the paper's
+   damped dynamics (``md``, run to the full tolerance) decides which state is reported;
    ``multistable`` is set when two distinct stable states were found, and the other one is
-   reported beside it.
+   reported beside it. Over all 2^23 patterns FIRE's inertia carried it into another
+   basin than md's in 12 mirror-distinct patterns, and the static start found md's state in
+   every one (docs/performance.md), which is why every state gets that second opinion.
 
 Every value is a deterministic function of the genome and the scene: no warm start from
 another pattern is ever used, so results do not depend on evaluation order.
@@ -29,13 +32,13 @@ from granforce.dem.contacts import SKIN, band_width, build_pairs
 from granforce.dem.forces import bottom_forces, pair_constants
 from granforce.dem.md import DRAG, md_relax
 from granforce.dem.fire import fire_relax, fire_state
+from granforce.dem.flow import gradient_flow
 from granforce.dem.newton import SOFT_MODE, newton_relax, stiffness_check
 from granforce.dem.status import CAPACITY, CONVERGED, NEED_REBUILD, NEED_WIDER, SADDLE
 
 METHODS = {"newton": 0, "fire": 1, "md": 2, "static": 3}
 SWITCH_TOL = 1e-3
 MOVE_LIMIT = 0.05
-MD_HANDOVER = 1e-5  # md residual / F_i at which its basin is taken (a tenth of FIRE's)
 PROBE_BELOW = SOFT_MODE  # softest-mode eigenvalue / mean diagonal under which the probe runs
 DIFF_TOL = 1e-6   # bottom-force difference (relative to F_i) that makes two states distinct
 
@@ -147,18 +150,59 @@ def _max_diff(a, b):
         m = max(m, abs(a[i] - b[i]))
     return m
 
-PROBE_STRAINS = (4.0, 0.3)  # multiples of the nominal pre-compression; each finds other states
+# Starts of the second opinion, in multiples of the nominal pre-compression: every state gets
+# the first (a static Newton), soft states the gradient flow and the other two as well.
+PROBE_STRAINS = (1.0, 4.0, 0.3)
 
 
 @njit(cache=True)
-def _probe(q0, k, radius, active, width, load, bottom, tol_abs, max_newton, forces, pairs, cpair, ref):
-    """Newton from strongly and weakly pre-compressed lattices; returns the first stationary
-    state whose bottom forces differ from ``forces``: (found, stable, its forces, iterations)."""
+def _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref):
+    """The gradient flow from the touching lattice to ``hand_tol``; (converged?, state, steps)."""
+    m = q0.size
+    q = q0.copy()
+    npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
+    nb = band_width(pairs, npairs, q, radius, active)
+    f = np.zeros(m)
+    dq = np.zeros(m)
+    total = 0
+    for attempt in range(50):
+        band = np.zeros((m, nb))
+        work = np.zeros((m, nb))
+        status, steps = gradient_flow(q, k, radius, active, pairs, cpair, npairs, ref, SKIN, width, load, hand_tol,
+                                      band, work, f, dq)
+        total += steps
+        if status == NEED_WIDER:
+            nb = m
+        elif status == NEED_REBUILD:
+            npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
+            nb = band_width(pairs, npairs, q, radius, active)
+        else:
+            return status == CONVERGED, q, total
+    return False, q, total
+
+
+@njit(cache=True)
+def _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_newton, forces, pairs, cpair, ref,
+           soft):
+    """Newton from pre-compressed lattices and, for a soft state, from the gradient flow's
+    path; returns the first stationary state whose bottom forces differ from ``forces``:
+    (found, stable, its forces, iterations)."""
     iters = 0
     fp = np.zeros(bottom.size)
-    for factor in PROBE_STRAINS:
-        qp = precompressed(q0, radius, k, load, width, bottom.size, factor)
-        st_p, it_p, res_p, np_p = _polish(qp, k, radius, active, pairs, cpair, -1, ref, width, load, tol_abs,
+    # start 0: the first strain; 1: the gradient flow; 2, 3: the other strains
+    n_starts = len(PROBE_STRAINS) + 1 if soft else 1
+    for start in range(n_starts):
+        if start == 1:
+            ok, qp, it_f = _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref)
+            iters += it_f
+            if not ok:
+                continue
+            npairs_p = _fresh_pairs(qp, radius, active, pairs, ref, k, cpair)
+        else:
+            strain = PROBE_STRAINS[0] if start == 0 else PROBE_STRAINS[start - 1]
+            qp = precompressed(q0, radius, k, load, width, bottom.size, strain)
+            npairs_p = -1
+        st_p, it_p, res_p, np_p = _polish(qp, k, radius, active, pairs, cpair, npairs_p, ref, width, load, tol_abs,
                                           max_newton)
         iters += it_p
         if st_p != CONVERGED:
@@ -245,20 +289,22 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
     for b in range(forces_out.size):
         forces_out[b] /= load
 
-    if method == 0 and probe and status == CONVERGED and piv < PROBE_BELOW:
+    if method == 0 and probe and status == CONVERGED:
         pairs_p = np.zeros((cap, 2), dtype=np.int64)
         cpair_p = np.zeros(cap)
         ref_p = np.zeros(m)
-        found, stable_p, fp, it_p = _probe(q0, k, radius, active, width, load, bottom, tol_abs, max_newton, forces_out,
-                                           pairs_p, cpair_p, ref_p)
+        hand_tol = max(tol_abs, switch_tol * load)
+        found, stable_p, fp, it_p = _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_newton,
+                                           forces_out, pairs_p, cpair_p, ref_p, piv < PROBE_BELOW)
         iters += it_p
         if found:
             info[I_DOUBT] = 1.0
-            # the paper's dynamics decides which state is reported
+            # the paper's dynamics decides which state is reported, run to the end: near a
+            # soft mode md creeps, and a hand-over part way can still land in another basin
             qm = q0.copy()
-            # md only has to choose the basin; Newton polishes its state, as after FIRE
+            md_tol = max(tol_abs, 4.0 * roundoff_floor(load, k, radius, bottom.size, width, q0[q0.size - 1]))
             st_m, it_m, res_m, np_m = md_relax(qm, mass, k, radius, active, pairs_p, cpair_p, ref_p, SKIN, width,
-                                               load, dt0, DRAG, max(tol_abs, MD_HANDOVER * load), max_steps, f)
+                                               load, dt0, DRAG, md_tol, max_steps, f)
             iters += it_m
             if st_m == CONVERGED:
                 st_m2, it_m2, res_m2, np_m = _polish(qm, k, radius, active, pairs_p, cpair_p, np_m, ref_p,

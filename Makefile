@@ -35,7 +35,7 @@ reproduce: install ## the whole paper into runs/ (figures and runs/REPORT.md)
 	mkdir -p runs
 	@start=$$(date +%s); \
 	$(MAKE) --no-print-directory fig3 fig4 fig-feasibility fig-case1 fig-case2 enumerate fig-case3 fig-case4 figS3 && \
-	end=$$(date +%s); \
+	end=$$(date +%s) && \
 	$(PY) -c "import json,platform,os; json.dump({'seconds': $$end-$$start, 'machine': f'{platform.machine()} {os.cpu_count()} cores'}, open('runs/timing.json','w'))"
 	$(GF) report runs --out runs/REPORT.md --overwrite
 	@echo "runs/REPORT.md written"
@@ -56,12 +56,12 @@ fig-feasibility fig-case1 fig-case2: fig-%: ## Figs. 4B-D, 5B-D, 5F-H: AFPO seed
 	mkdir -p runs
 	$(GF) evolve configs/$*.yaml --seeds 1-3 --out 'runs/$*_{seed}.h5' --overwrite --json > runs/evolve_$*.json
 	$(GF) random-search configs/$*.yaml --n 5000 --seed 1 --out runs/rs_$*.h5 --overwrite --json > runs/rs_$*.json
-	$(GF) plot runs/$*_1.h5 runs/$*_2.h5 runs/$*_3.h5 runs/rs_$*.h5 --out runs/fig_$*
+	$(GF) plot runs/$*_1.h5 runs/$*_2.h5 runs/$*_3.h5 runs/rs_$*.h5 --out runs/fig_$* --overwrite
 
 fig-case3 fig-case4: fig-%: ## Figs. 6-7: bi-objective AFPO, TOPSIS picks and switch plans
 	mkdir -p runs
 	$(GF) evolve configs/$*.yaml --seeds 1-3 --out 'runs/$*_{seed}.h5' --overwrite --json > runs/evolve_$*.json
-	$(GF) plot runs/$*_1.h5 runs/$*_2.h5 runs/$*_3.h5 --out runs/fig_$*
+	$(GF) plot runs/$*_1.h5 runs/$*_2.h5 runs/$*_3.h5 --out runs/fig_$* --overwrite
 	$(GF) topsis runs/$*_1.h5 --weights 1,0 --json > runs/topsis_$*_1_0.json
 	$(GF) topsis runs/$*_1.h5 --weights 0,1 --json > runs/topsis_$*_0_1.json
 	$(GF) topsis runs/$*_1.h5 --weights 0.5,0.5 --plot runs/fig_$*_topsis.png --overwrite --json > runs/topsis_$*_0.5_0.5.json

@@ -27,7 +27,9 @@ def _kernel_cache_dir() -> str:
                 Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "granforce" / "numba")
     digest = hashlib.sha1()
     for path in _KERNEL_SOURCES:
-        digest.update(path.read_bytes())
+        text = path.read_bytes()
+        if b"@njit" in text:  # plain Python modules beside the kernels do not invalidate them
+            digest.update(path.name.encode() + text)
     key = "kernels-" + digest.hexdigest()[:12]
     return str(base if base.name == key else base / key)
 

@@ -20,7 +20,7 @@ class SolverSettings:
     tol: float = 1e-12          # max force residual / F_i
     max_steps: int = 2_000_000  # cap on FIRE / MD steps
     max_newton: int = 60
-    probe: bool = True          # look for a second equilibrium (default method only)
+    probe: bool = True          # second opinion on the state, md decides (default method only)
     switch_tol: float = SWITCH_TOL   # FIRE -> Newton hand-over residual / F_i (default method)
     move_limit: float = MOVE_LIMIT   # largest Newton polish move (units of D) still trusted
     threads: int | None = None

@@ -34,7 +34,7 @@ from granforce.dem.md import DRAG, md_relax
 from granforce.dem.fire import fire_relax, fire_state
 from granforce.dem.flow import gradient_flow
 from granforce.dem.newton import SOFT_MODE, newton_relax, stiffness_check
-from granforce.dem.status import CAPACITY, CONVERGED, NEED_REBUILD, NEED_WIDER, SADDLE
+from granforce.dem.status import CAPACITY, CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, SADDLE
 
 METHODS = {"newton": 0, "fire": 1, "md": 2, "static": 3}
 SWITCH_TOL = 1e-3
@@ -306,7 +306,8 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
             st_m, it_m, res_m, np_m = md_relax(qm, mass, k, radius, active, pairs_p, cpair_p, ref_p, SKIN, width,
                                                load, dt0, DRAG, md_tol, max_steps, f)
             iters += it_m
-            if st_m == CONVERGED:
+            # md creeping at its step cap has still chosen its basin: Newton finishes from there
+            if st_m == CONVERGED or st_m == MAX_STEPS:
                 st_m2, it_m2, res_m2, np_m = _polish(qm, k, radius, active, pairs_p, cpair_p, np_m, ref_p,
                                                      width, load, tol_abs, max_newton)
                 iters += it_m2

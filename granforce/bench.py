@@ -16,6 +16,7 @@ LADDER = {
     "fire": (1e-4, 1e-6, 1e-8, 1e-10, 1e-12),
     "md": (1e-6, 1e-8, 1e-10),
     "static": (1e-12,),
+    "flow": (1e-12,),
 }
 REFERENCE_TOL = 1e-12  # md stalls near 6e-13 F_i (its round-off floor)
 CHUNK = 10

@@ -85,7 +85,7 @@ class SceneConfig(_Strict):
 
 
 class SolverConfig(_Strict):
-    method: Literal["newton", "fire", "md", "static"] = "newton"
+    method: Literal["newton", "fire", "md", "static", "flow"] = "newton"
     tol: float = Field(1e-12, gt=0, lt=1)
     max_steps: int = Field(2_000_000, ge=10)
     max_newton: int = Field(60, ge=1)

@@ -11,7 +11,7 @@ def test_bench_json_reports_every_relaxer_with_measured_error(capsys, tmp_path):
     assert run_cli(["bench", "--n", "6", "--no-scaling", "--json", "--plot", str(png)]) == 0
     report = json.loads(capsys.readouterr().out)
     rows = {(r["method"], r["tol"]): r for r in report["rows"]}
-    assert {m for m, _ in rows} == {"newton", "fire", "md", "static"}
+    assert {m for m, _ in rows} == {"newton", "fire", "md", "static", "flow"}
     # tight Newton agrees with the paper's md to well below 1e-9 in F_o/F_i
     assert rows[("newton", 1e-12)]["max_error"] < 1e-9
     # a loose FIRE tolerance is visibly worse: the error is measured, not assumed

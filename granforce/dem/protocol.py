@@ -36,7 +36,7 @@ from granforce.dem.flow import gradient_flow
 from granforce.dem.newton import SOFT_MODE, newton_relax, stiffness_check
 from granforce.dem.status import CAPACITY, CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, SADDLE
 
-METHODS = {"newton": 0, "fire": 1, "md": 2, "static": 3}
+METHODS = {"newton": 0, "fire": 1, "md": 2, "static": 3, "flow": 4}
 SWITCH_TOL = 1e-3
 MOVE_LIMIT = 0.05
 PROBE_BELOW = SOFT_MODE  # softest-mode eigenvalue / mean diagonal under which the probe runs
@@ -157,7 +157,7 @@ PROBE_STRAINS = (1.0, 4.0, 0.3)
 
 @njit(cache=True)
 def _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref):
-    """The gradient flow from the touching lattice to ``hand_tol``; (converged?, state, steps)."""
+    """The gradient flow from the touching lattice to ``hand_tol``; (status, steps, state)."""
     m = q0.size
     q = q0.copy()
     npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
@@ -177,8 +177,8 @@ def _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref)
             npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
             nb = band_width(pairs, npairs, q, radius, active)
         else:
-            return status == CONVERGED, q, total
-    return False, q, total
+            return status, total, q
+    return MAX_STEPS, total, q
 
 
 @njit(cache=True)
@@ -193,9 +193,9 @@ def _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_ne
     n_starts = len(PROBE_STRAINS) + 1 if soft else 1
     for start in range(n_starts):
         if start == 1:
-            ok, qp, it_f = _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref)
+            st_f, it_f, qp = _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref)
             iters += it_f
-            if not ok:
+            if st_f != CONVERGED:
                 continue
             npairs_p = _fresh_pairs(qp, radius, active, pairs, ref, k, cpair)
         else:
@@ -248,6 +248,18 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
         q = precompressed(q0, radius, k, load, width, bottom.size)
         status, iters, res, npairs = _polish(q, k, radius, active, pairs, cpair, -1, ref, width, load, tol_abs,
                                              max_newton)
+    elif method == 4:
+        # the overdamped gradient flow from the touching lattice, polished by Newton
+        st_f, iters, q = _flow_start(q0, k, radius, active, width, load, max(tol_abs, switch_tol * load), pairs,
+                                     cpair, ref)
+        status = st_f
+        res = np.inf
+        npairs = 0
+        if st_f == CONVERGED:
+            npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
+            status, it_n, res, npairs = _polish(q, k, radius, active, pairs, cpair, npairs, ref, width, load, tol_abs,
+                                                max_newton)
+            iters += it_n
     else:
         first_tol = tol_abs if method == 1 else max(tol_abs, switch_tol * load)
         v = np.zeros(m)

@@ -12,13 +12,14 @@ path. So the default ``newton`` method:
    and FIRE instead runs on to the full tolerance;
 3. asks for a second opinion: a static Newton from the uniformly pre-compressed lattice,
    and, where the equilibrium has a soft mode (lowest Hessian eigenvalue under
-   ``PROBE_BELOW`` times the mean diagonal; about 1 pattern in 10), from a strongly and a
-   weakly pre-compressed one too. If any of them finds another stationary state, the paper's
-   damped dynamics (``md``, run to the full tolerance) decides which state is reported;
-   ``multistable`` is set when two distinct stable states were found, and the other one is
-   reported beside it. Over all 2^23 patterns FIRE's inertia carried it into another
-   basin than md's in 12 mirror-distinct patterns, and the static start found md's state in
-   every one (docs/performance.md), which is why every state gets that second opinion.
+   ``PROBE_BELOW`` times the mean diagonal; about 1 pattern in 10), the gradient flow from
+   the touching lattice and a strongly and a weakly pre-compressed start too. If any of them
+   finds another stationary state, the paper's damped dynamics (``md``, run to the end)
+   decides which state is reported; ``multistable`` is set when two distinct stable states
+   were found, and the other one is reported beside it. Why every state: over all 2^23
+   patterns FIRE's inertia carried it into another basin than md's in 18 mirror-distinct
+   patterns, half of them without a soft mode; the static start sees md's state in 12 of
+   them (benchmarks/basin_audit.py, docs/solver.md).
 
 Every value is a deterministic function of the genome and the scene: no warm start from
 another pattern is ever used, so results do not depend on evaluation order.

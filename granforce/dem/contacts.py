@@ -47,15 +47,21 @@ def build_pairs(q, radius, active, skin, pairs, ref):
 
 
 @njit(cache=True)
-def list_still_valid(q, ref, radius, skin):
-    """True while no disk has moved far enough to close a listed-out gap."""
-    n = radius.size
+def move_limit2(radius, skin):
+    """Squared displacement since the list was built beyond which it may miss a contact."""
     rmin = radius[0]
-    for i in range(n):
+    for i in range(radius.size):
         if radius[i] < rmin:
             rmin = radius[i]
     limit = 0.5 * skin * rmin
-    limit2 = limit * limit
+    return limit * limit
+
+
+@njit(cache=True)
+def list_still_valid(q, ref, radius, skin):
+    """True while no disk has moved far enough to close a listed-out gap."""
+    n = radius.size
+    limit2 = move_limit2(radius, skin)
     for i in range(n):
         dx = q[2 * i] - ref[2 * i]
         dy = q[2 * i + 1] - ref[2 * i + 1]

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from granforce.dem.contacts import build_pairs, list_still_valid
+from granforce.dem.contacts import build_pairs, move_limit2
 from granforce.dem.forces import forces_energy, pair_constants
 from granforce.dem.status import CAPACITY, CONVERGED, MAX_STEPS, NEED_REBUILD, NON_FINITE
 
@@ -41,10 +41,7 @@ def _fire_steps(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, sk
     inv_mass = np.empty(m)
     for a in range(m):
         inv_mass[a] = 1.0 / mass[a]
-    rmin = radius[0]
-    for i in range(n):
-        rmin = min(rmin, radius[i])
-    limit2 = (0.5 * skin * rmin) ** 2   # list_still_valid's test, fused into the residual pass
+    limit2 = move_limit2(radius, skin)  # list_still_valid's test, fused into the residual pass
     p = 0.0
     for a in range(m):
         p += f[a] * v[a]

@@ -124,8 +124,8 @@ def newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, l
         if res <= tol_abs:
             return CONVERGED, it, res
         pin_dofs(band, pinned)
-        floor = 1e-14 * _max_diagonal(band)
         maxdiag = _max_diagonal(band)
+        floor = 1e-14 * maxdiag
         shift = 0.0
         ok = False
         for attempt in range(60):

@@ -224,7 +224,10 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
               q_out, forces_out, alt_out, info):
     m = q0.size
     n = radius.size
-    tol_abs = max(tol * load, roundoff_floor(load, k, radius, bottom.size, width, q0[q0.size - 1]))
+    floor = roundoff_floor(load, k, radius, bottom.size, width, q0[q0.size - 1])
+    tol_abs = max(tol * load, floor)
+    # velocity Verlet accumulates round-off in every position update: its floor is higher
+    md_tol = max(tol_abs, 4.0 * floor)
     cap = 12 * n + 16
     pairs = np.zeros((cap, 2), dtype=np.int64)
     cpair = np.zeros(cap)
@@ -239,8 +242,6 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
     checked = False
     piv = 0.0
     if method == 2:
-        # velocity Verlet accumulates round-off in every position update: its floor is higher
-        md_tol = max(tol_abs, 4.0 * roundoff_floor(load, k, radius, bottom.size, width, q0[q0.size - 1]))
         status, steps, res, npairs = md_relax(q, mass, k, radius, active, pairs, cpair, ref, SKIN, width, load,
                                               dt0, DRAG, md_tol, max_steps, f)
         iters = steps
@@ -315,7 +316,6 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
             # the paper's dynamics decides which state is reported, run to the end: near a
             # soft mode md creeps, and a hand-over part way can still land in another basin
             qm = q0.copy()
-            md_tol = max(tol_abs, 4.0 * roundoff_floor(load, k, radius, bottom.size, width, q0[q0.size - 1]))
             st_m, it_m, res_m, np_m = md_relax(qm, mass, k, radius, active, pairs_p, cpair_p, ref_p, SKIN, width,
                                                load, dt0, DRAG, md_tol, max_steps, f)
             iters += it_m

@@ -64,3 +64,15 @@ def test_a_wall_resting_below_the_top_row_widens_the_band():
         live = np.flatnonzero(np.append(np.repeat(scene.active, 2), True))
         assert np.linalg.eigvalsh(h[np.ix_(live, live)])[0] > 0
     assert np.abs(r.forces.sum(axis=1) - 1.0).max() < 1e-9
+
+
+def test_the_lattice_band_path_computes_the_general_loops_bits():
+    # the paper's band (11 off-diagonals) has its own unrolled loop; padded with an empty
+    # twelfth diagonal the same matrix goes through the general loop, same arithmetic
+    rng = np.random.default_rng(11)
+    a = _banded_spd(47, 12, rng, shift=48.0)
+    lattice = np.zeros((47, 12))
+    general = np.zeros((47, 13))
+    assert factor(_upper_band(a, 12), lattice, 0.0, 0.0)
+    assert factor(_upper_band(a, 13), general, 0.0, 0.0)
+    assert np.array_equal(lattice, general[:, :12]) and not general[:, 12].any()

@@ -19,6 +19,8 @@ def band_cholesky(U, shift, pivot_floor):
     if shift != 0.0:
         for a in range(m):
             U[a, 0] += shift
+    if w == LATTICE_REACH:
+        return _cholesky_lattice(U, pivot_floor)
     for j in range(m):
         d = U[j, 0]
         if not d > pivot_floor:
@@ -35,6 +37,41 @@ def band_cholesky(U, shift, pivot_floor):
                 row = j + c
                 for t in range(0, reach - c + 1):
                     U[row, t] -= u * U[j, c + t]
+    return -1
+
+
+# The band of a triangular lattice with rows of 5 and 4 (the paper's scene): a disk's farthest
+# listed neighbour is 5 disks on, 11 dofs. With that reach fixed at compile time the update
+# loops unroll and the factorisation takes about half the time; the arithmetic, and so every
+# bit of the result, is the general loop's.
+LATTICE_REACH = 11
+
+
+@njit(cache=True)
+def _cholesky_lattice(U, pivot_floor):
+    m = U.shape[0]
+    for j in range(m):
+        d = U[j, 0]
+        if not d > pivot_floor:
+            return j
+        d = np.sqrt(d)
+        U[j, 0] = d
+        inv = 1.0 / d
+        if j + LATTICE_REACH < m:
+            for t in range(1, LATTICE_REACH + 1):
+                U[j, t] *= inv
+            for c in range(1, LATTICE_REACH + 1):
+                u = U[j, c]
+                for t in range(0, LATTICE_REACH - c + 1):
+                    U[j + c, t] -= u * U[j, c + t]
+        else:
+            reach = m - 1 - j
+            for t in range(1, reach + 1):
+                U[j, t] *= inv
+            for c in range(1, reach + 1):
+                u = U[j, c]
+                for t in range(0, reach - c + 1):
+                    U[j + c, t] -= u * U[j, c + t]
     return -1
 
 

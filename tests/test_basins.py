@@ -55,3 +55,30 @@ def test_fire_alone_lands_elsewhere(scene):
     r = granforce.solve(scene, genomes, granforce.SolverSettings(method="fire"))
     for row, c in enumerate(CASES[:4]):
         np.testing.assert_allclose(r.forces[row], c["fire"], atol=1e-8)
+
+
+# md's creep limit against md run to the end. Each pattern here is one where a cheaper
+# continuation (a hand-over at 1e-3 or 3e-4 F_i, or steps growing by 1.5) lands in another
+# basin; with a mirror each, to catch a left-right bias.
+CREEPERS = ["00100110000010000110100", "00101111100011111010100", "00111011101100100101000",
+            "11100100101110100111100"]
+
+
+@pytest.mark.parametrize("genome", CREEPERS + [g[::-1] for g in CREEPERS])
+def test_md_decides_lands_where_md_run_to_the_end_lands(scene, genome):
+    from granforce.dem.md import md_timestep
+    from granforce.dem.protocol import md_decides
+
+    full = granforce.solve(scene, genome, granforce.SolverSettings(method="md", tol=1e-12))
+    assert full.converged[0]
+    k = scene.stiffness(granforce.parse_genome(genome, scene.n)[None, :])[0].astype(float)
+    q = scene.q0.copy()
+    cap = 12 * scene.n + 16
+    status, steps, res, npairs = md_decides(
+        q, scene.mass, k, scene.radius, scene.active, scene.width, scene.load, md_timestep(scene.k_ratio),
+        1e-12 * scene.load, 2_000_000, np.zeros((cap, 2), np.int64), np.zeros(cap), np.zeros(q.size),
+        np.zeros(q.size))
+    assert status == 0 and res <= 1e-12 * scene.load
+    # md's creep ends on the same state: positions to round-off over md's last steps
+    assert np.abs(q - full.q[0]).max() < 1e-8
+    assert steps < full.iterations[0] / 2

@@ -1,10 +1,14 @@
-"""Overdamped gradient flow from the touching lattice, by linearly implicit Euler steps.
+"""Overdamped gradient flow, by linearly implicit Euler steps.
 
-B dq/dt = F(q) with one banded solve (K + B/h) dq = F per step and the step h growing
-geometrically, so the path is followed closely while the contacts form and the last steps are
-Newton steps. It is the inertia-free limit of the paper's damped dynamics and the second
-opinion for soft states: where FIRE's inertia carries it into another basin than md's, this
-path usually stays in md's (docs/performance.md).
+B dq/dt = F(q) with B a diagonal drag, one banded solve (K + B/h) dq = F per step and the step
+h growing geometrically, so the path is followed closely while the contacts form and the last
+steps are Newton steps. Two uses (granforce.dem.protocol):
+
+* from the touching lattice with unit drag (``FIRST_STEP``, ``GROWTH``): the inertia-free
+  limit of the paper's damped dynamics, a second opinion for soft states;
+* from a late state of md with md's own drag (mass times ``DRAG``): md's creep. Once md's
+  residual is small its motion is v = F / (DRAG m), which this follows in tens of steps where
+  md's explicit steps take tens of thousands.
 """
 from __future__ import annotations
 
@@ -13,7 +17,7 @@ from numba import njit
 
 from granforce.dem.contacts import list_still_valid
 from granforce.dem.forces import assemble_stiffness, forces_energy
-from granforce.dem.linalg import band_solve, factor
+from granforce.dem.linalg import band_cholesky, band_solve
 from granforce.dem.status import CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, NON_FINITE
 
 FIRST_STEP = 1.0   # h of the first step (units of the unit-drag time)
@@ -22,11 +26,14 @@ MAX_FLOW_STEPS = 400
 
 
 @njit(cache=True)
-def gradient_flow(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, load, tol_abs, band, work, f, dq):
-    """Follow the flow in place on q until the residual is below tol_abs.
-    Returns (status, steps); NEED_WIDER / NEED_REBUILD ask the caller for a new band / list."""
+def gradient_flow(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, load, tol_abs, drag, first_step,
+                  growth, band, work, f, dq):
+    """Follow the flow in place on q until the residual is below tol_abs; ``drag`` holds B's
+    diagonal. Returns (status, steps); NEED_WIDER / NEED_REBUILD ask the caller for a new
+    band / list."""
     m = q.size
-    h = FIRST_STEP
+    nb = band.shape[1]
+    h = first_step
     for s in range(MAX_FLOW_STEPS):
         forces_energy(q, k, radius, active, pairs, cpair, npairs, width, load, f)
         res = 0.0
@@ -38,15 +45,19 @@ def gradient_flow(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, 
             return CONVERGED, s
         if assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band):
             return NEED_WIDER, s
-        if not factor(band, work, 1.0 / h, 0.0):
-            h *= 0.25  # negative curvature stronger than 1/h: a shorter step is still a descent
+        for a in range(m):
+            for t in range(nb):
+                work[a, t] = band[a, t]
+            work[a, 0] += drag[a] / h
+        if band_cholesky(work, 0.0, 0.0) >= 0:
+            h *= 0.25  # negative curvature stronger than B/h: a shorter step is still a descent
             continue
         for a in range(m):
             dq[a] = f[a]
         band_solve(work, dq)
         for a in range(m):
             q[a] += dq[a]
-        h *= GROWTH
+        h *= growth
         if not list_still_valid(q, ref, radius, skin):
             return NEED_REBUILD, s + 1
     return MAX_STEPS, MAX_FLOW_STEPS

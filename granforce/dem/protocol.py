@@ -14,8 +14,9 @@ path. So the default ``newton`` method:
    and, where the equilibrium has a soft mode (lowest Hessian eigenvalue under
    ``PROBE_BELOW`` times the mean diagonal; about 1 pattern in 10), the gradient flow from
    the touching lattice and a strongly and a weakly pre-compressed start too. If any of them
-   finds another stationary state, the paper's damped dynamics (``md``, run to the end)
-   decides which state is reported; ``multistable`` is set when two distinct stable states
+   finds another stationary state, the paper's damped dynamics decides which state is
+   reported: ``md`` from the touching lattice, its last slow creep followed by implicit
+   steps (``md_decides``), never a Newton jump part way; ``multistable`` is set when two distinct stable states
    were found, and the other one is reported beside it. Why every state: over all 2^23
    patterns FIRE's inertia carried it into another basin than md's in 18 mirror-distinct
    patterns, half of them without a soft mode; the static start sees md's state in 12 of
@@ -30,10 +31,10 @@ import numpy as np
 from numba import njit, prange
 
 from granforce.dem.contacts import SKIN, band_width, build_pairs
-from granforce.dem.forces import bottom_forces, pair_constants
+from granforce.dem.forces import bottom_forces, forces_energy, pair_constants
 from granforce.dem.md import DRAG, md_relax
 from granforce.dem.fire import fire_relax, fire_state
-from granforce.dem.flow import gradient_flow
+from granforce.dem.flow import FIRST_STEP, GROWTH, gradient_flow
 from granforce.dem.newton import SOFT_MODE, newton_relax, stiffness_check
 from granforce.dem.status import CAPACITY, CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, SADDLE
 
@@ -157,10 +158,9 @@ PROBE_STRAINS = (1.0, 4.0, 0.3)
 
 
 @njit(cache=True)
-def _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref):
-    """The gradient flow from the touching lattice to ``hand_tol``; (status, steps, state)."""
-    m = q0.size
-    q = q0.copy()
+def _flow(q, k, radius, active, width, load, tol, drag, first_step, growth, pairs, cpair, ref):
+    """The gradient flow in place on q to ``tol``, on a fresh candidate list; (status, steps)."""
+    m = q.size
     npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
     nb = band_width(pairs, npairs, q, radius, active)
     f = np.zeros(m)
@@ -169,8 +169,8 @@ def _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref)
     for attempt in range(50):
         band = np.zeros((m, nb))
         work = np.zeros((m, nb))
-        status, steps = gradient_flow(q, k, radius, active, pairs, cpair, npairs, ref, SKIN, width, load, hand_tol,
-                                      band, work, f, dq)
+        status, steps = gradient_flow(q, k, radius, active, pairs, cpair, npairs, ref, SKIN, width, load, tol, drag,
+                                      first_step, growth, band, work, f, dq)
         total += steps
         if status == NEED_WIDER:
             nb = m
@@ -178,8 +178,57 @@ def _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref)
             npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
             nb = band_width(pairs, npairs, q, radius, active)
         else:
-            return status, total, q
-    return MAX_STEPS, total, q
+            return status, total
+    return MAX_STEPS, total
+
+
+@njit(cache=True)
+def _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref):
+    """The unit-drag gradient flow from the touching lattice to ``hand_tol``; (status, steps, state)."""
+    q = q0.copy()
+    status, steps = _flow(q, k, radius, active, width, load, hand_tol, np.ones(q.size), FIRST_STEP, GROWTH, pairs,
+                          cpair, ref)
+    return status, steps, q
+
+
+# md deciding: md's explicit steps until its residual is CREEP_FROM * F_i, then its creep
+# limit by implicit steps (first CREEP_FIRST_STEP, growing by CREEP_GROWTH) to md's own
+# tolerance. Checked against md run to the end on every pattern where md decides over all
+# 2^23 (6,301 mirror-distinct): same state everywhere; a hand-over at 3e-4 or a growth of
+# 1.5 already puts one pattern in another basin (docs/solver.md).
+CREEP_FROM = 3e-5
+CREEP_FIRST_STEP = 0.2
+CREEP_GROWTH = 1.1
+
+
+@njit(cache=True)
+def md_decides(q, mass, k, radius, active, width, load, dt, md_tol, max_steps, pairs, cpair, ref, f):
+    """md's state from the touching lattice, in place on q: (status, steps, residual, npairs).
+    Where the creep limit does not converge, md runs to the end instead."""
+    m = q.size
+    q_start = q.copy()
+    status, steps, res, npairs = md_relax(q, mass, k, radius, active, pairs, cpair, ref, SKIN, width, load, dt, DRAG,
+                                          max(md_tol, CREEP_FROM * load), max_steps, f)
+    if status != CONVERGED or res <= md_tol:
+        return status, steps, res, npairs
+    drag = np.empty(m)
+    for a in range(m):
+        drag[a] = DRAG * mass[a]
+    st_c, creep_steps = _flow(q, k, radius, active, width, load, md_tol, drag, CREEP_FIRST_STEP, CREEP_GROWTH,
+                              pairs, cpair, ref)
+    steps += creep_steps
+    if st_c == CONVERGED:
+        npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
+        forces_energy(q, k, radius, active, pairs, cpair, npairs, width, load, f)
+        res = 0.0
+        for a in range(m):
+            res = max(res, abs(f[a]))
+        return CONVERGED, steps, res, npairs
+    for a in range(m):
+        q[a] = q_start[a]
+    status, more, res, npairs = md_relax(q, mass, k, radius, active, pairs, cpair, ref, SKIN, width, load, dt, DRAG,
+                                         md_tol, max_steps, f)
+    return status, steps + more, res, npairs
 
 
 @njit(cache=True)
@@ -313,11 +362,11 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
         iters += it_p
         if found:
             info[I_DOUBT] = 1.0
-            # the paper's dynamics decides which state is reported, run to the end: near a
-            # soft mode md creeps, and a hand-over part way can still land in another basin
+            # the paper's dynamics decides which state is reported, to its end: near a soft
+            # mode md creeps, and a Newton hand-over part way can still land in another basin
             qm = q0.copy()
-            st_m, it_m, res_m, np_m = md_relax(qm, mass, k, radius, active, pairs_p, cpair_p, ref_p, SKIN, width,
-                                               load, dt0, DRAG, md_tol, max_steps, f)
+            st_m, it_m, res_m, np_m = md_decides(qm, mass, k, radius, active, width, load, dt0, md_tol, max_steps,
+                                                 pairs_p, cpair_p, ref_p, f)
             iters += it_m
             # md creeping at its step cap has still chosen its basin: Newton finishes from there
             if st_m == CONVERGED or st_m == MAX_STEPS:

@@ -28,7 +28,7 @@ def _kernel_cache_dir() -> str:
     digest = hashlib.sha1()
     for path in _KERNEL_SOURCES:
         text = path.read_bytes()
-        if b"@njit" in text:  # plain Python modules beside the kernels do not invalidate them
+        if b"njit" in text or b"@kernel" in text:  # plain Python modules beside the kernels do not invalidate them
             digest.update(path.name.encode() + text)
     key = "kernels-" + digest.hexdigest()[:12]
     return str(base if base.name == key else base / key)

@@ -12,12 +12,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+
+from granforce.dem.jit import kernel
 
 SKIN = 0.6
 
 
-@njit(cache=True)
+@kernel
 def build_pairs(q, radius, active, skin, pairs, ref):
     """Fill ``pairs`` with candidate pairs (i < j); return their count, or -1 when the
     capacity is too small. ``ref`` records the positions the list was built at."""
@@ -46,7 +47,7 @@ def build_pairs(q, radius, active, skin, pairs, ref):
     return count
 
 
-@njit(cache=True)
+@kernel
 def move_limit2(radius, skin):
     """Squared displacement since the list was built beyond which it may miss a contact."""
     rmin = radius[0]
@@ -57,7 +58,7 @@ def move_limit2(radius, skin):
     return limit * limit
 
 
-@njit(cache=True)
+@kernel
 def list_still_valid(q, ref, radius, skin):
     """True while no disk has moved far enough to close a listed-out gap."""
     n = radius.size
@@ -70,7 +71,7 @@ def list_still_valid(q, ref, radius, skin):
     return True
 
 
-@njit(cache=True)
+@kernel
 def band_width(pairs, npairs, q, radius, active):
     """Lower band storage width (number of stored diagonals) the Hessian needs: the widest
     listed pair, and the wall (last dof) with every particle within a radius of touching it."""

@@ -4,10 +4,10 @@ steps and the initial delay; state kept in a small array so a list rebuild does 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from granforce.dem.contacts import build_pairs, move_limit2
 from granforce.dem.forces import forces_energy, pair_constants
+from granforce.dem.jit import kernel
 from granforce.dem.status import CAPACITY, CONVERGED, MAX_STEPS, NEED_REBUILD, NON_FINITE
 
 N_DELAY = 20
@@ -21,7 +21,7 @@ N_NEG_MAX = 2000
 _DT, _ALPHA, _NPOS, _NNEG, _STEP, _DTMAX, _DTMIN = range(7)
 
 
-@njit(cache=True)
+@kernel
 def fire_state(dt0, load):
     """Initial FIRE state. Hertz contacts soften as the load drops (stiffness ~ load^(1/3)),
     so the largest step grows as load^(-1/6) below the paper's load."""
@@ -33,7 +33,7 @@ def fire_state(dt0, load):
     return st
 
 
-@njit(cache=True)
+@kernel
 def _fire_steps(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, skin, width, load, tol_abs, max_steps, f):
     m = q.size
     n = radius.size
@@ -125,7 +125,7 @@ def _fire_steps(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, sk
     return MAX_STEPS, max_steps, res
 
 
-@njit(cache=True)
+@kernel
 def fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, skin, width, load, tol_abs, max_steps, f):
     """Continue FIRE from (q, v, st) in place. ``npairs < 0`` asks for a fresh candidate list.
     Returns (status, steps, residual, npairs)."""

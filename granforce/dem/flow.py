@@ -13,10 +13,10 @@ steps are Newton steps. Two uses (granforce.dem.protocol):
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from granforce.dem.contacts import list_still_valid
 from granforce.dem.forces import assemble_stiffness, forces_energy
+from granforce.dem.jit import kernel
 from granforce.dem.linalg import band_cholesky, band_solve
 from granforce.dem.status import CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, NON_FINITE
 
@@ -25,7 +25,7 @@ GROWTH = 1.5       # h grows by this factor per accepted step
 MAX_FLOW_STEPS = 400
 
 
-@njit(cache=True)
+@kernel
 def gradient_flow(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, load, tol_abs, drag, first_step,
                   growth, band, work, f, dq):
     """Follow the flow in place on q until the residual is below tol_abs; ``drag`` holds B's

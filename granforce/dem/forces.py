@@ -7,10 +7,11 @@ Disk-wall: F = k_i sqrt(R_i) d^1.5. Energy per contact: (2/5) c d^2.5. The load 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from granforce.dem.jit import kernel
 
 
-@njit(cache=True)
+@kernel
 def pair_constants(k, radius, pairs, npairs, out):
     """c_ij = k_eff sqrt(R_eff) of each candidate pair, computed once per solve."""
     for c in range(npairs):
@@ -19,7 +20,7 @@ def pair_constants(k, radius, pairs, npairs, out):
         out[c] = k[i] * k[j] / (k[i] + k[j]) * np.sqrt(radius[i] * radius[j] / (radius[i] + radius[j]))
 
 
-@njit(cache=True)
+@kernel
 def forces_energy(q, k, radius, active, pairs, cpair, npairs, width, load, f):
     """Fill f with the net force on every degree of freedom; return the energy."""
     n = radius.size
@@ -77,7 +78,7 @@ def forces_energy(q, k, radius, active, pairs, cpair, npairs, width, load, f):
     return energy
 
 
-@njit(cache=True)
+@kernel
 def max_abs(f, pinned_dof):
     m = 0.0
     for a in range(f.size):
@@ -88,7 +89,7 @@ def max_abs(f, pinned_dof):
     return m
 
 
-@njit(cache=True)
+@kernel
 def assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band):
     """Hessian of the energy over all dofs, the top wall (the last dof) included, as upper
     band storage band[col, row - col] = K[row, col] (row >= col). The wall couples only to the particles
@@ -164,7 +165,7 @@ def assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band):
     return need
 
 
-@njit(cache=True)
+@kernel
 def bottom_forces(q, k, radius, active, bottom, out):
     """Force of each bottom-row particle on the bottom wall (0 at a vacancy or a gap)."""
     for b in range(bottom.size):

@@ -6,10 +6,11 @@ minimum only if the Hessian is positive definite.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from granforce.dem.jit import kernel
 
 
-@njit(cache=True)
+@kernel
 def band_cholesky(U, shift, pivot_floor):
     """Factor (A + shift I) = U^T U in place. Upper band storage, U[c, t] = A[c, c + t]: a row
     holds its entries right of the diagonal, so every update below is a contiguous axpy.
@@ -47,7 +48,7 @@ def band_cholesky(U, shift, pivot_floor):
 LATTICE_REACH = 11
 
 
-@njit(cache=True)
+@kernel
 def _cholesky_lattice(U, pivot_floor):
     m = U.shape[0]
     for j in range(m):
@@ -75,7 +76,7 @@ def _cholesky_lattice(U, pivot_floor):
     return -1
 
 
-@njit(cache=True)
+@kernel
 def band_solve(U, b):
     """Solve U^T U x = b in place on b."""
     m = U.shape[0]
@@ -94,7 +95,7 @@ def band_solve(U, b):
         b[j] = s / U[j, 0]
 
 
-@njit(cache=True)
+@kernel
 def pin_dofs(band, pinned_dof):
     """Replace the rows and columns of pinned dofs by the identity (rattlers, vacancies)."""
     m = band.shape[0]
@@ -108,7 +109,7 @@ def pin_dofs(band, pinned_dof):
             band[a, 0] = 1.0
 
 
-@njit(cache=True)
+@kernel
 def factor(band, work, shift, pivot_floor):
     """work = Cholesky factor of band + shift I; True when positive definite."""
     for a in range(band.shape[0]):

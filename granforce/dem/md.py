@@ -7,10 +7,10 @@ tolerance.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from granforce.dem.contacts import build_pairs, list_still_valid
 from granforce.dem.forces import forces_energy, pair_constants
+from granforce.dem.jit import kernel
 from granforce.dem.status import CAPACITY, CONVERGED, MAX_STEPS, NEED_REBUILD, NON_FINITE
 
 DRAG = 0.5
@@ -20,7 +20,7 @@ def md_timestep(k_ratio: float) -> float:
     return float(np.pi / np.sqrt(k_ratio) / 10.0)
 
 
-@njit(cache=True)
+@kernel
 def _md_steps(q, v, a_old, mass, k, radius, active, pairs, cpair, npairs, ref, skin, width, load,
               dt, drag, tol_abs, max_steps, f):
     m = q.size
@@ -49,7 +49,7 @@ def _md_steps(q, v, a_old, mass, k, radius, active, pairs, cpair, npairs, ref, s
     return MAX_STEPS, max_steps, res
 
 
-@njit(cache=True)
+@kernel
 def md_relax(q, mass, k, radius, active, pairs, cpair, ref, skin, width, load, dt, drag, tol_abs, max_steps, f):
     """Relax q in place from rest. Returns (status, steps, residual, npairs)."""
     m = q.size

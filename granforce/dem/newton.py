@@ -9,10 +9,10 @@ stiffness at all (vacancies, rattlers without contacts) are pinned.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from granforce.dem.contacts import list_still_valid
 from granforce.dem.forces import assemble_stiffness, forces_energy, max_abs
+from granforce.dem.jit import kernel
 from granforce.dem.linalg import band_solve, factor, pin_dofs
 from granforce.dem.status import CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, NON_FINITE, STALLED
 
@@ -21,7 +21,7 @@ from granforce.dem.status import CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER,
 SOFT_MODE = 0.012
 
 
-@njit(cache=True)
+@kernel
 def _pin_free_particles(band, active, pinned):
     n = active.size
     for i in range(n):
@@ -31,7 +31,7 @@ def _pin_free_particles(band, active, pinned):
     pinned[2 * n] = False
 
 
-@njit(cache=True)
+@kernel
 def _max_diagonal(band):
     big = 0.0
     for a in range(band.shape[0]):
@@ -40,7 +40,7 @@ def _max_diagonal(band):
     return big
 
 
-@njit(cache=True)
+@kernel
 def stiffness_check(q, k, radius, active, pairs, cpair, npairs, width, band, work, pinned):
     """Factor the Hessian: (positive definite?, softest eigenvalue / mean diagonal, or 1.0
     when that is known to be above SOFT_MODE). A band too narrow for the wall's contacts
@@ -61,7 +61,7 @@ def stiffness_check(q, k, radius, active, pairs, cpair, npairs, width, band, wor
     return True, _lowest_eigenvalue(work, pinned) / mean
 
 
-@njit(cache=True)
+@kernel
 def _mean_diagonal(band, pinned):
     total = 0.0
     count = 0
@@ -72,7 +72,7 @@ def _mean_diagonal(band, pinned):
     return total / count
 
 
-@njit(cache=True)
+@kernel
 def _lowest_eigenvalue(work, pinned):
     """Inverse iteration on the factorised Hessian: the softest mode's eigenvalue. A soft
     mode is where a second equilibrium can hide (see granforce.dem.protocol)."""
@@ -106,7 +106,7 @@ def _lowest_eigenvalue(work, pinned):
     return lam
 
 
-@njit(cache=True)
+@kernel
 def newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, load, tol_abs, max_iter, max_step,
                  band, work, pinned, f, ftrial, qtrial, dq):
     """Newton in place on q. Returns (status, iterations, residual); NEED_WIDER asks for a

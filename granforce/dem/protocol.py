@@ -35,6 +35,7 @@ from granforce.dem.forces import bottom_forces, forces_energy, pair_constants
 from granforce.dem.md import DRAG, md_relax
 from granforce.dem.fire import fire_relax, fire_state
 from granforce.dem.flow import FIRST_STEP, GROWTH, gradient_flow
+from granforce.dem.jit import kernel
 from granforce.dem.newton import SOFT_MODE, newton_relax, stiffness_check
 from granforce.dem.status import CAPACITY, CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, SADDLE
 
@@ -49,7 +50,7 @@ I_STATUS, I_RESID, I_ITERS, I_STABLE, I_MULTI, I_DOUBT, I_BYMD, I_PIVOT, I_NPAIR
 N_INFO = 9
 
 
-@njit(cache=True)
+@kernel
 def _polish(q, k, radius, active, pairs, cpair, npairs_in, ref, width, load, tol_abs, max_iter):
     """Newton with list rebuilds; returns (status, iterations, residual, npairs)."""
     m = q.size
@@ -85,7 +86,7 @@ def _polish(q, k, radius, active, pairs, cpair, npairs_in, ref, width, load, tol
     return status, total, res, npairs
 
 
-@njit(cache=True)
+@kernel
 def _check(q, k, radius, active, pairs, cpair, npairs, width):
     m = q.size
     nb = band_width(pairs, npairs, q, radius, active)
@@ -100,7 +101,7 @@ def _check(q, k, radius, active, pairs, cpair, npairs, width):
     return False, 0.0
 
 
-@njit(cache=True)
+@kernel
 def _fresh_pairs(q, radius, active, pairs, ref, k, cpair):
     npairs = build_pairs(q, radius, active, SKIN, pairs, ref)
     if npairs > 0:
@@ -108,7 +109,7 @@ def _fresh_pairs(q, radius, active, pairs, ref, k, cpair):
     return npairs
 
 
-@njit(cache=True)
+@kernel
 def precompressed(q0, radius, k, load, width, n_bottom, factor=1.0):
     """A uniformly compressed lattice whose bottom contacts carry about the load: the usual
     static-solver start, used here only as a probe for other equilibria."""
@@ -126,7 +127,7 @@ def precompressed(q0, radius, k, load, width, n_bottom, factor=1.0):
     return q
 
 
-@njit(cache=True)
+@kernel
 def roundoff_floor(load, k, radius, n_bottom, width, height):
     """The smallest force residual double precision can resolve: one ulp of a coordinate
     times the stiffness of a disk's contacts at this load (Hertz stiffness grows as load^(1/3),
@@ -145,7 +146,7 @@ def roundoff_floor(load, k, radius, n_bottom, width, height):
     return 2.220446049250313e-16 * max(width, height) * 6.0 * kn
 
 
-@njit(cache=True)
+@kernel
 def _max_diff(a, b):
     m = 0.0
     for i in range(a.size):
@@ -157,7 +158,7 @@ def _max_diff(a, b):
 PROBE_STRAINS = (1.0, 4.0, 0.3)
 
 
-@njit(cache=True)
+@kernel
 def _flow(q, k, radius, active, width, load, tol, drag, first_step, growth, pairs, cpair, ref):
     """The gradient flow in place on q to ``tol``, on a fresh candidate list; (status, steps)."""
     m = q.size
@@ -182,7 +183,7 @@ def _flow(q, k, radius, active, width, load, tol, drag, first_step, growth, pair
     return MAX_STEPS, total
 
 
-@njit(cache=True)
+@kernel
 def _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref):
     """The unit-drag gradient flow from the touching lattice to ``hand_tol``; (status, steps, state)."""
     q = q0.copy()
@@ -201,7 +202,7 @@ CREEP_FIRST_STEP = 0.2
 CREEP_GROWTH = 1.1
 
 
-@njit(cache=True)
+@kernel
 def md_decides(q, mass, k, radius, active, width, load, dt, md_tol, max_steps, pairs, cpair, ref, f):
     """md's state from the touching lattice, in place on q: (status, steps, residual, npairs).
     Where the creep limit does not converge, md runs to the end instead."""
@@ -231,7 +232,7 @@ def md_decides(q, mass, k, radius, active, width, load, dt, md_tol, max_steps, p
     return status, steps + more, res, npairs
 
 
-@njit(cache=True)
+@kernel
 def _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_newton, forces, pairs, cpair, ref,
            soft):
     """Newton from pre-compressed lattices and, for a soft state, from the gradient flow's
@@ -267,7 +268,7 @@ def _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_ne
     return False, False, fp, iters
 
 
-@njit(cache=True)
+@kernel
 def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max_steps, max_newton, probe, dt0,
               switch_tol, move_limit,
               q_out, forces_out, alt_out, info):
@@ -408,7 +409,7 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
 
 
 # nogil: a batch can run in a worker thread (Dask) without blocking its event loop
-@njit(cache=True, parallel=True, nogil=True)
+@njit(cache=True, parallel=True, nogil=True, error_model="numpy")
 def solve_batch(method, q0, mass, kmat, radius, active, width, load, bottom, tol, max_steps, max_newton, probe, dt0,
                 switch_tol, move_limit,
                 q_out, forces_out, alt_out, info_out):

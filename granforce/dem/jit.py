@@ -1,0 +1,14 @@
+"""How every DEM kernel is compiled.
+
+Numba's default error model checks each float division for a zero divisor so that it can raise
+ZeroDivisionError like Python. That check is a branch per division, and it keeps LLVM from
+vectorising any loop with a division in it; the force kernel spends about 15% of its time on
+it. With numpy's error model a division by zero gives inf or nan, as IEEE arithmetic does, and
+every other result is bit for bit the same. No kernel here divides by a quantity that can be
+zero in a valid scene, and a non-finite residual is already a status of its own (NON_FINITE).
+"""
+from __future__ import annotations
+
+from numba import njit
+
+kernel = njit(cache=True, error_model="numpy")

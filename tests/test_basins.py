@@ -2,8 +2,8 @@
 
 Found by solving all 2^23 patterns three ways and running md wherever the three disagreed
 (tests/data/fire_md_basins.json says how). The default must report md's state, and say that
-it doubted; where its second opinion does not see the other basin, the test is a strict
-xfail, so it turns into an error the day the solver catches it.
+it doubted. Four of the 18 (no soft mode, and the static start agrees with FIRE) are seen
+only by the gradient flow, which is why every state now gets it.
 """
 from __future__ import annotations
 
@@ -18,10 +18,6 @@ from conftest import DATA
 CASES = json.loads((DATA / "fire_md_basins.json").read_text())["patterns"]
 
 
-def _params(caught: bool):
-    return [pytest.param(c, id=c["genome"]) for c in CASES if c["caught_by_default"] == caught]
-
-
 @pytest.fixture(scope="module")
 def scene():
     return granforce.paper_scene()
@@ -33,20 +29,12 @@ def test_the_cases_are_real_basin_differences():
         assert np.abs(np.subtract(c["md"], c["fire"])).max() > 1e-4
 
 
-@pytest.mark.parametrize("case", _params(True))
+@pytest.mark.parametrize("case", CASES, ids=[c["genome"] for c in CASES])
 def test_default_reports_md_state_where_fire_goes_elsewhere(scene, case):
     r = granforce.solve(scene, case["genome"])
     assert r.converged[0] and r.stable[0]
     np.testing.assert_allclose(r.forces[0], case["md"], atol=1e-9)
     assert r.doubt[0]
-
-
-@pytest.mark.xfail(strict=True, reason="FIRE and the static second opinion agree on a state md does not reach; "
-                                       "only the gradient flow sees md's basin (docs/performance.md)")
-@pytest.mark.parametrize("case", _params(False))
-def test_default_reports_md_state_where_only_the_flow_sees_it(scene, case):
-    r = granforce.solve(scene, case["genome"])
-    np.testing.assert_allclose(r.forces[0], case["md"], atol=1e-9)
 
 
 def test_fire_alone_lands_elsewhere(scene):

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from granforce.dem.contacts import list_still_valid
-from granforce.dem.forces import assemble_stiffness, forces_energy
+from granforce.dem.forces import forces_energy_stiffness
 from granforce.dem.jit import kernel
 from granforce.dem.linalg import band_cholesky, band_solve
 from granforce.dem.status import CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, NON_FINITE
@@ -35,7 +35,7 @@ def gradient_flow(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, 
     nb = band.shape[1]
     h = first_step
     for s in range(MAX_FLOW_STEPS):
-        forces_energy(q, k, radius, active, pairs, cpair, npairs, width, load, f)
+        energy, need = forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, load, f, band)
         res = 0.0
         for a in range(m):
             res = max(res, abs(f[a]))
@@ -43,7 +43,7 @@ def gradient_flow(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, 
             return NON_FINITE, s
         if res < tol_abs:
             return CONVERGED, s
-        if assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band):
+        if need:
             return NEED_WIDER, s
         for a in range(m):
             for t in range(nb):

@@ -22,7 +22,8 @@ def pair_constants(k, radius, pairs, npairs, out):
 
 @kernel
 def forces_energy(q, k, radius, active, pairs, cpair, npairs, width, load, f):
-    """Fill f with the net force on every degree of freedom; return the energy."""
+    """Fill f with the net force on every degree of freedom; return the energy. The hot loop of
+    FIRE and md, which need no Hessian (Newton and the flow use ``forces_energy_stiffness``)."""
     n = radius.size
     for a in range(f.size):
         f[a] = 0.0
@@ -90,18 +91,24 @@ def max_abs(f, pinned_dof):
 
 
 @kernel
-def assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band):
-    """Hessian of the energy over all dofs, the top wall (the last dof) included, as upper
-    band storage band[col, row - col] = K[row, col] (row >= col). The wall couples only to the particles
-    touching it, the top row in a packing, so it fits the band the pairs need. Returns 0, or
-    the band width needed when a particle further down touches the wall (band then invalid).
-    """
+def forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, load, f, band):
+    """``forces_energy`` and the Hessian of the energy in one pass over the contacts, which
+    share their roots and divisions (Newton and the implicit flow need both at every point).
+    The Hessian covers all dofs, the top wall (the last dof) included, as upper band storage
+    band[col, row - col] = K[row, col] (row >= col). The wall couples only to the particles
+    touching it, the top row in a packing, so it fits the band the pairs need. Returns
+    (energy, 0), or (energy, the band width needed) when a particle further down touches the
+    wall (band then invalid). Forces, energy and stiffness are the separate kernels' bits."""
     n = radius.size
     nb = band.shape[1]
+    for a in range(f.size):
+        f[a] = 0.0
     for a in range(band.shape[0]):
         for b in range(nb):
             band[a, b] = 0.0
     wall = q[2 * n]
+    f[2 * n] = -load
+    energy = load * wall
     for c in range(npairs):
         i = pairs[c, 0]
         j = pairs[c, 1]
@@ -113,6 +120,14 @@ def assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band):
             r = np.sqrt(r2)
             d = s - r
             sd = np.sqrt(d)
+            fm = cpair[c] * d * sd
+            energy += 0.4 * fm * d
+            fx = fm * dx / r
+            fy = fm * dy / r
+            f[2 * i] -= fx
+            f[2 * i + 1] -= fy
+            f[2 * j] += fx
+            f[2 * j + 1] += fy
             kn = 1.5 * cpair[c] * sd          # normal stiffness dF/dd
             kt = -cpair[c] * d * sd / r       # a compressed contact softens sideways
             nx = dx / r
@@ -140,28 +155,54 @@ def assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band):
         if not active[i]:
             continue
         ri = radius[i]
-        kw = 1.5 * k[i] * np.sqrt(ri)
+        kw = k[i] * np.sqrt(ri)
+        kwn = 1.5 * k[i] * np.sqrt(ri)
         x = q[2 * i]
         y = q[2 * i + 1]
         d = ri - x
         if d > 0.0:
-            band[2 * i, 0] += kw * np.sqrt(d)
+            sd = np.sqrt(d)
+            fm = kw * d * sd
+            f[2 * i] += fm
+            energy += 0.4 * fm * d
+            band[2 * i, 0] += kwn * sd
         d = x + ri - width
         if d > 0.0:
-            band[2 * i, 0] += kw * np.sqrt(d)
+            sd = np.sqrt(d)
+            fm = kw * d * sd
+            f[2 * i] -= fm
+            energy += 0.4 * fm * d
+            band[2 * i, 0] += kwn * sd
         d = ri - y
         if d > 0.0:
-            band[2 * i + 1, 0] += kw * np.sqrt(d)
+            sd = np.sqrt(d)
+            fm = kw * d * sd
+            f[2 * i + 1] += fm
+            energy += 0.4 * fm * d
+            band[2 * i + 1, 0] += kwn * sd
         d = y + ri - wall
         if d > 0.0:
-            s = kw * np.sqrt(d)
+            sd = np.sqrt(d)
+            fm = kw * d * sd
+            f[2 * i + 1] -= fm
+            f[2 * n] += fm
+            energy += 0.4 * fm * d
+            st = kwn * sd
             off = 2 * n - (2 * i + 1)
             if off >= nb:
                 need = max(need, off + 1)
                 continue
-            band[2 * i + 1, 0] += s
-            band[2 * n, 0] += s
-            band[2 * i + 1, off] -= s
+            band[2 * i + 1, 0] += st
+            band[2 * n, 0] += st
+            band[2 * i + 1, off] -= st
+    return energy, need
+
+
+@kernel
+def assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band):
+    """The Hessian alone (see ``forces_energy_stiffness``); returns 0 or the band width needed."""
+    f = np.empty(q.size)
+    energy, need = forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, 0.0, f, band)
     return need
 
 

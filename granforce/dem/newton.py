@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from granforce.dem.contacts import list_still_valid
-from granforce.dem.forces import assemble_stiffness, forces_energy, max_abs
+from granforce.dem.forces import assemble_stiffness, forces_energy_stiffness, max_abs
 from granforce.dem.jit import kernel
 from granforce.dem.linalg import band_solve, factor, pin_dofs
 from granforce.dem.status import CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, NON_FINITE, STALLED
@@ -112,9 +112,10 @@ def newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, l
     """Newton in place on q. Returns (status, iterations, residual); NEED_WIDER asks for a
     wider band (its width in the residual slot)."""
     m = q.size
-    e = forces_energy(q, k, radius, active, pairs, cpair, npairs, width, load, f)
+    # band always holds the Hessian at the last point whose forces were evaluated: the
+    # accepted trial of a line search is the next iteration's point
+    e, need = forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, load, f, band)
     for it in range(max_iter):
-        need = assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band)
         if need:
             return NEED_WIDER, it, float(need)
         _pin_free_particles(band, active, pinned)
@@ -151,7 +152,8 @@ def newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, l
         for ls in range(40):
             for a in range(m):
                 qtrial[a] = q[a] + alpha * dq[a]
-            et = forces_energy(qtrial, k, radius, active, pairs, cpair, npairs, width, load, ftrial)
+            et, need = forces_energy_stiffness(qtrial, k, radius, active, pairs, cpair, npairs, width, load, ftrial,
+                                               band)
             rt = max_abs(ftrial, pinned)
             roundoff = 1e-13 * (abs(e) + abs(et))
             if et <= e - 1e-4 * alpha * slope or (abs(et - e) <= roundoff and rt < res):

@@ -5,22 +5,23 @@ lattice with the load switched on at t = 0; with several equilibria, which one d
 path. So the default ``newton`` method:
 
 1. runs FIRE from the touching lattice until the residual is ``SWITCH_TOL * F_i`` (by then
-   the path has chosen its basin: on the 15,000 published values a hand-over at 1e-3 matches
-   them all, one at 1e-2 misses one);
+   the path has chosen its basin: a later hand-over saves little, an earlier one at 1e-2
+   puts 12 mirror pairs of the 2^23 patterns in a basin the second opinion cannot see);
 2. polishes with Newton to the requested tolerance; a polish that fails, moves further than
    ``MOVE_LIMIT``, or lands on a state whose Hessian is not positive definite is thrown away,
    and FIRE instead runs on to the full tolerance;
-3. asks for a second opinion: a static Newton from the uniformly pre-compressed lattice,
-   and, where the equilibrium has a soft mode (lowest Hessian eigenvalue under
-   ``PROBE_BELOW`` times the mean diagonal; about 1 pattern in 10), the gradient flow from
-   the touching lattice and a strongly and a weakly pre-compressed start too. If any of them
-   finds another stationary state, the paper's damped dynamics decides which state is
-   reported: ``md`` from the touching lattice, its last slow creep followed by implicit
-   steps (``md_decides``), never a Newton jump part way; ``multistable`` is set when two distinct stable states
-   were found, and the other one is reported beside it. Why every state: over all 2^23
-   patterns FIRE's inertia carried it into another basin than md's in 18 mirror-distinct
-   patterns, half of them without a soft mode; the static start sees md's state in 12 of
-   them (benchmarks/basin_audit.py, docs/solver.md).
+3. asks for a second opinion: a static Newton from the uniformly pre-compressed lattice and
+   the gradient flow from the touching lattice, and, where the equilibrium has a soft mode
+   (lowest Hessian eigenvalue under ``PROBE_BELOW`` times the mean diagonal; about 1 pattern
+   in 10), a strongly and a weakly pre-compressed start too. If any of them finds another
+   stationary state, the paper's damped dynamics decides which state is reported: ``md``
+   from the touching lattice, its last slow creep followed by implicit steps
+   (``md_decides``), never a Newton jump part way; ``multistable`` is set when two distinct
+   stable states were found, and the other one is reported beside it. Why both, for every
+   state: over all 2^23 patterns FIRE's inertia carried it into another basin than md's in
+   18 mirror-distinct patterns, half of them without a soft mode; the static start sees
+   md's state in 12 of them, the flow in 17, together in all 18 (benchmarks/basin_audit.py,
+   docs/solver.md).
 
 Every value is a deterministic function of the genome and the scene: no warm start from
 another pattern is ever used, so results do not depend on evaluation order.
@@ -154,7 +155,7 @@ def _max_diff(a, b):
     return m
 
 # Starts of the second opinion, in multiples of the nominal pre-compression: every state gets
-# the first (a static Newton), soft states the gradient flow and the other two as well.
+# the first (a static Newton) and the gradient flow, soft states the other two as well.
 PROBE_STRAINS = (1.0, 4.0, 0.3)
 
 
@@ -235,13 +236,13 @@ def md_decides(q, mass, k, radius, active, width, load, dt, md_tol, max_steps, p
 @kernel
 def _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_newton, forces, pairs, cpair, ref,
            soft):
-    """Newton from pre-compressed lattices and, for a soft state, from the gradient flow's
-    path; returns the first stationary state whose bottom forces differ from ``forces``:
-    (found, stable, its forces, iterations)."""
+    """Newton from a pre-compressed lattice and from the gradient flow's path, and for a soft
+    state from two more pre-compressions; returns the first stationary state whose bottom
+    forces differ from ``forces``: (found, stable, its forces, iterations)."""
     iters = 0
     fp = np.zeros(bottom.size)
     # start 0: the first strain; 1: the gradient flow; 2, 3: the other strains
-    n_starts = len(PROBE_STRAINS) + 1 if soft else 1
+    n_starts = len(PROBE_STRAINS) + 1 if soft else 2
     for start in range(n_starts):
         if start == 1:
             st_f, it_f, qp = _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref)

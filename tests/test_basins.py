@@ -70,3 +70,37 @@ def test_md_decides_lands_where_md_run_to_the_end_lands(scene, genome):
     # md's creep ends on the same state: positions to round-off over md's last steps
     assert np.abs(q - full.q[0]).max() < 1e-8
     assert steps < full.iterations[0] / 2
+
+
+def test_a_probe_stopped_near_the_reported_state_would_have_ended_there(scene):
+    # the second opinion's Newton stops once every coordinate is within SAME_STATE of the
+    # state it checks; run on to the end instead, it must land on that state whenever it was
+    # stopped (the multi-equilibrium patterns, where it lands elsewhere, must not stop)
+    from conftest import MULTI_EQUILIBRIUM
+    from granforce.dem.protocol import SAME_STATE, _polish, precompressed
+    from granforce.dem.status import AT_REFERENCE, CONVERGED
+
+    genomes = [g for _, _, g in MULTI_EQUILIBRIUM] + [c["genome"] for c in CASES]
+    genomes += ["".join(map(str, row)) for row in np.random.default_rng(5).integers(0, 2, (40, scene.n))]
+    solved = granforce.solve(scene, genomes)
+    stopped_somewhere = ran_elsewhere = 0
+    for row, genome in enumerate(genomes):
+        k = scene.stiffness(granforce.parse_genome(genome, scene.n)[None, :])[0].astype(float)
+        runs = []
+        for near in (SAME_STATE, 0.0):
+            q = precompressed(scene.q0, scene.radius, k, scene.load, scene.width, scene.n_bottom)
+            cap = 12 * scene.n + 16
+            status, iters, res, npairs = _polish(q, k, scene.radius, scene.active, np.zeros((cap, 2), np.int64),
+                                                 np.zeros(cap), -1, np.zeros(q.size), scene.width, scene.load,
+                                                 1e-12 * scene.load, 60, solved.q[row], near)
+            runs.append((status, iters, q))
+        (st_near, it_near, _), (st_full, it_full, q_full) = runs
+        assert st_full == CONVERGED
+        landed = np.abs(q_full - solved.q[row]).max() < 1e-7
+        if st_near == AT_REFERENCE:
+            assert landed, genome
+            assert it_near < it_full
+            stopped_somewhere += 1
+        if not landed:
+            ran_elsewhere += 1
+    assert stopped_somewhere > len(genomes) // 2 and ran_elsewhere

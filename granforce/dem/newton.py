@@ -14,7 +14,7 @@ from granforce.dem.contacts import list_still_valid
 from granforce.dem.forces import assemble_stiffness, forces_energy_stiffness, max_abs
 from granforce.dem.jit import kernel
 from granforce.dem.linalg import band_solve, factor, pin_dofs
-from granforce.dem.status import CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, NON_FINITE, STALLED
+from granforce.dem.status import AT_REFERENCE, CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, NON_FINITE, STALLED
 
 
 # lowest Hessian eigenvalue / mean diagonal under which a state counts as soft (docs/solver.md)
@@ -107,10 +107,20 @@ def _lowest_eigenvalue(work, pinned):
 
 
 @kernel
+def _within(q, q_near, near):
+    for a in range(q.size):
+        if abs(q[a] - q_near[a]) > near:
+            return False
+    return True
+
+
+@kernel
 def newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, load, tol_abs, max_iter, max_step,
-                 band, work, pinned, f, ftrial, qtrial, dq):
+                 band, work, pinned, f, ftrial, qtrial, dq, q_near, near):
     """Newton in place on q. Returns (status, iterations, residual); NEED_WIDER asks for a
-    wider band (its width in the residual slot)."""
+    wider band (its width in the residual slot). With ``near`` > 0, AT_REFERENCE as soon as
+    no coordinate is further than ``near`` from ``q_near`` (a probe heading for the state it
+    checks: that close to a stable minimum Newton can only converge to it)."""
     m = q.size
     # band always holds the Hessian at the last point whose forces were evaluated: the
     # accepted trial of a line search is the next iteration's point
@@ -124,6 +134,8 @@ def newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, l
             return NON_FINITE, it, res
         if res <= tol_abs:
             return CONVERGED, it, res
+        if near > 0.0 and _within(q, q_near, near):
+            return AT_REFERENCE, it, res
         pin_dofs(band, pinned)
         maxdiag = _max_diagonal(band)
         floor = 1e-14 * maxdiag

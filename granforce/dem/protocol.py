@@ -52,8 +52,12 @@ N_INFO = 9
 
 
 @kernel
-def _polish(q, k, radius, active, pairs, cpair, npairs_in, ref, width, load, tol_abs, max_iter):
-    """Newton with list rebuilds; returns (status, iterations, residual, npairs)."""
+def _polish(q, k, radius, active, pairs, cpair, npairs_in, ref, width, load, tol_abs, max_iter, q_near=None,
+            near=0.0):
+    """Newton with list rebuilds; returns (status, iterations, residual, npairs). ``q_near``
+    and ``near``: stop with AT_REFERENCE once within ``near`` of that state (newton_relax)."""
+    if q_near is None:
+        q_near = q
     m = q.size
     npairs = npairs_in
     if npairs < 0:
@@ -72,7 +76,7 @@ def _polish(q, k, radius, active, pairs, cpair, npairs_in, ref, width, load, tol
         qt = np.zeros(m)
         dq = np.zeros(m)
         status, it, res = newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, SKIN, width, load, tol_abs,
-                                       max_iter - total, 0.05, band, work, pinned, f, ft, qt, dq)
+                                       max_iter - total, 0.05, band, work, pinned, f, ft, qt, dq, q_near, near)
         total += it
         if status == NEED_WIDER:
             nb = int(res)
@@ -154,6 +158,10 @@ def _max_diff(a, b):
         m = max(m, abs(a[i] - b[i]))
     return m
 
+# A probe's Newton this close (units of D, every coordinate) to the state it checks, a stable
+# minimum, can only end there: it stops, saving its last iteration or two.
+SAME_STATE = 1e-8
+
 # Starts of the second opinion, in multiples of the nominal pre-compression: every state gets
 # the first (a static Newton) and the gradient flow, soft states the other two as well.
 PROBE_STRAINS = (1.0, 4.0, 0.3)
@@ -234,8 +242,8 @@ def md_decides(q, mass, k, radius, active, width, load, dt, md_tol, max_steps, p
 
 
 @kernel
-def _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_newton, forces, pairs, cpair, ref,
-           soft):
+def _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_newton, q_state, forces, pairs, cpair,
+           ref, soft):
     """Newton from a pre-compressed lattice and from the gradient flow's path, and for a soft
     state from two more pre-compressions; returns the first stationary state whose bottom
     forces differ from ``forces``: (found, stable, its forces, iterations)."""
@@ -255,10 +263,10 @@ def _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_ne
             qp = precompressed(q0, radius, k, load, width, bottom.size, strain)
             npairs_p = -1
         st_p, it_p, res_p, np_p = _polish(qp, k, radius, active, pairs, cpair, npairs_p, ref, width, load, tol_abs,
-                                          max_newton)
+                                          max_newton, q_state, SAME_STATE)
         iters += it_p
         if st_p != CONVERGED:
-            continue
+            continue  # AT_REFERENCE: the state already reported
         bottom_forces(qp, k, radius, active, bottom, fp)
         for b in range(fp.size):
             fp[b] /= load
@@ -360,7 +368,7 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
         ref_p = np.zeros(m)
         hand_tol = max(tol_abs, switch_tol * load)
         found, stable_p, fp, it_p = _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_newton,
-                                           forces_out, pairs_p, cpair_p, ref_p, piv < PROBE_BELOW)
+                                           q, forces_out, pairs_p, cpair_p, ref_p, piv < PROBE_BELOW)
         iters += it_p
         if found:
             info[I_DOUBT] = 1.0

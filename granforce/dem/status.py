@@ -8,6 +8,7 @@ SADDLE = 4
 STALLED = 5
 NEED_REBUILD = 9  # internal: the candidate list no longer covers the contacts
 NEED_WIDER = 10   # internal: a particle below the top row touches the wall; widen the band
+AT_REFERENCE = 11  # internal: a probe's Newton is on the state it is compared with
 
 REASONS = {
     CONVERGED: "converged",

@@ -104,3 +104,28 @@ def test_a_probe_stopped_near_the_reported_state_would_have_ended_there(scene):
         if not landed:
             ran_elsewhere += 1
     assert stopped_somewhere > len(genomes) // 2 and ran_elsewhere
+
+
+def test_md_decides_follows_a_creep_longer_than_mds_step_cap(scene):
+    # md from the touching lattice still creeps at the solver's 2,000,000-step cap, and Newton
+    # from that state does not get out (60 iterations, residual still 1e-6 F_i); md given
+    # 20,000,000 steps ends where md_decides ends, which is the default's reported state
+    genome = "11100010011010010011100"
+    capped = granforce.solve(scene, genome, granforce.SolverSettings(method="md", tol=1e-12))
+    assert not capped.converged[0]
+    full = granforce.solve(scene, genome, granforce.SolverSettings(method="md", tol=1e-12, max_steps=20_000_000))
+    assert full.converged[0]
+    from granforce.dem.forces import bottom_forces
+    from granforce.dem.protocol import _polish
+
+    k = scene.stiffness(granforce.parse_genome(genome, scene.n)[None, :])[0].astype(float)
+    q = capped.q[0].copy()
+    cap = 12 * scene.n + 16
+    status, _, _, _ = _polish(q, k, scene.radius, scene.active, np.zeros((cap, 2), np.int64), np.zeros(cap), -1,
+                              np.zeros(q.size), scene.width, scene.load, 1e-12 * scene.load, 60)
+    jumped = np.zeros(scene.n_bottom)
+    bottom_forces(q, k, scene.radius, scene.active, scene.bottom.astype(np.int64), jumped)
+    assert status != 0 or np.abs(jumped / scene.load - full.forces[0]).max() > 1e-3
+    r = granforce.solve(scene, genome)
+    assert r.doubt[0]
+    np.testing.assert_allclose(r.forces[0], full.forces[0], atol=1e-9)

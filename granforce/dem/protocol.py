@@ -204,8 +204,8 @@ def _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref)
 # md deciding: md's explicit steps until its residual is CREEP_FROM * F_i, then its creep
 # limit by implicit steps (first CREEP_FIRST_STEP, growing by CREEP_GROWTH) to md's own
 # tolerance. Checked against md run to the end on every pattern where md decides over all
-# 2^23 (6,301 mirror-distinct): same state everywhere; a hand-over at 3e-4 or a growth of
-# 1.5 already puts one pattern in another basin (docs/solver.md).
+# 2^23 (benchmarks/md_decides.py): the same state everywhere; a hand-over at 3e-4 or a growth
+# of 1.5 already puts one mirror pair in another basin (docs/solver.md).
 CREEP_FROM = 3e-5
 CREEP_FIRST_STEP = 0.2
 CREEP_GROWTH = 1.1

@@ -5,7 +5,7 @@ h growing geometrically, so the path is followed closely while the contacts form
 steps are Newton steps. Two uses (granforce.dem.protocol):
 
 * from the touching lattice with unit drag (``FIRST_STEP``, ``GROWTH``): the inertia-free
-  limit of the paper's damped dynamics, a second opinion for soft states;
+  limit of the paper's damped dynamics, a second opinion on every state;
 * from a late state of md with md's own drag (mass times ``DRAG``): md's creep. Once md's
   residual is small its motion is v = F / (DRAG m), which this follows in tens of steps where
   md's explicit steps take tens of thousands.

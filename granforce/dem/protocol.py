@@ -5,8 +5,8 @@ lattice with the load switched on at t = 0; with several equilibria, which one d
 path. So the default ``newton`` method:
 
 1. runs FIRE from the touching lattice until the residual is ``SWITCH_TOL * F_i`` (by then
-   the path has chosen its basin: a later hand-over saves little, an earlier one at 1e-2
-   puts 12 mirror pairs of the 2^23 patterns in a basin the second opinion cannot see);
+   the path has chosen its basin: an earlier hand-over at 3e-3 puts 3 mirror pairs of the
+   2^23 patterns in a basin the second opinion cannot see, one at 1e-2 puts 12 there);
 2. polishes with Newton to the requested tolerance; a polish that fails, moves further than
    ``MOVE_LIMIT``, or lands on a state whose Hessian is not positive definite is thrown away,
    and FIRE instead runs on to the full tolerance;

@@ -12,3 +12,7 @@ from __future__ import annotations
 from numba import njit
 
 kernel = njit(cache=True, error_model="numpy")
+
+# inlined into its caller at Numba's level, so that a constant argument (a loop bound) is a
+# compile-time constant there
+inlined_kernel = njit(cache=True, error_model="numpy", inline="always")

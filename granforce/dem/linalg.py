@@ -7,7 +7,25 @@ from __future__ import annotations
 
 import numpy as np
 
-from granforce.dem.jit import kernel
+from granforce.dem.jit import inlined_kernel, kernel
+
+# The band of a triangular lattice with rows of 5 and 4 (the paper's scene): a disk's farthest
+# listed neighbour is 5 disks on, 11 dofs. Passed as a constant to the inlined elimination,
+# that reach lets its loops unroll, and the factorisation takes about half the time; the
+# arithmetic, and so every bit of the result, is the same as for a reach known at run time.
+LATTICE_REACH = 11
+
+
+@inlined_kernel
+def _eliminate(U, j, reach):
+    """Scale row j by its pivot and subtract it from the ``reach`` rows below."""
+    inv = 1.0 / U[j, 0]
+    for t in range(1, reach + 1):
+        U[j, t] *= inv
+    for c in range(1, reach + 1):
+        u = U[j, c]
+        for t in range(0, reach - c + 1):
+            U[j + c, t] -= u * U[j, c + t]
 
 
 @kernel
@@ -20,59 +38,16 @@ def band_cholesky(U, shift, pivot_floor):
     if shift != 0.0:
         for a in range(m):
             U[a, 0] += shift
-    if w == LATTICE_REACH:
-        return _cholesky_lattice(U, pivot_floor)
     for j in range(m):
         d = U[j, 0]
         if not d > pivot_floor:
             return j
-        d = np.sqrt(d)
-        U[j, 0] = d
-        inv = 1.0 / d
+        U[j, 0] = np.sqrt(d)
         reach = min(w, m - 1 - j)
-        for t in range(1, reach + 1):
-            U[j, t] *= inv
-        for c in range(1, reach + 1):
-            u = U[j, c]
-            if u != 0.0:
-                row = j + c
-                for t in range(0, reach - c + 1):
-                    U[row, t] -= u * U[j, c + t]
-    return -1
-
-
-# The band of a triangular lattice with rows of 5 and 4 (the paper's scene): a disk's farthest
-# listed neighbour is 5 disks on, 11 dofs. With that reach fixed at compile time the update
-# loops unroll and the factorisation takes about half the time; the arithmetic, and so every
-# bit of the result, is the general loop's.
-LATTICE_REACH = 11
-
-
-@kernel
-def _cholesky_lattice(U, pivot_floor):
-    m = U.shape[0]
-    for j in range(m):
-        d = U[j, 0]
-        if not d > pivot_floor:
-            return j
-        d = np.sqrt(d)
-        U[j, 0] = d
-        inv = 1.0 / d
-        if j + LATTICE_REACH < m:
-            for t in range(1, LATTICE_REACH + 1):
-                U[j, t] *= inv
-            for c in range(1, LATTICE_REACH + 1):
-                u = U[j, c]
-                for t in range(0, LATTICE_REACH - c + 1):
-                    U[j + c, t] -= u * U[j, c + t]
+        if reach == LATTICE_REACH:
+            _eliminate(U, j, LATTICE_REACH)
         else:
-            reach = m - 1 - j
-            for t in range(1, reach + 1):
-                U[j, t] *= inv
-            for c in range(1, reach + 1):
-                u = U[j, c]
-                for t in range(0, reach - c + 1):
-                    U[j + c, t] -= u * U[j, c + t]
+            _eliminate(U, j, reach)
     return -1
 
 

@@ -19,7 +19,7 @@ LADDER = {
     "flow": (1e-12,),
 }
 REFERENCE_TOL = 1e-12  # md stalls near 6e-13 F_i (its round-off floor)
-CHUNK = 10
+CHUNK = 256  # genomes per timed solve: the lanes (granforce.dem.lane_fire) need a full batch
 
 
 @dataclass

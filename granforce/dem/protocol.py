@@ -29,7 +29,6 @@ another pattern is ever used, so results do not depend on evaluation order.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
 
 from granforce.dem.contacts import SKIN, band_width, build_pairs
 from granforce.dem.forces import bottom_forces, forces_energy, pair_constants
@@ -37,6 +36,7 @@ from granforce.dem.md import DRAG, md_relax
 from granforce.dem.fire import fire_relax, fire_state
 from granforce.dem.flow import FIRST_STEP, GROWTH, gradient_flow
 from granforce.dem.jit import kernel
+from granforce.dem.lane_fire import LANE_FALLBACK
 from granforce.dem.newton import SOFT_MODE, newton_relax, stiffness_check
 from granforce.dem.status import CAPACITY, CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, SADDLE
 
@@ -243,7 +243,7 @@ def md_decides(q, mass, k, radius, active, width, load, dt, md_tol, max_steps, p
 
 @kernel
 def _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_newton, q_state, forces, pairs, cpair,
-           ref, soft):
+           ref, soft, flow_q, flow_status, flow_steps):
     """Newton from a pre-compressed lattice and from the gradient flow's path, and for a soft
     state from two more pre-compressions; returns the first stationary state whose bottom
     forces differ from ``forces``: (found, stable, its forces, iterations)."""
@@ -253,7 +253,10 @@ def _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_ne
     n_starts = len(PROBE_STRAINS) + 1 if soft else 2
     for start in range(n_starts):
         if start == 1:
-            st_f, it_f, qp = _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref)
+            if flow_status == LANE_FALLBACK:
+                st_f, it_f, qp = _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref)
+            else:
+                st_f, it_f, qp = flow_status, flow_steps, flow_q.copy()  # the lane's, bit for bit
             iters += it_f
             if st_f != CONVERGED:
                 continue
@@ -279,8 +282,11 @@ def _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_ne
 
 @kernel
 def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max_steps, max_newton, probe, dt0,
-              switch_tol, move_limit,
-              q_out, forces_out, alt_out, info):
+              switch_tol, move_limit, fire_q, fire_v, fire_ref, fire_st, fire_status, fire_steps, fire_res, flow_q,
+              flow_status, flow_steps, q_out, forces_out, alt_out, info):
+    """One genome. ``fire_*``: the first FIRE run from the touching lattice, and ``flow_*``: the
+    second opinion's gradient flow, each already done in a lane (granforce.dem.lane_fire,
+    granforce.dem.lane_flow) unless its status is LANE_FALLBACK."""
     m = q0.size
     n = radius.size
     floor = roundoff_floor(load, k, radius, bottom.size, width, q0[q0.size - 1])
@@ -323,10 +329,21 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
             iters += it_n
     else:
         first_tol = tol_abs if method == 1 else max(tol_abs, switch_tol * load)
-        v = np.zeros(m)
-        st = fire_state(dt0, load)
-        status, steps, res, npairs = fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, -1, ref, SKIN,
-                                                width, load, first_tol, max_steps, f)
+        if fire_status == LANE_FALLBACK:
+            v = np.zeros(m)
+            st = fire_state(dt0, load)
+            status, steps, res, npairs = fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, -1, ref, SKIN,
+                                                    width, load, first_tol, max_steps, f)
+        else:
+            # the lane ran fire_relax bit for bit; its list is the one built at the touching
+            # lattice, last built at fire_ref
+            v = fire_v.copy()
+            st = fire_st.copy()
+            npairs = _fresh_pairs(q0, radius, active, pairs, ref, k, cpair)
+            for a in range(m):
+                q[a] = fire_q[a]
+                ref[a] = fire_ref[a]
+            status, steps, res = fire_status, fire_steps, fire_res
         iters = steps
         if method == 0 and status == CONVERGED and res > tol_abs:
             q_fire = q.copy()
@@ -368,7 +385,8 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
         ref_p = np.zeros(m)
         hand_tol = max(tol_abs, switch_tol * load)
         found, stable_p, fp, it_p = _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_newton,
-                                           q, forces_out, pairs_p, cpair_p, ref_p, piv < PROBE_BELOW)
+                                           q, forces_out, pairs_p, cpair_p, ref_p, piv < PROBE_BELOW, flow_q,
+                                           flow_status, flow_steps)
         iters += it_p
         if found:
             info[I_DOUBT] = 1.0
@@ -415,13 +433,3 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
     info[I_STABLE] = 1.0 if stable else 0.0
     info[I_PIVOT] = piv
     info[I_NPAIRS] = npairs
-
-
-# nogil: a batch can run in a worker thread (Dask) without blocking its event loop
-@njit(cache=True, parallel=True, nogil=True, error_model="numpy")
-def solve_batch(method, q0, mass, kmat, radius, active, width, load, bottom, tol, max_steps, max_newton, probe, dt0,
-                switch_tol, move_limit,
-                q_out, forces_out, alt_out, info_out):
-    for g in prange(kmat.shape[0]):
-        solve_one(method, q0, mass, kmat[g], radius, active, width, load, bottom, tol, max_steps, max_newton, probe,
-                  dt0, switch_tol, move_limit, q_out[g], forces_out[g], alt_out[g], info_out[g])

@@ -3,11 +3,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
+from granforce.dem.batch import solve_batch
 from granforce.dem.md import md_timestep
 from granforce.dem.protocol import (
-    MOVE_LIMIT, SWITCH_TOL, I_BYMD, I_DOUBT, I_ITERS, I_MULTI, I_RESID, I_STABLE, I_STATUS, METHODS, N_INFO, solve_batch,
+    MOVE_LIMIT, SWITCH_TOL, I_BYMD, I_DOUBT, I_ITERS, I_MULTI, I_RESID, I_STABLE, I_STATUS, METHODS, N_INFO,
 )
 from granforce.dem.scene import Scene
 from granforce.dem.status import CONVERGED, REASONS
@@ -24,6 +26,7 @@ class SolverSettings:
     switch_tol: float = SWITCH_TOL   # FIRE -> Newton hand-over residual / F_i (default method)
     move_limit: float = MOVE_LIMIT   # largest Newton polish move (units of D) still trusted
     threads: int | None = None
+    lanes: bool = True          # relax from the touching lattice in SIMD lanes (same bits, faster)
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -78,8 +81,6 @@ def solve(scene: Scene, genomes, settings: SolverSettings | None = None) -> Solv
     settings = settings or SolverSettings()
     g = as_genome_matrix(genomes, scene.n)
     if settings.threads:
-        import numba
-
         numba.set_num_threads(min(settings.threads, numba.config.NUMBA_NUM_THREADS))
     kmat = np.ascontiguousarray(scene.stiffness(g), dtype=np.float64)
     rows = g.shape[0]
@@ -91,7 +92,8 @@ def solve(scene: Scene, genomes, settings: SolverSettings | None = None) -> Solv
         solve_batch(
             METHODS[settings.method], scene.q0, scene.mass, kmat, scene.radius, scene.active, scene.width,
             scene.load, scene.bottom.astype(np.int64), settings.tol, settings.max_steps, settings.max_newton,
-            settings.probe, md_timestep(scene.k_ratio), settings.switch_tol, settings.move_limit, q, forces, alt, info,
+            settings.probe, md_timestep(scene.k_ratio), settings.switch_tol, settings.move_limit, settings.lanes,
+            numba.get_num_threads(), q, forces, alt, info,
         )
     n = scene.n
     y = q[:, 1:2 * n:2]

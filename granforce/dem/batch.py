@@ -1,0 +1,123 @@
+"""A batch of genomes: the relaxations from the touching lattice in SIMD lanes, then
+``solve_one`` for each genome, in parallel over chunks of the batch.
+
+The lanes (granforce.dem.lane_fire, granforce.dem.lane_flow) run the first FIRE run and the
+second opinion's gradient flow of every genome of a chunk; solve_one takes their results as
+its own, and does the rest, and everything the lanes handed back, one genome at a time. The
+results are the same bits with lanes on or off, and in any batch.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from granforce.dem.flow import FIRST_STEP, GROWTH
+from granforce.dem.jit import kernel
+from granforce.dem.lane_fire import GENOMES_PER_LANE, LANE_FALLBACK, MIN_LANES, fire_lanes
+from granforce.dem.lane_flow import flow_lanes
+from granforce.dem.protocol import roundoff_floor, solve_one
+
+# Genomes per chunk at most: enough that lanes rarely wait at the end of one. A smaller batch
+# is split so that every thread gets a chunk (an AFPO generation is a hundred or two).
+LANE_CHUNK = 256
+
+
+# nogil: a batch can run in a worker thread (Dask) without blocking its event loop
+@njit(cache=True, parallel=True, nogil=True, error_model="numpy")
+def solve_batch(method, q0, mass, kmat, radius, active, width, load, bottom, tol, max_steps, max_newton, probe, dt0,
+                switch_tol, move_limit, lanes, threads,
+                q_out, forces_out, alt_out, info_out):
+    """solve_one for every row of kmat; ``lanes``: relax from the touching lattice in SIMD
+    lanes first; ``threads``: numba's thread count (numba.get_num_threads() here would keep
+    this function out of the cache)."""
+    rows = kmat.shape[0]
+    m = q0.size
+    fire_q = np.zeros((rows, m))
+    fire_v = np.zeros((rows, m))
+    fire_ref = np.zeros((rows, m))
+    fire_st = np.zeros((rows, 7))
+    fire_status = np.full(rows, LANE_FALLBACK, dtype=np.int64)
+    fire_steps = np.zeros(rows, dtype=np.int64)
+    fire_res = np.zeros(rows)
+    flow_q = np.zeros((rows, m))
+    flow_status = np.full(rows, LANE_FALLBACK, dtype=np.int64)
+    flow_steps = np.zeros(rows, dtype=np.int64)
+    chunk = max(1, min(LANE_CHUNK, (rows + threads - 1) // threads))
+    n_chunks = (rows + chunk - 1) // chunk
+    for c in prange(n_chunks):
+        lo = c * chunk
+        hi = min(rows, lo + chunk)
+        # a chunk too small for lanes skips them altogether (lanes would hand every genome back)
+        use_lanes = lanes and hi - lo >= MIN_LANES * GENOMES_PER_LANE
+        if use_lanes and (method == 0 or method == 1):
+            # the default's hand-over, or FIRE to the full tolerance
+            tols = _tolerances(kmat, lo, hi, q0, radius, width, load, bottom.size, tol,
+                               switch_tol if method == 0 else 0.0)
+            for rows_g, tol_g in _groups(tols, lo):
+                kq = _rows_of(kmat, rows_g)
+                size = rows_g.size
+                out_q, out_v, out_ref = np.zeros((size, m)), np.zeros((size, m)), np.zeros((size, m))
+                out_st = np.zeros((rows_g.size, 7))
+                out_status = np.zeros(rows_g.size, dtype=np.int64)
+                out_steps = np.zeros(rows_g.size, dtype=np.int64)
+                out_res = np.zeros(rows_g.size)
+                fire_lanes(q0, mass, kq, radius, active, width, load, dt0, tol_g, max_steps, out_q, out_v, out_ref,
+                           out_st, out_status, out_steps, out_res)
+                for r in range(rows_g.size):
+                    g = rows_g[r]
+                    fire_q[g], fire_v[g], fire_ref[g], fire_st[g] = out_q[r], out_v[r], out_ref[r], out_st[r]
+                    fire_status[g], fire_steps[g], fire_res[g] = out_status[r], out_steps[r], out_res[r]
+        if use_lanes and method == 0 and probe:
+            tols = _tolerances(kmat, lo, hi, q0, radius, width, load, bottom.size, tol, switch_tol)
+            for rows_g, tol_g in _groups(tols, lo):
+                kq = _rows_of(kmat, rows_g)
+                out_q = np.zeros((rows_g.size, m))
+                out_status = np.zeros(rows_g.size, dtype=np.int64)
+                out_steps = np.zeros(rows_g.size, dtype=np.int64)
+                flow_lanes(q0, kq, radius, active, width, load, tol_g, FIRST_STEP, GROWTH, out_q, out_status,
+                           out_steps)
+                for r in range(rows_g.size):
+                    g = rows_g[r]
+                    flow_q[g], flow_status[g], flow_steps[g] = out_q[r], out_status[r], out_steps[r]
+        for g in range(lo, hi):
+            solve_one(method, q0, mass, kmat[g], radius, active, width, load, bottom, tol, max_steps, max_newton,
+                      probe, dt0, switch_tol, move_limit, fire_q[g], fire_v[g], fire_ref[g], fire_st[g], fire_status[g],
+                      fire_steps[g], fire_res[g], flow_q[g], flow_status[g], flow_steps[g], q_out[g],
+                      forces_out[g], alt_out[g], info_out[g])
+
+
+@kernel
+def _tolerances(kmat, lo, hi, q0, radius, width, load, n_bottom, tol, hand_over):
+    """solve_one's tolerance for the first relaxation of rows lo..hi (it depends on the genome
+    through the round-off floor): the full one, or the hand-over where ``hand_over`` > 0."""
+    m = q0.size
+    tols = np.empty(hi - lo)
+    for g in range(lo, hi):
+        tol_abs = max(tol * load, roundoff_floor(load, kmat[g], radius, n_bottom, width, q0[m - 1]))
+        tols[g - lo] = max(tol_abs, hand_over * load)
+    return tols
+
+
+@kernel
+def _groups(tols, lo):
+    """The rows (offset by lo) that share a tolerance, group by group, each with its tolerance."""
+    groups = []
+    taken = np.zeros(tols.size, dtype=np.bool_)
+    for start in range(tols.size):
+        if taken[start]:
+            continue
+        members = []
+        for r in range(start, tols.size):
+            if not taken[r] and tols[r] == tols[start]:
+                taken[r] = True
+                members.append(lo + r)
+        groups.append((np.array(members, dtype=np.int64), tols[start]))
+    return groups
+
+
+@kernel
+def _rows_of(kmat, rows):
+    out = np.empty((rows.size, kmat.shape[1]))
+    for r in range(rows.size):
+        out[r] = kmat[rows[r]]
+    return out

@@ -17,7 +17,7 @@ from granforce.dem.fire import (
 )
 from granforce.dem.forces import forces_energy, pair_constants
 from granforce.dem.jit import kernel
-from granforce.dem.lanes import WALL_REACH, forces_lanes, wall_candidates
+from granforce.dem.lanes import WALL_REACH, forces_lanes, shared_lists
 from granforce.dem.status import CONVERGED
 
 LANE_FALLBACK = -1   # status: this genome is for the one-genome solver
@@ -37,6 +37,20 @@ def _same_pairs(pairs, npairs, other, count):
         if pairs[c, 0] != other[c, 0] or pairs[c, 1] != other[c, 1]:
             return False
     return True
+
+
+@kernel
+def _record(g, lane, q, v, ref, st, steps, res, q_out, v_out, ref_out, st_out, status_out, steps_out, res_out):
+    """Genome g, done in the lane: its state is fire_relax's."""
+    for a in range(q.shape[0]):
+        q_out[g, a] = q[a, lane]
+        v_out[g, a] = v[a, lane]
+        ref_out[g, a] = ref[a, lane]
+    for s in range(st.shape[0]):
+        st_out[g, s] = st[s, lane]
+    status_out[g] = CONVERGED
+    steps_out[g] = steps
+    res_out[g] = res
 
 
 @kernel
@@ -75,12 +89,8 @@ def fire_lanes(q0, mass, kmat, radius, active, width, load, dt0, tol_abs, max_st
     m = q0.size
     n = radius.size
     W = min(FIRE_LANES, n_gen // GENOMES_PER_LANE)
-    cap = 12 * n + 16
-    pairs = np.zeros((cap, 2), dtype=np.int64)
-    ref0 = np.zeros(m)
-    npairs = build_pairs(q0, radius, active, SKIN, pairs, ref0)
-    walls = np.zeros((4 * n, 2), dtype=np.int64)
-    nwalls = wall_candidates(q0, radius, active, width, walls)
+    pairs, npairs, walls, nwalls = shared_lists(q0, radius, active, width)
+    cap = pairs.shape[0]
     limit2 = move_limit2(radius, SKIN)
     wall_limit2 = (0.5 * WALL_REACH) ** 2
     pairs_new = np.zeros((cap, 2), dtype=np.int64)
@@ -125,29 +135,22 @@ def fire_lanes(q0, mass, kmat, radius, active, width, load, dt0, tol_abs, max_st
             q[a, lane] = q0[a]
     w = m - 1
     following = 0
-    busy = 0
-    for lane in range(W):
-        while following < n_gen and genome[lane] < 0:
-            g = following
-            following += 1
-            res0 = _load_lane(lane, g, q0, kmat, radius, active, pairs, npairs, width, load, dt0, q, ref, v, k, cpair,
-                              st, f, cpair_one, f_one)
-            if res0 < tol_abs:
-                for a in range(m):
-                    q_out[g, a] = q0[a]
-                    v_out[g, a] = 0.0
-                    ref_out[g, a] = q0[a]
-                for s in range(7):
-                    st_out[g, s] = st[s, lane]
-                status_out[g] = CONVERGED
-                steps_out[g] = 0
-                res_out[g] = res0
-            else:
-                genome[lane] = g
-                steps[lane] = 0
-                p[lane] = 0.0
-                busy += 1
-    while busy > 0:
+    while True:
+        for lane in range(W):
+            while genome[lane] < 0 and following < n_gen:
+                g = following
+                following += 1
+                res0 = _load_lane(lane, g, q0, kmat, radius, active, pairs, npairs, width, load, dt0, q, ref, v, k,
+                                  cpair, st, f, cpair_one, f_one)
+                if res0 < tol_abs:
+                    _record(g, lane, q, v, ref, st, 0, res0, q_out, v_out, ref_out, st_out, status_out, steps_out,
+                            res_out)
+                else:
+                    genome[lane] = g
+                    steps[lane] = 0
+                    p[lane] = 0.0
+        if np.all(genome < 0):
+            return
         for lane in range(W):
             if genome[lane] < 0:
                 dt[lane] = 0.0
@@ -252,40 +255,12 @@ def fire_lanes(q0, mass, kmat, radius, active, width, load, dt0, tol_abs, max_st
                         pw += f[a, lane] * v[a, lane]
                     p[lane] = pw
             if res < tol_abs and not failed:
-                for a in range(m):
-                    q_out[g, a] = q[a, lane]
-                    v_out[g, a] = v[a, lane]
-                    ref_out[g, a] = ref[a, lane]
-                for s in range(7):
-                    st_out[g, s] = st[s, lane]
-                status_out[g] = CONVERGED
-                steps_out[g] = steps[lane]
-                res_out[g] = res
+                _record(g, lane, q, v, ref, st, steps[lane], res, q_out, v_out, ref_out, st_out, status_out, steps_out,
+                        res_out)
             elif not failed:
                 continue
-            busy -= 1
             genome[lane] = -1
             for a in range(m):
                 q[a, lane] = q0[a]
                 v[a, lane] = 0.0
                 f[a, lane] = 0.0
-            while following < n_gen and genome[lane] < 0:
-                g = following
-                following += 1
-                res0 = _load_lane(lane, g, q0, kmat, radius, active, pairs, npairs, width, load, dt0, q, ref, v, k,
-                                  cpair, st, f, cpair_one, f_one)
-                if res0 < tol_abs:
-                    for a in range(m):
-                        q_out[g, a] = q0[a]
-                        v_out[g, a] = 0.0
-                        ref_out[g, a] = q0[a]
-                    for s in range(7):
-                        st_out[g, s] = st[s, lane]
-                    status_out[g] = CONVERGED
-                    steps_out[g] = 0
-                    res_out[g] = res0
-                else:
-                    genome[lane] = g
-                    steps[lane] = 0
-                    p[lane] = 0.0
-                    busy += 1

@@ -14,7 +14,7 @@ from granforce.dem.flow import MAX_FLOW_STEPS
 from granforce.dem.forces import pair_constants
 from granforce.dem.jit import kernel
 from granforce.dem.lane_fire import GENOMES_PER_LANE, LANE_FALLBACK, MIN_LANES, _same_pairs
-from granforce.dem.lanes import WALL_REACH, cholesky_lanes, forces_stiffness_lanes, solve_lanes, wall_candidates
+from granforce.dem.lanes import WALL_REACH, cholesky_lanes, forces_stiffness_lanes, shared_lists, solve_lanes
 from granforce.dem.status import CONVERGED
 
 FLOW_LANES = 16   # the band of 16 lanes still fits the first-level cache
@@ -27,17 +27,13 @@ def flow_lanes(q0, kmat, radius, active, width, load, tol_abs, first_step, growt
     m = q0.size
     n = radius.size
     W = min(FLOW_LANES, n_gen // GENOMES_PER_LANE)
-    cap = 12 * n + 16
-    pairs = np.zeros((cap, 2), dtype=np.int64)
-    ref0 = np.zeros(m)
-    npairs = build_pairs(q0, radius, active, SKIN, pairs, ref0)
+    pairs, npairs, walls, nwalls = shared_lists(q0, radius, active, width)
+    cap = pairs.shape[0]
     for g in range(n_gen):
         status_out[g] = LANE_FALLBACK
     if npairs < 0 or W < MIN_LANES:
         return
     nb = band_width(pairs, npairs, q0, radius, active)
-    walls = np.zeros((4 * n, 2), dtype=np.int64)
-    nwalls = wall_candidates(q0, radius, active, width, walls)
     limit2 = move_limit2(radius, SKIN)
     wall_limit2 = (0.5 * WALL_REACH) ** 2
     pairs_new = np.zeros((cap, 2), dtype=np.int64)

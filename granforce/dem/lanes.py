@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from granforce.dem.contacts import SKIN, build_pairs
 from granforce.dem.jit import kernel
 
 LANES = 8
@@ -62,6 +63,18 @@ def wall_candidates(q, radius, active, width, walls):
                 walls[count, 1] = kind
                 count += 1
     return count
+
+
+@kernel
+def shared_lists(q0, radius, active, width):
+    """The lists every lane starts from, built at the touching lattice: (pairs, npairs, walls,
+    nwalls); npairs is -1 where the capacity does not suffice."""
+    n = radius.size
+    pairs = np.zeros((12 * n + 16, 2), dtype=np.int64)
+    npairs = build_pairs(q0, radius, active, SKIN, pairs, np.zeros(q0.size))
+    walls = np.zeros((4 * n, 2), dtype=np.int64)
+    nwalls = wall_candidates(q0, radius, active, width, walls)
+    return pairs, npairs, walls, nwalls
 
 
 @kernel

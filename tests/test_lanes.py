@@ -16,7 +16,7 @@ from granforce.dem.contacts import SKIN, band_width, build_pairs
 from granforce.dem.fire import fire_relax, fire_state
 from granforce.dem.flow import FIRST_STEP, GROWTH
 from granforce.dem.forces import forces_energy, forces_energy_stiffness, pair_constants
-from granforce.dem.lane_fire import FIRE_LANES, GENOMES_PER_LANE, LANE_FALLBACK, MIN_LANES, fire_lanes
+from granforce.dem.lane_fire import FIRE_LANES, LANE_FALLBACK, MIN_BATCH, fire_lanes
 from granforce.dem.lane_flow import FLOW_LANES, flow_lanes
 from granforce.dem.lanes import (
     cholesky_lanes, forces_lanes, forces_stiffness_lanes, pair_constants_lanes, solve_lanes, wall_candidates,
@@ -95,7 +95,7 @@ def test_force_and_factor_kernels_match_the_one_genome_kernels(scene):
 @pytest.mark.parametrize("tol", [1e-3, 1e-12])
 def test_fire_lanes_run_fire_relax_bit_for_bit(scene, tol):
     rng = np.random.default_rng(11)
-    genomes = HARD + ["".join(map(str, r)) for r in rng.integers(0, 2, (GENOMES_PER_LANE * FIRE_LANES + 5, scene.n))]
+    genomes = HARD + ["".join(map(str, r)) for r in rng.integers(0, 2, (2 * FIRE_LANES + 5, scene.n))]
     k = _stiffness(scene, genomes)
     rows, m = len(genomes), scene.n_dof
     out = [np.zeros((rows, m)), np.zeros((rows, m)), np.zeros((rows, m)), np.zeros((rows, 7)),
@@ -119,7 +119,7 @@ def test_fire_lanes_run_fire_relax_bit_for_bit(scene, tol):
 
 def test_flow_lanes_run_the_flow_start_bit_for_bit(scene):
     rng = np.random.default_rng(12)
-    genomes = HARD + ["".join(map(str, r)) for r in rng.integers(0, 2, (GENOMES_PER_LANE * FLOW_LANES + 3, scene.n))]
+    genomes = HARD + ["".join(map(str, r)) for r in rng.integers(0, 2, (2 * FLOW_LANES + 31, scene.n))]
     k = _stiffness(scene, genomes)
     rows, m = len(genomes), scene.n_dof
     q_l, status_l, steps_l = np.zeros((rows, m)), np.zeros(rows, np.int64), np.zeros(rows, np.int64)
@@ -149,7 +149,7 @@ def test_solve_in_lanes_gives_the_one_genome_results(scene, method):
 
 
 def test_a_batch_too_small_for_lanes_is_handed_back_whole(scene):
-    rows = GENOMES_PER_LANE * MIN_LANES - 1
+    rows = MIN_BATCH - 1
     k = _stiffness(scene, ["".join(map(str, r)) for r in np.random.default_rng(14).integers(0, 2, (rows, scene.n))])
     m = scene.n_dof
     out = [np.zeros((rows, m)), np.zeros((rows, m)), np.zeros((rows, m)), np.zeros((rows, 7)),

@@ -13,7 +13,7 @@ from numba import njit, prange
 
 from granforce.dem.flow import FIRST_STEP, GROWTH
 from granforce.dem.jit import kernel
-from granforce.dem.lane_fire import GENOMES_PER_LANE, LANE_FALLBACK, MIN_LANES, fire_lanes
+from granforce.dem.lane_fire import LANE_FALLBACK, MIN_BATCH, fire_lanes
 from granforce.dem.lane_flow import flow_lanes
 from granforce.dem.protocol import roundoff_floor, solve_one
 
@@ -48,7 +48,7 @@ def solve_batch(method, q0, mass, kmat, radius, active, width, load, bottom, tol
         lo = c * chunk
         hi = min(rows, lo + chunk)
         # a chunk too small for lanes skips them altogether (lanes would hand every genome back)
-        use_lanes = lanes and hi - lo >= MIN_LANES * GENOMES_PER_LANE
+        use_lanes = lanes and hi - lo >= MIN_BATCH
         if use_lanes and (method == 0 or method == 1):
             # the default's hand-over, or FIRE to the full tolerance
             tols = _tolerances(kmat, lo, hi, q0, radius, width, load, bottom.size, tol,

@@ -22,11 +22,11 @@ from granforce.dem.status import CONVERGED
 
 LANE_FALLBACK = -1   # status: this genome is for the one-genome solver
 FIRE_LANES = 32      # the force kernel reaches its vector speed from about 32 lanes
-# A lane that runs out of genomes idles until the others are done, so a batch gets a lane per
-# GENOMES_PER_LANE genomes at most; fewer than MIN_LANES lanes are not worth it (a lane
-# computes every candidate pair, open or not, where the one-genome kernel skips the open ones).
-GENOMES_PER_LANE = 4
-MIN_LANES = 16
+# Fewer genomes than this are handed back: lanes that run out of genomes idle until the others
+# are done, and a lane computes every candidate pair, open or not, where the one-genome kernel
+# skips the open ones. (The lane counts stay compile-time constants: the loops over the lanes
+# in this module vectorise markedly better with a fixed trip count.)
+MIN_BATCH = 64
 
 
 @kernel
@@ -88,7 +88,7 @@ def fire_lanes(q0, mass, kmat, radius, active, width, load, dt0, tol_abs, max_st
     n_gen = kmat.shape[0]
     m = q0.size
     n = radius.size
-    W = min(FIRE_LANES, n_gen // GENOMES_PER_LANE)
+    W = FIRE_LANES
     pairs, npairs, walls, nwalls = shared_lists(q0, radius, active, width)
     cap = pairs.shape[0]
     limit2 = move_limit2(radius, SKIN)
@@ -97,7 +97,7 @@ def fire_lanes(q0, mass, kmat, radius, active, width, load, dt0, tol_abs, max_st
     ref_new = np.zeros(m)
     for g in range(n_gen):
         status_out[g] = LANE_FALLBACK
-    if npairs < 0 or W < MIN_LANES:
+    if npairs < 0 or n_gen < MIN_BATCH:
         return
     inv_mass = np.empty(m)
     for a in range(m):

@@ -13,7 +13,7 @@ from granforce.dem.contacts import SKIN, band_width, build_pairs, move_limit2
 from granforce.dem.flow import MAX_FLOW_STEPS
 from granforce.dem.forces import pair_constants
 from granforce.dem.jit import kernel
-from granforce.dem.lane_fire import GENOMES_PER_LANE, LANE_FALLBACK, MIN_LANES, _same_pairs
+from granforce.dem.lane_fire import LANE_FALLBACK, MIN_BATCH, _same_pairs
 from granforce.dem.lanes import WALL_REACH, cholesky_lanes, forces_stiffness_lanes, shared_lists, solve_lanes
 from granforce.dem.status import CONVERGED
 
@@ -26,12 +26,12 @@ def flow_lanes(q0, kmat, radius, active, width, load, tol_abs, first_step, growt
     n_gen = kmat.shape[0]
     m = q0.size
     n = radius.size
-    W = min(FLOW_LANES, n_gen // GENOMES_PER_LANE)
+    W = FLOW_LANES
     pairs, npairs, walls, nwalls = shared_lists(q0, radius, active, width)
     cap = pairs.shape[0]
     for g in range(n_gen):
         status_out[g] = LANE_FALLBACK
-    if npairs < 0 or W < MIN_LANES:
+    if npairs < 0 or n_gen < MIN_BATCH:
         return
     nb = band_width(pairs, npairs, q0, radius, active)
     limit2 = move_limit2(radius, SKIN)

@@ -50,35 +50,33 @@ def solve_batch(method, q0, mass, kmat, radius, active, width, load, bottom, tol
         # a chunk too small for lanes skips them altogether (lanes would hand every genome back)
         use_lanes = lanes and hi - lo >= MIN_BATCH
         if use_lanes and (method == 0 or method == 1):
-            # the default's hand-over, or FIRE to the full tolerance
+            # the default's hand-over, whose tolerance the second opinion's flow shares, or FIRE
+            # to the full tolerance
             tols = _tolerances(kmat, lo, hi, q0, radius, width, load, bottom.size, tol,
                                switch_tol if method == 0 else 0.0)
             for rows_g, tol_g in _groups(tols, lo):
                 kq = _rows_of(kmat, rows_g)
                 size = rows_g.size
                 out_q, out_v, out_ref = np.zeros((size, m)), np.zeros((size, m)), np.zeros((size, m))
-                out_st = np.zeros((rows_g.size, 7))
-                out_status = np.zeros(rows_g.size, dtype=np.int64)
-                out_steps = np.zeros(rows_g.size, dtype=np.int64)
-                out_res = np.zeros(rows_g.size)
+                out_st = np.zeros((size, 7))
+                out_status = np.zeros(size, dtype=np.int64)
+                out_steps = np.zeros(size, dtype=np.int64)
+                out_res = np.zeros(size)
                 fire_lanes(q0, mass, kq, radius, active, width, load, dt0, tol_g, max_steps, out_q, out_v, out_ref,
                            out_st, out_status, out_steps, out_res)
-                for r in range(rows_g.size):
+                for r in range(size):
                     g = rows_g[r]
                     fire_q[g], fire_v[g], fire_ref[g], fire_st[g] = out_q[r], out_v[r], out_ref[r], out_st[r]
                     fire_status[g], fire_steps[g], fire_res[g] = out_status[r], out_steps[r], out_res[r]
-        if use_lanes and method == 0 and probe:
-            tols = _tolerances(kmat, lo, hi, q0, radius, width, load, bottom.size, tol, switch_tol)
-            for rows_g, tol_g in _groups(tols, lo):
-                kq = _rows_of(kmat, rows_g)
-                out_q = np.zeros((rows_g.size, m))
-                out_status = np.zeros(rows_g.size, dtype=np.int64)
-                out_steps = np.zeros(rows_g.size, dtype=np.int64)
-                flow_lanes(q0, kq, radius, active, width, load, tol_g, FIRST_STEP, GROWTH, out_q, out_status,
-                           out_steps)
-                for r in range(rows_g.size):
-                    g = rows_g[r]
-                    flow_q[g], flow_status[g], flow_steps[g] = out_q[r], out_status[r], out_steps[r]
+                if method == 0 and probe:
+                    end_q = np.zeros((size, m))
+                    end_status = np.zeros(size, dtype=np.int64)
+                    end_steps = np.zeros(size, dtype=np.int64)
+                    flow_lanes(q0, kq, radius, active, width, load, tol_g, FIRST_STEP, GROWTH, end_q, end_status,
+                               end_steps)
+                    for r in range(size):
+                        g = rows_g[r]
+                        flow_q[g], flow_status[g], flow_steps[g] = end_q[r], end_status[r], end_steps[r]
         for g in range(lo, hi):
             solve_one(method, q0, mass, kmat[g], radius, active, width, load, bottom, tol, max_steps, max_newton,
                       probe, dt0, switch_tol, move_limit, fire_q[g], fire_v[g], fire_ref[g], fire_st[g], fire_status[g],

@@ -3,9 +3,11 @@
 Each lane runs ``fire_relax`` for one genome, step for step and bit for bit (the same
 arithmetic in the same order, on the list the one-genome solver starts with). When a lane's
 genome is done the lane takes the next one, so lanes do not wait for the slowest genome of a
-group. A genome whose relaxation leaves the common path (its list would need a rebuild, it
-hits a step cap, it blows up) is handed back as LANE_FALLBACK, and the one-genome solver then
-does all of it again: a result never depends on which lane or batch a genome ran in.
+group. Where fire_relax would rebuild its candidate list, the lane rebuilds it too and goes
+on if the list is the shared one. A genome whose relaxation leaves the common path (its list
+would change, a disk or the top wall moves out of the wall candidates' reach, a step cap, a
+blow-up) is handed back as LANE_FALLBACK, and the one-genome solver then does all of it
+again: a result never depends on which lane or batch a genome ran in.
 """
 from __future__ import annotations
 

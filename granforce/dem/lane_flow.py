@@ -21,6 +21,15 @@ FLOW_LANES = 16   # the band of 16 lanes still fits the first-level cache
 
 
 @kernel
+def _release(lane, genome, q, h, q0):
+    """Free the lane: back to the touching lattice with a unit step, finite while idle."""
+    genome[lane] = -1
+    for a in range(q0.size):
+        q[a, lane] = q0[a]
+    h[lane] = 1.0
+
+
+@kernel
 def flow_lanes(q0, kmat, radius, active, width, load, tol_abs, first_step, growth, q_out, status_out, steps_out):
     """``_flow_start`` (unit drag) from q0 for every row of kmat, to ``tol_abs``."""
     n_gen = kmat.shape[0]
@@ -99,11 +108,8 @@ def flow_lanes(q0, kmat, radius, active, width, load, tol_abs, first_step, growt
                 steps_out[g] = total[lane] + in_call[lane]
                 done = True
             if done:
-                genome[lane] = -1
+                _release(lane, genome, q, h, q0)
                 busy -= 1
-                for a in range(m):
-                    q[a, lane] = q0[a]
-                h[lane] = 1.0
         for a in range(m):
             for t in range(nb):
                 for lane in range(W):
@@ -151,8 +157,5 @@ def flow_lanes(q0, kmat, radius, active, width, load, tol_abs, first_step, growt
                     in_call[lane] = 0
                     h[lane] = first_step
             if not ok:
-                genome[lane] = -1
+                _release(lane, genome, q, h, q0)
                 busy -= 1
-                for a in range(m):
-                    q[a, lane] = q0[a]
-                h[lane] = 1.0

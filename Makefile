@@ -26,6 +26,7 @@ bench: install ## speed against error (granforce bench), faithfulness and throug
 	granforce bench --n 2000 --out runs/bench.json --plot runs/bench.png --overwrite
 	$(PY) benchmarks/faithfulness.py 20000 | tee runs/faithfulness.json
 	$(PY) benchmarks/throughput.py 300000 | tee runs/throughput.json
+	$(PY) benchmarks/targets.py | tee runs/targets.json
 
 EXP = $(REF)/experiments
 STIFF = $(EXP)/particle_stiffness

@@ -1,10 +1,6 @@
 """granforce evolve: Age-Fitness Pareto Optimization of a case, one run file per seed."""
 from __future__ import annotations
 
-import contextlib
-import os
-import re
-import signal
 from pathlib import Path
 from typing import Optional
 
@@ -13,76 +9,7 @@ import typer
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, err_console, out_console
 from granforce.errors import UserError
-
-
-def parse_seeds(text: str) -> list[int]:
-    """'1-5', '1,3,7' or '1-3,9' -> a list of distinct seeds in the given order."""
-    seeds: list[int] = []
-    for part in text.split(","):
-        part = part.strip()
-        m = re.fullmatch(r"(\d+)(?:-(\d+))?", part)
-        if not m:
-            raise UserError(f"--seeds {text!r}: expected seeds like 1-5 or 1,3,7 (non-negative integers)")
-        lo, hi = int(m.group(1)), int(m.group(2) or m.group(1))
-        if hi < lo:
-            raise UserError(f"--seeds {text!r}: the range {part} runs backwards")
-        if hi - lo > 10_000:
-            raise UserError(f"--seeds {text!r}: the range {part} is too long")
-        for s in range(lo, hi + 1):
-            if s not in seeds:
-                seeds.append(s)
-    return seeds
-
-
-def seed_path(out: Optional[Path], seed: int, several: bool) -> Optional[Path]:
-    if out is None:
-        return None
-    text = str(out)
-    if several and "{seed}" not in text:
-        raise UserError(f"--out {text}: with several seeds the file name must hold {{seed}}, e.g. runs/case1_{{seed}}.h5")
-    return Path(text.replace("{seed}", str(seed)))
-
-
-def _sigterm_as_interrupt():
-    """For the cluster and parallel paths, whose waiting is interruptible as it is."""
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-
-    try:
-        signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not the main thread (e.g. under a test runner's thread)
-        pass
-
-
-@contextlib.contextmanager
-def _stop_between_generations():
-    """The first Ctrl-C or SIGTERM asks the run to stop after the generation in flight: the
-    progress callback raises KeyboardInterrupt there, where nothing is half written. (Raised
-    straight from the signal handler it can land in a weakref callback, where Python ignores
-    it and the run carries on.) A second signal interrupts at once."""
-    state = {"asked": False}
-
-    def handler(signum, frame):
-        if state["asked"]:
-            raise KeyboardInterrupt
-        state["asked"] = True
-
-    previous = {}
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        try:
-            previous[sig] = signal.signal(sig, handler)
-        except ValueError:  # not the main thread (e.g. under a test runner's thread)
-            pass
-
-    def check():
-        if state["asked"]:
-            raise KeyboardInterrupt
-
-    try:
-        yield check
-    finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
+from granforce.evo.seeds import SeedJob, dask_address, evolve_seeds, parse_seeds, seed_path
 
 
 def progress_bar():
@@ -103,50 +30,8 @@ def _update(bar, task, p) -> None:
                rate=f"{rate:,.0f}")
 
 
-def _run_one(args: dict, queue=None):
-    """One seed (also the body of a worker process when seeds run in parallel)."""
-    from granforce.config import parse_config
-    from granforce.evo.run import evolve
-
-    cfg = parse_config(args["config_text"], args["config_name"])
-    report = None
-    if queue is not None:
-        report = queue.put
-    elif args.get("progress") is not None:
-        report = args["progress"]
-    with _stop_between_generations() as stop_if_asked:
-        def cb(p):
-            if report is not None:
-                report(p)
-            stop_if_asked()
-
-        return evolve(cfg, args["config_text"], args["seed"], args["out"], population=args["population"],
-                      generations=args["generations"], resume=args["resume"], overwrite=args["overwrite"],
-                      progress=cb, threads=args["threads"])
-
-
-# what distributed.Client accepts for a scheduler; a malformed one would raise ValueError there
-_ADDRESS = re.compile(r"(?:(?:tcp|tls|ws|wss|ucx)://)?(?:\[[0-9A-Fa-f:.]+\]|[^\s:/\[\]]+):\d{1,5}")
-
-
-def dask_address(scheduler: Optional[str], cfg, config: Path) -> Optional[str]:
-    """The scheduler the seeds go to, or None to run them here (as make_executor decides)."""
-    if scheduler is not None:
-        where, address = "--scheduler", scheduler
-    elif cfg.executor.kind == "dask" or cfg.executor.address:
-        where, address = f"{config}: executor.address", cfg.executor.address
-    else:
-        return None
-    if not address or not _ADDRESS.fullmatch(address):
-        raise UserError(f"{where} {address!r}: expected a Dask scheduler address like tcp://HOST:PORT")
-    return address
-
-
-def _run_dask(address: str, jobs_args: list[dict], seed_list: list[int], threads, quiet: bool):
-    """Every seed as one task on the cluster; one line on stderr per finished seed."""
-    from granforce.evo.remote import run_seeds
-    from granforce.executor import make_executor
-
+def _seed_done_line(quiet: bool):
+    """One line on stderr as each seed finishes on the cluster."""
     def done(r):
         if quiet:
             return
@@ -160,48 +45,7 @@ def _run_dask(address: str, jobs_args: list[dict], seed_list: list[int], threads
         err_console.print(f"seed {s.seed}: done on {r.worker} in {s.seconds:.1f} s, best {name} {value:.6g}{note}",
                           markup=False, highlight=False)
 
-    a = jobs_args[0]
-    executor = make_executor("dask", address)
-    try:
-        runs = run_seeds(executor.client, a["config_text"], seed_list, [j["out"] for j in jobs_args],
-                         population=a["population"], generations=a["generations"], resume=a["resume"],
-                         overwrite=a["overwrite"], threads=threads, retries=executor.retries,
-                         config_name=a["config_name"], on_done=done)
-    finally:
-        executor.close()
-    for r, j in zip(runs, jobs_args):
-        r.summary.path = j["out"]   # as the user wrote it, not the resolved path the worker used
-    return runs
-
-
-def _run_parallel(jobs_args: list[dict], jobs: int, bar, tasks: dict):
-    import multiprocessing as mp
-    import threading
-    from concurrent.futures import ProcessPoolExecutor
-
-    ctx = mp.get_context("spawn")
-    with ctx.Manager() as manager:
-        queue = manager.Queue()
-
-        def listen():
-            while True:
-                p = queue.get()
-                if p is None:
-                    return
-                if bar is not None:
-                    _update(bar, tasks[p.seed], p)
-
-        th = threading.Thread(target=listen, daemon=True)
-        th.start()
-        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
-        try:
-            futures = [pool.submit(_run_one, a, queue) for a in jobs_args]
-            results = [f.result() for f in futures]
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)
-            queue.put(None)
-            th.join(timeout=5)
-    return results
+    return done
 
 
 @app.command("evolve")
@@ -263,47 +107,34 @@ def evolve_cmd(
         for name in FIGURES:
             if name != "histogram":
                 check_new_output(Path(f"{plot}_{name}.png"), overwrite)
-    if threads is None and jobs > 1:
-        threads = max(1, (os.cpu_count() or 1) // min(jobs, len(seed_list)))
-    base = {"config_text": text, "config_name": str(config), "population": population, "generations": generations,
-            "resume": resume, "overwrite": overwrite, "threads": threads}
-    jobs_args = [dict(base, seed=s, out=p) for s, p in zip(seed_list, paths)]
+    jobs_list = [SeedJob(text, str(config), s, p, population, generations, resume, overwrite, threads)
+                 for s, p in zip(seed_list, paths)]
 
-    _sigterm_as_interrupt()
     bar = None if json_out or address is not None else progress_bar()
     tasks = {}
     if bar is not None:
         bar.start()
         for s in seed_list:
             tasks[s] = bar.add_task(f"seed {s}", total=totals[s], best="-", mean="-", rate="-")
-    seed_runs = None
     try:
-        if address is not None:
-            seed_runs = _run_dask(address, jobs_args, seed_list, threads, json_out)
-            results = [r.summary for r in seed_runs]
-        elif jobs > 1 and several:
-            results = _run_parallel(jobs_args, jobs, bar, tasks)
-        else:
-            results = []
-            for a in jobs_args:
-                if bar is not None:
-                    task = tasks[a["seed"]]
-                    a = dict(a, progress=lambda p, task=task: _update(bar, task, p))
-                results.append(_run_one(a))
+        runs = evolve_seeds(jobs_list, processes=jobs, scheduler=address,
+                            on_progress=None if bar is None else lambda p: _update(bar, tasks[p.seed], p),
+                            on_done=_seed_done_line(json_out))
     finally:
         if bar is not None:
             bar.stop()
+    results = [getattr(r, "summary", r) for r in runs]
     written = []
     if plot is not None:
         from granforce.io.evo_figures import planned, write_figures
         from granforce.io.run_h5 import read_run
 
-        runs = [read_run(p) for p in paths]
-        figs = planned(plot, runs, [])
-        write_figures(figs, runs, [])
+        drawn = [read_run(p) for p in paths]
+        figs = planned(plot, drawn, [])
+        write_figures(figs, drawn, [])
         written = [str(v) for v in figs.values()]
     if json_out:
-        payload = [r.to_json() for r in (seed_runs or results)]
+        payload = [r.to_json() for r in runs]
         for r in payload:
             if written:
                 r["figures"] = written

@@ -178,7 +178,9 @@ def switch_cmd(
         "seed": used_seed,
     }
     if out is not None:
-        _write(out, payload, ranking, fronts, text, used_seed)
+        from granforce.io.switch_h5 import write_switch
+
+        write_switch(out, payload, ranking, fronts, text, used_seed)
     if plot is not None:
         _plot(plot, scene, plan, spec)
     if json_out:
@@ -204,40 +206,6 @@ def _plot(path: Path, scene, plan, spec) -> None:
         nets.append(contact_network(q, k, scene.radius, scene.active, scene.width))
     switch_figure(path, scene, plan, nets, outputs=spec.particles,
                   titles=(f"before: {_name(plan.start)}", f"after: {_name(plan.target)}"))
-
-
-def _write(path: Path, payload: dict, ranking, fronts: dict, config_text: str, seed) -> None:
-    from granforce.cli.topsis import FRONT_GROUPS
-    from granforce.genome import parse_genome
-    from granforce.io.hdf5 import new_file, write_provenance, write_strings
-
-    with new_file(path) as h5:
-        write_provenance(h5, "switch", config_text, seed, source_run=payload["run"] or "")
-        g = h5.create_group("plan")
-        for key in ("from", "to", "objective", "normalize"):
-            g.attrs[key] = payload[key]
-        for key in ("energy_J", "duration_s", "score", "value_before", "value_after"):
-            g.attrs[key] = float(payload[key])
-        g.attrs["weights"] = np.asarray(payload["weights"], float)
-        g.create_dataset("heat", data=np.asarray(payload["heat"], np.int64))
-        g.create_dataset("cool", data=np.asarray(payload["cool"], np.int64))
-        g.create_dataset("forces_before", data=np.asarray(payload["forces_before"]))
-        g.create_dataset("forces_after", data=np.asarray(payload["forces_after"]))
-        r = h5.create_group("ranking")
-        order = ranking.result.order
-        write_strings(r, "genomes", [ranking.genomes[i] for i in order])
-        r.create_dataset("flips", data=ranking.flips[order])
-        r.create_dataset("value", data=ranking.values[order])
-        r.create_dataset("score", data=ranking.result.scores[order])
-        # the fronts in the run-file layout, so this file can be passed to topsis and switch --run
-        for which, front in fronts.items():
-            f = h5.create_group(FRONT_GROUPS[which])
-            f.create_dataset("genomes", data=np.stack([parse_genome(x) for x in front.genomes]))
-            f.create_dataset("flips", data=np.asarray(front.flips, np.int64))
-            f.create_dataset("value", data=np.asarray(front.values, float))
-            f.attrs["force_objective"] = front.force_objective
-            f.attrs["flips_objective"] = front.flips_objective
-            f.attrs["start"] = front.start
 
 
 def _print(p: dict) -> None:

@@ -11,8 +11,7 @@ import typer
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, out_console, parse_float_list
 from granforce.errors import UserError
-
-FRONT_GROUPS = {"archive": "front_archive", "final": "front_final"}
+from granforce.io.run_h5 import FRONT_GROUPS
 # the W = [w, 1 - w] whose picks the front figure marks (the paper's Figs. 6A and 7A)
 FIGURE_WEIGHTS = ((1.0, 0.0), (0.75, 0.25), (0.5, 0.5), (0.25, 0.75), (0.0, 1.0))
 

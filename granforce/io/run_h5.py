@@ -57,6 +57,8 @@ _GEN_DATASETS = (
 )
 _ARCHIVE_DATASETS = ("archive/genomes", "archive/objectives", "archive/converged", "archive/generation", "archive/id")
 _FINAL_GROUPS = ("final", "best", "front_archive", "front_final")
+# the group of each front (docs/afpo.md); switch --out writes its fronts the same way
+FRONT_GROUPS = {"archive": "front_archive", "final": "front_final"}
 
 
 @dataclass

@@ -6,3 +6,8 @@ class UserError(Exception):
 
     The message must name the offending file, key or value.
     """
+
+
+class Interrupted(Exception):
+    """Ctrl-C or SIGTERM stopped a command: the CLI prints the message (what was kept, and how
+    to go on) as one line on stderr and exits with code 130."""

@@ -12,12 +12,19 @@ from granforce.errors import UserError
 
 
 def parse_genome(text: str | Sequence[int] | np.ndarray, n: int | None = None, *, what: str = "genome") -> np.ndarray:
-    """Return a genome as a uint8 array of 0/1, checking its length and characters."""
+    """Return a genome as a uint8 array of 0/1, checking its length and characters. A string
+    may also name one of the paper's packings (C*, C1*, C1*m, C2*; granforce.named)."""
     if isinstance(text, str):
+        from granforce.named import NAMED_GENOMES
+
         s = text.strip()
+        s = NAMED_GENOMES.get(s, s)
         bad = sorted(set(s) - {"0", "1"})
+        if bad and not set(s) <= set("0123456789"):
+            names = ", ".join(NAMED_GENOMES)
+            raise UserError(f"{what} {_short(s)!r}: is neither a string of 0 and 1 nor one of the named packings {names}")
         if bad:
-            raise UserError(f"{what} {s!r}: only the characters 0 and 1 are allowed, found {''.join(bad)!r}")
+            raise UserError(f"{what} {_short(s)!r}: only the characters 0 and 1 are allowed, found {''.join(bad)!r}")
         arr = np.frombuffer(s.encode("ascii"), dtype=np.uint8) - ord("0")
     else:
         arr = np.asarray(text)
@@ -25,8 +32,13 @@ def parse_genome(text: str | Sequence[int] | np.ndarray, n: int | None = None, *
             raise UserError(f"{what} {arr!r}: must be a 1-D sequence of 0/1")
         arr = arr.astype(np.uint8)
     if n is not None and arr.size != n:
-        raise UserError(f"{what} {genome_to_str(arr)!r}: has {arr.size} characters, the scene has {n} particles")
+        raise UserError(f"{what} {_short(genome_to_str(arr))!r}: has {arr.size} characters, the scene has {n} particles")
     return arr.astype(np.uint8, copy=True)
+
+
+def _short(s: str, limit: int = 60) -> str:
+    """An echo of bad input that stays one readable line."""
+    return s if len(s) <= limit else f"{s[:limit]}... ({len(s)} characters)"
 
 
 def genome_to_str(genome: np.ndarray) -> str:

@@ -203,12 +203,16 @@ def test_sigkill_then_resume_is_bitwise_an_uninterrupted_run(tmp_path, capsys, u
 def test_ctrl_c_leaves_a_valid_resumable_file(tmp_path, capsys, uninterrupted):
     full, _ = uninterrupted
     path = tmp_path / "interrupted.h5"
-    code, _ = _start_and_stop(["evolve", FEAS] + RUN + ["--out", str(path), "--json"], path, signal.SIGINT, 10)
+    code, err = _start_and_stop(["evolve", FEAS] + RUN + ["--out", str(path), "--json"], path, signal.SIGINT, 10)
     assert code == 130
     with h5py.File(path, "r") as h5:
         assert h5.attrs["status"] == "interrupted"
         done = int(h5.attrs["generations_complete"])
         assert h5["population/genomes"].shape[0] == done
+    # one line naming what was kept and the command that continues it
+    assert len(err.strip().splitlines()) == 1
+    assert f"{path}: generations 0-{done - 1} complete" in err
+    assert f"granforce evolve {FEAS} --seed 2 --population 30 --generations 200 --out {path} --resume" in err
     s = cli_json(capsys, ["evolve", FEAS] + RUN + ["--out", str(path), "--resume"])
     assert s["resumed_from_generation"] == done - 1
     assert_same_datasets(path, full)

@@ -16,7 +16,7 @@ except ImportError:  # pragma: no cover
     from click.exceptions import Abort
 
 from granforce import __version__
-from granforce.errors import UserError
+from granforce.errors import Interrupted, UserError
 
 app = typer.Typer(
     name="granforce",
@@ -75,6 +75,8 @@ def main(argv: list[str] | None = None) -> None:
         rv = command.main(args=argv, prog_name="granforce", standalone_mode=False)
     except UserError as exc:
         fail(str(exc))
+    except Interrupted as exc:
+        fail(str(exc), 130)
     except click_exceptions.UsageError as exc:
         if type(exc).__name__ == "NoArgsIsHelpError":
             sys.stderr.write(exc.format_message() + "\n")

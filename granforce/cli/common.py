@@ -7,12 +7,33 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from rich.console import Console
+from rich.console import Console, ConsoleDimensions
 
 from granforce.errors import UserError
 
-err_console = Console(stderr=True)
-out_console = Console()
+# wider than any row granforce writes, so nothing is wrapped or cut with an ellipsis
+_UNCUT_WIDTH = 100_000
+
+
+class _Console(Console):
+    """A console that cuts to a terminal's width only when it writes to a terminal: through a
+    pipe or into a file, tables and Markdown rows come out whole. (Rich would take the width of
+    whichever standard stream is a terminal, or 80 columns.)"""
+
+    @property
+    def size(self) -> ConsoleDimensions:
+        size = Console.size.fget(self)
+        if self._width is not None or self.is_terminal:
+            return size
+        return ConsoleDimensions(_UNCUT_WIDTH, size.height)
+
+    @size.setter
+    def size(self, new_size) -> None:
+        Console.size.fset(self, new_size)
+
+
+err_console = _Console(stderr=True)
+out_console = _Console()
 
 
 def check_new_output(path: str | Path | None, overwrite: bool) -> Path | None:
@@ -44,20 +65,31 @@ def _json_default(o):
 
 def read_genome_file(path: str | Path) -> list[str]:
     """One genome per line, or a CSV with a ``genome`` column."""
+    return [g for _, g in numbered_genomes(path)]
+
+
+def numbered_genomes(path: str | Path) -> list[tuple[int, str]]:
+    """The genomes of a genome file, each with its line number (for error messages)."""
     p = Path(path)
     if not p.is_file():
         raise UserError(f"{p}: no such genome file")
     text = p.read_text()
-    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    lines = [(i, ln.strip()) for i, ln in enumerate(text.splitlines(), 1) if ln.strip()]
     if not lines:
         raise UserError(f"{p}: holds no genomes")
-    if "," in lines[0] or lines[0].lower() == "genome":
-        header = next(csv.reader([lines[0]]))
+    first = lines[0][1]
+    if "," in first or first.lower() == "genome":
+        header = next(csv.reader([first]))
         if "genome" not in header:
             raise UserError(f"{p}: a CSV genome file needs a 'genome' column, found {header}")
         col = header.index("genome")
-        rows = list(csv.reader(lines[1:]))
-        return [r[col].strip() for r in rows]
+        out = []
+        for i, ln in lines[1:]:
+            row = next(csv.reader([ln]))
+            if col >= len(row):
+                raise UserError(f"{p}: line {i}: has no 'genome' column")
+            out.append((i, row[col].strip()))
+        return out
     return lines
 
 

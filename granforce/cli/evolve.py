@@ -8,16 +8,16 @@ import typer
 
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, err_console, out_console
-from granforce.errors import UserError
+from granforce.errors import Interrupted, UserError
 from granforce.evo.seeds import SeedJob, dask_address, evolve_seeds, parse_seeds, seed_path
 
 
-def progress_bar():
+def progress_bar(unit: str = "gen"):
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     return Progress(
         TextColumn("{task.description}"), BarColumn(),
-        TextColumn("gen {task.completed:.0f}/{task.total:.0f}"),
+        TextColumn(unit + " {task.completed:.0f}/{task.total:.0f}"),
         TextColumn("best {task.fields[best]}"), TextColumn("mean {task.fields[mean]}"),
         TextColumn("{task.fields[rate]} evals/s"), TimeElapsedColumn(),
         console=err_console, transient=False,
@@ -90,6 +90,7 @@ def evolve_cmd(
     if out is not None and len({str(p) for p in paths}) != len(paths):
         raise UserError(f"--out {out}: several seeds would write the same file")
     totals = {}
+    complete = set()
     for s, p in zip(seed_list, paths):
         totals[s] = generations or cfg.afpo.generations
         if p is None:
@@ -99,6 +100,8 @@ def evolve_cmd(
 
             attrs = check_resumable(p, "evolve", text, s, population, generations)
             totals[s] = generations or int(attrs["generations"])
+            if int(attrs["generations_complete"]) >= totals[s]:
+                complete.add(s)
         else:
             check_new_output(p, overwrite)
     if plot is not None:
@@ -110,16 +113,27 @@ def evolve_cmd(
     jobs_list = [SeedJob(text, str(config), s, p, population, generations, resume, overwrite, threads)
                  for s, p in zip(seed_list, paths)]
 
-    bar = None if json_out or address is not None else progress_bar()
+    for s, p in zip(seed_list, paths):
+        if s in complete and not json_out:
+            err_console.print(f"{p}: already complete ({totals[s]} generations); nothing to resume. "
+                              "Pass a larger --generations to extend it.", markup=False, highlight=False)
+    running = [s for s in seed_list if s not in complete]
+    bar = None if json_out or address is not None or not running else progress_bar()
     tasks = {}
     if bar is not None:
         bar.start()
-        for s in seed_list:
+        for s in running:
             tasks[s] = bar.add_task(f"seed {s}", total=totals[s], best="-", mean="-", rate="-")
     try:
         runs = evolve_seeds(jobs_list, processes=jobs, scheduler=address,
                             on_progress=None if bar is None else lambda p: _update(bar, tasks[p.seed], p),
                             on_done=_seed_done_line(json_out))
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.stop()
+            bar = None
+        raise Interrupted(_interrupted(config, seeds, seed, out, paths, seed_list, population, generations, jobs,
+                                       threads, scheduler)) from None
     finally:
         if bar is not None:
             bar.stop()
@@ -141,6 +155,43 @@ def evolve_cmd(
         emit_json(payload[0] if not several else {"runs": payload})
         return
     _report(results, written)
+
+
+def _interrupted(config, seeds, seed, out, paths, seed_list, population, generations, jobs, threads,
+                 scheduler) -> str:
+    """What an interrupted evolve kept, and the command that continues it."""
+    import shlex
+
+    if out is None:
+        return "interrupted; nothing was kept (no --out run file)"
+    kept = []
+    for s, p in zip(seed_list, paths):
+        done = _generations_complete(p)
+        kept.append(f"{p}: no complete generation" if done == 0
+                    else f"{p}: generations 0-{done - 1} complete")
+    cmd = ["granforce", "evolve", str(config)]
+    if seeds is not None:
+        cmd += ["--seeds", seeds]
+    elif seed is not None:
+        cmd += ["--seed", str(seed)]
+    for flag, value in (("--population", population), ("--generations", generations), ("--threads", threads),
+                        ("--scheduler", scheduler)):
+        if value is not None:
+            cmd += [flag, str(value)]
+    if jobs > 1:
+        cmd += ["--jobs", str(jobs)]
+    cmd += ["--out", str(out), "--resume"]
+    return f"interrupted; {'; '.join(kept)}. Continue with: {shlex.join(cmd)}"
+
+
+def _generations_complete(path) -> int:
+    import h5py
+
+    try:
+        with h5py.File(path, "r", locking=False) as h5:
+            return int(h5.attrs.get("generations_complete", 0))
+    except (OSError, KeyError, ValueError):
+        return 0
 
 
 def _report(results, figures) -> None:

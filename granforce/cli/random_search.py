@@ -36,7 +36,7 @@ def random_search_cmd(
         return
     from granforce.cli.evolve import progress_bar
 
-    bar = progress_bar()
+    bar = progress_bar("genomes")
     with bar:
         task = bar.add_task(f"seed {seed}", total=n, best="-", mean="-", rate="-")
 

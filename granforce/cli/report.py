@@ -23,6 +23,9 @@ def report_cmd(
 
     if not folder.is_dir():
         raise UserError(f"{folder}: no such folder")
+    if not (reference / "paper_optima.csv").is_file():
+        what = "no such folder" if not reference.is_dir() else "holds no paper_optima.csv"
+        raise UserError(f"{reference}: {what} (--reference, the published data the report compares with)")
     out = check_new_output(out, overwrite)
     text = build_report(folder, reference)
     if out is not None:

@@ -9,7 +9,7 @@ import numpy as np
 import typer
 
 from granforce.cli.app import app
-from granforce.cli.common import check_new_output, emit_json, out_console, read_genome_file
+from granforce.cli.common import check_new_output, emit_json, numbered_genomes, out_console
 from granforce.errors import UserError
 
 
@@ -41,7 +41,7 @@ def simulate_cmd(
     if (genome is None) == (genomes is None):
         raise UserError("give exactly one of --genome BITS or --genomes FILE")
     rows = [resolve_genome_arg(genome, n)] if genome is not None else [
-        resolve_genome_arg(g, n, what=f"{genomes}: genome") for g in read_genome_file(genomes)
+        resolve_genome_arg(g, n, what=f"{genomes}: line {i}: genome") for i, g in numbered_genomes(genomes)
     ]
     sweeping = len(cfg.scene.loads()) > 1
     if sweeping and len(rows) != 1:

@@ -386,6 +386,10 @@ def random_search(cfg, config_text: str, seed: int, n: int, out_path=None, overw
     finally:
         if writer is not None:
             writer.close(status)
+            if status != "complete":
+                # the sample is written in one piece at the end, so a stopped search has nothing
+                # worth keeping, and a leftover file would only block the rerun
+                Path(out_path).unlink(missing_ok=True)
     names = prob.names
     return RandomSearchSummary(
         path=None if out_path is None else Path(out_path), seed=seed, n=n, objective_names=list(names),

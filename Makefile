@@ -1,19 +1,51 @@
 # granforce: reproduction and development targets. Run `make help` for a list.
-PY ?= python3
-export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 REF ?= ../shared/reference
 
-.PHONY: help install demo test validate bench enumerate reproduce report fig3 fig4 fig-feasibility fig-case1 fig-case2 fig-case3 fig-case4 figS3 clean
+# The interpreter (PEP 668: nothing goes into a system Python). The python3 on the PATH is used
+# as it is when it runs in a virtual environment (sys.prefix != sys.base_prefix, activated or
+# not); any other (Debian's or Ubuntu's, pyenv, conda base) gets ./.venv, made here.
+PYTHON ?= python3
+VENV ?= .venv
+ACTIVE_VENV := $(shell $(PYTHON) -c 'import sys; print(sys.executable if sys.prefix != sys.base_prefix else "")' 2>/dev/null)
+ifneq ($(ACTIVE_VENV),)
+PY := $(ACTIVE_VENV)
+# a stamp per interpreter, so that another venv first on the PATH gets its own install
+INSTALLED := .installed-$(shell printf '%s' '$(ACTIVE_VENV)' | cksum | cut -d' ' -f1)
+else
+PY := $(VENV)/bin/python
+INSTALLED := $(VENV)/.installed
+endif
+GF = $(PY) -m granforce
+EXTRAS = .[test,dask,video]
+# NUMBA_CACHE_DIR is left to the user: the Makefile, the tests and the installed command share
+# one kernel cache (granforce/__init__.py: ~/.cache/granforce/numba by default)
+
+.PHONY: help install which-python demo test validate bench enumerate reproduce report fig3 fig4 fig-feasibility fig-case1 fig-case2 fig-case3 fig-case4 figS3 clean distclean
 
 help:
 	@grep -E '^[a-zA-Z0-9 %-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/; s/: fig-%//'
 
-install: ## install granforce with its test, dask and video extras (editable)
-	$(PY) -m pip install -q -e '.[test,dask,video]'
+install: $(INSTALLED) ## install granforce with its test, dask and video extras (editable) into ./.venv or the active venv
+
+$(VENV)/bin/python:
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 10))' 2>/dev/null || { echo "make: granforce needs Python >= 3.10, and '$(PYTHON)' is $$($(PYTHON) --version 2>&1 || echo missing); pass PYTHON=python3.X" >&2; exit 1; }
+	@$(PYTHON) -m venv $(VENV) >/dev/null 2>&1 || { rm -rf $(VENV); echo "make: '$(PYTHON) -m venv $(VENV)' failed: install the python3-venv package (sudo apt install python3-venv), or put a virtual environment's python3 first on the PATH" >&2; exit 1; }
+
+$(VENV)/.installed: pyproject.toml | $(VENV)/bin/python
+	$(PY) -m pip install -q -e '$(EXTRAS)'
+	@touch $@
+	@echo "granforce is installed in $(VENV): run $(VENV)/bin/granforce, or 'source $(VENV)/bin/activate' and then granforce" >&2
+
+.installed-%: pyproject.toml
+	$(PY) -m pip install -q -e '$(EXTRAS)'
+	@touch $@
+
+which-python: ## print the interpreter the targets use
+	@echo $(PY)
 
 demo: install ## install, then solve the paper's best packing C* on the default scene
 	mkdir -p runs
-	granforce simulate configs/feasibility.yaml --genome 'C*' --out runs/demo.h5 --plot runs/demo.png --overwrite
+	$(GF) simulate configs/feasibility.yaml --genome 'C*' --out runs/demo.h5 --plot runs/demo.png --overwrite
 
 test: install ## the test suite (what CI runs)
 	$(PY) -m pytest -q
@@ -23,15 +55,13 @@ validate: install ## long validations: all 15,000 published values, full budgets
 
 bench: install ## speed against error (granforce bench), faithfulness and throughput
 	mkdir -p runs
-	granforce bench --n 2000 --out runs/bench.json --plot runs/bench.png --overwrite
+	$(GF) bench --n 2000 --out runs/bench.json --plot runs/bench.png --overwrite
 	$(PY) benchmarks/faithfulness.py 20000 | tee runs/faithfulness.json
 	$(PY) benchmarks/throughput.py 300000 | tee runs/throughput.json
 	$(PY) benchmarks/targets.py | tee runs/targets.json
 
 EXP = $(REF)/experiments
 STIFF = $(EXP)/particle_stiffness
-GF = granforce
-
 reproduce: install ## the whole paper into runs/ (figures and runs/REPORT.md)
 	mkdir -p runs
 	@start=$$(date +%s); \
@@ -77,5 +107,8 @@ figS3: ## ESI S3: quasi-static load sweep of C*
 	mkdir -p runs
 	$(GF) simulate configs/sweep.yaml --genome 'C*' --out runs/sweep.h5 --plot runs/figS3.png --overwrite --json > runs/sweep.json
 
-clean:
+clean: ## remove the outputs in runs/ (the virtual environment stays)
 	rm -rf runs/*.h5 runs/*.png .pytest_cache .numba_cache
+
+distclean: clean ## also remove ./.venv
+	rm -rf $(VENV)

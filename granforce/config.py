@@ -207,25 +207,104 @@ def start_genome(obj: Objective, n: int) -> np.ndarray:
     return parse_genome(resolve_named(obj.start) or obj.start, n, what=f"objective {obj.name} start")
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, refusing a key given twice in one mapping (PyYAML would silently
+    keep the last, e.g. drop a whole first ``scene:`` section)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                first = seen.setdefault(key, key_node.start_mark.line + 1)
+            except TypeError:   # an unhashable key; the base class reports it
+                continue
+            if first != key_node.start_mark.line + 1:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r} (first at line {first})", key_node.start_mark)
+        return super().construct_mapping(node, deep)
+
+
+# pydantic labels a union's branches in an error's location ('scene.load.float'); these are not keys
+def _is_branch_label(part) -> bool:
+    return isinstance(part, str) and (part in ("float", "int", "str", "bool") or part[:1].isupper()
+                                      or any(c in part for c in "[]-"))
+
+
+def _section_words(class_name: str) -> str:
+    model = globals().get(class_name)
+    fields = list(getattr(model, "model_fields", {}))
+    if not fields:
+        return "a mapping"
+    shown = ", ".join(fields[:6]) + (", ..." if len(fields) > 6 else "")
+    return f"a mapping with keys {shown}"
+
+
+def _expected(err: dict) -> str:
+    """What a key allows, in the words of docs/config.md rather than the validator's."""
+    kind, ctx = err["type"], err.get("ctx") or {}
+    words = {
+        "float_parsing": "a number", "float_type": "a number", "finite_number": "a finite number",
+        "int_parsing": "a whole number", "int_type": "a whole number", "int_from_float": "a whole number",
+        "bool_parsing": "true or false", "bool_type": "true or false", "string_type": "a text",
+        "list_type": "a list", "dict_type": "a mapping",
+    }
+    if kind in words:
+        return words[kind]
+    if kind == "model_type":
+        return _section_words(ctx.get("class_name", ""))
+    for k, op in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")):
+        if k in ctx and kind.startswith(("greater", "less")):
+            return f"a number {op} {ctx[k]}"
+    if kind == "too_short":
+        return f"at least {ctx.get('min_length')} item(s)"
+    if kind == "too_long":
+        return f"at most {ctx.get('max_length')} item(s)"
+    if kind == "literal_error":
+        return "one of " + str(ctx.get("expected", "")).replace("'", "")
+    return err["msg"].removeprefix("Input should be ").removeprefix("Value error, ")
+
+
+def _key(err: dict) -> list:
+    return [p for p in err["loc"] if not _is_branch_label(p)]
+
+
 def _format_validation_error(path: str, exc: ValidationError) -> str:
-    err = exc.errors()[0]
-    loc = ".".join(str(p) for p in err["loc"] if not isinstance(p, int) or True)
-    msg = err["msg"].removeprefix("Value error, ")
-    if err["type"] == "extra_forbidden":
-        return f"{path}: unknown key '{loc}'"
-    got = err.get("input")
-    tail = "" if isinstance(got, dict) or got is None else f" (got {got!r})"
-    where = f"key '{loc}': " if loc else ""
-    return f"{path}: {where}{msg}{tail}"
+    errors = exc.errors()
+    first = errors[0]
+    if isinstance(first.get("input"), (dict, list)):
+        # a mapping or list given where one branch takes a plain value: the user meant the
+        # branch that takes the mapping, so report what is wrong inside it
+        inner = [e for e in errors if len(_key(e)) > len(_key(first)) and _key(e)[:len(_key(first))] == _key(first)]
+        first = inner[0] if inner else first
+    loc = _key(first)
+    name = ".".join(str(p) for p in loc)
+    if first["type"] == "extra_forbidden":
+        return f"{path}: unknown key '{name}'"
+    if first["type"] == "missing":
+        return f"{path}: key '{name}' is missing (required)"
+    where = f"key '{name}': " if name else ""
+    if first["type"] == "value_error":   # the project's own checks say what they found
+        return f"{path}: {where}{first['msg'].removeprefix('Value error, ')}"
+    # every branch of a union that the value failed, e.g. scene.load: a number or a sweep
+    same = [e for e in errors if _key(e) == loc and e["type"] != "extra_forbidden"]
+    allowed = " or ".join(dict.fromkeys(_expected(e) for e in same))
+    got = first.get("input")
+    tail = "" if got is None or isinstance(got, dict) else f", got {got!r}"
+    return f"{path}: {where}expected {allowed}{tail}"
 
 
 def parse_config(text: str, source: str = "<config>") -> Config:
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        if problem.startswith("duplicate key"):
+            return_line = f" at line {mark.line + 1}" if mark else ""
+            raise UserError(f"{source}: {problem.replace('duplicate key', 'key', 1)} is given again{return_line}; "
+                            "give each key once") from None
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         raise UserError(f"{source}: YAML syntax error{where}: {problem}") from None
     if data is None:
         data = {}

@@ -25,12 +25,29 @@ def _concat(parts: Sequence[SolveResult], load: float) -> SolveResult:
     return SolveResult(load=load, **fields)
 
 
+# a local batch is solved in chunks of this many genomes (about a second on two cores), so that
+# Ctrl-C, which Python only sees between two calls into the compiled solver, stops a long batch
+# within a chunk, and progress can be shown; the chunks' results are the batch's, bit for bit
+LOCAL_CHUNK = 16384
+
+
 class LocalExecutor:
     kind = "local"
 
     def solve(self, scene: Scene, genomes: np.ndarray, settings: SolverSettings,
               progress: Callable[[int, int], None] | None = None) -> SolveResult:
-        return solve(scene, genomes, settings)
+        n, chunk = len(genomes), LOCAL_CHUNK
+        if n <= chunk:
+            result = solve(scene, genomes, settings)
+            if progress:
+                progress(n, n)
+            return result
+        parts = []
+        for lo in range(0, n, chunk):
+            parts.append(solve(scene, genomes[lo:lo + chunk], settings))
+            if progress:
+                progress(min(n, lo + chunk), n)
+        return _concat(parts, scene.load)
 
     def map(self, fn: Callable, items: Sequence, **kwargs) -> list:
         return [fn(item, **kwargs) for item in items]

@@ -31,15 +31,14 @@ class Simulation:
 
 def simulate_genomes(scene: Scene, genomes, settings: SolverSettings | None = None,
                      specs: Sequence[ObjectiveSpec] | None = None, with_network: bool = False,
-                     executor=None) -> Simulation:
+                     executor=None, progress=None) -> Simulation:
+    """``progress(done, total)`` is called as chunks of genomes finish (granforce.executor)."""
+    from granforce.dem.solve import as_genome_matrix
+    from granforce.executor import LocalExecutor
+
     settings = settings or SolverSettings()
     specs = list(specs) if specs is not None else paper_objectives(scene.n_bottom)
-    if executor is None or executor.kind == "local":
-        result = solve(scene, genomes, settings)
-    else:
-        from granforce.dem.solve import as_genome_matrix
-
-        result = executor.solve(scene, as_genome_matrix(genomes, scene.n), settings)
+    result = (executor or LocalExecutor()).solve(scene, as_genome_matrix(genomes, scene.n), settings, progress)
     obj = evaluate(specs, result.genomes, result.forces)
     obj[~result.converged] = np.nan
     network = None

@@ -12,7 +12,9 @@ ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT.parent / "shared" / "reference"
 DATA = Path(__file__).resolve().parent / "data"
 
-os.environ.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
+# the kernel cache is the one the installed command uses (granforce/__init__.py), unless the
+# caller set NUMBA_CACHE_DIR: a test run after `make demo` compiles nothing again
+import granforce  # noqa: E402,F401  (sets NUMBA_CACHE_DIR, which the Dask workers inherit)
 
 PUBLISHED = {
     "O0": "random_search_feasibility.csv",

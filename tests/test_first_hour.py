@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -155,3 +156,129 @@ def test_a_stopped_random_search_leaves_no_file(tmp_path):
     assert not path.exists()
     # so the same command runs again without --overwrite
     assert not (tmp_path / "rs.h5.partial").exists()
+
+
+# ---- the Makefile's interpreter (PEP 668) -------------------------------------------------------
+
+def _make(*args, env=None):
+    import shutil
+
+    if shutil.which("make") is None:
+        pytest.skip("no make on this machine")
+    return subprocess.run(["make", "--no-print-directory", "-s", "-C", str(ROOT), *args], capture_output=True,
+                          text=True, env=env, timeout=120)
+
+
+def test_make_uses_a_virtual_environment_first_on_the_path_as_it_is():
+    if sys.prefix == sys.base_prefix:
+        pytest.skip("the tests do not run in a virtual environment")
+    bin_dir = Path(sys.executable).parent            # this venv's bin first on the PATH, not activated
+    env = dict(os.environ, PATH=f"{bin_dir}:{os.environ['PATH']}")
+    env.pop("VIRTUAL_ENV", None)
+    r = _make("which-python", env=env)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == str(bin_dir / "python3")
+
+
+def test_make_gives_any_other_python_the_checkouts_venv(tmp_path):
+    system = Path(sys.base_prefix) / "bin" / "python3"
+    if not system.exists():
+        pytest.skip(f"no base interpreter at {system}")
+    r = _make("which-python", f"PYTHON={system}", "VENV=" + str(tmp_path / "v"))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == str(tmp_path / "v" / "bin" / "python")
+
+
+def test_a_failing_venv_names_python3_venv_in_one_line(tmp_path):
+    """Debian or Ubuntu without python3-venv: `python3 -m venv` fails (ensurepip is missing)."""
+    system = Path(sys.base_prefix) / "bin" / "python3"
+    if not system.exists():
+        pytest.skip(f"no base interpreter at {system}")
+    fake = tmp_path / "python3"
+    fake.write_text(f"""#!/bin/sh
+if [ "$1" = "-m" ] && [ "$2" = "venv" ]; then
+  mkdir -p "$3"; echo "The virtual environment was not created successfully because ensurepip is not available." >&2
+  exit 1
+fi
+exec {system} "$@"
+""")
+    fake.chmod(0o755)
+    venv = tmp_path / "v"
+    r = _make("install", f"PYTHON={fake}", f"VENV={venv}")
+    assert r.returncode != 0
+    ours = [ln for ln in r.stderr.splitlines() if not ln.startswith("make: ***")]
+    assert len(ours) == 1 and "python3-venv" in ours[0], r.stderr
+    assert "ensurepip" not in r.stderr
+    assert not venv.exists()   # no half-made environment left to trip the next run
+
+
+def test_ctrl_c_stops_a_large_simulate_between_chunks(tmp_path, monkeypatch, capsys):
+    """Python sees Ctrl-C only between calls into the compiled solver: the batch is solved in
+    chunks, and an interrupt during one stops the command after it, with one line."""
+    import threading
+
+    import granforce.executor as executor
+
+    monkeypatch.setattr(executor, "LOCAL_CHUNK", 64)
+    rng = np.random.default_rng(7)
+    path = tmp_path / "g.txt"
+    path.write_text("\n".join("".join(map(str, g)) for g in rng.integers(0, 2, (64 * 40, 23))) + "\n")
+    real_solve, calls = executor.solve, []
+
+    def solve(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:   # "the user presses Ctrl-C" while the second chunk is solving
+            threading.Timer(0.002, os.kill, (os.getpid(), signal.SIGINT)).start()
+        return real_solve(*args, **kwargs)
+
+    monkeypatch.setattr(executor, "solve", solve)
+    out = tmp_path / "x.h5"
+    code = run_cli(["simulate", FEAS, "--genomes", str(path), "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert code == 130
+    m = re.search(r"interrupted after ([\d,]+) of 2,560 genomes; nothing was written to", err)
+    assert m, err
+    done = int(m.group(1).replace(",", ""))
+    assert done % 64 == 0 and 64 <= done < 2560
+    assert len(calls) < 40 and not out.exists()
+
+
+def test_chunked_batches_are_the_one_batch_bit_for_bit(scene, monkeypatch):
+    import granforce.executor as executor
+    from granforce.simulate import simulate_genomes
+
+    genomes = np.random.default_rng(3).integers(0, 2, (300, 23)).astype(np.uint8)
+    whole = simulate_genomes(scene, genomes)
+    monkeypatch.setattr(executor, "LOCAL_CHUNK", 70)
+    seen = []
+    chunked = simulate_genomes(scene, genomes, progress=lambda done, total: seen.append((done, total)))
+    assert seen == [(70, 300), (140, 300), (210, 300), (280, 300), (300, 300)]
+    for name in ("forces", "q", "residual", "status", "iterations", "stable", "multistable"):
+        np.testing.assert_array_equal(getattr(chunked.result, name), getattr(whole.result, name), err_msg=name)
+
+
+# ---- config messages in the project's words ---------------------------------------------------
+
+@pytest.mark.parametrize("text,words", [
+    ("scene: {load: abc}\n", "key 'scene.load': expected a number or a mapping with keys start, stop, count, got 'abc'"),
+    ("scene: {load: 0}\n", "key 'scene.load': load must be > 0, got 0.0"),
+    ("scene: 3\n", "key 'scene': expected a mapping with keys rows, k_ratio, load"),
+    ("scene: {load: {start: 0.01, count: 3}}\n", "key 'scene.load.stop' is missing (required)"),
+    ("afpo: {population: x}\n", "key 'afpo.population': expected a whole number, got 'x'"),
+    ("solver: {tol: -1}\n", "key 'solver.tol': expected a number > 0"),
+    ("scene: {rows: [5, 4]}\nafpo: {seed: 2}\nscene: {load: 0.1}\n",
+     "key 'scene' (first at line 1) is given again at line 3"),
+    ("scene:\n  load: 0.1\n  load: 0.2\n", "key 'load' (first at line 2) is given again at line 3"),
+])
+def test_config_errors_say_what_is_allowed(tmp_path, text, words):
+    from granforce.config import load_config
+    from granforce.errors import UserError
+
+    path = tmp_path / "c.yaml"
+    path.write_text(text)
+    with pytest.raises(UserError) as err:
+        load_config(path)
+    message = str(err.value)
+    assert message.startswith(f"{path}: ") and words in message, message
+    assert "Input should" not in message and "instance of" not in message and ".float" not in message
+    assert message.count("got") <= 1 and "\n" not in message

@@ -1,6 +1,7 @@
 """granforce simulate: the static force network of one or many soft/stiff patterns."""
 from __future__ import annotations
 
+import contextlib
 import time
 from pathlib import Path
 from typing import Optional
@@ -71,8 +72,20 @@ def simulate_cmd(
     from granforce.executor import make_executor
 
     executor = make_executor("dask" if scheduler else cfg.executor.kind, scheduler or cfg.executor.address)
+    done = [0]
     try:
-        run = simulate_genomes(scene, rows, settings, specs, with_network=len(rows) == 1, executor=executor)
+        with _batch_progress(len(rows), quiet=json_out) as show:
+            def progress(k, total):
+                done[0] = k
+                show(k)
+
+            run = simulate_genomes(scene, rows, settings, specs, with_network=len(rows) == 1, executor=executor,
+                                   progress=progress)
+    except KeyboardInterrupt:
+        from granforce.errors import Interrupted
+
+        raise Interrupted(f"interrupted after {done[0]:,} of {len(rows):,} genomes; nothing was written"
+                          + (f" to {out}" if out is not None else "")) from None
     finally:
         executor.close()
     wall = time.perf_counter() - t0
@@ -87,6 +100,24 @@ def simulate_cmd(
         packing_figure(plot, scene, run.result.q[0], run.result.genomes[0], run.network, run.result.forces[0], outputs,
                        title=rows[0])
     _report(run, cfg, json_out, wall)
+
+
+@contextlib.contextmanager
+def _batch_progress(total: int, quiet: bool):
+    """A progress bar on stderr for batches of more than one chunk."""
+    from granforce.executor import LOCAL_CHUNK
+
+    if quiet or total <= LOCAL_CHUNK:
+        yield lambda done: None
+        return
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from granforce.cli.common import err_console
+
+    with Progress(TextColumn("solving"), BarColumn(), TextColumn("{task.completed:,.0f}/{task.total:,.0f} genomes"),
+                  TimeElapsedColumn(), console=err_console) as bar:
+        task = bar.add_task("solve", total=total)
+        yield lambda done: bar.update(task, completed=done)
 
 
 def _report(run, cfg, json_out: bool, wall: float) -> None:

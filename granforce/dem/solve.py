@@ -13,6 +13,7 @@ from granforce.dem.protocol import (
 )
 from granforce.dem.scene import Scene
 from granforce.dem.status import CONVERGED, REASONS
+from granforce.dem.compile_note import note_if_compiling
 from granforce.genome import parse_genome
 
 
@@ -89,6 +90,7 @@ def solve(scene: Scene, genomes, settings: SolverSettings | None = None) -> Solv
     alt = np.zeros((rows, scene.n_bottom))
     info = np.zeros((rows, N_INFO))
     if rows:
+        note_if_compiling()
         solve_batch(
             METHODS[settings.method], scene.q0, scene.mass, kmat, scene.radius, scene.active, scene.width,
             scene.load, scene.bottom.astype(np.int64), settings.tol, settings.max_steps, settings.max_newton,

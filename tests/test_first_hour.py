@@ -282,3 +282,26 @@ def test_config_errors_say_what_is_allowed(tmp_path, text, words):
     assert message.startswith(f"{path}: ") and words in message, message
     assert "Input should" not in message and "instance of" not in message and ".float" not in message
     assert message.count("got") <= 1 and "\n" not in message
+
+
+# ---- one kernel cache, and a note when it is cold ---------------------------------------------
+
+def test_a_cold_kernel_cache_is_noticed_and_a_warm_one_is_not(tmp_path, scene):
+    import granforce
+
+    granforce.solve(scene, "C*")      # this session's cache now holds the solver
+    probe = ("import granforce; from granforce.dem.compile_note import solver_needs_compiling as s; "
+             "import os; print(s(), os.environ['NUMBA_CACHE_DIR'])")
+    warm = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True,
+                          env=dict(os.environ))
+    cold = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True,
+                          env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cold")))
+    assert warm.stdout.split()[0] == "False"
+    assert cold.stdout.split()[0] == "True" and str(tmp_path / "cold") in cold.stdout
+
+
+def test_the_makefile_and_the_tests_share_the_commands_kernel_cache():
+    """No NUMBA_CACHE_DIR of their own: `make demo`, `make test` and a typed `granforce` compile once."""
+    makefile = (ROOT / "Makefile").read_text()
+    assert not re.search(r"^\s*(export\s+)?NUMBA_CACHE_DIR\s*[:?]?=", makefile, flags=re.M)
+    assert "setdefault(\"NUMBA_CACHE_DIR\"" not in (ROOT / "tests" / "conftest.py").read_text()

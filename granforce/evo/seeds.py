@@ -146,6 +146,23 @@ def run_seed(job: SeedJob, report: Optional[Callable[[Progress], None]] = None):
                       progress=cb, threads=job.threads)
 
 
+def _compile_once(job: SeedJob) -> None:
+    """With a cold kernel cache, compile here before the workers start: each would otherwise
+    compile the same solver at the same time (a minute of every core's time, once per process)."""
+    from granforce.dem.compile_note import solver_needs_compiling
+
+    if not solver_needs_compiling():
+        return
+    import numpy as np
+
+    from granforce.config import parse_config, scene_from_config, solver_settings
+    from granforce.dem.solve import solve
+
+    cfg = parse_config(job.config_text, job.config_name)
+    scene = scene_from_config(cfg)
+    solve(scene, np.zeros((1, scene.n), np.uint8), solver_settings(cfg, 1))
+
+
 def _run_queued(job: SeedJob, queue):
     return run_seed(job, queue.put)
 
@@ -217,6 +234,7 @@ def evolve_seeds(jobs: Sequence[SeedJob], processes: int = 1, scheduler: Optiona
         if scheduler is not None:
             return _run_dask(scheduler, jobs, on_done)
         if processes > 1 and len(jobs) > 1:
+            _compile_once(jobs[0])
             share = max(1, (os.cpu_count() or 1) // min(processes, len(jobs)))
             jobs = [j if j.threads is not None else replace(j, threads=share) for j in jobs]
             return _run_processes(jobs, processes, on_progress)

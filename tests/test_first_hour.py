@@ -305,3 +305,43 @@ def test_the_makefile_and_the_tests_share_the_commands_kernel_cache():
     makefile = (ROOT / "Makefile").read_text()
     assert not re.search(r"^\s*(export\s+)?NUMBA_CACHE_DIR\s*[:?]?=", makefile, flags=re.M)
     assert "setdefault(\"NUMBA_CACHE_DIR\"" not in (ROOT / "tests" / "conftest.py").read_text()
+
+
+# ---- info -----------------------------------------------------------------------------------
+
+def test_info_exports_a_run_files_archive_and_shows_list_attributes(tmp_path, capsys):
+    run = tmp_path / "run.h5"
+    _small_run(run, capsys)
+    out = tmp_path / "run.csv"
+    assert run_cli(["info", str(run), "--csv", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "[true]" in text                  # maximize = [true], not swallowed as markup
+    with open(out) as fh:
+        rows = list(csv.DictReader(fh))
+    with h5py.File(run, "r") as h5:
+        genomes = ["".join(map(str, g)) for g in h5["archive/genomes"][()]]
+        values = h5["archive/objectives"][:, 0]
+    assert list(rows[0]) == ["genome", "O0", "converged", "generation", "id"]
+    assert [r["genome"] for r in rows] == genomes
+    np.testing.assert_array_equal([float(r["O0"]) for r in rows], values)
+
+
+def test_info_csv_writes_strings_not_bytes(tmp_path, capsys):
+    from granforce.io.hdf5 import new_file, write_provenance, write_strings
+
+    path = tmp_path / "plan.h5"
+    with new_file(path) as h5:
+        write_provenance(h5, "switch", "", 1, source_run="/tmp/run.h5")
+        g = h5.create_group("ranking")
+        write_strings(g, "genomes", [NAMED_GENOMES["C*"], NAMED_GENOMES["C2*"]])
+        g.create_dataset("flips", data=np.array([0, 11]))
+        g.create_dataset("value", data=np.array([0.5, 0.25]))
+        g.create_dataset("score", data=np.array([1.0, 0.0]))
+    out = tmp_path / "plan.csv"
+    assert run_cli(["info", str(path), "--csv", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "b'" not in out.read_text() and "b'" not in text
+    with open(out) as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["genome"] for r in rows] == [NAMED_GENOMES["C*"], NAMED_GENOMES["C2*"]]
+    assert [r["flips"] for r in rows] == ["0", "11"]

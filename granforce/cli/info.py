@@ -5,11 +5,23 @@ import csv
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
 import typer
 
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, out_console
 from granforce.errors import UserError
+
+
+def _labels(ds) -> list:
+    names = ds.attrs.get("names", [])
+    if isinstance(names, bytes):
+        names = names.decode()
+    if isinstance(names, str):   # the run files keep them as JSON
+        import json
+
+        names = json.loads(names)
+    return [n.decode() if isinstance(n, bytes) else str(n) for n in names]
 
 
 def _columns(h5, names):
@@ -18,15 +30,18 @@ def _columns(h5, names):
         if name not in h5:
             continue
         data = h5[name][()]
-        if name == "genomes" and data.ndim == 2:
+        short = name.rsplit("/", 1)[-1]
+        if data.dtype.kind in "SO":   # strings come back from h5py as bytes
+            data = np.array([v.decode() if isinstance(v, bytes) else str(v) for v in data.ravel()]).reshape(data.shape)
+        if short == "genomes" and data.ndim == 2:
             cols.append(("genome", ["".join(map(str, row)) for row in data]))
             continue
         if data.ndim == 1:
-            cols.append((name, data.tolist()))
+            cols.append(("genome" if short == "genomes" else short, data.tolist()))
         elif data.ndim == 2:
-            labels = list(h5[name].attrs.get("names", [])) or [f"{name}_{c + 1}" for c in range(data.shape[1])]
+            labels = _labels(h5[name])
             for c in range(data.shape[1]):
-                cols.append((str(labels[c]) if c < len(labels) else f"{name}_{c + 1}", data[:, c].tolist()))
+                cols.append((labels[c] if c < len(labels) else f"{short}_{c + 1}", data[:, c].tolist()))
     return cols
 
 
@@ -45,7 +60,9 @@ def info_cmd(
         attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in h5.attrs.items() if k != "config_yaml"}
         datasets = {}
         h5.visititems(lambda name, obj: datasets.__setitem__(name, list(obj.shape)) if hasattr(obj, "shape") else None)
-        main = str(h5.attrs.get("main_table", "")).split(",") if "main_table" in h5.attrs else []
+        from granforce.io.hdf5 import MAIN_TABLES
+
+        main = str(h5.attrs.get("main_table", "") or MAIN_TABLES.get(str(h5.attrs.get("kind", "")), "")).split(",")
         cols = _columns(h5, [m for m in main if m])
         if csv_out is not None:
             if not cols:
@@ -61,12 +78,13 @@ def info_cmd(
                    "datasets": datasets})
         return
     from rich.table import Table
+    from rich.text import Text
 
-    t = Table(title=str(file))
+    t = Table(title=Text(str(file)))
     t.add_column("attribute")
     t.add_column("value", overflow="fold")
     for k, v in attrs.items():
-        t.add_row(k, str(v))
+        t.add_row(Text(k), Text(v.decode() if isinstance(v, bytes) else str(v)))   # values are data, not markup
     out_console.print(t)
     d = Table(title="datasets")
     d.add_column("path")

@@ -20,6 +20,13 @@ import numpy as np
 from granforce import __version__
 
 SCHEMA_VERSION = 1
+# the table `granforce info --csv` exports from files whose writer names none (attribute
+# main_table): every genome a search evaluated, and a switch plan's TOPSIS ranking
+MAIN_TABLES = {
+    "evolve": "archive/genomes,archive/objectives,archive/converged,archive/generation,archive/id",
+    "random-search": "archive/genomes,archive/objectives,archive/converged,archive/generation,archive/id",
+    "switch": "ranking/genomes,ranking/flips,ranking/value,ranking/score",
+}
 _PACKAGES = ("numpy", "scipy", "numba", "h5py", "pydantic", "pyyaml", "typer", "rich", "matplotlib", "imageio")
 
 

@@ -33,6 +33,7 @@ class BenchRow:
     n_converged: int
     n_multistable: int
     n: int
+    chunks: int = 1      # timed chunks of CHUNK solves: the median and p95 are over these
 
 
 @dataclass
@@ -82,7 +83,7 @@ def run_bench(scene: Scene, n: int = 2000, seed: int = 0, ladder=None, progress=
             keep = conv & ~exclude & ~multi
             err = np.abs(forces[keep] - ref.forces[keep]).max(axis=1) if keep.any() else np.array([np.nan])
             rows.append(BenchRow(method, tol, float(np.median(us)), float(np.percentile(us, 95)), float(err.max()),
-                                 float(np.median(err)), int(conv.sum()), int((multi | exclude).sum()), n))
+                                 float(np.median(err)), int(conv.sum()), int((multi | exclude).sum()), n, len(us)))
     report = BenchReport(rows, n, seed, f"md to {REFERENCE_TOL:g} F_i from the touching lattice")
     if scaling:
         for rows_spec in ((5, 4, 5, 4, 5), (12, 11) * 5, (32, 31) * 16):

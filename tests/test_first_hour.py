@@ -345,3 +345,62 @@ def test_info_csv_writes_strings_not_bytes(tmp_path, capsys):
         rows = list(csv.DictReader(fh))
     assert [r["genome"] for r in rows] == [NAMED_GENOMES["C*"], NAMED_GENOMES["C2*"]]
     assert [r["flips"] for r in rows] == ["0", "11"]
+
+
+def test_a_flip_count_prints_as_a_whole_number(capsys):
+    from granforce.genome import flips, parse_genome
+
+    expected = int(flips(parse_genome("C*"), parse_genome("C2*")))   # case4 counts flips from C2*
+    assert run_cli(["simulate", str(ROOT / "configs/case4.yaml"), "--genome", "C*"]) == 0
+    out = capsys.readouterr().out
+    row = next(ln for ln in out.splitlines() if " O4 " in ln)
+    assert re.search(rf"\s{expected}\s", row) and "." not in row.split("O4")[1]
+
+
+# ---- figures ----------------------------------------------------------------------------------
+
+def _captured_figure(monkeypatch, module):
+    """Run a figure function and keep its figure open (it is laid out as when saved)."""
+    kept = []
+
+    def save(fig, path):
+        fig.tight_layout()
+        fig.canvas.draw()
+        kept.append(fig)
+
+    monkeypatch.setattr(module, "_save", save)
+    return kept
+
+
+def test_bench_plot_tolerance_labels_do_not_overlap(monkeypatch, tmp_path):
+    """The README's table (Newton's 1e-10 and 1e-12 land on one spot, static beside them)."""
+    from granforce import bench
+    from granforce.io import figures
+
+    rows = [bench.BenchRow(m, tol, us, us, err, err, 2000, 0, 2000, 8) for m, tol, us, err in [
+        ("newton", 1e-6, 150, 6e-7), ("newton", 1e-8, 153, 8.4e-9), ("newton", 1e-10, 154, 2.3e-11),
+        ("newton", 1e-12, 154, 2.2e-11), ("fire", 1e-4, 120, 2e-4), ("fire", 1e-6, 160, 2.1e-6),
+        ("fire", 1e-8, 202, 2.1e-7), ("fire", 1e-10, 260, 2e-9), ("fire", 1e-12, 324, 4.4e-11),
+        ("md", 1e-6, 3000, 2e-6), ("md", 1e-8, 4200, 2e-8), ("md", 1e-10, 5421, 2.1e-9),
+        ("static", 1e-12, 42, 2.2e-11), ("flow", 1e-12, 160, 2.2e-11)]]
+    kept = _captured_figure(monkeypatch, figures)
+    figures.bench_figure(tmp_path / "b.png", bench.BenchReport(rows, 2000, 0, "md"))
+    fig = kept[0]
+    ax = fig.axes[0]
+    renderer = fig.canvas.get_renderer()
+    boxes = [t.get_window_extent(renderer) for t in ax.texts]
+    labels = [t.get_text() for t in ax.texts]
+    assert any("1e-10" in t and "1e-12" in t for t in labels)     # a shared spot gets one label
+    assert sum(t.count("e-") for t in labels) == len(rows)          # and every tolerance is named
+    for i in range(len(boxes)):
+        for j in range(i):
+            assert not boxes[i].overlaps(boxes[j]), (labels[i], labels[j])
+
+
+def test_bench_says_when_p95_is_one_chunk(scene):
+    from granforce.bench import run_bench
+
+    report = run_bench(scene, n=20, ladder={"static": (1e-12,)}, scaling=False)
+    assert report.rows[0].chunks == 1
+    report = run_bench(scene, n=300, ladder={"static": (1e-12,)}, scaling=False)
+    assert report.rows[0].chunks == 2

@@ -54,9 +54,16 @@ def bench_cmd(
     for col in ("method", "tol", "median us", "p95 us", "max |dF/F_i|", "median |dF/F_i|", "converged", "flagged"):
         t.add_column(col, justify="right")
     for r in report.rows:
-        t.add_row(r.method, f"{r.tol:.0e}", f"{r.median_us:.1f}", f"{r.p95_us:.1f}", f"{r.max_error:.1e}",
+        # the spread is over timed chunks of 256 solves: one chunk has no p95 of its own
+        p95 = f"{r.p95_us:.1f}" if r.chunks > 1 else "-"
+        t.add_row(r.method, f"{r.tol:.0e}", f"{r.median_us:.1f}", p95, f"{r.max_error:.1e}",
                   f"{r.median_error:.1e}", f"{r.n_converged}/{r.n}", str(r.n_multistable))
     out_console.print(t)
+    from granforce.bench import CHUNK
+
+    chunks = report.rows[0].chunks if report.rows else 0
+    out_console.print(f"median and p95 are over {chunks} timed chunk(s) of up to {CHUNK} solves each"
+                      + ("; p95 needs --n above 256" if chunks <= 1 else ""), markup=False, highlight=False)
     if report.scaling:
         s = Table(title="cost against size (default solver, probe off, one core)")
         for col in ("particles", "us per solve", "converged"):

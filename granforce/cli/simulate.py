@@ -120,6 +120,13 @@ def _batch_progress(total: int, quiet: bool):
         yield lambda done: bar.update(task, completed=done)
 
 
+def _value(spec, v: float, fmt: str) -> str:
+    """A flip count is a whole number; a force ratio gets its digits."""
+    if spec.kind == "flips" and np.isfinite(v):
+        return str(int(round(v)))
+    return format(v, fmt)
+
+
 def _report(run, cfg, json_out: bool, wall: float) -> None:
     r = run.result
     conv = r.converged
@@ -159,7 +166,7 @@ def _report(run, cfg, json_out: bool, wall: float) -> None:
         for p, v in enumerate(r.forces[0]):
             t.add_row(f"F_o,{p + 1} / F_i", f"{v:.10f}")
         for c, s in enumerate(run.specs):
-            t.add_row(s.name, f"{run.objectives[0, c]:.10f}")
+            t.add_row(s.name, _value(s, run.objectives[0, c], ".10f"))
         state = "converged" if conv[0] else f"NOT converged: {r.reason(0)}"
         t.add_row("state", f"{state}, {'stable' if r.stable[0] else 'not stable'}"
                   + (", multistable" if r.multistable[0] else ""))
@@ -177,7 +184,8 @@ def _report(run, cfg, json_out: bool, wall: float) -> None:
         if np.all(np.isnan(v)):
             continue
         best = int(np.nanargmax(v) if s.maximize else np.nanargmin(v))
-        t.add_row(s.name, f"{np.nanmin(v):.6f}", f"{np.nanmean(v):.6f}", f"{np.nanmax(v):.6f}", run.genome_strings[best])
+        t.add_row(s.name, _value(s, np.nanmin(v), ".6f"), f"{np.nanmean(v):.6f}", _value(s, np.nanmax(v), ".6f"),
+                  run.genome_strings[best])
     out_console.print(t)
     out_console.print(
         f"converged {payload['n_converged']}/{payload['n']}, not stable {payload['n_unstable']}, "

@@ -103,15 +103,43 @@ def bench_figure(path, report):
         rows = [r for r in report.rows if r.method == method]
         ax.plot([max(r.max_error, 1e-16) for r in rows], [r.median_us for r in rows], marker=markers.get(method, "."),
                 label=method)
-        for r in rows:
-            ax.annotate(f"{r.tol:.0e}", (max(r.max_error, 1e-16), r.median_us), fontsize=6, alpha=0.7)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("max |dF_o/F_i| against md (flagged patterns excluded)")
     ax.set_ylabel("median us per solve, one core")
     ax.legend()
     ax.set_title(f"speed against error, {report.n} genomes", fontsize=9)
+    fig.tight_layout()   # the labels are placed in the final layout's display coordinates
+    placed: list = []
+    for (x, y), text in _tolerance_labels(report.rows):
+        _place_label(fig, ax, x, y, text, placed)
     _save(fig, path)
+
+
+def _tolerance_labels(rows) -> list:
+    """One label per point: a relaxer's tolerances that land on the same spot (within 20% on
+    both log axes, e.g. Newton's at its round-off floor) share it ("1e-10, 1e-12")."""
+    labels: dict = {}
+    for r in rows:
+        x, y = max(r.max_error, 1e-16), r.median_us
+        near = next((k for k in labels if k[2] == r.method and abs(np.log(k[0] / x)) < 0.18
+                     and abs(np.log(k[1] / y)) < 0.18), None)
+        labels.setdefault(near or (x, y, r.method), []).append(f"{r.tol:.0e}")
+    return [(k[:2], ", ".join(v)) for k, v in labels.items()]
+
+
+def _place_label(fig, ax, x, y, text, placed) -> None:
+    """Beside its point, on the first side where it overlaps no label placed before."""
+    renderer = fig.canvas.get_renderer()
+    offsets = [(5, 4), (5, -10), (-5, 4), (-5, -10), (5, 12), (5, -18), (-5, 12), (-5, -18), (12, -3), (-12, -3)]
+    for k, (dx, dy) in enumerate(offsets):
+        ann = ax.annotate(text, (x, y), xytext=(dx, dy), textcoords="offset points", fontsize=6, alpha=0.8,
+                          ha="left" if dx > 0 else "right")
+        box = ann.get_window_extent(renderer)
+        if not any(box.overlaps(b) for b in placed) or k == len(offsets) - 1:
+            placed.append(box)
+            return
+        ann.remove()
 
 
 def enumeration_histogram(path, enum, specs, certificates):

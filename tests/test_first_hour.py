@@ -404,3 +404,62 @@ def test_bench_says_when_p95_is_one_chunk(scene):
     assert report.rows[0].chunks == 1
     report = run_bench(scene, n=300, ladder={"static": (1e-12,)}, scaling=False)
     assert report.rows[0].chunks == 2
+
+
+@pytest.fixture
+def open_figures(monkeypatch):
+    """Figures that a figure function would close after saving, kept open for inspection."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+    monkeypatch.setattr(plt, "close", lambda *a, **k: None)
+    yield lambda: [plt.figure(n) for n in plt.get_fignums()]
+    monkeypatch.undo()
+    plt.close("all")
+
+
+def test_the_packing_figure_explains_its_marks(tmp_path, open_figures, capsys):
+    assert run_cli(["simulate", FEAS, "--genome", "C*", "--plot", str(tmp_path / "c.png")]) == 0
+    fig = open_figures()[-1]
+    legend = fig.axes[0].get_legend()
+    assert legend is not None
+    words = " ".join(t.get_text() for t in legend.get_texts())
+    for word in ("soft", "stiff", "output particle", "width"):
+        assert word in words
+
+
+def test_run_figures_one_seed_integer_generations_and_the_best_a_seed_reached(tmp_path, open_figures, capsys):
+    from granforce.io.evo_figures import curves_figure, histogram_figure
+    from granforce.io.run_h5 import read_run
+
+    paths = []
+    for seed in (1, 2):
+        paths.append(tmp_path / f"r{seed}.h5")
+        code = run_cli(["evolve", FEAS, "--seed", str(seed), "--population", "6", "--generations", "4", "--out",
+                        str(paths[-1]), "--json"])
+        assert code == 0
+    rs = tmp_path / "rs.h5"
+    assert run_cli(["random-search", FEAS, "--n", "40", "--seed", "1", "--out", str(rs), "--json"]) == 0
+    capsys.readouterr()
+    runs = [read_run(p) for p in paths]
+
+    curves_figure(tmp_path / "one.png", runs[:1])
+    ax = open_figures()[-1].axes[0]
+    assert "std" not in ax.get_title() and "seed 1" in ax.get_title()
+    assert not ax.collections                      # no band drawn for one seed
+    ticks = [t for t in ax.get_xticks() if ax.get_xlim()[0] <= t <= ax.get_xlim()[1]]
+    assert ticks and all(float(t).is_integer() for t in ticks)
+
+    curves_figure(tmp_path / "two.png", runs)
+    ax = open_figures()[-1].axes[0]
+    assert "std" in ax.get_title() and ax.collections
+
+    histogram_figure(tmp_path / "h.png", [read_run(rs)], runs)
+    ax = open_figures()[-1].axes[0]
+    with h5py.File(paths[0], "r") as a, h5py.File(paths[1], "r") as b:
+        finals = [a["curves/best"][-1, 0], b["curves/best"][-1, 0]]
+    best_line = next(line for line in ax.get_lines() if "EA best" in line.get_label())
+    assert best_line.get_xdata()[0] == max(finals)   # O0 is maximised; a seed reached it

@@ -80,17 +80,25 @@ def curves_figure(path, runs: list) -> None:
     plt = _plt()
     col = primary_objective(runs[0])
     name = runs[0].objective_names[col]
+    from matplotlib.ticker import MaxNLocator
+
     fig, ax = plt.subplots(figsize=(6, 4))
+    several = len(runs) > 1
     for attr, label, color in (("best", "best", "#08519c"), ("mean", "population mean", "#d62728")):
         v = _seed_stack(runs, attr, col)
         gens = np.arange(v.shape[1])
         m, s = v.mean(axis=0), v.std(axis=0)
         ax.plot(gens, m, color=color, label=label)
-        ax.fill_between(gens, m - s, m + s, color=color, alpha=0.25, lw=0)
+        if several:
+            ax.fill_between(gens, m - s, m + s, color=color, alpha=0.25, lw=0)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))   # generations are whole numbers
     ax.set_xlabel("generation")
     ax.set_ylabel(name)
-    seeds = ", ".join(str(r.seed) for r in runs)
-    ax.set_title(f"AFPO, {len(runs)} run(s) (seeds {seeds}); band: +-1 std over seeds", fontsize=9)
+    if several:
+        seeds = ", ".join(str(r.seed) for r in runs)
+        ax.set_title(f"AFPO, mean of {len(runs)} runs (seeds {seeds}); band: +-1 std over seeds", fontsize=9)
+    else:
+        ax.set_title(f"AFPO, one run (seed {runs[0].seed})", fontsize=9)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
@@ -108,10 +116,14 @@ def histogram_figure(path, random_runs: list, evolve_runs: list) -> None:
     ax.hist(values, bins=50, color="0.6", label=f"random search ({values.size} genomes)")
     if evolve_runs:
         col = evolve_runs[0].objective_names.index(name)
-        best = np.mean([r.best[-1, col] for r in evolve_runs])
+        finals = np.array([r.best[-1, col] for r in evolve_runs])
+        # the best a seed reached (a mean over seeds would mark a value no run found)
+        best = finals.max() if evolve_runs[0].maximize[col] else finals.min()
         mean = np.mean([r.mean[-1, col] for r in evolve_runs])
-        ax.axvline(best, color="#08519c", lw=2, label=f"EA best {best:.4f}")
-        ax.axvline(mean, color="#d62728", lw=2, ls="--", label=f"EA final mean {mean:.4f}")
+        seeds = f"best of {len(evolve_runs)} seeds" if len(evolve_runs) > 1 else f"seed {evolve_runs[0].seed}"
+        ax.axvline(best, color="#08519c", lw=2, label=f"EA best {best:.4f} ({seeds})")
+        ax.axvline(mean, color="#d62728", lw=2, ls="--",
+                   label=f"EA final population mean {mean:.4f}" + (" (mean over seeds)" if len(evolve_runs) > 1 else ""))
     ax.set_xlabel(name)
     ax.set_ylabel("count")
     ax.legend(fontsize=8)

@@ -63,6 +63,22 @@ def draw_packing(ax, scene, q, genome, network=None, outputs=(), title: str | No
     ax.axis("off")
     if title:
         ax.set_title(title, fontsize=10)
+    _packing_legend(ax, bool(len(outputs)), network is not None and network.force.size > 0)
+
+
+def _packing_legend(ax, outputs: bool, forces: bool) -> None:
+    """What the shades, the rings and the line widths mean, below the packing."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = [Patch(facecolor=SOFT_COLOR, label="soft"), Patch(facecolor=STIFF_COLOR, label="stiff")]
+    if outputs:
+        handles.append(Line2D([], [], ls="none", marker="o", ms=9, mfc="none", mec="black", mew=2,
+                              label="output particle"))
+    if forces:
+        handles.append(Line2D([], [], color=FORCE_COLOR, lw=3, label="contact force (width ~ force)"))
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=len(handles), fontsize=7,
+              frameon=False, handlelength=1.5, columnspacing=1.0)
 
 
 def packing_figure(path: str | Path, scene, q, genome, network, forces, outputs=(), title=None):

@@ -463,3 +463,24 @@ def test_run_figures_one_seed_integer_generations_and_the_best_a_seed_reached(tm
         finals = [a["curves/best"][-1, 0], b["curves/best"][-1, 0]]
     best_line = next(line for line in ax.get_lines() if "EA best" in line.get_label())
     assert best_line.get_xdata()[0] == max(finals)   # O0 is maximised; a seed reached it
+
+
+def test_switch_takes_the_search_budget_and_shows_its_progress(tmp_path, capsys):
+    """The search of `switch` with --population/--generations is the evolve run of that budget."""
+    from granforce.config import load_config
+    from granforce.evo.run import evolve
+
+    case3 = ROOT / "configs/case3.yaml"
+    out = tmp_path / "plan.h5"
+    code = run_cli(["switch", str(case3), "--seed", "5", "--population", "8", "--generations", "3", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "gen 3/3" in captured.err                   # the progress bar of the search
+    cfg, text = load_config(case3)
+    same = evolve(cfg, text, 5, population=8, generations=3)
+    with h5py.File(out, "r") as h5:
+        assert h5.attrs["population"] == 8 and h5.attrs["generations"] == 3
+        stored = ["".join(map(str, g)) for g in h5["front_archive/genomes"][()]]
+    assert stored == [p.genome for p in same.front_archive]
+    assert run_cli(["switch", str(case3), "--run", str(out), "--generations", "3"]) == 2
+    assert "--generations 3" in capsys.readouterr().err

@@ -49,17 +49,20 @@ def _bits(start: str, n: int) -> str:
     return genome_to_str(parse_genome(resolve_named(start) or start, n))
 
 
-def _search(cfg, text: str, seed: int, threads) -> dict:
+def _search(cfg, text: str, seed: int, threads, population=None, generations=None, quiet=False) -> dict:
     """Run the bi-objective AFPO (granforce.evo.run.evolve) and return its two fronts."""
-    from granforce.cli.common import err_console
+    import contextlib
+
+    from granforce.cli.evolve import _update, progress_bar
     from granforce.cli.topsis import RunFront
     from granforce.evo.run import evolve
 
-    with err_console.status("searching: generation 0") as status:
-        def progress(p):
-            status.update(f"searching: generation {p.generation + 1}/{p.generations}, best {p.best:.6f}")
-
-        s = evolve(cfg, text, seed, out_path=None, progress=progress, threads=threads)
+    bar = None if quiet else progress_bar()
+    with bar if bar is not None else contextlib.nullcontext():
+        task = None if bar is None else bar.add_task(f"search, seed {seed}", total=generations or cfg.afpo.generations,
+                                                     best="-", mean="-", rate="-")
+        s = evolve(cfg, text, seed, out_path=None, population=population, generations=generations,
+                   progress=None if bar is None else (lambda p: _update(bar, task, p)), threads=threads)
     force = next(o.name for o in cfg.objectives if o.kind == "force")
     flips = next(o.name for o in cfg.objectives if o.kind == "flips")
     fronts = {}
@@ -79,6 +82,8 @@ def switch_cmd(
                                         "default: the flips objective's start."),
     weights: Optional[str] = typer.Option(None, "--weights", help="W_FLIPS,W_FORCE for TOPSIS (default: switch.weights, 0.5,0.5)."),
     seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed of the search (default: afpo.seed)."),
+    population: Optional[int] = typer.Option(None, "--population", min=2, help="Population of the search (default: afpo.population)."),
+    generations: Optional[int] = typer.Option(None, "--generations", min=1, help="Generations of the search (default: afpo.generations)."),
     run: Optional[Path] = typer.Option(None, "--run", help="Reuse the archive front of a finished run instead of searching."),
     out: Optional[Path] = typer.Option(None, "--out", help="HDF5 file with the plan, the ranking and the fronts."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG of the packings before and after."),
@@ -101,8 +106,9 @@ def switch_cmd(
     else:
         start = genome_to_str(start_genome(flips_obj, n))
     w = parse_weights(weights) if weights is not None else tuple(float(v) for v in cfg.switch.weights)
-    if run is not None and seed is not None:
-        raise UserError(f"--seed {seed}: a new search takes a seed; --run {run} reuses a finished one")
+    for flag, value in (("--seed", seed), ("--population", population), ("--generations", generations)):
+        if run is not None and value is not None:
+            raise UserError(f"{flag} {value}: a new search takes it; --run {run} reuses a finished one")
     out = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite)
     if out is not None and plot is not None and out.resolve() == plot.resolve():
@@ -125,7 +131,7 @@ def switch_cmd(
     else:
         used_seed = cfg.afpo.seed if seed is None else seed
         cfg, text = _with_start(cfg, text, flips_obj, start, str(config))
-        fronts = _search(cfg, text, used_seed, threads)
+        fronts = _search(cfg, text, used_seed, threads, population, generations, quiet=json_out)
         front = fronts["archive"]
 
     from granforce.evo.objectives import evaluate
@@ -176,6 +182,9 @@ def switch_cmd(
         "start_added": bool(start_added),
         "run": None if run is None else str(run),
         "seed": used_seed,
+        # the search's budget (None with --run: the run file holds its own)
+        "population": None if run is not None else int(population or cfg.afpo.population),
+        "generations": None if run is not None else int(generations or cfg.afpo.generations),
     }
     if out is not None:
         from granforce.io.switch_h5 import write_switch

@@ -14,7 +14,8 @@ def write_switch(path, payload: dict, ranking, fronts: dict, config_text: str, s
     """``payload``: the plan as ``switch --json`` prints it; ``ranking``: the
     :class:`granforce.mcdm.topsis.FrontRanking`; ``fronts``: ``{"archive"|"final": front}``."""
     with new_file(path) as h5:
-        write_provenance(h5, "switch", config_text, seed, source_run=payload["run"] or "")
+        budget = {k: int(payload[k]) for k in ("population", "generations") if payload.get(k) is not None}
+        write_provenance(h5, "switch", config_text, seed, source_run=payload["run"] or "", **budget)
         g = h5.create_group("plan")
         for key in ("from", "to", "objective", "normalize"):
             g.attrs[key] = payload[key]

@@ -484,3 +484,13 @@ def test_switch_takes_the_search_budget_and_shows_its_progress(tmp_path, capsys)
     assert stored == [p.genome for p in same.front_archive]
     assert run_cli(["switch", str(case3), "--run", str(out), "--generations", "3"]) == 2
     assert "--generations 3" in capsys.readouterr().err
+
+
+def test_fit_law_table_through_a_pipe_keeps_whole_group_names(monkeypatch, capsys):
+    monkeypatch.setenv("COLUMNS", "80")
+    stiff = REFERENCE / "experiments" / "particle_stiffness"
+    files = [stiff / f"{n}.mat" for n in ("softparticles", "stiffparticles1", "emptyparticles")]
+    assert run_cli(["fit-law", *map(str, files)]) == 0
+    out = capsys.readouterr().out
+    assert "softparticles" in out and "stiffparticles1" in out and "emptyparticles" in out
+    assert "\u2026" not in out

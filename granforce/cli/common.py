@@ -20,6 +20,11 @@ class _Console(Console):
     pipe or into a file, tables and Markdown rows come out whole. (Rich would take the width of
     whichever standard stream is a terminal, or 80 columns.)"""
 
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        if "width" not in kwargs:
+            self._width = None   # rich fixes COLUMNS here; `size` reads it, for terminals only
+
     @property
     def size(self) -> ConsoleDimensions:
         size = Console.size.fget(self)

@@ -20,11 +20,12 @@ def parse_genome(text: str | Sequence[int] | np.ndarray, n: int | None = None, *
         s = text.strip()
         s = NAMED_GENOMES.get(s, s)
         bad = sorted(set(s) - {"0", "1"})
-        if bad and not set(s) <= set("0123456789"):
-            names = ", ".join(NAMED_GENOMES)
-            raise UserError(f"{what} {_short(s)!r}: is neither a string of 0 and 1 nor one of the named packings {names}")
+        names = ", ".join(NAMED_GENOMES)
+        if bad and ("*" in s or s[:1] in "Cc"):
+            raise UserError(f"{what} {_short(s)!r}: not a named packing; the names are {names}")
         if bad:
-            raise UserError(f"{what} {_short(s)!r}: only the characters 0 and 1 are allowed, found {''.join(bad)!r}")
+            raise UserError(f"{what} {_short(s)!r}: only the characters 0 and 1 are allowed, found {''.join(bad)!r} "
+                            f"(or a named packing: {names})")
         arr = np.frombuffer(s.encode("ascii"), dtype=np.uint8) - ord("0")
     else:
         arr = np.asarray(text)

@@ -60,8 +60,17 @@ def test_an_unknown_name_lists_the_known_ones(args, capsys):
     assert run_cli(["simulate", FEAS] + args) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
-    assert "C*, C1*, C1*m, C2*" in err and args[1] in err
+    assert "not a named packing; the names are C*, C1*, C1*m, C2*" in err and args[1] in err
     assert "*3C" not in err
+
+
+def test_an_unknown_start_name_in_a_config_lists_the_known_ones(tmp_path, capsys):
+    text = (ROOT / "configs/case3.yaml").read_text().replace('start: "C1*m"', 'start: "C9*"')
+    path = tmp_path / "c.yaml"
+    path.write_text(text)
+    assert "C9*" in text
+    assert run_cli(["switch", str(path)]) == 2
+    assert "C*, C1*, C1*m, C2*" in capsys.readouterr().err
 
 
 def test_a_long_bad_genome_line_is_cut_and_numbered(tmp_path, capsys):

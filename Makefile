@@ -65,6 +65,9 @@ STIFF = $(EXP)/particle_stiffness
 # the stages of `make reproduce`, each timed into runs/timing.json
 STAGES = fig3 fig4 fig-feasibility fig-case1 fig-case2 enumerate fig-case3 fig-case4 figS3
 
+# a single stage (`make fig3`) installs first too: its commands run on $(PY)
+$(STAGES) report: install
+
 reproduce: install ## the whole paper into runs/ (figures and runs/REPORT.md), each stage timed in runs/timing.json
 	mkdir -p runs
 	@rm -f runs/.stage_times
@@ -116,4 +119,4 @@ clean: ## remove the outputs in runs/ (the virtual environment stays)
 	rm -rf runs/*.h5 runs/*.png .pytest_cache .numba_cache
 
 distclean: clean ## also remove ./.venv
-	rm -rf $(VENV)
+	rm -rf $(VENV) .installed-*

@@ -503,3 +503,9 @@ def test_fit_law_table_through_a_pipe_keeps_whole_group_names(monkeypatch, capsy
     out = capsys.readouterr().out
     assert "softparticles" in out and "stiffparticles1" in out and "emptyparticles" in out
     assert "\u2026" not in out
+
+
+def test_the_random_search_bar_counts_genomes(capsys):
+    assert run_cli(["random-search", FEAS, "--n", "40", "--seed", "1"]) == 0
+    err = capsys.readouterr().err
+    assert "genomes 40/40" in err and "gen 40" not in err

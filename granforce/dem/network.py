@@ -1,0 +1,198 @@
+"""What a solved state reports beyond the bottom-wall forces: every contact, the load each
+particle carries, and the force each wall takes from each particle.
+
+Everything here is a pure function of the final state ``q`` (the same Hertz law as
+:mod:`granforce.dem.forces`, term for term, so a wall force here is bit for bit the solver's
+``bottom_forces``), divided by the case's input force F_i (``scene.f_in`` where the scene has
+point loads, else the top-wall load). Bodies are 0-based particle indices; a wall is a negative
+code, the same as :class:`granforce.dem.contacts.ContactNetwork`: -1 left, -2 right, -3
+bottom, -4 top. Outputs for people number particles 1..N (docs/hdf5.md).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from granforce.dem.jit import kernel
+
+WALLS = ("left", "right", "bottom", "top")
+WALL_CODES = {"left": -1, "right": -2, "bottom": -3, "top": -4}
+
+
+def input_force(scene) -> float:
+    """F_i of a scene: the top load minus the points' vertical parts (y up), or the load."""
+    return float(getattr(scene, "f_in", scene.load))
+
+
+@kernel
+def _state_contacts(q, k, radius, active, width, f_in, store, bi, bj, bf, bnx, bny, start, cmax, csum, walls):
+    """One state: its contacts from ``start`` on (when ``store``), each particle's largest and
+    summed contact force and each wall's force per particle (all / f_in); returns the count."""
+    n = radius.size
+    wall = q[2 * n]
+    c = start
+    for i in range(n):
+        cmax[i] = 0.0
+        csum[i] = 0.0
+        for w in range(4):
+            walls[w, i] = 0.0
+    for i in range(n):
+        if not active[i]:
+            continue
+        for j in range(i + 1, n):
+            if not active[j]:
+                continue
+            dx = q[2 * j] - q[2 * i]
+            dy = q[2 * j + 1] - q[2 * i + 1]
+            s = radius[i] + radius[j]
+            r2 = dx * dx + dy * dy
+            if r2 < s * s:
+                r = np.sqrt(r2)
+                d = s - r
+                cp = k[i] * k[j] / (k[i] + k[j]) * np.sqrt(radius[i] * radius[j] / (radius[i] + radius[j]))
+                fm = cp * d * np.sqrt(d) / f_in
+                cmax[i] = max(cmax[i], fm)
+                cmax[j] = max(cmax[j], fm)
+                csum[i] += fm
+                csum[j] += fm
+                if store:
+                    bi[c] = i
+                    bj[c] = j
+                    bf[c] = fm
+                    bnx[c] = dx / r
+                    bny[c] = dy / r
+                c += 1
+    for i in range(n):
+        if not active[i]:
+            continue
+        ri = radius[i]
+        x = q[2 * i]
+        y = q[2 * i + 1]
+        for w in range(4):
+            if w == 0:
+                d = ri - x
+                nx, ny = -1.0, 0.0
+            elif w == 1:
+                d = x + ri - width
+                nx, ny = 1.0, 0.0
+            elif w == 2:
+                d = ri - y
+                nx, ny = 0.0, -1.0
+            else:
+                d = y + ri - wall
+                nx, ny = 0.0, 1.0
+            if d > 0.0:
+                fm = k[i] * np.sqrt(ri) * d * np.sqrt(d) / f_in
+                walls[w, i] = fm
+                cmax[i] = max(cmax[i], fm)
+                csum[i] += fm
+                if store:
+                    bi[c] = i
+                    bj[c] = -1 - w
+                    bf[c] = fm
+                    bnx[c] = nx
+                    bny[c] = ny
+                c += 1
+    return c - start
+
+
+@kernel
+def _batch_loads(q, kmat, radius, active, width, f_in, cmax, csum, walls):
+    dummy_i = np.zeros(0, dtype=np.int64)
+    dummy_f = np.zeros(0)
+    counts = np.zeros(q.shape[0], dtype=np.int64)
+    for g in range(q.shape[0]):
+        counts[g] = _state_contacts(q[g], kmat[g], radius, active, width, f_in, False, dummy_i, dummy_i, dummy_f,
+                                    dummy_f, dummy_f, 0, cmax[g], csum[g], walls[g])
+    return counts
+
+
+@kernel
+def _batch_contacts(q, kmat, radius, active, width, f_in, offsets, bi, bj, bf, bnx, bny, cmax, csum, walls):
+    for g in range(q.shape[0]):
+        _state_contacts(q[g], kmat[g], radius, active, width, f_in, True, bi, bj, bf, bnx, bny, offsets[g], cmax[g],
+                        csum[g], walls[g])
+
+
+@dataclass(frozen=True, eq=False)
+class Loads:
+    """Per genome and particle, / F_i: ``contact_max`` the largest single contact force,
+    ``contact_sum`` the sum of contact-force magnitudes (wall contacts included), ``walls`` the
+    force each wall takes from each particle, in the order of ``WALLS``."""
+
+    contact_max: np.ndarray   # (g, n)
+    contact_sum: np.ndarray   # (g, n)
+    walls: np.ndarray         # (g, 4, n)
+    n_contacts: np.ndarray    # (g,)
+
+    def wall(self, name: str) -> np.ndarray:
+        return self.walls[:, WALLS.index(name), :]
+
+
+@dataclass(frozen=True, eq=False)
+class Contacts:
+    """Every force-carrying contact of g states as flat arrays: genome g's contacts are rows
+    ``offsets[g]:offsets[g+1]``. ``i`` is a particle (0-based), ``j`` a particle or a wall code
+    (negative); ``force`` is the normal force / F_i, ``normal`` the unit normal from i to j."""
+
+    offsets: np.ndarray   # (g+1,)
+    i: np.ndarray         # (m,)
+    j: np.ndarray         # (m,)
+    force: np.ndarray     # (m,)
+    normal: np.ndarray    # (m, 2)
+
+    def of(self, g: int) -> slice:
+        return slice(int(self.offsets[g]), int(self.offsets[g + 1]))
+
+
+def _inputs(scene, genomes, q):
+    q = np.ascontiguousarray(np.atleast_2d(q), dtype=np.float64)
+    kmat = np.ascontiguousarray(scene.stiffness(np.atleast_2d(genomes)), dtype=np.float64)
+    return q, kmat
+
+
+def particle_loads(scene, genomes, q) -> Loads:
+    """The load every particle carries and every wall's force per particle, for states q."""
+    q, kmat = _inputs(scene, genomes, q)
+    g, n = kmat.shape
+    cmax = np.zeros((g, n))
+    csum = np.zeros((g, n))
+    walls = np.zeros((g, 4, n))
+    counts = _batch_loads(q, kmat, scene.radius, scene.active, scene.width, input_force(scene), cmax, csum, walls)
+    return Loads(cmax, csum, walls, counts)
+
+
+def contact_list(scene, genomes, q) -> tuple[Contacts, Loads]:
+    """Every contact of states q as flat arrays with per-genome offsets, and their loads."""
+    loads = particle_loads(scene, genomes, q)
+    q, kmat = _inputs(scene, genomes, q)
+    offsets = np.concatenate([[0], np.cumsum(loads.n_contacts)]).astype(np.int64)
+    m = int(offsets[-1])
+    bi = np.zeros(m, np.int64)
+    bj = np.zeros(m, np.int64)
+    bf = np.zeros(m)
+    bnx = np.zeros(m)
+    bny = np.zeros(m)
+    g, n = kmat.shape
+    scratch = (np.zeros((g, n)), np.zeros((g, n)), np.zeros((g, 4, n)))
+    _batch_contacts(q, kmat, scene.radius, scene.active, scene.width, input_force(scene), offsets, bi, bj, bf, bnx,
+                    bny, *scratch)
+    return Contacts(offsets, bi, bj, bf, np.stack([bnx, bny], axis=1)), loads
+
+
+def touching_wall(rows, wall: str) -> list[int]:
+    """0-based particles that touch ``wall`` in the lattice: the bottom row, the top row, or
+    the end particle of each row that reaches a side wall (the long rows)."""
+    rows = list(rows)
+    starts = np.concatenate([[0], np.cumsum(rows)[:-1]]).astype(int)
+    if wall == "bottom":
+        return list(range(rows[0]))
+    if wall == "top":
+        return list(range(int(starts[-1]), int(starts[-1]) + rows[-1]))
+    long = max(rows)
+    ends = []
+    for s, r in zip(starts, rows):
+        if r == long:
+            ends.append(int(s) if wall == "left" else int(s) + r - 1)
+    return ends

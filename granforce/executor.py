@@ -18,11 +18,11 @@ from granforce.dem.solve import SolverSettings, SolveResult, solve
 DASK_CHUNK = 4096
 
 
-def _concat(parts: Sequence[SolveResult], load: float) -> SolveResult:
+def _concat(parts: Sequence[SolveResult], scene: Scene) -> SolveResult:
     fields = {name: np.concatenate([getattr(p, name) for p in parts]) for name in (
         "genomes", "q", "forces", "alt_forces", "status", "residual", "iterations", "stable", "multistable",
         "doubt", "decided_by_md", "rearranged")}
-    return SolveResult(load=load, **fields)
+    return SolveResult(load=scene.load, f_in=scene.f_in, **fields)
 
 
 class LocalExecutor:
@@ -88,7 +88,7 @@ class DaskExecutor:
             done += len(chunks[order[fut.key]])
             if progress:
                 progress(done, len(genomes))
-        return _concat(parts, scene.load)
+        return _concat(parts, scene)
 
     def map(self, fn: Callable, items: Sequence, **kwargs) -> list:
         futures = self._client.map(fn, list(items), pure=False, retries=self.retries, **kwargs)

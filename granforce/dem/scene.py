@@ -1,11 +1,12 @@
 """The scene: disks on a triangular lattice between fixed side and bottom walls and a free
-top wall under a constant load. Lengths are in units of the (mean) diameter D, stiffnesses in
-units of k_soft, forces in units of k_soft D^2.
+top wall under a constant load, and optionally a constant external force on any particle (a
+point load). Lengths are in units of the (mean) diameter D, stiffnesses in units of k_soft,
+forces in units of k_soft D^2, y up (a press is a negative fy).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Mapping, Sequence, Union
 
 import numpy as np
 
@@ -27,8 +28,35 @@ class Scene:
     active: np.ndarray          # (n,) bool: False at a vacancy
     width: float
     k_ratio: float
-    load: float
+    load: float                 # the top wall's load
     bottom: np.ndarray = field(default=None)  # (rows[0],) particle indices of the bottom row
+    points: np.ndarray = field(default=None)  # (n, 2) external force on each particle (fx, fy)
+
+    def __post_init__(self):
+        points = np.zeros((self.n, 2)) if self.points is None else np.array(self.points, dtype=np.float64)
+        if points.shape != (self.n, 2):
+            raise ValueError(f"points has shape {points.shape}, the scene needs ({self.n}, 2)")
+        points.setflags(write=False)
+        object.__setattr__(self, "points", points)
+
+    @property
+    def f_in(self) -> float:
+        """The load F_i that forces and tolerances are relative to: the top wall's load plus
+        every point load's downward part (horizontal parts do not enter it)."""
+        return float(self.load - self.points[:, 1].sum())
+
+    @property
+    def has_points(self) -> bool:
+        return bool(np.any(self.points != 0.0))
+
+    @property
+    def fext(self) -> np.ndarray:
+        """The external force on every degree of freedom, (2n+1,): the point loads, interleaved
+        like q, and -load on the top wall. The energy has the term -fext . q."""
+        f = np.zeros(self.n_dof)
+        f[0:2 * self.n] = self.points.reshape(-1)
+        f[2 * self.n] = -self.load
+        return f
 
     @property
     def n(self) -> int:
@@ -47,7 +75,43 @@ class Scene:
         return np.where(np.asarray(genome) != 0, self.k_ratio, 1.0)
 
     def with_load(self, load: float) -> "Scene":
-        return Scene(self.rows, self.radius, self.q0, self.mass, self.active, self.width, self.k_ratio, float(load), self.bottom)
+        """The same scene, point loads included, under another top-wall load."""
+        return Scene(self.rows, self.radius, self.q0, self.mass, self.active, self.width, self.k_ratio, float(load),
+                     self.bottom, self.points)
+
+    def with_loads(self, top: float, points: Union[Mapping[int, Sequence[float]], np.ndarray, None] = None) -> "Scene":
+        """The same scene under top-wall load ``top`` and point loads ``points``: a mapping
+        {0-based particle index: (fx, fy)} or an (n, 2) array (None: no point loads). Raises
+        ValueError, naming the value, for a point on a vacancy or outside the scene, or where
+        the case's F_i (``top`` minus the points' fy) is not positive."""
+        arr = np.zeros((self.n, 2))
+        if points is None:
+            pass
+        elif isinstance(points, Mapping):
+            for index, force in points.items():
+                i = int(index)
+                if i != index or not 0 <= i < self.n:
+                    raise ValueError(f"point load on particle index {index!r}: the scene has particles 0..{self.n - 1}")
+                fx, fy = (float(v) for v in force)
+                arr[i] = (fx, fy)
+        else:
+            arr = np.array(points, dtype=np.float64)
+            if arr.shape != (self.n, 2):
+                raise ValueError(f"point loads have shape {arr.shape}, the scene needs ({self.n}, 2)")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError("point loads must be finite numbers")
+        loaded = np.flatnonzero(np.any(arr != 0.0, axis=1))
+        on_vacancy = loaded[~self.active[loaded]]
+        if on_vacancy.size:
+            raise ValueError(f"point load on particle index {int(on_vacancy[0])}, which is a vacancy")
+        top = float(top)
+        if not (np.isfinite(top) and top > 0.0):
+            raise ValueError(f"top-wall load {top!r} must be a positive number")
+        scene = Scene(self.rows, self.radius, self.q0, self.mass, self.active, self.width, self.k_ratio, top,
+                      self.bottom, arr)
+        if not scene.f_in > 0.0:
+            raise ValueError(f"F_i = top - sum(fy) = {scene.f_in!r} must be positive (top {top!r})")
+        return scene
 
 
 def lattice_scene(

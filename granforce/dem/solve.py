@@ -36,7 +36,8 @@ class SolverSettings:
 @dataclass(frozen=True, eq=False)
 class SolveResult:
     """One row per genome. ``forces`` are each bottom particle's force on the bottom wall over
-    F_i, left to right. A row whose ``converged`` is False must not be used as a value."""
+    F_i (``f_in``: the top-wall load plus the point loads' downward parts), left to right. A
+    row whose ``converged`` is False must not be used as a value."""
 
     genomes: np.ndarray       # (g, n) uint8
     q: np.ndarray             # (g, 2n+1) final state
@@ -50,7 +51,12 @@ class SolveResult:
     doubt: np.ndarray         # (g,) another stationary state was seen, so md decided
     decided_by_md: np.ndarray # (g,) md picked a different state than FIRE
     rearranged: np.ndarray    # (g,) the bottom wall's contacts are no longer the bottom row's
-    load: float
+    load: float               # the top wall's load
+    f_in: float | None = None  # F_i, the scale of forces and residual (None: ``load``, no point loads)
+
+    def __post_init__(self):
+        if self.f_in is None:
+            object.__setattr__(self, "f_in", float(self.load))
 
     @property
     def converged(self) -> np.ndarray:
@@ -80,6 +86,8 @@ def solve(scene: Scene, genomes, settings: SolverSettings | None = None) -> Solv
     """Static force network of each genome (a string, a list of strings or a (g, n) array)."""
     settings = settings or SolverSettings()
     g = as_genome_matrix(genomes, scene.n)
+    if scene.has_points:
+        raise NotImplementedError("point loads are not wired into the DEM kernels yet")
     if settings.threads:
         numba.set_num_threads(min(settings.threads, numba.config.NUMBA_NUM_THREADS))
     kmat = np.ascontiguousarray(scene.stiffness(g), dtype=np.float64)
@@ -105,5 +113,5 @@ def solve(scene: Scene, genomes, settings: SolverSettings | None = None) -> Solv
         status=info[:, I_STATUS].astype(np.int64), residual=info[:, I_RESID],
         iterations=info[:, I_ITERS].astype(np.int64), stable=info[:, I_STABLE] > 0,
         multistable=info[:, I_MULTI] > 0, doubt=info[:, I_DOUBT] > 0, decided_by_md=info[:, I_BYMD] > 0,
-        rearranged=rearranged, load=scene.load,
+        rearranged=rearranged, load=scene.load, f_in=scene.f_in,
     )

@@ -93,31 +93,107 @@ class SolverConfig(_Strict):
     threads: Optional[int] = Field(None, ge=1)
 
 
-class Objective(_Strict):
-    name: str
-    kind: Literal["force", "flips"]
-    particles: Optional[list[int]] = None
+WALL_NAMES = ("bottom", "left", "right", "top")
+
+# which keys each kind of quantity takes (objectives and bounds alike), and which it needs
+_KIND_KEYS = {
+    "force": ({"particles", "wall", "case"}, {"particles"}),
+    "contact": ({"particles", "measure", "case"}, {"particles"}),
+    "count": ({"of"}, set()),
+    "flips": ({"start"}, {"start"}),
+}
+_OPTIONAL_KEYS = ("particles", "wall", "measure", "of", "start", "case")
+
+
+class Quantity(_Strict):
+    """What an objective or a bound measures (docs/config.md): ``force`` the geometric mean of
+    wall forces under ``particles``; ``contact`` the largest (``measure: max``) or summed
+    contact force of ``particles``, the largest over them; ``count`` the soft or stiff
+    particles; ``flips`` the particles that differ from ``start``."""
+
+    kind: Literal["force", "contact", "count", "flips"]
+    particles: Optional[list[int]] = Field(None, min_length=1)
+    wall: Optional[Literal["bottom", "left", "right", "top"]] = None
+    measure: Optional[Literal["max", "sum"]] = None
+    of: Optional[Literal["soft", "stiff"]] = None
     start: Optional[str] = None
-    sense: Optional[Literal["max", "min"]] = None
+    case: Optional[str] = None
+
+    def _label(self) -> str:
+        return f"a {self.kind} quantity"
 
     @model_validator(mode="after")
-    def _fields_for_kind(self):
-        if self.kind == "force":
-            if not self.particles:
-                raise ValueError(f"objective {self.name}: a force objective needs 'particles'")
-            if self.start is not None:
-                raise ValueError(f"objective {self.name}: 'start' belongs to a flips objective")
-        else:
-            if self.start is None:
-                raise ValueError(f"objective {self.name}: a flips objective needs 'start'")
-            if self.particles is not None:
-                raise ValueError(f"objective {self.name}: 'particles' belongs to a force objective")
+    def _keys_for_kind(self):
+        allowed, needed = _KIND_KEYS[self.kind]
+        for key in needed:
+            if getattr(self, key) is None:
+                raise ValueError(f"{self._label()}: kind {self.kind} needs '{key}'")
+        for key in _OPTIONAL_KEYS:
+            if key not in allowed and getattr(self, key) is not None:
+                owners = [k for k, (a, _) in _KIND_KEYS.items() if key in a]
+                raise ValueError(f"{self._label()}: '{key}' belongs to kind {' or '.join(owners)}, not {self.kind}")
         return self
+
+    @property
+    def solved(self) -> bool:
+        """True when the value needs a solve (force, contact); counts and flips are the pattern's."""
+        return self.kind in ("force", "contact")
+
+    @property
+    def wall_name(self) -> str:
+        return self.wall or "bottom"
+
+
+class Objective(Quantity):
+    name: str
+    sense: Optional[Literal["max", "min"]] = None
+
+    def _label(self) -> str:
+        return f"objective {self.name}"
 
     @property
     def maximize(self) -> bool:
         sense = self.sense or ("max" if self.kind == "force" else "min")
         return sense == "max"
+
+
+class Bound(Quantity):
+    """A limit on a quantity: ``max`` and/or ``min``; not an objective (no search dimension)."""
+
+    max: Optional[float] = None
+    min: Optional[float] = None
+
+    def _label(self) -> str:
+        return f"a {self.kind} bound"
+
+    @model_validator(mode="after")
+    def _has_a_limit(self):
+        if self.max is None and self.min is None:
+            raise ValueError(f"{self._label()} needs 'max' and/or 'min'")
+        if self.max is not None and self.min is not None and self.min > self.max:
+            raise ValueError(f"{self._label()}: min {self.min:g} is above max {self.max:g}")
+        return self
+
+
+class Constraints(_Strict):
+    """``fixed``: particle number -> soft|stiff; ``bounds``: limits on quantities."""
+
+    fixed: dict[int, Literal["soft", "stiff"]] = Field(default_factory=dict)
+    bounds: list[Bound] = Field(default_factory=list)
+
+
+class LoadCase(_Strict):
+    """One load case: the top-wall load and point forces [fx, fy] (k_soft D^2, y up) on particles."""
+
+    name: str
+    top: Optional[float] = Field(None, gt=0)
+    points: dict[int, tuple[float, float]] = Field(default_factory=dict)
+
+    def top_load(self, scene_load: float) -> float:
+        return float(scene_load if self.top is None else self.top)
+
+    def f_in(self, scene_load: float) -> float:
+        return self.top_load(scene_load) - sum(fy for _, fy in self.points.values())
 
 
 class AfpoConfig(_Strict):
@@ -178,6 +254,8 @@ class Config(_Strict):
     scene: SceneConfig = Field(default_factory=SceneConfig)
     solver: SolverConfig = Field(default_factory=SolverConfig)
     objectives: list[Objective] = Field(default_factory=list)
+    load_cases: list[LoadCase] = Field(default_factory=list)
+    constraints: Constraints = Field(default_factory=Constraints)
     afpo: AfpoConfig = Field(default_factory=AfpoConfig)
     switch: SwitchConfig = Field(default_factory=SwitchConfig)
     executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
@@ -185,22 +263,75 @@ class Config(_Strict):
 
     @model_validator(mode="after")
     def _objectives_fit_scene(self):
-        n_bottom = self.scene.rows[0]
         names = [o.name for o in self.objectives]
         if len(set(names)) != len(names):
             raise ValueError(f"objective names must be unique, got {names}")
-        for o in self.objectives:
-            if o.kind == "force":
-                for p in o.particles:
-                    if not 1 <= p <= n_bottom:
-                        raise ValueError(f"objective {o.name}: particle {p} is not a bottom particle 1..{n_bottom}")
-            else:
-                bits = resolve_named(o.start) or o.start
-                try:
-                    parse_genome(bits, self.scene.n_particles, what=f"objective {o.name} start")
-                except UserError as exc:
-                    raise ValueError(str(exc)) from None
+        self._check_load_cases()
+        for c, o in enumerate(self.objectives):
+            self._check_quantity(o, f"objectives.{c}")
+        for c, b in enumerate(self.constraints.bounds):
+            self._check_quantity(b, f"constraints.bounds.{c}")
+        n = self.scene.n_particles
+        for p in self.constraints.fixed:
+            if not 1 <= p <= n:
+                raise ValueError(f"key 'constraints.fixed.{p}': {p} is not a particle number 1..{n}")
+            if p in self.scene.vacancies:
+                raise ValueError(f"key 'constraints.fixed.{p}': particle {p} is a vacancy (scene.vacancies)")
+        if self.constraints.fixed or self.constraints.bounds:
+            try:
+                check_satisfiable(self)
+            except UserError as exc:
+                raise ValueError(str(exc).removeprefix("the config: ")) from None
         return self
+
+    def _check_load_cases(self) -> None:
+        if not self.load_cases:
+            return
+        if len(self.scene.loads()) > 1:
+            raise ValueError("key 'load_cases': a scene.load sweep (start/stop/count) cannot be combined with "
+                             "load_cases; give each case its 'top' load instead")
+        names = [c.name for c in self.load_cases]
+        if len(set(names)) != len(names):
+            raise ValueError(f"key 'load_cases': case names must be unique, got {names}")
+        n = self.scene.n_particles
+        load = float(self.scene.loads()[0])
+        for c, case in enumerate(self.load_cases):
+            for p in case.points:
+                if not 1 <= p <= n:
+                    raise ValueError(f"key 'load_cases.{c}.points.{p}': {p} is not a particle number 1..{n}")
+                if p in self.scene.vacancies:
+                    raise ValueError(f"key 'load_cases.{c}.points.{p}': particle {p} is a vacancy (scene.vacancies)")
+            if not case.f_in(load) > 0:
+                raise ValueError(f"key 'load_cases.{c}' (case {case.name}): F_i = top - sum of the points' fy = "
+                                 f"{case.f_in(load):g} must be positive")
+
+    def _check_quantity(self, q: Quantity, key: str) -> None:
+        n = self.scene.n_particles
+        if q.case is not None:
+            names = [c.name for c in self.load_cases]
+            if q.case not in names:
+                have = f"the cases are {', '.join(names)}" if names else "the config has no load_cases"
+                raise ValueError(f"key '{key}.case': no load case named {q.case!r} ({have})")
+        if q.particles is not None:
+            touching = None
+            if q.kind == "force":
+                from granforce.dem.network import touching_wall
+
+                touching = [p + 1 for p in touching_wall(self.scene.rows, q.wall_name)]
+            for p in q.particles:
+                if not 1 <= p <= n:
+                    raise ValueError(f"key '{key}.particles': particle {p} is not a particle number 1..{n}")
+                if p in self.scene.vacancies:
+                    raise ValueError(f"key '{key}.particles': particle {p} is a vacancy (scene.vacancies)")
+                if touching is not None and p not in touching:
+                    raise ValueError(f"key '{key}.particles': particle {p} does not touch the {q.wall_name} wall "
+                                     f"(those that do: {touching})")
+        if q.kind == "flips":
+            bits = resolve_named(q.start) or q.start
+            try:
+                parse_genome(bits, n, what=f"key '{key}.start'")
+            except UserError as exc:
+                raise ValueError(str(exc)) from None
 
 
 def start_genome(obj: Objective, n: int) -> np.ndarray:
@@ -265,23 +396,99 @@ def scene_from_config(cfg: Config, load: float | None = None):
     )
 
 
+def case_names(cfg: Config) -> list[str]:
+    """The load cases' names; a config without ``load_cases`` has one, the scene's own."""
+    return [c.name for c in cfg.load_cases] or ["default"]
+
+
+def case_scenes(cfg: Config) -> list:
+    """One kernel scene per load case (the paper's scene where the config has no load_cases)."""
+    base = scene_from_config(cfg)
+    if not cfg.load_cases:
+        return [base]
+    load = float(cfg.scene.loads()[0])
+    out = []
+    for case in cfg.load_cases:
+        top = case.top_load(load)
+        out.append(base.with_loads(top, {p - 1: f for p, f in case.points.items()}) if case.points
+                   else base.with_load(top))
+    return out
+
+
+def _quantity_spec(cfg: Config, q: Quantity, name: str, maximize: bool):
+    from granforce.evo.objectives import ObjectiveSpec
+
+    n = cfg.scene.n_particles
+    if q.kind == "count":
+        particles = tuple(p for p in range(n) if p + 1 not in cfg.scene.vacancies)
+    else:
+        particles = tuple(p - 1 for p in q.particles or ())
+    return ObjectiveSpec(
+        name=name, kind=q.kind, particles=particles,
+        start=parse_genome(resolve_named(q.start) or q.start, n, what=f"{name} start") if q.kind == "flips" else None,
+        maximize=maximize, wall=q.wall_name, measure=q.measure or "max", of=q.of or "soft",
+        case=case_names(cfg).index(q.case) if q.case is not None else 0,
+    )
+
+
 def objective_specs(cfg: Config):
     """The kernel-side objective specs of a config; the paper's O0/O1/O2 when none are given."""
-    from granforce.evo.objectives import ObjectiveSpec, paper_objectives
+    from granforce.evo.objectives import paper_objectives
 
     if not cfg.objectives:
         return paper_objectives(cfg.scene.rows[0])
+    return [_quantity_spec(cfg, o, o.name, o.maximize) for o in cfg.objectives]
+
+
+def bound_label(b: Bound) -> str:
+    """A short name of a bound's quantity for outputs, e.g. ``count(soft)``, ``contact_max(12)``."""
+    if b.kind == "count":
+        return f"count({b.of or 'soft'})"
+    if b.kind == "flips":
+        return f"flips({b.start})"
+    where = ",".join(str(p) for p in b.particles)
+    head = f"force_{b.wall_name}" if b.kind == "force" else f"contact_{b.measure or 'max'}"
+    return f"{head}({where})" + (f"@{b.case}" if b.case else "")
+
+
+def bound_specs(cfg: Config):
+    """(spec, lo, hi) of every bound (lo/hi are -inf/inf where not given)."""
+    out = []
+    for b in cfg.constraints.bounds:
+        lo = -np.inf if b.min is None else float(b.min)
+        hi = np.inf if b.max is None else float(b.max)
+        out.append((_quantity_spec(cfg, b, bound_label(b), True), lo, hi))
+    return out
+
+
+def pattern_constraints(cfg: Config):
+    """The constraints on the pattern alone: fixed particles, count and flips bounds."""
+    from granforce.evo.constraints import PatternConstraints, SumBound
+
     n = cfg.scene.n_particles
-    return [
-        ObjectiveSpec(
-            name=o.name,
-            kind=o.kind,
-            particles=tuple(p - 1 for p in o.particles) if o.kind == "force" else (),
-            start=start_genome(o, n) if o.kind == "flips" else None,
-            maximize=o.maximize,
-        )
-        for o in cfg.objectives
-    ]
+    fixed = {p - 1: int(v == "stiff") for p, v in cfg.constraints.fixed.items()}
+    sums = []
+    for spec, lo, hi in bound_specs(cfg):
+        if spec.solved:
+            continue
+        lo_i = 0 if not np.isfinite(lo) else int(np.ceil(lo - 1e-9))
+        hi_i = n if not np.isfinite(hi) else int(np.floor(hi + 1e-9))
+        if spec.kind == "flips":
+            sums.append(SumBound(np.arange(n), spec.start.astype(np.uint8), lo_i, hi_i, spec.name))
+        else:
+            ref = np.full(n, 1 if spec.of == "soft" else 0, np.uint8)
+            sums.append(SumBound(np.asarray(spec.particles, np.int64), ref, lo_i, hi_i, spec.name))
+    return PatternConstraints(n, fixed, tuple(sums))
+
+
+def check_satisfiable(cfg: Config, source: str = "the config"):
+    """The pattern constraints, refusing a config that no pattern satisfies (before any solve)."""
+    pc = pattern_constraints(cfg)
+    if not pc.empty and pc.count() == 0:
+        parts = [f"fixed {dict(sorted(cfg.constraints.fixed.items()))}"] if cfg.constraints.fixed else []
+        parts += [f"{b.label} in [{b.lo}, {b.hi}]" for b in pc.sums]
+        raise UserError(f"{source}: key 'constraints': no pattern satisfies them ({'; '.join(parts)})")
+    return pc
 
 
 def solver_settings(cfg: Config, threads: int | None = None):

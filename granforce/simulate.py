@@ -7,6 +7,7 @@ from typing import Sequence
 import numpy as np
 
 from granforce.dem.contacts import ContactNetwork, contact_network, rattlers
+from granforce.dem.network import contact_list, particle_loads
 from granforce.dem.scene import Scene
 from granforce.dem.solve import SolverSettings, SolveResult, solve
 from granforce.dem.status import SADDLE
@@ -16,39 +17,87 @@ from granforce.genome import genome_to_str
 
 @dataclass(frozen=True, eq=False)
 class Simulation:
+    """Every genome solved once per load case. ``result`` and ``scene`` are the first case's
+    (the only one without load_cases); ``objectives`` are NaN where any case did not converge."""
+
     scene: Scene
     settings: SolverSettings
     specs: list
     result: SolveResult
-    objectives: np.ndarray          # (g, k); NaN where the solve did not converge
-    network: ContactNetwork | None  # single genome only
-    rattlers: np.ndarray            # single genome only (0-based)
+    objectives: np.ndarray          # (g, k); NaN where a solve did not converge
+    network: ContactNetwork | None  # single genome only, first case
+    rattlers: np.ndarray            # single genome only (0-based), first case
+    scenes: list = None             # one per load case
+    results: list = None            # SolveResult per load case
+    loads: list = None              # granforce.dem.network.Loads per case (None where nothing needed it)
+    bound_values: np.ndarray = None  # (g, b) the bounds' quantities
+    bounds: list = None             # (spec, lo, hi) per bound
 
     @property
     def genome_strings(self) -> list[str]:
         return [genome_to_str(g) for g in self.result.genomes]
 
+    @property
+    def converged(self) -> np.ndarray:
+        return np.logical_and.reduce([r.converged for r in self.results])
 
-def simulate_genomes(scene: Scene, genomes, settings: SolverSettings | None = None,
+    @property
+    def feasible(self) -> np.ndarray:
+        """Converged in every case and within every bound."""
+        ok = self.converged.copy()
+        for c, (_, lo, hi) in enumerate(self.bounds or []):
+            v = self.bound_values[:, c]
+            ok &= (v >= lo) & (v <= hi)
+        return ok
+
+    def case_loads(self, case: int):
+        """The contact report of a case (computed now where the objectives did not need it)."""
+        if self.loads[case] is None:
+            r = self.results[case]
+            self.loads[case] = particle_loads(self.scenes[case], r.genomes, r.q)
+        return self.loads[case]
+
+    def contacts(self, case: int = 0):
+        r = self.results[case]
+        return contact_list(self.scenes[case], r.genomes, r.q)[0]
+
+
+def simulate_genomes(scene, genomes, settings: SolverSettings | None = None,
                      specs: Sequence[ObjectiveSpec] | None = None, with_network: bool = False,
-                     executor=None) -> Simulation:
+                     executor=None, bounds: Sequence | None = None, with_loads: bool = False) -> Simulation:
+    """Solve each genome in each load case (``scene``: one Scene or a list, one per case) and
+    evaluate the objectives and the bounds' quantities (``bounds``: (spec, lo, hi))."""
     settings = settings or SolverSettings()
-    specs = list(specs) if specs is not None else paper_objectives(scene.n_bottom)
-    if executor is None or executor.kind == "local":
-        result = solve(scene, genomes, settings)
-    else:
-        from granforce.dem.solve import as_genome_matrix
+    scenes = list(scene) if isinstance(scene, (list, tuple)) else [scene]
+    specs = list(specs) if specs is not None else paper_objectives(scenes[0].n_bottom)
+    bounds = list(bounds or [])
+    results = []
+    for sc in scenes:
+        if executor is None or executor.kind == "local":
+            results.append(solve(sc, genomes, settings))
+        else:
+            from granforce.dem.solve import as_genome_matrix
 
-        result = executor.solve(scene, as_genome_matrix(genomes, scene.n), settings)
-    obj = evaluate(specs, result.genomes, result.forces)
-    obj[~result.converged] = np.nan
+            results.append(executor.solve(sc, as_genome_matrix(genomes, sc.n), settings))
+    result = results[0]
+    quantities = specs + [b[0] for b in bounds]
+    loads = [None] * len(scenes)
+    for c, (sc, r) in enumerate(zip(scenes, results)):
+        if with_loads or any(q.needs_loads and q.case == c for q in quantities):
+            loads[c] = particle_loads(sc, r.genomes, r.q)
+    forces = [r.forces for r in results]
+    obj = evaluate(specs, result.genomes, forces, loads)
+    conv = np.logical_and.reduce([r.converged for r in results])
+    obj[~conv] = np.nan
+    bvals = evaluate([b[0] for b in bounds], result.genomes, forces, loads)
+    bvals[~conv] = np.nan
     network = None
     ratt = np.zeros(0, dtype=np.int64)
     if with_network and len(result) == 1:
-        k = scene.stiffness(result.genomes[0])
-        network = contact_network(result.q[0], k, scene.radius, scene.active, scene.width)
-        ratt = rattlers(network, scene.active)
-    return Simulation(scene, settings, specs, result, obj, network, ratt)
+        k = scenes[0].stiffness(result.genomes[0])
+        network = contact_network(result.q[0], k, scenes[0].radius, scenes[0].active, scenes[0].width)
+        ratt = rattlers(network, scenes[0].active)
+    return Simulation(scenes[0], settings, specs, result, obj, network, ratt, scenes, results, loads, bvals, bounds)
 
 
 @dataclass(frozen=True, eq=False)

@@ -33,7 +33,8 @@ def simulate_cmd(
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run the genome batches on a Dask cluster: tcp://HOST:PORT."),
 ):
     """Solve the static force network of each genome and report F_o,p / F_i and the objectives."""
-    from granforce.config import load_config, objective_specs, scene_from_config, solver_settings
+    from granforce.config import (bound_specs, case_names, case_scenes, load_config, objective_specs,
+                                  scene_from_config, solver_settings)
     from granforce.simulate import simulate_genomes, sweep_load
 
     cfg, text = load_config(config)
@@ -72,26 +73,41 @@ def simulate_cmd(
 
     executor = make_executor("dask" if scheduler else cfg.executor.kind, scheduler or cfg.executor.address)
     try:
-        run = simulate_genomes(scene, rows, settings, specs, with_network=len(rows) == 1, executor=executor)
+        run = simulate_genomes(case_scenes(cfg), rows, settings, specs, with_network=len(rows) == 1,
+                               executor=executor, bounds=bound_specs(cfg), with_loads=len(rows) == 1 or out is not None)
     finally:
         executor.close()
     wall = time.perf_counter() - t0
     if out is not None:
         from granforce.io.simulate_h5 import write_simulation
 
-        write_simulation(out, run, cfg, text)
+        write_simulation(out, run, cfg, text, case_names(cfg))
     if plot is not None:
         from granforce.io.figures import packing_figure
 
-        outputs = sorted({p for s in specs if s.kind == "force" for p in s.particles})
+        outputs = sorted({p for s in specs if s.kind == "force" and s.wall == "bottom" and s.case == 0
+                          for p in s.particles})
+        named = sorted({p for s in specs if s.solved and s.case == 0 for p in s.particles})
         packing_figure(plot, scene, run.result.q[0], run.result.genomes[0], run.network, run.result.forces[0], outputs,
-                       title=rows[0])
-    _report(run, cfg, json_out, wall)
+                       title=rows[0], carried=run.case_loads(0).contact_sum[0], ringed=named)
+    _report(run, cfg, json_out, wall, case_names(cfg) if cfg.load_cases else None)
 
 
-def _report(run, cfg, json_out: bool, wall: float) -> None:
+def _case_payload(run, case: int) -> dict:
+    r = run.results[case]
+    loads = run.case_loads(case)
+    out = {"forces": [float(v) for v in r.forces[0]],
+           "contact_max": [float(v) for v in loads.contact_max[0]],
+           "contact_sum": [float(v) for v in loads.contact_sum[0]],
+           "converged": bool(r.converged[0]), "rearranged": bool(r.rearranged[0]), "f_in": float(r.f_in)}
+    if not r.converged[0]:
+        out["reason"] = r.reason(0)
+    return out
+
+
+def _report(run, cfg, json_out: bool, wall: float, cases=None) -> None:
     r = run.result
-    conv = r.converged
+    conv = run.converged
     payload = {
         "n": len(r),
         "n_converged": int(conv.sum()),
@@ -103,6 +119,7 @@ def _report(run, cfg, json_out: bool, wall: float) -> None:
     if len(r) == 1:
         payload["genome"] = run.genome_strings[0]
         payload["converged"] = bool(conv[0])
+        payload["rearranged"] = bool(r.rearranged[0])
         payload["stable"] = bool(r.stable[0])
         payload["multistable"] = bool(r.multistable[0])
         payload["residual"] = float(r.residual[0])
@@ -111,7 +128,16 @@ def _report(run, cfg, json_out: bool, wall: float) -> None:
             payload["reason"] = r.reason(0)
         payload["forces"] = [float(v) for v in r.forces[0]]
         payload["forces_N"] = [float(v) for v in cfg.scene.units.force_N(r.forces[0] * r.load)]
+        first = _case_payload(run, 0)
+        payload["contact_max"] = first["contact_max"]
+        payload["contact_sum"] = first["contact_sum"]
         payload["objectives"] = {s.name: float(run.objectives[0, c]) for c, s in enumerate(run.specs)}
+        if run.bounds:
+            payload["bounds"] = {spec.name: {"value": float(run.bound_values[0, c]), "min": _finite(lo),
+                                             "max": _finite(hi)} for c, (spec, lo, hi) in enumerate(run.bounds)}
+            payload["feasible"] = bool(run.feasible[0])
+        if cases is not None:
+            payload["cases"] = {name: _case_payload(run, c) for c, name in enumerate(cases)}
         if r.multistable[0]:
             payload["other_state_forces"] = [float(v) for v in r.alt_forces[0]]
         if len(run.rattlers):
@@ -129,6 +155,15 @@ def _report(run, cfg, json_out: bool, wall: float) -> None:
             t.add_row(f"F_o,{p + 1} / F_i", f"{v:.10f}")
         for c, s in enumerate(run.specs):
             t.add_row(s.name, f"{run.objectives[0, c]:.10f}")
+        loads = run.case_loads(0)
+        top = np.argsort(-loads.contact_max[0])[:3]
+        t.add_row("most loaded (contact_max / F_i)", ", ".join(f"{p + 1}: {loads.contact_max[0, p]:.4f}" for p in top))
+        for c, (spec, lo, hi) in enumerate(run.bounds or []):
+            t.add_row(f"bound {spec.name} in [{lo:g}, {hi:g}]", f"{run.bound_values[0, c]:.6g}")
+        if cases:
+            for c, name in enumerate(cases[1:], start=1):
+                rc = run.results[c]
+                t.add_row(f"case {name}: F_o,p / F_i", " ".join(f"{v:.5f}" for v in rc.forces[0]))
         state = "converged" if conv[0] else f"NOT converged: {r.reason(0)}"
         t.add_row("state", f"{state}, {'stable' if r.stable[0] else 'not stable'}"
                   + (", multistable" if r.multistable[0] else ""))
@@ -152,6 +187,10 @@ def _report(run, cfg, json_out: bool, wall: float) -> None:
         f"converged {payload['n_converged']}/{payload['n']}, not stable {payload['n_unstable']}, "
         f"multistable {payload['n_multistable']}, max residual/F_i {payload['max_residual']:.1e}"
     )
+
+
+def _finite(v: float):
+    return float(v) if np.isfinite(v) else None
 
 
 def _report_sweep(sweep, json_out: bool, wall: float) -> None:

@@ -28,9 +28,20 @@ def _save(fig, path) -> None:
     plt.close(fig)
 
 
-def draw_packing(ax, scene, q, genome, network=None, outputs=(), title: str | None = None):
-    """Soft and stiff shades, contact lines as wide as their force, output particles outlined."""
+def draw_packing(ax, scene, q, genome, network=None, outputs=(), title: str | None = None, carried=None,
+                 ringed=(), vmax=None):
+    """Soft and stiff shades, contact lines as wide as their force, output particles outlined.
+    With ``carried`` (per particle, e.g. the summed contact force / F_i) each disk is filled by
+    the load it carries (soft disks hatched) and the particles in ``ringed`` get a ring; returns
+    the colour mapping then."""
     from matplotlib.patches import Circle, Rectangle
+
+    cmap = norm = None
+    if carried is not None:
+        import matplotlib as mpl
+
+        cmap = mpl.colormaps["magma_r"]
+        norm = mpl.colors.Normalize(0.0, vmax or float(np.max(carried)) or 1.0)
 
     n = scene.n
     x = q[0:2 * n:2]
@@ -39,8 +50,17 @@ def draw_packing(ax, scene, q, genome, network=None, outputs=(), title: str | No
     for i in range(n):
         if not scene.active[i]:
             continue
-        color = STIFF_COLOR if genome[i] else SOFT_COLOR
-        ax.add_patch(Circle((x[i], y[i]), scene.radius[i], facecolor=color, edgecolor="white", lw=0.8, alpha=0.85))
+        if carried is None:
+            color = STIFF_COLOR if genome[i] else SOFT_COLOR
+            ax.add_patch(Circle((x[i], y[i]), scene.radius[i], facecolor=color, edgecolor="white", lw=0.8, alpha=0.85))
+        else:
+            ax.add_patch(Circle((x[i], y[i]), scene.radius[i], facecolor=cmap(norm(carried[i])),
+                                edgecolor=STIFF_COLOR if genome[i] else SOFT_COLOR, lw=2.0,
+                                hatch=None if genome[i] else "..."))
+            ax.text(x[i], y[i], str(i + 1), ha="center", va="center", fontsize=6, color="0.5", zorder=6)
+        if i in ringed:
+            ax.add_patch(Circle((x[i], y[i]), scene.radius[i] * 1.12, facecolor="none", edgecolor="#2ca02c", lw=2.4,
+                                zorder=7))
         if i in outputs:
             ax.add_patch(Circle((x[i], y[i]), scene.radius[i] * 0.97, facecolor="none", edgecolor="black", lw=2.2))
     if network is not None and network.force.size:
@@ -63,13 +83,26 @@ def draw_packing(ax, scene, q, genome, network=None, outputs=(), title: str | No
     ax.axis("off")
     if title:
         ax.set_title(title, fontsize=10)
+    return None if cmap is None else (cmap, norm)
 
 
-def packing_figure(path: str | Path, scene, q, genome, network, forces, outputs=(), title=None):
-    """The packing beside a bar chart of F_o,p / F_i (the paper's Figs. 4D, 5D, 5H)."""
+def _colorbar(fig, ax, mapping, label="load carried (sum of contact forces / $F_i$)"):
+    import matplotlib as mpl
+
+    cmap, norm = mapping
+    fig.colorbar(mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax, fraction=0.04, pad=0.02, label=label)
+
+
+def packing_figure(path: str | Path, scene, q, genome, network, forces, outputs=(), title=None, carried=None,
+                   ringed=()):
+    """The packing beside a bar chart of F_o,p / F_i (the paper's Figs. 4D, 5D, 5H); with
+    ``carried`` the disks are coloured by the load they carry and ``ringed`` ones ringed."""
     plt = _plt()
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(8.5, 4.2), gridspec_kw={"width_ratios": [1.5, 1]})
-    draw_packing(ax, scene, q, genome, network, outputs, title)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(9.5 if carried is not None else 8.5, 4.2),
+                                 gridspec_kw={"width_ratios": [1.5, 1]})
+    mapping = draw_packing(ax, scene, q, genome, network, outputs, title, carried, ringed)
+    if mapping is not None:
+        _colorbar(fig, ax, mapping)
     labels = [f"$F_{{o,{p + 1}}}$" for p in range(len(forces))]
     colors = ["black" if p in outputs else "0.6" for p in range(len(forces))]
     bx.bar(labels, forces, color=colors)
@@ -132,3 +165,19 @@ def enumeration_histogram(path, enum, specs, certificates):
         ax.legend(fontsize=8)
     fig.suptitle(f"all {enum.forces.shape[0]:,} patterns", fontsize=9)
     _save(fig, path)
+
+
+def network_pair_figure(path, scene, states, titles, ringed=(), suptitle=None):
+    """Force networks side by side on one colour scale (the paper's Fig. 1B-C): ``states`` is
+    a list of (q, genome, network, carried)."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, len(states), figsize=(4.6 * len(states), 4.4), squeeze=False)
+    vmax = max(float(np.max(c)) for _, _, _, c in states)
+    mapping = None
+    for ax, (q, genome, network, carried), title in zip(axes[0], states, titles):
+        mapping = draw_packing(ax, scene, q, genome, network, (), title, carried, ringed, vmax=vmax)
+    _colorbar(fig, list(axes[0]), mapping)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=10)
+    fig.savefig(path, dpi=130, bbox_inches="tight")
+    plt.close(fig)

@@ -56,6 +56,42 @@ class Enumeration:
     multistable: np.ndarray  # (2^n,)
     solved: int              # patterns actually solved (mirror pairs once)
     seconds: float
+    extra: dict = field(default_factory=dict)  # per-particle contact-report columns, see ``column_key``
+    feasible: np.ndarray | None = None         # (2^n,) the patterns the constraints allow (None: all)
+    symmetric: bool = True                      # mirror pairs were solved once (scene and constraints symmetric)
+
+    @property
+    def allowed(self) -> np.ndarray:
+        return np.ones(self.forces.shape[0], bool) if self.feasible is None else self.feasible
+
+
+def column_key(spec: ObjectiveSpec, p: int) -> str:
+    """The name of the enumeration column a quantity reads for (0-based) particle p."""
+    if spec.kind == "contact":
+        return f"contact_{spec.measure}_{p + 1}"
+    return f"wall_{spec.wall}_{p + 1}"
+
+
+def _mirror_key(key: str, rows) -> str:
+    """The column that holds ``key``'s value of the mirror pattern."""
+    head, p = key.rsplit("_", 1)
+    mp = int(mirror_permutation(rows)[int(p) - 1]) + 1
+    head = {"wall_left": "wall_right", "wall_right": "wall_left"}.get(head, head)
+    return f"{head}_{mp}"
+
+
+def columns_needed(specs) -> list[str]:
+    return sorted({column_key(s, p) for s in specs if s.needs_loads for p in s.particles})
+
+
+def _column_values(key: str, loads) -> np.ndarray:
+    head, p = key.rsplit("_", 1)
+    p = int(p) - 1
+    if head == "contact_max":
+        return loads.contact_max[:, p]
+    if head == "contact_sum":
+        return loads.contact_sum[:, p]
+    return loads.wall(head.removeprefix("wall_"))[:, p]
 
 
 def estimate_seconds(scene: Scene, settings: SolverSettings, threads: int, sample: int = 64, seed: int = 0) -> float:
@@ -70,7 +106,12 @@ def estimate_seconds(scene: Scene, settings: SolverSettings, threads: int, sampl
 
 def enumerate_patterns(scene: Scene, settings: SolverSettings | None = None,
                        progress: Callable[[int, int], None] | None = None, chunk: int = CHUNK,
-                       executor=None) -> Enumeration:
+                       executor=None, columns: Sequence[str] = (), constraints=None) -> Enumeration:
+    """Solve every pattern (every one the ``constraints`` allow), mirror pairs once where the
+    scene and the constraints are mirror-symmetric; ``columns`` (see ``column_key``) are kept
+    from each state's contact report beside the bottom-wall forces."""
+    from granforce.dem.network import particle_loads
+
     settings = settings or SolverSettings()
     run = solve if executor is None else (lambda sc, g, st: executor.solve(sc, g, st))
     n = scene.n
@@ -79,21 +120,63 @@ def enumerate_patterns(scene: Scene, settings: SolverSettings | None = None,
     converged = np.zeros(total, bool)
     flagged = np.zeros(total, bool)
     multi = np.zeros(total, bool)
-    canon = canonical_indices(n, scene.rows)
+    extra = {key: np.full(total, np.nan) for key in columns}
+    feasible = None
+    symmetric = mirror_symmetric(scene) and (constraints is None or constraints_symmetric(constraints, scene.rows))
+    if constraints is not None and not constraints.empty:
+        feasible = np.zeros(total, bool)
+        for idx in constraints.feasible_indices():
+            feasible[idx] = True
+        todo = np.flatnonzero(feasible)
+    else:
+        todo = np.arange(total, dtype=np.int64)
+    if symmetric:
+        todo = todo[todo <= mirror_indices(todo, scene.rows)]
     t0 = time.perf_counter()
-    for start in range(0, canon.size, chunk):
-        idx = canon[start:start + chunk]
-        r = run(scene, genomes_of(idx, n), settings)
-        mirror = mirror_indices(idx, scene.rows)
+    for start in range(0, todo.size, chunk):
+        idx = todo[start:start + chunk]
+        genomes = genomes_of(idx, n)
+        r = run(scene, genomes, settings)
         f = np.where(r.converged[:, None], r.forces, np.nan)
-        for target, values in ((idx, f), (mirror, f[:, ::-1])):
+        loads = particle_loads(scene, genomes, r.q) if columns else None
+        targets = [(idx, f, {k: k for k in columns})]
+        if symmetric:
+            targets.append((mirror_indices(idx, scene.rows), f[:, ::-1], {k: _mirror_key(k, scene.rows) for k in columns}))
+        for target, values, keys in targets:
             forces[target] = values
             converged[target] = r.converged
             flagged[target] = r.doubt
             multi[target] = r.multistable
+            for key, source in keys.items():
+                # the mirror image's value at a particle is this pattern's at the mirrored one
+                extra[key][target] = np.where(r.converged, _column_values(source, loads), np.nan)
         if progress:
-            progress(min(start + chunk, canon.size), canon.size)
-    return Enumeration(tuple(scene.rows), forces, converged, flagged, multi, int(canon.size), time.perf_counter() - t0)
+            progress(min(start + chunk, todo.size), todo.size)
+    return Enumeration(tuple(scene.rows), forces, converged, flagged, multi, int(todo.size), time.perf_counter() - t0,
+                       extra, feasible, symmetric)
+
+
+def mirror_symmetric(scene: Scene) -> bool:
+    """The scene and its loads are their own mirror image (the lattice always is; vacancies,
+    diameters and point loads, their fx reversed, must be too)."""
+    perm = mirror_permutation(scene.rows)
+    points = getattr(scene, "points", None)
+    same_points = points is None or bool(np.array_equal(points[perm] * np.array([-1.0, 1.0]), points))
+    return bool(np.array_equal(scene.active, scene.active[perm]) and np.array_equal(scene.radius, scene.radius[perm])
+                and same_points)
+
+
+def constraints_symmetric(constraints, rows) -> bool:
+    """The constraints allow a pattern exactly when they allow its mirror image."""
+    perm = mirror_permutation(rows)
+    fixed = constraints.fixed
+    if any(fixed.get(int(perm[p])) != bit for p, bit in fixed.items()):
+        return False
+    for b in constraints.sums:
+        if not (set(perm[b.sites].tolist()) == set(b.sites.tolist())
+                and np.array_equal(b.ref[perm][b.sites], b.ref[b.sites])):
+            return False
+    return True
 
 
 @dataclass
@@ -101,7 +184,7 @@ class Certificate:
     name: str
     value: float
     genome: str
-    mirror: str
+    mirror: str | None              # None where the scene, loads or constraints are not mirror-symmetric
     ties: int                       # patterns within TIE_TOL of the optimum (a mirror pair counts 2)
     candidates: int                 # patterns within CERTIFY_MARGIN re-solved with md
     md_max_difference: float        # largest |default - md| among them
@@ -110,10 +193,26 @@ class Certificate:
 
 
 def _md_values(scene, indices, spec, settings):
+    from granforce.simulate import simulate_genomes
+
+    if not spec.solved:
+        return pattern_values(spec, np.asarray(indices, np.int64))
     md = replace(settings, method="md", tol=1e-12, probe=False)
-    r = solve(scene, genomes_of(indices, scene.n), md)
-    values = evaluate([spec], r.genomes, r.forces)[:, 0]
-    return np.where(r.converged, values, np.nan)
+    sim = simulate_genomes(scene, genomes_of(indices, scene.n), md, [spec])
+    return sim.objectives[:, 0]
+
+
+def _site_mask(particles) -> int:
+    return int(sum(1 << int(p) for p in particles))
+
+
+def pattern_values(spec: ObjectiveSpec, idx: np.ndarray) -> np.ndarray:
+    """A count or flips quantity straight from pattern indices (bit p = particle p, 1 = stiff)."""
+    idx = np.asarray(idx, np.int64)
+    if spec.kind == "flips":
+        return np.bitwise_count(idx ^ index_of(spec.start)).astype(float)
+    stiff = np.bitwise_count(idx & _site_mask(spec.particles)).astype(float)
+    return stiff if spec.of == "stiff" else len(spec.particles) - stiff
 
 
 def certify_optimum(scene: Scene, enum: Enumeration, spec: ObjectiveSpec, settings: SolverSettings | None = None,
@@ -122,57 +221,129 @@ def certify_optimum(scene: Scene, enum: Enumeration, spec: ObjectiveSpec, settin
     settings = settings or SolverSettings()
     values = _objective_values(spec, enum)
     sign = 1.0 if spec.maximize else -1.0
-    score = sign * np.where(np.isnan(values), -np.inf, values)
+    score = np.where(np.isnan(values), -np.inf, sign * values)
     best = np.nanmax(score)
     close = np.flatnonzero(score >= best - margin)
-    unconverged = np.flatnonzero(~enum.converged)
+    unconverged = np.flatnonzero(~enum.converged & enum.allowed)
     cand = np.unique(np.concatenate([close, unconverged]))
     md_vals = _md_values(scene, cand, spec, settings)
     diff = np.abs(md_vals - values[cand])
-    md_score = sign * np.where(np.isnan(md_vals), -np.inf, md_vals)
+    md_score = np.where(np.isnan(md_vals), -np.inf, sign * md_vals)
     md_best = np.max(md_score)
     winners = cand[md_score >= md_best - TIE_TOL]
     winner = int(winners.min())
-    mirror = int(mirror_indices(np.array([winner]), scene.rows)[0])
+    mirror = int(mirror_indices(np.array([winner]), scene.rows)[0]) if enum.symmetric else None
     order = np.argsort(-md_score)[:10]
-    how = (f"default solver on all {enum.solved} mirror-distinct patterns; the {cand.size} patterns within "
+    what = "mirror-distinct patterns" if enum.symmetric else "patterns"
+    allowed = "" if enum.feasible is None else " the constraints allow"
+    how = (f"default solver on all {enum.solved} {what}{allowed}; the {cand.size} patterns within "
            f"{margin:g} of the optimum (and any unconverged) re-solved with md from the touching lattice")
     return Certificate(spec.name, float(sign * md_best), genome_to_str(genomes_of([winner], scene.n)[0]),
-                       genome_to_str(genomes_of([mirror], scene.n)[0]), int(winners.size), int(cand.size),
-                       float(np.nanmax(diff)) if diff.size else 0.0, how,
+                       None if mirror is None else genome_to_str(genomes_of([mirror], scene.n)[0]),
+                       int(winners.size), int(cand.size),
+                       float(np.nanmax(diff)) if np.isfinite(diff).any() else 0.0, how,
                        [(genome_to_str(genomes_of([cand[i]], scene.n)[0]), float(md_vals[i])) for i in order])
 
 
 def _objective_values(spec: ObjectiveSpec, enum: Enumeration) -> np.ndarray:
-    sel = np.clip(enum.forces[:, list(spec.particles)], 0.0, None)
-    return np.prod(sel, axis=1) ** (1.0 / len(spec.particles))
+    """Every pattern's value of a quantity; NaN where not solved, not converged or not allowed."""
+    from granforce.evo.objectives import geometric_mean
+
+    if not spec.solved:
+        values = pattern_values(spec, np.arange(enum.forces.shape[0], dtype=np.int64))
+    elif spec.kind == "force" and spec.wall == "bottom":
+        values = geometric_mean(enum.forces[:, list(spec.particles)])
+    else:
+        missing = [column_key(spec, p) for p in spec.particles if column_key(spec, p) not in enum.extra]
+        if missing:
+            from granforce.errors import UserError
+
+            raise UserError(f"objective {spec.name}: the enumeration holds no column {missing[0]} (enumerate with "
+                            "this objective in the config, or a config that lists it)")
+        cols = np.column_stack([enum.extra[column_key(spec, p)] for p in spec.particles])
+        values = geometric_mean(cols) if spec.kind == "force" else cols.max(axis=1)
+    if enum.feasible is not None:
+        values = np.where(enum.feasible, values, np.nan)
+    return values
 
 
 def exact_front(scene: Scene, enum: Enumeration, force_spec: ObjectiveSpec, start: np.ndarray,
                 settings: SolverSettings | None = None, margin: float = CERTIFY_MARGIN) -> list[dict]:
-    """The exact Pareto front of (force up, flips from ``start`` down): for every flip count,
-    the best force, kept where it beats every smaller flip count. Close candidates at each
-    flip count are re-solved with md."""
+    """The exact Pareto front of (force up, flips from ``start`` down), as the paper's Cases
+    III and IV pose it: entries {genome, flips, value}."""
+    from granforce.evo.objectives import ObjectiveSpec as Spec
+
+    flips = Spec("flips", "flips", start=np.asarray(start, np.uint8), maximize=False)
+    front = pareto_front(scene, [enum], [force_spec, flips], settings, margin)
+    return [{"genome": p["genome"], "flips": p["objectives"]["flips"], "value": p["objectives"][force_spec.name]}
+            for p in front]
+
+
+def _signed(spec, values):
+    """Costs (minimised) of a quantity's values; +inf where not a value."""
+    return np.where(np.isnan(values), np.inf, -values if spec.maximize else values)
+
+
+def pareto_front(scenes, enums, specs, settings: SolverSettings | None = None,
+                 margin: float = CERTIFY_MARGIN) -> list[dict]:
+    """The exact Pareto front of two objectives over every allowed pattern, each value
+    md-certified: ``scenes``/``enums`` per load case (a Scene and an Enumeration may be given
+    for one case). With a count or flips objective: for each of its values the best of the
+    other, md re-solving every pattern within ``margin`` of that best, kept where it beats
+    every better count. With two solved objectives: every pattern that no other beats by more
+    than ``margin`` in both is re-solved with md, and the front is taken over md's values.
+    Entries are {genome, objectives: {name: value}}, from the best count or flips value on
+    (with two solved objectives, from the best of the first)."""
     settings = settings or SolverSettings()
-    values = _objective_values(force_spec, enum)
-    idx = np.arange(values.size, dtype=np.int64)
-    flips = np.bitwise_count(idx ^ index_of(start)).astype(np.int64)
-    vals = np.where(np.isnan(values), -np.inf, values)
-    front = []
-    best_so_far = -np.inf
-    for d in range(scene.n + 1):
-        at = np.flatnonzero(flips == d)
-        if at.size == 0:
-            continue
-        top = vals[at].max()
-        cand = at[vals[at] >= top - margin]
-        md_vals = _md_values(scene, cand, force_spec, settings)
-        k = int(np.nanargmax(md_vals))
-        value = float(md_vals[k])
-        if value > best_so_far + TIE_TOL:
-            front.append({"genome": genome_to_str(genomes_of([cand[k]], scene.n)[0]), "flips": d, "value": value})
-            best_so_far = value
-    return front
+    scenes = scenes if isinstance(scenes, (list, tuple)) else [scenes]
+    a, b = specs
+    enum0 = enums[0]
+    n = scenes[0].n
+    vals = [_objective_values(s, enums[s.case] if s.solved else enum0) for s in specs]
+    allowed = enum0.allowed & np.isfinite(vals[0]) & np.isfinite(vals[1])
+    idx = np.flatnonzero(allowed)
+    if idx.size == 0:
+        return []
+    cost = [_signed(s, v[idx]) for s, v in zip(specs, vals)]
+    integer = [c for c, s in enumerate(specs) if s.integer]
+    if integer:
+        ci = integer[0]
+        co = 1 - ci
+        levels = np.unique(cost[ci])
+        rows = []
+        best = np.inf
+        for level in levels:
+            at = np.flatnonzero(cost[ci] == level)
+            top = cost[co][at].min()
+            cand = idx[at[cost[co][at] <= top + margin]]
+            md = _md_values(scenes[specs[co].case], cand, specs[co], settings)
+            md_cost = _signed(specs[co], md)
+            k = int(np.argmin(md_cost))
+            if md_cost[k] < best - TIE_TOL:
+                rows.append((int(cand[k]), {specs[ci].name: float(vals[ci][cand[k]]), specs[co].name: float(md[k])}))
+                best = md_cost[k]
+    else:
+        order = np.argsort(cost[0], kind="stable")
+        c0, c1 = cost[0][order], cost[1][order]
+        prefix = np.minimum.accumulate(c1)
+        # the best c1 among patterns better than this one by more than margin in c0
+        better = np.searchsorted(c0, c0 - margin, side="left")
+        beaten = np.where(better > 0, prefix[np.maximum(better - 1, 0)], np.inf) < c1 - margin
+        cand = idx[order[~beaten]]
+        md = [_md_values(scenes[s.case], cand, s, settings) for s in specs]
+        mc = [_signed(s, v) for s, v in zip(specs, md)]
+        from granforce.evo.pareto import non_dominated
+
+        keep = np.flatnonzero(non_dominated(np.column_stack(mc), cand))
+        keep = keep[np.lexsort((mc[1][keep], mc[0][keep]))]
+        rows = [(int(cand[k]), {specs[0].name: float(md[0][k]), specs[1].name: float(md[1][k])}) for k in keep]
+    out = []
+    for i, objectives in rows:
+        for s in specs:
+            if s.integer:
+                objectives[s.name] = int(round(objectives[s.name]))
+        out.append({"genome": genome_to_str(genomes_of([i], n)[0]), "objectives": objectives})
+    return out
 
 
 def front_hypervolume(front: Sequence[dict], ref_flips: float = 24.0, ref_value: float = 0.0) -> float:

@@ -83,7 +83,10 @@ def test_cli_json_and_refusal(tmp_path, capsys):
     assert run_cli(["enumerate", str(cfg), "--json", "--out", str(tmp_path / "e.h5")]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["patterns"] == 2048 and set(out["optimum"]) == {"value", "genome", "mirror"}
-    assert out["front"][0] == {"genome": "0" * 11, "flips": 0, "value": pytest.approx(out["front"][0]["value"])}
+    value = out["front"][0]["value"]
+    assert out["front"][0] == {"genome": "0" * 11, "flips": 0, "value": pytest.approx(value),
+                               "objectives": {"F": 0, "O": pytest.approx(value)}}
+    assert out["optima"]["O"]["sense"] == "max" and out["optima"]["O"]["mirror"] is not None
     big = tmp_path / "big.yaml"
     big.write_text("scene: {rows: [12, 11, 12]}\nobjectives:\n  - {name: O, kind: force, particles: [1]}\n")
     assert run_cli(["enumerate", str(big)]) == 2

@@ -26,18 +26,25 @@ def enumerate_cmd(
     """Solve all 2^N patterns (mirror pairs once) and certify each objective's global optimum."""
     import numba
 
-    from granforce.config import load_config, objective_specs, scene_from_config, solver_settings
-    from granforce.enumerate import certify_optimum, enumerate_patterns, estimate_seconds, exact_front
+    from granforce.config import (bound_specs, case_names, case_scenes, check_satisfiable, load_config,
+                                  objective_specs, solver_settings)
+    from granforce.enumerate import (certify_optimum, columns_needed, enumerate_patterns, estimate_seconds,
+                                     exact_front, pareto_front)
 
     cfg, text = load_config(config)
     out = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite)
     specs = objective_specs(cfg)
-    force_specs = [s for s in specs if s.kind == "force"]
+    force_specs = [s for s in specs if s.solved]
     flip_specs = [s for s in specs if s.kind == "flips"]
     if not force_specs:
-        raise UserError(f"{config}: enumerate needs a force objective in 'objectives'")
-    scene = scene_from_config(cfg)
+        raise UserError(f"{config}: enumerate needs a force or contact objective in 'objectives'")
+    if any(b[0].solved for b in bound_specs(cfg)):
+        raise UserError(f"{config}: key 'constraints.bounds': enumerate takes bounds on counts and flips only "
+                        "(a bound on a solved value would need its own certification)")
+    constraints = check_satisfiable(cfg, str(config))
+    scenes = case_scenes(cfg)
+    scene = scenes[0]
     settings = solver_settings(cfg, threads)
     if scene.n > 30:
         raise UserError(f"{config}: 2^{scene.n} patterns cannot be enumerated here (the limit is 2^30; the "
@@ -45,10 +52,19 @@ def enumerate_cmd(
     if forces is not None:
         from granforce.io.enumerate_h5 import read_forces
 
-        enum = read_forces(forces, scene.rows)
+        if len(scenes) > 1:
+            raise UserError(f"--forces {forces}: one stored table serves a config without load_cases")
+        enums = [read_forces(forces, scene.rows, constraints)]
     else:
         cores = settings.threads or numba.config.NUMBA_NUM_THREADS
-        est = estimate_seconds(scene, settings, cores)
+        est = estimate_seconds(scene, settings, cores) * len(scenes)
+        allowed = constraints.count()
+        if allowed < 1 << scene.n:
+            est *= allowed / (1 << scene.n)
+        if not json_out:
+            err_console.print(f"{allowed:,} of {1 << scene.n:,} patterns satisfy the constraints, "
+                              f"{len(scenes)} load case(s)" if allowed < 1 << scene.n else
+                              f"{allowed:,} patterns, {len(scenes)} load case(s)")
         if est > max_minutes * 60:
             raise UserError(f"{config}: 2^{scene.n} patterns would take about {_human(est)} on {cores} cores "
                             f"(limit --max-minutes {max_minutes:g})")
@@ -65,22 +81,33 @@ def enumerate_cmd(
 
             executor = make_executor("dask" if scheduler else cfg.executor.kind, scheduler or cfg.executor.address)
             try:
-                enum = enumerate_patterns(scene, settings, progress,
-                                          executor=None if executor.kind == "local" else executor)
+                enums = []
+                for c, sc in enumerate(scenes):
+                    cols = columns_needed([s for s in specs if s.solved and s.case == c])
+                    enums.append(enumerate_patterns(sc, settings, progress, columns=cols,
+                                                    executor=None if executor.kind == "local" else executor,
+                                                    constraints=constraints))
             finally:
                 executor.close()
-    certificates = [certify_optimum(scene, enum, s, settings) for s in force_specs]
+    enum = enums[0]
+    certificates = [certify_optimum(scenes[s.case], enums[s.case], s, settings) for s in force_specs]
     front = None
     start = None
-    if flip_specs:
+    if len(specs) == 2 and flip_specs and specs[0].kind == "force" and len(force_specs) == 1:
         from granforce.genome import genome_to_str
 
         start = genome_to_str(flip_specs[0].start)
         front = exact_front(scene, enum, force_specs[0], flip_specs[0].start, settings)
+        for p in front:
+            p["objectives"] = {flip_specs[0].name: p["flips"], force_specs[0].name: p["value"]}
+    elif len(specs) == 2:
+        front = pareto_front(scenes, enums, specs, settings)
     if out is not None:
         from granforce.io.enumerate_h5 import write_enumeration
 
         write_enumeration(out, enum, certificates, front, cfg, text, start)
+        if len(enums) > 1:
+            err_console.print(f"{out}: holds the first load case's table ({case_names(cfg)[0]})")
     if plot is not None:
         from granforce.io.figures import enumeration_histogram
 
@@ -90,14 +117,17 @@ def enumerate_cmd(
         "patterns": int(enum.forces.shape[0]), "solved": enum.solved, "seconds": enum.seconds,
         "converged": int(enum.converged.sum()), "flagged": int(enum.flagged.sum()),
         "multistable": int(enum.multistable.sum()),
+        "allowed": int(enum.allowed.sum()),
         "optimum": {"value": c0.value, "genome": c0.genome, "mirror": c0.mirror},
         "optima": {c.name: {"value": c.value, "genome": c.genome, "mirror": c.mirror, "ties": c.ties,
-                            "candidates": c.candidates, "md_max_difference": c.md_max_difference, "how": c.how}
-                   for c in certificates},
+                            "candidates": c.candidates, "md_max_difference": c.md_max_difference, "how": c.how,
+                            "sense": "max" if s.maximize else "min"}
+                   for c, s in zip(certificates, force_specs)},
     }
     if front is not None:
         payload["front"] = front
-        payload["from"] = start
+        if start is not None:
+            payload["from"] = start
     if json_out:
         emit_json(payload)
         return
@@ -107,16 +137,18 @@ def enumerate_cmd(
     for col in ("objective", "certified optimum", "genome", "mirror", "ties", "md re-solved"):
         t.add_column(col)
     for c in certificates:
-        t.add_row(c.name, f"{c.value:.10f}", c.genome, c.mirror, str(c.ties), str(c.candidates))
+        t.add_row(c.name, f"{c.value:.10f}", c.genome, c.mirror or "-", str(c.ties), str(c.candidates))
     out_console.print(t)
     out_console.print(f"converged {payload['converged']:,}; another equilibrium seen in {payload['flagged']:,} "
                       f"({payload['multistable']:,} with two stable states). {c0.how}.")
     if front is not None:
-        f = Table(title=f"exact Pareto front from {start}")
-        for col in ("flips", "value", "genome"):
+        names = [s.name for s in specs]
+        f = Table(title="exact Pareto front" + (f" from {start}" if start else ""))
+        for col in (*names, "genome"):
             f.add_column(col)
         for p in front:
-            f.add_row(str(p["flips"]), f"{p['value']:.8f}", p["genome"])
+            f.add_row(*[str(p["objectives"][nm]) if isinstance(p["objectives"][nm], int)
+                        else f"{p['objectives'][nm]:.8f}" for nm in names], p["genome"])
         out_console.print(f)
 
 

@@ -144,12 +144,34 @@ def mutate(parents: np.ndarray, rate: float, rng: np.random.Generator) -> np.nda
 
 
 def selection_costs(pop: Population, maximize: Sequence[bool]) -> np.ndarray:
-    """The minimisation matrix tournaments compare: age first, then each objective."""
+    """The minimisation matrix tournaments compare: age first, then each objective (columns
+    of ``pop.objectives`` past the objectives hold bound quantities and are not compared)."""
     sign = np.where(np.asarray(maximize, bool), -1.0, 1.0)
-    return np.column_stack([pop.ages.astype(float), pop.objectives * sign])
+    return np.column_stack([pop.ages.astype(float), pop.objectives[:, :sign.size] * sign])
 
 
-def reduce_population(costs: np.ndarray, ids: np.ndarray, target: int, rng: np.random.Generator) -> np.ndarray:
+def bound_violation(objectives: np.ndarray, k: int, bounds: Sequence[tuple[float, float]]) -> np.ndarray:
+    """Each row's violation of the value bounds on its trailing columns (0: feasible): the
+    sum of each excess relative to the bound's own scale."""
+    out = np.zeros(objectives.shape[0])
+    for c, (lo, hi) in enumerate(bounds):
+        x = objectives[:, k + c]
+        scale = max([abs(v) for v in (lo, hi) if np.isfinite(v)] + [1e-12])
+        out += (np.maximum(lo - x, 0.0) + np.maximum(x - hi, 0.0)) / scale
+    return out
+
+
+def constrained_dominance(D: np.ndarray, violation: np.ndarray) -> np.ndarray:
+    """Feasibility first (Deb 2000): a feasible member dominates every infeasible one; of two
+    infeasible members the smaller violation dominates; two feasible ones compare by ``D``."""
+    feas = violation <= 0.0
+    both = feas[:, None] & feas[None, :]
+    neither = ~feas[:, None] & ~feas[None, :]
+    return (both & D) | (feas[:, None] & ~feas[None, :]) | (neither & (violation[:, None] < violation[None, :]))
+
+
+def reduce_population(costs: np.ndarray, ids: np.ndarray, target: int, rng: np.random.Generator,
+                      violation: np.ndarray | None = None) -> np.ndarray:
     """Indices (ascending) of the ``target`` survivors of Pareto tournaments.
 
     A tournament takes two distinct random members; if one dominates the other (costs with
@@ -169,6 +191,8 @@ def reduce_population(costs: np.ndarray, ids: np.ndarray, target: int, rng: np.r
     if m <= target:
         return np.arange(m)
     D = dominance_matrix(costs, ids)
+    if violation is not None and np.any(violation > 0):
+        D = constrained_dominance(D, violation)
     front = ~D.any(axis=0)
     if front.sum() >= target:
         return _truncate_front(costs, ids, np.flatnonzero(front), target, rng)
@@ -213,13 +237,19 @@ class Afpo:
     any generation and continued bitwise identically."""
 
     def __init__(self, n: int, population: int, maximize: Sequence[bool], evaluator: Evaluator,
-                 rng: np.random.Generator, mutation_rate: float = 0.05, cache: GenomeCache | None = None):
+                 rng: np.random.Generator, mutation_rate: float = 0.05, cache: GenomeCache | None = None,
+                 constraints=None, bounds: Sequence[tuple[float, float]] = ()):
+        """``constraints``: a :class:`granforce.evo.constraints.PatternConstraints` that every
+        genome drawn or bred satisfies; ``bounds``: (lo, hi) of the value bounds, whose
+        quantities the evaluator returns as columns after the objectives' (feasibility first)."""
         if population < 2:
             raise ValueError("AFPO needs a population of at least 2")
         self.n = n
         self.size = population
         self.maximize = tuple(bool(m) for m in maximize)
-        self.k = len(self.maximize)
+        self.bounds = tuple((float(lo), float(hi)) for lo, hi in bounds)
+        self.k = len(self.maximize) + len(self.bounds)
+        self.constraints = None if constraints is None or constraints.empty else constraints
         self.evaluator = evaluator
         self.rng = rng
         self.rate = mutation_rate
@@ -232,6 +262,12 @@ class Afpo:
         self.population = population
         self.next_id = int(next_id)
         self.generation = int(generation)
+
+    def _random(self, count: int) -> np.ndarray:
+        """Random genomes: uniform over all patterns, or over those the constraints allow."""
+        if self.constraints is None:
+            return self.rng.integers(0, 2, size=(count, self.n), dtype=np.uint8)
+        return self.constraints.sample(self.rng, count)
 
     def _new_ids(self, count: int) -> np.ndarray:
         ids = np.arange(self.next_id, self.next_id + count, dtype=np.int64)
@@ -260,7 +296,7 @@ class Afpo:
             raise ValueError(f"{len(given)} given genomes do not fit a population of {self.size}")
         for _ in range(MAX_INITIAL_ROUNDS):
             want = self.size - have
-            genomes = self.rng.integers(0, 2, size=(want - len(given), self.n), dtype=np.uint8)
+            genomes = self._random(want - len(given))
             genomes = np.concatenate([given, genomes])
             given = given[:0]
             ids = self._new_ids(want)
@@ -286,8 +322,11 @@ class Afpo:
         pop.ages = pop.ages + 1
         nchild = self.size - 1
         parent_rows = self.rng.integers(0, len(pop), size=nchild)
-        children = mutate(pop.genomes[parent_rows], self.rate, self.rng)
-        newcomer = self.rng.integers(0, 2, size=(1, self.n), dtype=np.uint8)
+        if self.constraints is None:
+            children = mutate(pop.genomes[parent_rows], self.rate, self.rng)
+        else:
+            children = self.constraints.mutate(pop.genomes[parent_rows], self.rate, self.rng)
+        newcomer = self._random(1)
         genomes = np.concatenate([children, newcomer])
         ids = self._new_ids(self.size)
         ages = np.concatenate([pop.ages[parent_rows], [0]]).astype(np.int64)
@@ -296,7 +335,8 @@ class Afpo:
         obj, conv = self._evaluate(genomes, ids, counters)
         newborn = Population(genomes, obj, ages, ids, parents).take(conv)
         pool = Population.concat(pop, newborn)
-        keep = reduce_population(selection_costs(pool, self.maximize), pool.ids, self.size, self.rng)
+        violation = bound_violation(pool.objectives, len(self.maximize), self.bounds) if self.bounds else None
+        keep = reduce_population(selection_costs(pool, self.maximize), pool.ids, self.size, self.rng, violation)
         self.population = pool.take(keep)
         return GenerationStats(self.generation, self.size, *counters)
 

@@ -68,6 +68,9 @@ class EvolveSummary:
     hypervolume_final: Optional[float] = None
     seconds: float = 0.0
 
+    def _entry(self, p: FrontPoint) -> dict:
+        return dict(p.to_json(), objectives={self.flips_objective: p.flips, self.force_objective: p.value})
+
     def to_json(self) -> dict:
         out = {
             "seed": self.seed,
@@ -86,8 +89,8 @@ class EvolveSummary:
             out["evaluations_after_resume"] = self.evaluations_after_resume
         if self.start is not None:
             out["from"] = self.start
-            out["front"] = [p.to_json() for p in self.front_archive]
-            out["front_final"] = [p.to_json() for p in self.front_final]
+            out["front"] = [self._entry(p) for p in self.front_archive]
+            out["front_final"] = [self._entry(p) for p in self.front_final]
             out["hypervolume"] = self.hypervolume_archive
             out["hypervolume_final"] = self.hypervolume_final
         out["seconds"] = self.seconds
@@ -117,24 +120,47 @@ class RandomSearchSummary:
 
 @dataclass
 class _Problem:
-    scene: object
+    scenes: list                 # one per load case
     settings: object
     specs: list
-    names: list
-    maximize: list
-    primary: int                 # the first force objective: "best" means best in this one
+    names: list                  # the objectives', then the value bounds' quantities
+    maximize: list               # likewise (a bound's column: False, it is never compared)
+    primary: int                 # the first solved objective: "best" means best in this one
     flips: Optional[int]         # the flips objective of a bi-objective run
     n: int
+    k: int = 0                   # the number of objectives (the columns compared)
+    value_bounds: list = field(default_factory=list)   # (spec, lo, hi) decided after the solve
+    constraints: object = None   # PatternConstraints, held by construction
+
+    @property
+    def scene(self):
+        return self.scenes[0]
 
     def evaluator(self, genomes: np.ndarray):
         from granforce.simulate import simulate_genomes
 
-        sim = simulate_genomes(self.scene, genomes, self.settings, self.specs)
-        return sim.objectives, sim.result.converged
+        sim = simulate_genomes(self.scenes, genomes, self.settings, self.specs, bounds=self.value_bounds)
+        values = np.column_stack([sim.objectives, sim.bound_values]) if self.value_bounds else sim.objectives
+        return values, sim.converged
 
     @property
     def bi_objective(self) -> bool:
         return self.flips is not None
+
+    @property
+    def bound_limits(self) -> list:
+        return [(lo, hi) for _, lo, hi in self.value_bounds]
+
+    def feasible(self, values: np.ndarray) -> np.ndarray:
+        """Rows within every value bound (pattern constraints hold by construction)."""
+        from granforce.evo.afpo import bound_violation
+
+        v = np.atleast_2d(values)
+        return ~np.isnan(v).any(axis=1) & (bound_violation(v, self.k, self.bound_limits) <= 0.0)
+
+    def afpo(self, population: int, rng, rate: float):
+        return Afpo(self.n, population, self.maximize[:self.k], self.evaluator, rng, rate,
+                    constraints=self.constraints, bounds=self.bound_limits)
 
 
 def validate_config(cfg, what: str = "evolve", source: str = "the config") -> None:
@@ -146,16 +172,19 @@ def validate_config(cfg, what: str = "evolve", source: str = "the config") -> No
 
 
 def _problem(cfg, threads: int | None, what: str) -> _Problem:
-    from granforce.config import objective_specs, scene_from_config, solver_settings
+    from granforce.config import bound_specs, case_scenes, check_satisfiable, objective_specs, solver_settings
 
     validate_config(cfg, what)
     specs = objective_specs(cfg)
-    force = [c for c, s in enumerate(specs) if s.kind == "force"]
+    solved = [c for c, s in enumerate(specs) if s.solved]
     flips = [c for c, s in enumerate(specs) if s.kind == "flips"]
-    bi = len(specs) == 2 and len(force) == 1 and len(flips) == 1
-    return _Problem(scene_from_config(cfg), solver_settings(cfg, threads), specs, [s.name for s in specs],
-                    [s.maximize for s in specs], force[0] if force else 0, flips[0] if bi else None,
-                    cfg.scene.n_particles)
+    bi = len(specs) == 2 and len(solved) == 1 and len(flips) == 1 and specs[solved[0]].kind == "force"
+    value_bounds = [b for b in bound_specs(cfg) if b[0].solved]
+    names = [s.name for s in specs] + [f"bound {b[0].name}" for b in value_bounds]
+    maximize = [s.maximize for s in specs] + [False] * len(value_bounds)
+    return _Problem(case_scenes(cfg), solver_settings(cfg, threads), specs, names, maximize,
+                    solved[0] if solved else 0, flips[0] if bi else None, cfg.scene.n_particles, len(specs),
+                    value_bounds, check_satisfiable(cfg))
 
 
 def _stats(obj: np.ndarray, maximize) -> tuple[np.ndarray, np.ndarray]:
@@ -196,7 +225,7 @@ def evolve(cfg, config_text: str, seed: int, out_path=None, population: int | No
     if generations is not None and generations < 1:
         raise UserError(f"--generations {generations}: must be at least 1")
     rng = np.random.default_rng(seed)
-    algo = Afpo(prob.n, P, prob.maximize, prob.evaluator, rng, cfg.afpo.mutation_rate)
+    algo = prob.afpo(P, rng, cfg.afpo.mutation_rate)
     writer = None
     resumed_from = None
     counters = {"evaluations": 0, "cache_hits": 0, "not_converged": 0, "excluded": 0}
@@ -218,7 +247,7 @@ def evolve(cfg, config_text: str, seed: int, out_path=None, population: int | No
             P = state.population
             G = int(generations or state.generations)
             writer.set_generations(G)
-            algo = Afpo(prob.n, P, prob.maximize, prob.evaluator, rng, cfg.afpo.mutation_rate)
+            algo = prob.afpo(P, rng, cfg.afpo.mutation_rate)
             algo.cache.load(*state.archive)
             archive_written = len(algo.cache)
             resumed_from = state.generations_complete - 1
@@ -251,6 +280,8 @@ def evolve(cfg, config_text: str, seed: int, out_path=None, population: int | No
         while algo.generation < G - 1:
             if algo.generation < 0:
                 given = prob.specs[prob.flips].start[None, :] if prob.bi_objective and cfg.afpo.include_start else None
+                if given is not None and prob.constraints is not None and not prob.constraints.satisfied(given)[0]:
+                    given = None   # a start that breaks a constraint is no member of the search
                 stats = algo.initial(given)
             else:
                 stats = algo.step()
@@ -302,12 +333,19 @@ def _finish(prob: _Problem, algo: Afpo, writer, seed: int, G: int, counters: dic
             best_curve: np.ndarray) -> EvolveSummary:
     pop = algo.population
     tie = (prob.flips,) if prob.bi_objective else ()
-    b = best_index(pop.objectives, pop.ids, prob.maximize, prob.primary, tie)
+    # a design that breaks a value bound is never reported (feasibility first, docs/afpo.md)
+    feasible = prob.feasible(pop.objectives)
+    if not feasible.any():
+        raise UserError(f"seed {seed}: no design within the config's bounds in the final population; "
+                        "loosen constraints.bounds or run more generations")
+    rows = np.flatnonzero(feasible)
+    b = rows[best_index(pop.objectives[rows], pop.ids[rows], prob.maximize, prob.primary, tie)]
     best_genome = pop.genomes[b]
     best_obj = pop.objectives[b]
     first = _first_generation_of_best(best_curve, float(best_obj[prob.primary]), prob.maximize[prob.primary])
-    sign = np.where(np.asarray(prob.maximize), -1.0, 1.0)
-    front_mask = non_dominated(pop.objectives * sign, pop.ids)
+    sign = np.where(np.asarray(prob.maximize[:prob.k]), -1.0, 1.0)
+    front_mask = np.zeros(len(pop), bool)
+    front_mask[rows] = non_dominated(pop.objectives[rows, :prob.k] * sign, pop.ids[rows])
     fronts = None
     summary = EvolveSummary(
         path=None if out_path is None else Path(out_path), seed=seed, population=algo.size, generations=G,
@@ -318,8 +356,11 @@ def _finish(prob: _Problem, algo: Afpo, writer, seed: int, G: int, counters: dic
     )
     if prob.bi_objective:
         ag, ao, aconv, _, _ = algo.cache.arrays()
-        fronts = {"front_archive": _front(prob, ag[aconv], ao[aconv], "front_archive"),
-                  "front_final": _front(prob, pop.genomes, pop.objectives, "front_final")}
+        keep = aconv & prob.feasible(ao)
+        if prob.constraints is not None:
+            keep &= prob.constraints.satisfied(ag)   # the start genome may break them
+        fronts = {"front_archive": _front(prob, ag[keep], ao[keep], "front_archive"),
+                  "front_final": _front(prob, pop.genomes[rows], pop.objectives[rows], "front_final")}
         summary.start = fronts["front_archive"]["start"]
         summary.force_objective = prob.names[prob.primary]
         summary.flips_objective = prob.names[prob.flips]
@@ -330,7 +371,7 @@ def _finish(prob: _Problem, algo: Afpo, writer, seed: int, G: int, counters: dic
     if writer is not None:
         from granforce.simulate import simulate_genomes
 
-        sim = simulate_genomes(prob.scene, best_genome[None, :], prob.settings, prob.specs, with_network=True)
+        sim = simulate_genomes(prob.scenes, best_genome[None, :], prob.settings, prob.specs, with_network=True)
         best = {"genome": genome_to_str(best_genome), "id": int(pop.ids[b]), "first_generation": first,
                 "objectives": best_obj, "forces": sim.result.forces[0], "q": sim.result.q[0], "network": sim.network}
         writer.write_final(pop.genomes[front_mask], pop.objectives[front_mask], pop.ids[front_mask], best, fronts)
@@ -347,7 +388,10 @@ def random_search(cfg, config_text: str, seed: int, n: int, out_path=None, overw
     if n < 1:
         raise UserError(f"--n {n}: must be at least 1")
     rng = np.random.default_rng(seed)
-    genomes = rng.integers(0, 2, size=(n, prob.n), dtype=np.uint8)
+    if prob.constraints is None or prob.constraints.empty:
+        genomes = rng.integers(0, 2, size=(n, prob.n), dtype=np.uint8)
+    else:
+        genomes = prob.constraints.sample(rng, n)   # uniform over the patterns the constraints allow
     writer = None
     if out_path is not None:
         from granforce.io.run_h5 import RunFile
@@ -369,9 +413,10 @@ def random_search(cfg, config_text: str, seed: int, n: int, out_path=None, overw
                 pbest = np.nanmax(col) if prob.maximize[prob.primary] else np.nanmin(col)
                 progress(Progress(seed, hi, n, float(pbest), float(np.nanmean(col)), cache.solves,
                                   time.perf_counter() - t0, cache.solves))
-        ok = ~np.isnan(obj).any(axis=1)
+        ok = prob.feasible(obj)
         if not ok.any():
-            raise UserError("no random genome converged; check the config's solver settings")
+            raise UserError("no random genome converged within the config's bounds; check the solver settings "
+                            "and constraints.bounds")
         good = obj[ok]
         best_row = np.flatnonzero(ok)[best_index(good, ids[ok], prob.maximize, prob.primary)]
         best_v, _ = _stats(good, prob.maximize)

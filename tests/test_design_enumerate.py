@@ -126,3 +126,28 @@ def test_evolve_and_random_search_designs_satisfy_the_constraints(tmp_path, caps
     for bits in [evo["best"]["genome"], rs["best"]["genome"]] + ["".join(map(str, f)) for f in front]:
         i = int(np.sum(np.array(list(bits), int) << np.arange(8)))
         assert g[i, 4] == 0 and (g[i] == 0).sum() <= 4 and loads.contact_max[i, 1] <= 0.5
+
+
+def test_evolve_two_objective_front(tmp_path, capsys, brute):
+    scene, g, loads = brute
+    path = tmp_path / "two.yaml"
+    path.write_text(SMALL + "afpo: {population: 12, generations: 12}\n")
+    assert run_cli(["evolve", str(path), "--seed", "2", "--json", "--out", str(tmp_path / "two.h5")]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["hypervolume_reference"] == [1.0, 9.0]
+    points = []
+    for p in out["front"]:
+        i = int(np.sum(np.array(list(p["genome"]), int) << np.arange(8)))
+        assert p["objectives"]["shield"] == pytest.approx(loads.contact_max[i, 4], abs=1e-9)
+        assert p["objectives"]["power"] == int((g[i] == 0).sum())
+        points.append((p["objectives"]["shield"], p["objectives"]["power"]))
+    # a staircase: power falls as the shield value rises, and its area is the reported one
+    points.sort()
+    assert all(b[1] < a[1] for a, b in zip(points, points[1:]))
+    right = [q[0] for q in points[1:]] + [1.0]
+    assert out["hypervolume"] == pytest.approx(sum((r - s) * (9 - c) for (s, c), r in zip(points, right)))
+    # no evaluated genome dominates a front point (the brute-force values of the whole scene)
+    soft = (g == 0).sum(axis=1)
+    exact = _front(np.column_stack([np.round(loads.contact_max[:, 4], 8), soft]))
+    for s, c in points:
+        assert not any(e[0] < round(s, 8) - 1e-9 and e[1] <= c for e in exact if e[1] == c)

@@ -169,6 +169,18 @@ def _report(results, figures) -> None:
             out_console.print(f"seed {r.seed}: resumed after generation {r.resumed_from_generation}, "
                               f"{r.evaluations_after_resume:,} evaluations after resuming")
     for r in results:
+        if r.pareto is None:
+            continue
+        names = list(r.pareto["pareto_archive"][0]["objectives"]) if r.pareto["pareto_archive"] else []
+        ft = Table(title=f"seed {r.seed}: Pareto front of every genome evaluated (hypervolume "
+                         f"{r.hypervolume_archive:.6f} to {r.reference}, final population {r.hypervolume_final:.6f})")
+        for nm in names:
+            ft.add_column(nm, justify="right")
+        ft.add_column("genome")
+        for p in r.pareto["pareto_archive"]:
+            ft.add_row(*[str(v) if isinstance(v, int) else f"{v:.8f}" for v in p["objectives"].values()], p["genome"])
+        out_console.print(ft)
+    for r in results:
         if r.front_archive is None:
             continue
         ft = Table(title=f"seed {r.seed}: front from {r.start} (archive of every genome evaluated; "

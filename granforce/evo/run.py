@@ -66,6 +66,8 @@ class EvolveSummary:
     front_final: Optional[list] = None
     hypervolume_archive: Optional[float] = None
     hypervolume_final: Optional[float] = None
+    pareto: Optional[dict] = None           # two objectives without a flips one: the fronts
+    reference: Optional[list] = None        # their hypervolume reference point
     seconds: float = 0.0
 
     def _entry(self, p: FrontPoint) -> dict:
@@ -93,6 +95,12 @@ class EvolveSummary:
             out["front_final"] = [self._entry(p) for p in self.front_final]
             out["hypervolume"] = self.hypervolume_archive
             out["hypervolume_final"] = self.hypervolume_final
+        elif self.pareto is not None:
+            out["front"] = self.pareto["pareto_archive"]
+            out["front_final"] = self.pareto["pareto_final"]
+            out["hypervolume"] = self.hypervolume_archive
+            out["hypervolume_final"] = self.hypervolume_final
+            out["hypervolume_reference"] = self.reference
         out["seconds"] = self.seconds
         return out
 
@@ -207,6 +215,34 @@ def _front(prob: _Problem, genomes: np.ndarray, objectives: np.ndarray, name: st
         "start": genome_to_str(start),
         "hypervolume": hypervolume_2d(flips, value, prob.n + 1, HV_REF_FORCE),
     }
+
+
+def hv_reference(spec, n: int) -> float:
+    """The hypervolume reference value of one objective of a two-objective front (docs/afpo.md):
+    one past the worst possible count or flips (n + 1, or -1 for a maximised one), 0 for a
+    maximised force-like objective and F_i (1.0) for a minimised one."""
+    if spec.integer:
+        return -1.0 if spec.maximize else float(n + 1)
+    return 0.0 if spec.maximize else 1.0
+
+
+def pareto_2d(specs, genomes: np.ndarray, objectives: np.ndarray, n: int) -> dict:
+    """The non-dominated points of two objectives (each in its own sense), one per distinct
+    point, in order of the first objective's cost, and the hypervolume they dominate up to
+    ``hv_reference``."""
+    sign = np.array([-1.0 if s.maximize else 1.0 for s in specs])
+    cost = objectives[:, :2] * sign
+    idx = front_2d(cost[:, 0], -cost[:, 1])
+    ref = np.array([hv_reference(s, n) for s in specs]) * sign
+    return {"genomes": genomes[idx], "objectives": objectives[idx, :2], "names": [s.name for s in specs],
+            "maximize": [bool(s.maximize) for s in specs], "reference": [hv_reference(s, n) for s in specs],
+            "hypervolume": hypervolume_2d(cost[:, 0], -cost[:, 1], ref[0], -ref[1])}
+
+
+def pareto_points(fr: dict, specs) -> list:
+    return [{"genome": genome_to_str(g),
+             "objectives": {s.name: (int(round(v)) if s.integer else float(v)) for s, v in zip(specs, row)}}
+            for g, row in zip(fr["genomes"], fr["objectives"])]
 
 
 def _points(fr: dict) -> list:
@@ -368,6 +404,16 @@ def _finish(prob: _Problem, algo: Afpo, writer, seed: int, G: int, counters: dic
         summary.front_final = _points(fronts["front_final"])
         summary.hypervolume_archive = fronts["front_archive"]["hypervolume"]
         summary.hypervolume_final = fronts["front_final"]["hypervolume"]
+    elif prob.k == 2:
+        ag, ao, aconv, _, _ = algo.cache.arrays()
+        keep = aconv & prob.feasible(ao)
+        specs = prob.specs[:2]
+        fronts = {"pareto_archive": pareto_2d(specs, ag[keep], ao[keep], prob.n),
+                  "pareto_final": pareto_2d(specs, pop.genomes[rows], pop.objectives[rows], prob.n)}
+        summary.pareto = {name: pareto_points(fr, specs) for name, fr in fronts.items()}
+        summary.hypervolume_archive = fronts["pareto_archive"]["hypervolume"]
+        summary.hypervolume_final = fronts["pareto_final"]["hypervolume"]
+        summary.reference = fronts["pareto_archive"]["reference"]
     if writer is not None:
         from granforce.simulate import simulate_genomes
 

@@ -56,7 +56,7 @@ _GEN_DATASETS = (
     "curves/not_converged", "curves/excluded", "curves/archive_size", "state/rng", "state/next_id",
 )
 _ARCHIVE_DATASETS = ("archive/genomes", "archive/objectives", "archive/converged", "archive/generation", "archive/id")
-_FINAL_GROUPS = ("final", "best", "front_archive", "front_final")
+_FINAL_GROUPS = ("final", "best", "front_archive", "front_final", "pareto_archive", "pareto_final")
 
 
 @dataclass
@@ -288,6 +288,15 @@ class RunFile:
             write_network(b.create_group("network"), best["network"])
         for name, fr in (fronts or {}).items():
             grp = h5.create_group(name)
+            if "flips" not in fr:
+                # a two-objective front without a flips objective (docs/afpo.md)
+                grp.create_dataset("genomes", data=np.asarray(fr["genomes"], np.uint8).reshape(-1, int(h5.attrs["n_particles"])))
+                grp.create_dataset("objectives", data=np.asarray(fr["objectives"], np.float64).reshape(-1, 2))
+                grp.attrs["objective_names"] = json.dumps(fr["names"])
+                grp.attrs["maximize"] = json.dumps(fr["maximize"])
+                grp.attrs["reference"] = json.dumps(fr["reference"])
+                grp.attrs["hypervolume"] = float(fr["hypervolume"])
+                continue
             grp.create_dataset("genomes", data=np.asarray(fr["genomes"], np.uint8).reshape(-1, int(h5.attrs["n_particles"])))
             grp.create_dataset("flips", data=np.asarray(fr["flips"], np.int64))
             grp.create_dataset("value", data=np.asarray(fr["value"], np.float64))

@@ -141,6 +141,14 @@ def test_evolve_two_objective_front(tmp_path, capsys, brute):
         assert p["objectives"]["shield"] == pytest.approx(loads.contact_max[i, 4], abs=1e-9)
         assert p["objectives"]["power"] == int((g[i] == 0).sum())
         points.append((p["objectives"]["shield"], p["objectives"]["power"]))
+    # TOPSIS on this front, both objectives costs by their sense, weights in config order
+    assert run_cli(["topsis", str(tmp_path / "two.h5"), "--weights", "0.3,0.7", "--json"]) == 0
+    pick = json.loads(capsys.readouterr().out)
+    x = np.array([[p["objectives"]["shield"], p["objectives"]["power"]] for p in out["front"]], float)
+    v = x / np.sqrt((x ** 2).sum(axis=0)) * [0.3, 0.7]
+    d_best = np.sqrt(((v - v.min(axis=0)) ** 2).sum(axis=1))
+    d_worst = np.sqrt(((v - v.max(axis=0)) ** 2).sum(axis=1))
+    assert pick["choice"]["genome"] == out["front"][int(np.argmax(d_worst / (d_best + d_worst)))]["genome"]
     # a staircase: power falls as the shield value rises, and its area is the reported one
     points.sort()
     assert all(b[1] < a[1] for a, b in zip(points, points[1:]))

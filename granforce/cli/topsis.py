@@ -128,10 +128,72 @@ def figure_picks(front: RunFront, normalization: str, extra=()) -> list[tuple[tu
     return out
 
 
+PARETO_GROUPS = {"archive": "pareto_archive", "final": "pareto_final"}
+
+
+def _pareto_front(path: Path, which: str):
+    """(genomes, objectives (k, 2), names, maximize) of a two-objective run's front without a
+    flips objective, or None when the file has none."""
+    import json
+
+    from granforce.genome import genome_to_str
+    from granforce.io.hdf5 import open_result
+
+    with open_result(path) as h5:
+        name = PARETO_GROUPS.get(which)
+        if name not in h5:
+            return None
+        grp = h5[name]
+        genomes = np.asarray(grp["genomes"][()])
+        values = np.asarray(grp["objectives"][()], float)
+        names = json.loads(_text(grp.attrs["objective_names"]))
+        maximize = json.loads(_text(grp.attrs["maximize"]))
+    if genomes.shape[0] == 0:
+        raise UserError(f"{path}: front '{name}' is empty")
+    return [genome_to_str(g) for g in genomes], values, names, maximize
+
+
+def _topsis_pareto(path, which, w, normalize, json_out: bool) -> bool:
+    """TOPSIS over a front of any two objectives, each a cost or a benefit by its sense, the
+    weights in the config's objective order. Returns False when the file holds no such front."""
+    from granforce.mcdm import topsis
+
+    front = _pareto_front(path, which)
+    if front is None:
+        return False
+    genomes, values, names, maximize = front
+    res = topsis(values, w, maximize, normalize)
+
+    def entry(i):
+        return {"genome": genomes[i], "objectives": {nm: float(values[i, c]) for c, nm in enumerate(names)},
+                "score": float(res.scores[i])}
+
+    payload = {"run": str(path), "front": which, "weights": list(w), "normalize": normalize,
+               "objectives": [{"name": nm, "sense": "max" if mx else "min"} for nm, mx in zip(names, maximize)],
+               "choice": entry(res.best),
+               "ranking": [dict(entry(i), rank=r) for r, i in enumerate(res.order, start=1)]}
+    if json_out:
+        emit_json(payload)
+        return True
+    from rich.table import Table
+
+    t = Table(title=f"TOPSIS, {which} front of {Path(path).name}: W = {list(w)} over {names}, {normalize}")
+    t.add_column("rank", justify="right")
+    for nm, mx in zip(names, maximize):
+        t.add_column(f"{nm} ({'benefit' if mx else 'cost'})", justify="right")
+    t.add_column("score", justify="right")
+    t.add_column("genome")
+    for row in payload["ranking"]:
+        t.add_row(str(row["rank"]), *[f"{v:.6g}" for v in row["objectives"].values()], f"{row['score']:.6f}",
+                  row["genome"])
+    out_console.print(t)
+    return True
+
+
 @app.command("topsis")
 def topsis_cmd(
     run: Path = typer.Argument(..., help="HDF5 file of a bi-objective run (granforce evolve or switch --out)."),
-    weights: str = typer.Option(..., "--weights", help="W_FLIPS,W_FORCE: two non-negative weights, e.g. 0.5,0.5."),
+    weights: str = typer.Option(..., "--weights", help="W_FLIPS,W_FORCE for a flips front; otherwise in the config's objective order. Two non-negative weights, e.g. 0.5,0.5."),
     normalize: str = typer.Option("vector", "--normalize", help="Column normalisation: vector (default) or minmax."),
     front: str = typer.Option("archive", "--front", help="archive (every evaluated genome) or final (final population)."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="PNG of the front with the picks of several W marked."),
@@ -143,6 +205,10 @@ def topsis_cmd(
 
     w = parse_weights(weights)
     normalize = check_normalize(normalize)
+    if front not in FRONT_GROUPS:
+        raise UserError(f"--front {front!r}: choose one of {', '.join(FRONT_GROUPS)}")
+    if plot is None and _topsis_pareto(run, front, w, normalize, json_out):
+        return
     data = load_front(run, front)
     plot = check_new_output(plot, overwrite)
     ranking = rank_front(data.genomes, data.flips, data.values, w, normalize)

@@ -3,6 +3,7 @@ PY ?= python3
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 REF ?= ../shared/reference
 
+.PHONY: design design-steps router
 .PHONY: help install demo test validate bench enumerate reproduce report fig3 fig4 fig-feasibility fig-case1 fig-case2 fig-case3 fig-case4 figS3 clean
 
 help:
@@ -72,6 +73,25 @@ fig-case3 fig-case4: fig-%: ## Figs. 6-7: bi-objective AFPO, TOPSIS picks and sw
 enumerate: ## all 2^23 patterns: certified optima of O0, O1, O2 (the long step)
 	mkdir -p runs
 	$(GF) enumerate configs/enumerate.yaml --out runs/enumerate.h5 --plot runs/enumerate.png --overwrite --max-minutes 60 --json > runs/enumerate.json
+
+design: ## beyond the paper (docs/design.md): shield, shield_power, shield_damaged from the stored table; prints its time
+	mkdir -p runs
+	@start=$$(date +%s); \
+	$(MAKE) --no-print-directory design-steps && \
+	echo "make design took $$(( $$(date +%s) - start )) s"
+
+design-steps:
+	test -f runs/enumerate.h5 || $(MAKE) --no-print-directory enumerate
+	$(GF) enumerate configs/shield.yaml --forces runs/enumerate.h5 --json > runs/enumerate_shield.json
+	$(GF) enumerate configs/shield_power.yaml --forces runs/enumerate.h5 --json > runs/enumerate_shield_power.json
+	$(GF) enumerate configs/shield_damaged.yaml --forces runs/enumerate.h5 --json > runs/enumerate_shield_damaged.json
+	$(GF) evolve configs/shield_power.yaml --seeds 1-3 --out 'runs/shield_power_{seed}.h5' --overwrite --json > runs/evolve_shield_power.json
+	$(PY) -m granforce.design runs
+	$(GF) report runs --out runs/REPORT.md --overwrite
+
+router: ## the router's exact front: two load cases with point loads, all 2^23 patterns each (long)
+	mkdir -p runs
+	$(GF) enumerate configs/router.yaml --max-minutes 120 --json > runs/enumerate_router.json
 
 figS3: ## ESI S3: quasi-static load sweep of C*
 	mkdir -p runs

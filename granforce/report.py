@@ -45,6 +45,36 @@ def _published_optima(reference: Path) -> dict:
         return {r["objective"]: (r["genome"], float(r["value"])) for r in csv.DictReader(fh)}
 
 
+def _design_rows(rows, folder: Path) -> None:
+    """Beyond the paper (docs/design.md): the paper's Fig. 1 made a design target, and others.
+    The paper gives no number for these, so its column says what it shows instead."""
+    design = _load(folder, "design.json")
+    if not design:
+        rows.append("| shield, shield_power, shield_damaged, router (docs/design.md) | | not run | | `make design` |")
+        return
+    sh = design.get("shield") or {}
+    cert = sh.get("certified") or {}
+    _row(rows, "shield: certified min of particle 12's largest contact force / F_i", "", cert.get("value"),
+         "make design", 6)
+    if cert:
+        rows.append(f"| shield: its packing | Fig. 1C (a chain around 12) | {cert['genome']} | | `make design` |")
+    for name, relief in (sh.get("relief") or {}).items():
+        _row(rows, f"shield: relief of particle 12 against {name}", "", relief, "make design", 3)
+    power = design.get("shield_power") or {}
+    if power.get("exact"):
+        _row(rows, "shield_power: exact front size (S12 against soft count)", "", len(power["exact"]),
+             "make design", 0)
+        ratios = [s["ratio"] for s in power.get("seeds", []) if s.get("ratio") is not None]
+        _row(rows, "shield_power: AFPO archive hypervolume / exact (min over seeds 1-3)", None,
+             min(ratios) if ratios else None, "make design", 6)
+    damaged = (design.get("shield_damaged") or {}).get("S12")
+    _row(rows, "shield_damaged: certified min S12 (12 soft, at most 8 soft)", None,
+         damaged.get("value") if damaged else None, "make design", 6)
+    router = design.get("router")
+    _row(rows, "router: exact front size (F_5 left against F_1 right)", "", len(router) if router else None,
+         "make router", 0)
+
+
 def build_report(folder: Path, reference: Path) -> str:
     folder = Path(folder)
     rows = ["| claim | paper | granforce | difference | command |", "|---|---|---|---|---|"]
@@ -114,6 +144,8 @@ def build_report(folder: Path, reference: Path) -> str:
         if sw:
             rows.append(f"| {case}: switch plan at W = [0.5,0.5] | | heat {sw['heat']}, cool {sw['cool']}, "
                         f"{sw['energy_J']:.0f} J | | `make fig-{case}` |")
+
+    _design_rows(rows, folder)
 
     sweep = _load(folder, "sweep.json")
     if sweep:

@@ -1,0 +1,128 @@
+"""The designs of docs/design.md (the paper's Fig. 1 and beyond), from the runs folder.
+
+``python -m granforce.design runs`` (the ``design`` target of the Makefile) reads what the
+design steps left there (the stored enumeration table, the enumerate and evolve JSON files),
+solves the reference packings, and writes ``runs/design.json`` and the figures
+``runs/fig_shield_network.png``, ``runs/fig_shield_front.png``.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from granforce.named import NAMED_GENOMES
+
+REFERENCES = {"all-soft": "0" * 23, "all-stiff": "1" * 23, "C*": NAMED_GENOMES["C*"]}
+
+
+def _load(folder: Path, name: str):
+    p = folder / name
+    if not p.is_file():
+        return None
+    text = p.read_text().strip()
+    return json.loads(text) if text else None
+
+
+def next_patterns(table, spec, rows, count: int = 8) -> list[dict]:
+    """The best ``count`` mirror-distinct patterns of a quantity over a stored enumeration."""
+    from granforce.enumerate import _objective_values, genomes_of, mirror_indices
+    from granforce.genome import genome_to_str
+
+    values = _objective_values(spec, table)
+    score = np.where(np.isnan(values), np.inf, -values if spec.maximize else values)
+    order = np.argsort(score, kind="stable")
+    n = sum(rows)
+    out, seen = [], set()
+    for i in order:
+        if len(out) == count:
+            break
+        m = int(mirror_indices(np.array([i]), rows)[0])
+        if int(i) in seen or m in seen:
+            continue
+        seen.update((int(i), m))
+        out.append({"genome": genome_to_str(genomes_of([i], n)[0]), "mirror": genome_to_str(genomes_of([m], n)[0]),
+                    "value": float(values[i]), "soft": int(n - np.bitwise_count(np.int64(i)))})
+    return out
+
+
+def shield(folder: Path, config: Path) -> dict:
+    """Fig. 1 made exact: the certified optimum of particle 12's largest contact force, the
+    patterns after it, and how much it relieves particle 12 against reference packings."""
+    from granforce.config import case_scenes, load_config, objective_specs, solver_settings
+    from granforce.simulate import simulate_genomes
+
+    cfg, _ = load_config(config)
+    spec = objective_specs(cfg)[0]
+    cert = (_load(folder, "enumerate_shield.json") or {}).get("optima", {}).get(spec.name)
+    out = {"objective": spec.name, "certified": cert}
+    genomes = dict(REFERENCES)
+    if cert:
+        genomes = {"optimum": cert["genome"], **genomes}
+    sim = simulate_genomes(case_scenes(cfg), list(genomes.values()), solver_settings(cfg), [spec], with_loads=True)
+    values = {name: float(sim.objectives[r, 0]) for r, name in enumerate(genomes)}
+    out["packings"] = {name: {"genome": g, spec.name: values[name], "converged": bool(sim.converged[r]),
+                              "soft": g.count("0")} for r, (name, g) in enumerate(genomes.items())}
+    if cert:
+        best = values["optimum"]
+        out["relief"] = {name: 1.0 - best / values[name] for name in REFERENCES}
+    table_path = folder / "enumerate.h5"
+    if table_path.is_file():
+        from granforce.io.enumerate_h5 import read_forces
+
+        table = read_forces(table_path, cfg.scene.rows)
+        out["next"] = next_patterns(table, spec, cfg.scene.rows)
+    out["_sim"] = sim
+    out["_genomes"] = genomes
+    return out
+
+
+def shield_power(folder: Path) -> dict:
+    """The exact front of (S12, soft count) and the AFPO fronts of seeds 1-3 over it."""
+    exact = (_load(folder, "enumerate_shield_power.json") or {}).get("front")
+    ev = _load(folder, "evolve_shield_power.json") or {}
+    runs = ev.get("runs", [ev] if "front" in ev else [])
+    out = {"exact": exact, "seeds": []}
+    if exact:
+        hv_exact = front_hypervolume(exact)
+        out["hypervolume_exact"] = hv_exact
+        for r in runs:
+            out["seeds"].append({"seed": r["seed"], "front": r["front"], "hypervolume": r["hypervolume"],
+                                 "ratio": r["hypervolume"] / hv_exact if hv_exact else None})
+    return out
+
+
+def front_hypervolume(front, names=("S12", "soft"), reference=(1.0, 24.0)) -> float:
+    """Area a (S12 down, soft count down) front dominates up to ``reference`` (docs/afpo.md)."""
+    from granforce.evo.pareto import hypervolume_2d
+
+    s = np.array([p["objectives"][names[0]] for p in front], float)
+    c = np.array([p["objectives"][names[1]] for p in front], float)
+    return hypervolume_2d(s, -c, reference[0], -reference[1])
+
+
+def main(argv: list[str]) -> int:
+    folder = Path(argv[0] if argv else "runs")
+    root = Path(__file__).resolve().parents[1]
+    result = {}
+    sh = shield(folder, root / "configs" / "shield.yaml")
+    sim, genomes = sh.pop("_sim"), sh.pop("_genomes")
+    result["shield"] = sh
+    result["shield_damaged"] = (_load(folder, "enumerate_shield_damaged.json") or {}).get("optima")
+    result["shield_power"] = shield_power(folder)
+    result["router"] = (_load(folder, "enumerate_router.json") or {}).get("front")
+    from granforce.io.design_figures import shield_front_figure, shield_network_figure
+
+    if "optimum" in genomes:
+        shield_network_figure(folder / "fig_shield_network.png", sim, list(genomes), sh)
+    if result["shield_power"].get("exact"):
+        shield_front_figure(folder / "fig_shield_front.png", result["shield_power"])
+    (folder / "design.json").write_text(json.dumps(result, indent=1) + "\n")
+    print(f"{folder / 'design.json'} written")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))

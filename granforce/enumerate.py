@@ -80,8 +80,13 @@ def _mirror_key(key: str, rows) -> str:
     return f"{head}_{mp}"
 
 
-def columns_needed(specs) -> list[str]:
-    return sorted({column_key(s, p) for s in specs if s.needs_loads for p in s.particles})
+def columns_needed(specs, rows=None) -> list[str]:
+    """The columns the quantities read; with ``rows``, their mirror columns too (for a case
+    that is read off its mirror image's enumeration)."""
+    keys = {column_key(s, p) for s in specs if s.needs_loads for p in s.particles}
+    if rows is not None:
+        keys |= {_mirror_key(k, rows) for k in keys}
+    return sorted(keys)
 
 
 def _column_values(key: str, loads) -> np.ndarray:
@@ -164,6 +169,30 @@ def mirror_symmetric(scene: Scene) -> bool:
     same_points = points is None or bool(np.array_equal(points[perm] * np.array([-1.0, 1.0]), points))
     return bool(np.array_equal(scene.active, scene.active[perm]) and np.array_equal(scene.radius, scene.radius[perm])
                 and same_points)
+
+
+def mirror_cases(a: Scene, b: Scene) -> bool:
+    """Scene b is scene a's mirror image (the same lattice and top load, the point loads
+    mirrored with their fx reversed): b's value of a pattern is a's of the mirror pattern."""
+    perm = mirror_permutation(a.rows)
+    pa = getattr(a, "points", None)
+    pb = getattr(b, "points", None)
+    pa = np.zeros((a.n, 2)) if pa is None else pa
+    pb = np.zeros((b.n, 2)) if pb is None else pb
+    return bool(a.load == b.load and np.array_equal(a.radius, b.radius) and np.array_equal(a.active, b.active)
+                and np.array_equal(a.radius, a.radius[perm]) and np.array_equal(a.active, a.active[perm])
+                and np.array_equal(pb, pa[perm] * np.array([-1.0, 1.0])))
+
+
+def mirrored_enumeration(enum: Enumeration) -> Enumeration:
+    """The enumeration of the mirror-image scene, read off ``enum`` without a solve: pattern
+    i there is pattern mirror(i) here, every per-particle column at the mirrored particle."""
+    total = enum.forces.shape[0]
+    m = mirror_indices(np.arange(total, dtype=np.int64), enum.rows)
+    extra = {key: enum.extra[_mirror_key(key, enum.rows)][m] for key in enum.extra
+             if _mirror_key(key, enum.rows) in enum.extra}
+    return Enumeration(enum.rows, enum.forces[m][:, ::-1], enum.converged[m], enum.flagged[m], enum.multistable[m],
+                       0, 0.0, extra, None if enum.feasible is None else enum.feasible[m], enum.symmetric)
 
 
 def constraints_symmetric(constraints, rows) -> bool:

@@ -29,7 +29,8 @@ def enumerate_cmd(
     from granforce.config import (bound_specs, case_names, case_scenes, check_satisfiable, load_config,
                                   objective_specs, solver_settings)
     from granforce.enumerate import (certify_optimum, columns_needed, enumerate_patterns, estimate_seconds,
-                                     exact_front, pareto_front)
+                                     exact_front, mirror_cases, mirror_symmetric, mirrored_enumeration,
+                                     pareto_front)
 
     cfg, text = load_config(config)
     out = check_new_output(out, overwrite)
@@ -57,7 +58,11 @@ def enumerate_cmd(
         enums = [read_forces(forces, scene.rows, constraints)]
     else:
         cores = settings.threads or numba.config.NUMBA_NUM_THREADS
-        est = estimate_seconds(scene, settings, cores) * len(scenes)
+        distinct = sum(not any(mirror_cases(scenes[d], sc) for d in range(c)) for c, sc in enumerate(scenes))
+        try:
+            est = estimate_seconds(scene, settings, cores) * distinct * (1 if mirror_symmetric(scene) else 2)
+        except NotImplementedError as exc:
+            raise UserError(f"{config}: {exc}") from None
         allowed = constraints.count()
         if allowed < 1 << scene.n:
             est *= allowed / (1 << scene.n)
@@ -83,7 +88,14 @@ def enumerate_cmd(
             try:
                 enums = []
                 for c, sc in enumerate(scenes):
-                    cols = columns_needed([s for s in specs if s.solved and s.case == c])
+                    twin = next((d for d in range(c) if mirror_cases(scenes[d], sc)), None)
+                    if twin is not None:
+                        # a mirror image of an earlier case: its values are that case's, mirrored
+                        enums.append(mirrored_enumeration(enums[twin]))
+                        continue
+                    mine = [s for s in specs if s.solved and s.case == c]
+                    later = [s for s in specs if s.solved and s.case > c and mirror_cases(sc, scenes[s.case])]
+                    cols = sorted(set(columns_needed(mine)) | set(columns_needed(later, scene.rows)))
                     enums.append(enumerate_patterns(sc, settings, progress, columns=cols,
                                                     executor=None if executor.kind == "local" else executor,
                                                     constraints=constraints))

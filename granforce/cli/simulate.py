@@ -73,8 +73,12 @@ def simulate_cmd(
 
     executor = make_executor("dask" if scheduler else cfg.executor.kind, scheduler or cfg.executor.address)
     try:
-        run = simulate_genomes(case_scenes(cfg), rows, settings, specs, with_network=len(rows) == 1,
-                               executor=executor, bounds=bound_specs(cfg), with_loads=len(rows) == 1 or out is not None)
+        try:
+            run = simulate_genomes(case_scenes(cfg), rows, settings, specs, with_network=len(rows) == 1,
+                                   executor=executor, bounds=bound_specs(cfg),
+                                   with_loads=len(rows) == 1 or out is not None)
+        except NotImplementedError as exc:
+            raise UserError(f"{config}: {exc}") from None
     finally:
         executor.close()
     wall = time.perf_counter() - t0

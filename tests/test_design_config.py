@@ -120,3 +120,38 @@ def test_bad_design_input_exits_2_from_the_cli(tmp_path, capsys, text, needle):
 
 def test_check_satisfiable_passes_a_satisfiable_config():
     assert check_satisfiable(parse_config(SHIELD)).count() > 0
+
+
+@pytest.mark.parametrize("name", ["shield", "shield_power", "shield_damaged", "router"])
+def test_shipped_design_configs_validate(name):
+    from tests.conftest import ROOT
+
+    from granforce.config import load_config
+
+    cfg, _ = load_config(ROOT / "configs" / f"{name}.yaml")
+    assert objective_specs(cfg)[0].kind in ("contact", "force")
+    if name == "shield_damaged":
+        assert check_satisfiable(cfg).count() == sum(math.comb(22, k) for k in range(8))
+
+
+def test_simulate_json_reports_the_contact_report(tmp_path, capsys):
+    import h5py
+
+    from tests.conftest import ROOT, run_cli
+
+    out = tmp_path / "s.h5"
+    assert run_cli(["simulate", str(ROOT / "configs" / "shield_damaged.yaml"), "--genome", "C*", "--json",
+                    "--out", str(out)]) == 0
+    res = __import__("json").loads(capsys.readouterr().out)
+    assert len(res["contact_max"]) == 23 and len(res["contact_sum"]) == 23
+    assert res["objectives"]["S12"] == res["contact_max"][11]
+    assert all(m <= s + 1e-15 for m, s in zip(res["contact_max"], res["contact_sum"]))
+    # C* has 14 soft particles: it breaks the bound of at most 8
+    assert res["bounds"]["count(soft)"]["value"] == "00100011001010100110001".count("0") == 14
+    assert res["feasible"] is False
+    with h5py.File(out) as h5:
+        off = h5["contacts/offsets"][:]
+        assert off[0] == 0 and off[-1] == h5["contacts/force"].shape[0]
+        i, j = h5["contacts/i"][:], h5["contacts/j"][:]
+        assert i.min() >= 1 and i.max() <= 23 and set(j[j < 0]) <= {-1, -2, -3, -4} and 0 not in j
+        np.testing.assert_array_equal(h5["walls"][0, 2, :5], h5["forces"][0])

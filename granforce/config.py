@@ -93,8 +93,6 @@ class SolverConfig(_Strict):
     threads: Optional[int] = Field(None, ge=1)
 
 
-WALL_NAMES = ("bottom", "left", "right", "top")
-
 # which keys each kind of quantity takes (objectives and bounds alike), and which it needs
 _KIND_KEYS = {
     "force": ({"particles", "wall", "case"}, {"particles"}),

@@ -13,7 +13,7 @@ import numpy as np
 
 from granforce.dem.scene import Scene
 from granforce.dem.solve import SolverSettings, solve
-from granforce.evo.objectives import ObjectiveSpec, evaluate
+from granforce.evo.objectives import ObjectiveSpec
 from granforce.evo.pareto import hypervolume_2d
 from granforce.genome import genome_to_str, mirror_permutation
 

@@ -1,4 +1,5 @@
-"""Constraints on a pattern alone, held by construction, and bounds on solved values.
+"""Constraints on a pattern alone, held by construction (bounds on solved values are
+decided after the solve: :func:`granforce.evo.afpo.bound_violation`).
 
 Pattern constraints are fixed particles and bounds on counts (soft or stiff particles among
 some sites) and flip counts (from a start genome). Every such quantity is a sum over
@@ -10,8 +11,6 @@ mutations restricted to the free particles, redrawn until they satisfy the bound
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Sequence
-
 import numpy as np
 
 # a child whose mutation keeps breaking a bound after this many draws becomes a uniform sample
@@ -170,25 +169,3 @@ class PatternConstraints:
                 continue
             g = ((idx[:, None] >> shifts) & 1).astype(np.uint8)
             yield idx[self.satisfied(g)]
-
-
-@dataclass(frozen=True)
-class ValueBound:
-    """lo <= a solved quantity (column ``column`` of the bound values) <= hi."""
-
-    name: str
-    lo: float
-    hi: float
-
-
-def violation(values: np.ndarray, bounds: Sequence[ValueBound]) -> np.ndarray:
-    """How far each row breaks its value bounds: the sum over bounds of the excess, each
-    relative to the bound's own scale; 0 where feasible, inf where a value is NaN."""
-    v = np.atleast_2d(values)
-    out = np.zeros(v.shape[0])
-    for c, b in enumerate(bounds):
-        x = v[:, c]
-        scale = max(abs(b.lo) if np.isfinite(b.lo) else 0.0, abs(b.hi) if np.isfinite(b.hi) else 0.0, 1e-12)
-        excess = np.maximum(b.lo - x, 0.0) + np.maximum(x - b.hi, 0.0)
-        out += np.where(np.isnan(x), np.inf, excess / scale)
-    return out

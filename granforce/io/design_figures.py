@@ -2,7 +2,6 @@
 exact front of shield against power with the AFPO fronts over it."""
 from __future__ import annotations
 
-
 from granforce.io.figures import _plt, _save, network_pair_figure
 
 

@@ -326,7 +326,10 @@ def evolve(cfg, config_text: str, seed: int, out_path=None, population: int | No
             counters["not_converged"] += stats.failures
             counters["excluded"] += stats.excluded
             pop = algo.population
-            best, mean = _stats(pop.objectives, prob.maximize)
+            # with value bounds the curves follow the feasible members (while there are any)
+            feasible = prob.feasible(pop.objectives) if prob.value_bounds else None
+            shown = pop.objectives[feasible] if feasible is not None and feasible.any() else pop.objectives
+            best, mean = _stats(shown, prob.maximize)
             best_so_far = best if best_so_far is None else _better(best_so_far, best, prob.maximize)
             best_curve.append(float(best[prob.primary]))
             if writer is not None:

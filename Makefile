@@ -1,20 +1,52 @@
 # granforce: reproduction and development targets. Run `make help` for a list.
-PY ?= python3
-export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 REF ?= ../shared/reference
 
+# The interpreter (PEP 668: nothing goes into a system Python). The python3 on the PATH is used
+# as it is when it runs in a virtual environment (sys.prefix != sys.base_prefix, activated or
+# not); any other (Debian's or Ubuntu's, pyenv, conda base) gets ./.venv, made here.
+PYTHON ?= python3
+VENV ?= .venv
+ACTIVE_VENV := $(shell $(PYTHON) -c 'import sys; print(sys.executable if sys.prefix != sys.base_prefix else "")' 2>/dev/null)
+ifneq ($(ACTIVE_VENV),)
+PY := $(ACTIVE_VENV)
+# a stamp per interpreter, so that another venv first on the PATH gets its own install
+INSTALLED := .installed-$(shell printf '%s' '$(ACTIVE_VENV)' | cksum | cut -d' ' -f1)
+else
+PY := $(VENV)/bin/python
+INSTALLED := $(VENV)/.installed
+endif
+GF = $(PY) -m granforce
+EXTRAS = .[test,dask,video]
+# NUMBA_CACHE_DIR is left to the user: the Makefile, the tests and the installed command share
+# one kernel cache (granforce/__init__.py: ~/.cache/granforce/numba by default)
+
+.PHONY: help install which-python demo test validate bench enumerate reproduce report fig3 fig4 fig-feasibility fig-case1 fig-case2 fig-case3 fig-case4 figS3 clean distclean
 .PHONY: design design-steps router
-.PHONY: help install demo test validate bench enumerate reproduce report fig3 fig4 fig-feasibility fig-case1 fig-case2 fig-case3 fig-case4 figS3 clean
 
 help:
 	@grep -E '^[a-zA-Z0-9 %-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/; s/: fig-%//'
 
-install: ## install granforce with its test, dask and video extras (editable)
-	$(PY) -m pip install -q -e '.[test,dask,video]'
+install: $(INSTALLED) ## install granforce with its test, dask and video extras (editable) into ./.venv or the active venv
+
+$(VENV)/bin/python:
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 10))' 2>/dev/null || { echo "make: granforce needs Python >= 3.10, and '$(PYTHON)' is $$($(PYTHON) --version 2>&1 || echo missing); pass PYTHON=python3.X" >&2; exit 1; }
+	@$(PYTHON) -m venv $(VENV) >/dev/null 2>&1 || { rm -rf $(VENV); echo "make: '$(PYTHON) -m venv $(VENV)' failed: install the python3-venv package (sudo apt install python3-venv), or put a virtual environment's python3 first on the PATH" >&2; exit 1; }
+
+$(VENV)/.installed: pyproject.toml | $(VENV)/bin/python
+	$(PY) -m pip install -q -e '$(EXTRAS)'
+	@touch $@
+	@echo "granforce is installed in $(VENV): run $(VENV)/bin/granforce, or 'source $(VENV)/bin/activate' and then granforce" >&2
+
+.installed-%: pyproject.toml
+	$(PY) -m pip install -q -e '$(EXTRAS)'
+	@touch $@
+
+which-python: ## print the interpreter the targets use
+	@echo $(PY)
 
 demo: install ## install, then solve the paper's best packing C* on the default scene
 	mkdir -p runs
-	granforce simulate configs/feasibility.yaml --genome 'C*' --out runs/demo.h5 --plot runs/demo.png --overwrite
+	$(GF) simulate configs/feasibility.yaml --genome 'C*' --out runs/demo.h5 --plot runs/demo.png --overwrite
 
 test: install ## the test suite (what CI runs)
 	$(PY) -m pytest -q
@@ -24,23 +56,29 @@ validate: install ## long validations: all 15,000 published values, full budgets
 
 bench: install ## speed against error (granforce bench), faithfulness and throughput
 	mkdir -p runs
-	granforce bench --n 2000 --out runs/bench.json --plot runs/bench.png --overwrite
+	$(GF) bench --n 2000 --out runs/bench.json --plot runs/bench.png --overwrite
 	$(PY) benchmarks/faithfulness.py 20000 | tee runs/faithfulness.json
 	$(PY) benchmarks/throughput.py 300000 | tee runs/throughput.json
 	$(PY) benchmarks/targets.py | tee runs/targets.json
 
 EXP = $(REF)/experiments
 STIFF = $(EXP)/particle_stiffness
-GF = granforce
+# the stages of `make reproduce`, each timed into runs/timing.json
+STAGES = fig3 fig4 fig-feasibility fig-case1 fig-case2 enumerate fig-case3 fig-case4 figS3
 
-reproduce: install ## the whole paper into runs/ (figures and runs/REPORT.md)
+# a single stage (`make fig3`) installs first too: its commands run on $(PY)
+$(STAGES) report design router: install
+
+reproduce: install ## the whole paper into runs/ (figures and runs/REPORT.md), each stage timed in runs/timing.json
 	mkdir -p runs
-	@start=$$(date +%s); \
-	$(MAKE) --no-print-directory fig3 fig4 fig-feasibility fig-case1 fig-case2 enumerate fig-case3 fig-case4 figS3 && \
-	end=$$(date +%s) && \
-	$(PY) -c "import json,platform,os; json.dump({'seconds': $$end-$$start, 'machine': f'{platform.machine()} {os.cpu_count()} cores'}, open('runs/timing.json','w'))"
+	@rm -f runs/.stage_times
+	@for s in $(STAGES); do \
+	  t=$$(date +%s.%N); $(MAKE) --no-print-directory $$s || exit 1; \
+	  echo "$$s $$t $$(date +%s.%N)" >> runs/.stage_times; \
+	done
+	@$(PY) benchmarks/stage_times.py runs/.stage_times > runs/timing.json && rm -f runs/.stage_times
 	$(GF) report runs --out runs/REPORT.md --overwrite
-	@echo "runs/REPORT.md written"
+	@echo "runs/REPORT.md written; stage times in runs/timing.json"
 
 report: ## rebuild runs/REPORT.md from the JSON files already in runs/
 	$(GF) report runs --out runs/REPORT.md --overwrite
@@ -56,13 +94,13 @@ fig4: ## Fig. 4E: experiment against simulation
 
 fig-feasibility fig-case1 fig-case2: fig-%: ## Figs. 4B-D, 5B-D, 5F-H: AFPO seeds 1-3 and the random search
 	mkdir -p runs
-	$(GF) evolve configs/$*.yaml --seeds 1-3 --out 'runs/$*_{seed}.h5' --overwrite --json > runs/evolve_$*.json
+	$(GF) evolve configs/$*.yaml --seeds 1-3 --jobs 3 --out 'runs/$*_{seed}.h5' --overwrite --json > runs/evolve_$*.json
 	$(GF) random-search configs/$*.yaml --n 5000 --seed 1 --out runs/rs_$*.h5 --overwrite --json > runs/rs_$*.json
 	$(GF) plot runs/$*_1.h5 runs/$*_2.h5 runs/$*_3.h5 runs/rs_$*.h5 --out runs/fig_$* --overwrite
 
 fig-case3 fig-case4: fig-%: ## Figs. 6-7: bi-objective AFPO, TOPSIS picks and switch plans
 	mkdir -p runs
-	$(GF) evolve configs/$*.yaml --seeds 1-3 --out 'runs/$*_{seed}.h5' --overwrite --json > runs/evolve_$*.json
+	$(GF) evolve configs/$*.yaml --seeds 1-3 --jobs 3 --out 'runs/$*_{seed}.h5' --overwrite --json > runs/evolve_$*.json
 	$(GF) plot runs/$*_1.h5 runs/$*_2.h5 runs/$*_3.h5 --out runs/fig_$* --overwrite
 	$(GF) topsis runs/$*_1.h5 --weights 1,0 --json > runs/topsis_$*_1_0.json
 	$(GF) topsis runs/$*_1.h5 --weights 0,1 --json > runs/topsis_$*_0_1.json
@@ -70,7 +108,7 @@ fig-case3 fig-case4: fig-%: ## Figs. 6-7: bi-objective AFPO, TOPSIS picks and sw
 	$(GF) switch configs/$*.yaml --run runs/$*_1.h5 --plot runs/fig_$*_switch.png --overwrite --json > runs/switch_$*.json
 	$(GF) enumerate configs/$*.yaml --forces runs/enumerate.h5 --json > runs/enumerate_$*.json
 
-enumerate: ## all 2^23 patterns: certified optima of O0, O1, O2 (the long step)
+enumerate: ## all 2^23 patterns: certified optima of O0, O1, O2 and S12 (the long step)
 	mkdir -p runs
 	$(GF) enumerate configs/enumerate.yaml --out runs/enumerate.h5 --plot runs/enumerate.png --overwrite --max-minutes 60 --json > runs/enumerate.json
 
@@ -85,7 +123,7 @@ design-steps:
 	$(GF) enumerate configs/shield.yaml --forces runs/enumerate.h5 --json > runs/enumerate_shield.json
 	$(GF) enumerate configs/shield_power.yaml --forces runs/enumerate.h5 --json > runs/enumerate_shield_power.json
 	$(GF) enumerate configs/shield_damaged.yaml --forces runs/enumerate.h5 --json > runs/enumerate_shield_damaged.json
-	$(GF) evolve configs/shield_power.yaml --seeds 1-3 --out 'runs/shield_power_{seed}.h5' --overwrite --json > runs/evolve_shield_power.json
+	$(GF) evolve configs/shield_power.yaml --seeds 1-3 --jobs 3 --out 'runs/shield_power_{seed}.h5' --overwrite --json > runs/evolve_shield_power.json
 	$(PY) -m granforce.design runs
 	$(GF) report runs --out runs/REPORT.md --overwrite
 
@@ -97,5 +135,8 @@ figS3: ## ESI S3: quasi-static load sweep of C*
 	mkdir -p runs
 	$(GF) simulate configs/sweep.yaml --genome 'C*' --out runs/sweep.h5 --plot runs/figS3.png --overwrite --json > runs/sweep.json
 
-clean:
+clean: ## remove the outputs in runs/ (the virtual environment stays)
 	rm -rf runs/*.h5 runs/*.png .pytest_cache .numba_cache
+
+distclean: clean ## also remove ./.venv
+	rm -rf $(VENV) .installed-*

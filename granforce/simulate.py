@@ -64,21 +64,23 @@ class Simulation:
 
 def simulate_genomes(scene, genomes, settings: SolverSettings | None = None,
                      specs: Sequence[ObjectiveSpec] | None = None, with_network: bool = False,
-                     executor=None, bounds: Sequence | None = None, with_loads: bool = False) -> Simulation:
+                     executor=None, bounds: Sequence | None = None, with_loads: bool = False,
+                     progress=None) -> Simulation:
     """Solve each genome in each load case (``scene``: one Scene or a list, one per case) and
-    evaluate the objectives and the bounds' quantities (``bounds``: (spec, lo, hi))."""
+    evaluate the objectives and the bounds' quantities (``bounds``: (spec, lo, hi)).
+    ``progress(done, total)`` is called as chunks of genomes finish (granforce.executor)."""
+    from granforce.dem.solve import as_genome_matrix
+    from granforce.executor import LocalExecutor
+
     settings = settings or SolverSettings()
     scenes = list(scene) if isinstance(scene, (list, tuple)) else [scene]
     specs = list(specs) if specs is not None else paper_objectives(scenes[0].n_bottom)
     bounds = list(bounds or [])
     results = []
-    for sc in scenes:
-        if executor is None or executor.kind == "local":
-            results.append(solve(sc, genomes, settings))
-        else:
-            from granforce.dem.solve import as_genome_matrix
-
-            results.append(executor.solve(sc, as_genome_matrix(genomes, sc.n), settings))
+    for c, sc in enumerate(scenes):
+        report = None if progress is None else (
+            lambda done, total, c=c: progress(c * total + done, len(scenes) * total))
+        results.append((executor or LocalExecutor()).solve(sc, as_genome_matrix(genomes, sc.n), settings, report))
     result = results[0]
     quantities = specs + [b[0] for b in bounds]
     loads = [None] * len(scenes)

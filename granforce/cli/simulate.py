@@ -1,6 +1,7 @@
 """granforce simulate: the static force network of one or many soft/stiff patterns."""
 from __future__ import annotations
 
+import contextlib
 import time
 from pathlib import Path
 from typing import Optional
@@ -72,13 +73,23 @@ def simulate_cmd(
     from granforce.executor import make_executor
 
     executor = make_executor("dask" if scheduler else cfg.executor.kind, scheduler or cfg.executor.address)
+    done = [0]
     try:
-        try:
+        with _batch_progress(len(rows), quiet=json_out) as show:
+            def progress(k, total):
+                done[0] = k
+                show(k)
+
             run = simulate_genomes(case_scenes(cfg), rows, settings, specs, with_network=len(rows) == 1,
                                    executor=executor, bounds=bound_specs(cfg),
-                                   with_loads=len(rows) == 1 or out is not None)
-        except NotImplementedError as exc:
-            raise UserError(f"{config}: {exc}") from None
+                                   with_loads=len(rows) == 1 or out is not None, progress=progress)
+    except NotImplementedError as exc:
+        raise UserError(f"{config}: {exc}") from None
+    except KeyboardInterrupt:
+        from granforce.errors import Interrupted
+
+        raise Interrupted(f"interrupted after {done[0]:,} of {len(rows):,} genomes; nothing was written"
+                          + (f" to {out}" if out is not None else "")) from None
     finally:
         executor.close()
     wall = time.perf_counter() - t0
@@ -107,6 +118,31 @@ def _case_payload(run, case: int) -> dict:
     if not r.converged[0]:
         out["reason"] = r.reason(0)
     return out
+
+
+@contextlib.contextmanager
+def _batch_progress(total: int, quiet: bool):
+    """A progress bar on stderr for batches of more than one chunk."""
+    from granforce.executor import LOCAL_CHUNK
+
+    if quiet or total <= LOCAL_CHUNK:
+        yield lambda done: None
+        return
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from granforce.cli.common import err_console
+
+    with Progress(TextColumn("solving"), BarColumn(), TextColumn("{task.completed:,.0f}/{task.total:,.0f} genomes"),
+                  TimeElapsedColumn(), console=err_console) as bar:
+        task = bar.add_task("solve", total=total)
+        yield lambda done: bar.update(task, completed=done)
+
+
+def _value(spec, v: float, fmt: str) -> str:
+    """A flip or particle count is a whole number; a force ratio gets its digits."""
+    if spec.kind in ("flips", "count") and np.isfinite(v):
+        return str(int(round(v)))
+    return format(v, fmt)
 
 
 def _report(run, cfg, json_out: bool, wall: float, cases=None) -> None:
@@ -158,7 +194,7 @@ def _report(run, cfg, json_out: bool, wall: float, cases=None) -> None:
         for p, v in enumerate(r.forces[0]):
             t.add_row(f"F_o,{p + 1} / F_i", f"{v:.10f}")
         for c, s in enumerate(run.specs):
-            t.add_row(s.name, f"{run.objectives[0, c]:.10f}")
+            t.add_row(s.name, _value(s, run.objectives[0, c], ".10f"))
         loads = run.case_loads(0)
         top = np.argsort(-loads.contact_max[0])[:3]
         t.add_row("most loaded (contact_max / F_i)", ", ".join(f"{p + 1}: {loads.contact_max[0, p]:.4f}" for p in top))
@@ -185,7 +221,8 @@ def _report(run, cfg, json_out: bool, wall: float, cases=None) -> None:
         if np.all(np.isnan(v)):
             continue
         best = int(np.nanargmax(v) if s.maximize else np.nanargmin(v))
-        t.add_row(s.name, f"{np.nanmin(v):.6f}", f"{np.nanmean(v):.6f}", f"{np.nanmax(v):.6f}", run.genome_strings[best])
+        t.add_row(s.name, _value(s, np.nanmin(v), ".6f"), f"{np.nanmean(v):.6f}", _value(s, np.nanmax(v), ".6f"),
+                  run.genome_strings[best])
     out_console.print(t)
     out_console.print(
         f"converged {payload['n_converged']}/{payload['n']}, not stable {payload['n_unstable']}, "

@@ -59,15 +59,17 @@ def shield(folder: Path, config: Path) -> dict:
     cert = (_load(folder, "enumerate_shield.json") or {}).get("optima", {}).get(spec.name)
     out = {"objective": spec.name, "certified": cert}
     genomes = dict(REFERENCES)
-    if cert:
-        genomes = {"optimum": cert["genome"], **genomes}
+    best = cert["genome"] if cert else _best_found(folder, spec.name)
+    if best:
+        # without the enumeration, the best packing AFPO found (shield_power's seeds), marked so
+        out["optimum_is"] = "certified" if cert else "best found by AFPO (shield_power seeds 1-3), not certified"
+        genomes = {"optimum": best, **genomes}
     sim = simulate_genomes(case_scenes(cfg), list(genomes.values()), solver_settings(cfg), [spec], with_loads=True)
     values = {name: float(sim.objectives[r, 0]) for r, name in enumerate(genomes)}
     out["packings"] = {name: {"genome": g, spec.name: values[name], "converged": bool(sim.converged[r]),
                               "soft": g.count("0")} for r, (name, g) in enumerate(genomes.items())}
-    if cert:
-        best = values["optimum"]
-        out["relief"] = {name: 1.0 - best / values[name] for name in REFERENCES}
+    if best:
+        out["relief"] = {name: 1.0 - values["optimum"] / values[name] for name in REFERENCES}
     table_path = folder / "enumerate.h5"
     if table_path.is_file():
         from granforce.io.enumerate_h5 import read_forces
@@ -79,13 +81,22 @@ def shield(folder: Path, config: Path) -> dict:
     return out
 
 
+def _best_found(folder: Path, name: str):
+    ev = _load(folder, "evolve_shield_power.json") or {}
+    runs = ev.get("runs", [ev] if "front" in ev else [])
+    points = [p for r in runs for p in r.get("front", [])]
+    return min(points, key=lambda p: p["objectives"][name])["genome"] if points else None
+
+
 def shield_power(folder: Path) -> dict:
     """The exact front of (S12, soft count) and the AFPO fronts of seeds 1-3 over it."""
     exact = (_load(folder, "enumerate_shield_power.json") or {}).get("front")
     ev = _load(folder, "evolve_shield_power.json") or {}
     runs = ev.get("runs", [ev] if "front" in ev else [])
-    out = {"exact": exact, "seeds": []}
+    out = {"exact": exact, "seeds": [{"seed": r["seed"], "front": r["front"], "hypervolume": r["hypervolume"]}
+                                      for r in runs]}
     if exact:
+        out["seeds"] = []
         hv_exact = front_hypervolume(exact)
         out["hypervolume_exact"] = hv_exact
         for r in runs:
@@ -111,13 +122,21 @@ def main(argv: list[str]) -> int:
     sim, genomes = sh.pop("_sim"), sh.pop("_genomes")
     result["shield"] = sh
     result["shield_damaged"] = (_load(folder, "enumerate_shield_damaged.json") or {}).get("optima")
+    damaged_table = folder / "enumerate_shield_damaged.h5"
+    if result["shield_damaged"] and damaged_table.is_file():
+        from granforce.config import check_satisfiable, load_config, objective_specs
+        from granforce.io.enumerate_h5 import read_forces
+
+        cfg, _ = load_config(root / "configs" / "shield_damaged.yaml")
+        table = read_forces(damaged_table, cfg.scene.rows, check_satisfiable(cfg))
+        result["shield_damaged_next"] = next_patterns(table, objective_specs(cfg)[0], cfg.scene.rows)
     result["shield_power"] = shield_power(folder)
     result["router"] = (_load(folder, "enumerate_router.json") or {}).get("front")
     from granforce.io.design_figures import shield_front_figure, shield_network_figure
 
     if "optimum" in genomes:
         shield_network_figure(folder / "fig_shield_network.png", sim, list(genomes), sh)
-    if result["shield_power"].get("exact"):
+    if result["shield_power"].get("exact") or result["shield_power"].get("seeds"):
         shield_front_figure(folder / "fig_shield_front.png", result["shield_power"])
     (folder / "design.json").write_text(json.dumps(result, indent=1) + "\n")
     print(f"{folder / 'design.json'} written")

@@ -20,7 +20,8 @@ def shield_network_figure(path, sim, names, summary) -> None:
         net = contact_network(q, scene.stiffness(g), scene.radius, scene.active, scene.width)
         states.append((q, g, net, loads.contact_sum[r]))
         value = summary["packings"][name][summary["objective"]]
-        titles.append(f"{name}: largest force on 12 = {value:.4f} $F_i$")
+        label = name if name != "optimum" or summary.get("certified") else "best found (AFPO)"
+        titles.append(f"{label}: largest force on 12 = {value:.4f} $F_i$")
     network_pair_figure(path, scene, states, titles, ringed=(11,),
                         suptitle="particle 12 shielded (left) and loaded (right); disk colour: load it carries")
 
@@ -29,13 +30,14 @@ def shield_front_figure(path, power: dict) -> None:
     """S12 against the number of soft particles: the exact front and each seed's archive front."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 4.2))
-    exact = power["exact"]
-    ax.step([p["objectives"]["soft"] for p in exact], [p["objectives"]["S12"] for p in exact], where="post",
-            color="black", lw=2, label=f"exact ({len(exact)} points)")
-    for s, marker in zip(power.get("seeds", []), "osd^v"):
+    exact = power.get("exact")
+    if exact:
+        ax.step([p["objectives"]["soft"] for p in exact], [p["objectives"]["S12"] for p in exact], where="post",
+                color="black", lw=2, label=f"exact ({len(exact)} points)")
+    for s, marker, size in zip(power.get("seeds", []), "osd^v", (9, 6, 3, 3, 3)):
+        hv = f"{s['ratio']:.4f} of exact" if s.get("ratio") is not None else f"{s['hypervolume']:.4f}"
         ax.plot([p["objectives"]["soft"] for p in s["front"]], [p["objectives"]["S12"] for p in s["front"]],
-                marker=marker, ls="none", ms=5, alpha=0.8,
-                label=f"AFPO seed {s['seed']} (hypervolume {s['ratio']:.4f} of exact)")
+                marker=marker, ls="none", ms=size, mfc="none", label=f"AFPO seed {s['seed']} (hypervolume {hv})")
     ax.set_xlabel("soft particles (power drawn)")
     ax.set_ylabel("largest contact force on particle 12 / $F_i$")
     ax.legend(fontsize=8)

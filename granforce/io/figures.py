@@ -29,7 +29,7 @@ def _save(fig, path) -> None:
 
 
 def draw_packing(ax, scene, q, genome, network=None, outputs=(), title: str | None = None, carried=None,
-                 ringed=(), vmax=None):
+                 ringed=(), vmax=None, legend: bool = True):
     """Soft and stiff shades, contact lines as wide as their force, output particles outlined.
     With ``carried`` (per particle, e.g. the summed contact force / F_i) each disk is filled by
     the load it carries (soft disks hatched) and the particles in ``ringed`` get a ring; returns
@@ -83,8 +83,9 @@ def draw_packing(ax, scene, q, genome, network=None, outputs=(), title: str | No
     ax.axis("off")
     if title:
         ax.set_title(title, fontsize=10)
-    _packing_legend(ax, bool(len(outputs)), network is not None and network.force.size > 0, carried is not None,
-                    bool(len(ringed)))
+    if legend:
+        _packing_legend(ax, bool(len(outputs)), network is not None and network.force.size > 0, carried is not None,
+                        bool(len(ringed)))
     return None if cmap is None else (cmap, norm)
 
 
@@ -226,8 +227,8 @@ def network_pair_figure(path, scene, states, titles, ringed=(), suptitle=None):
     fig, axes = plt.subplots(1, len(states), figsize=(4.6 * len(states), 4.4), squeeze=False)
     vmax = max(float(np.max(c)) for _, _, _, c in states)
     mapping = None
-    for ax, (q, genome, network, carried), title in zip(axes[0], states, titles):
-        mapping = draw_packing(ax, scene, q, genome, network, (), title, carried, ringed, vmax=vmax)
+    for k, (ax, (q, genome, network, carried), title) in enumerate(zip(axes[0], states, titles)):
+        mapping = draw_packing(ax, scene, q, genome, network, (), title, carried, ringed, vmax=vmax, legend=k == 0)
     _colorbar(fig, list(axes[0]), mapping)
     if suptitle:
         fig.suptitle(suptitle, fontsize=10)

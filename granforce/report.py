@@ -58,6 +58,10 @@ def _design_rows(rows, folder: Path) -> None:
          "make design", 6)
     if cert:
         rows.append(f"| shield: its packing | Fig. 1C (a chain around 12) | {cert['genome']} | | `make design` |")
+    elif (sh.get("packings") or {}).get("optimum"):
+        best = sh["packings"]["optimum"]
+        rows.append(f"| shield: best packing found by AFPO (not certified) | Fig. 1C (a chain around 12) | "
+                    f"{best['genome']}, S12 {best['S12']:.6f} | | `make design` |")
     for name, relief in (sh.get("relief") or {}).items():
         _row(rows, f"shield: relief of particle 12 against {name}", "", relief, "make design", 3)
     power = design.get("shield_power") or {}
@@ -68,7 +72,7 @@ def _design_rows(rows, folder: Path) -> None:
         _row(rows, "shield_power: AFPO archive hypervolume / exact (min over seeds 1-3)", None,
              min(ratios) if ratios else None, "make design", 6)
     damaged = (design.get("shield_damaged") or {}).get("S12")
-    _row(rows, "shield_damaged: certified min S12 (12 soft, at most 8 soft)", None,
+    _row(rows, "shield_damaged: certified min S12 (12 soft, at most 8 soft)", "",
          damaged.get("value") if damaged else None, "make design", 6)
     router = design.get("router")
     _row(rows, "router: exact front size (F_5 left against F_1 right)", "", len(router) if router else None,

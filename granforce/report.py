@@ -69,7 +69,7 @@ def _design_rows(rows, folder: Path) -> None:
         _row(rows, "shield_power: exact front size (S12 against soft count)", "", len(power["exact"]),
              "make design", 0)
         ratios = [s["ratio"] for s in power.get("seeds", []) if s.get("ratio") is not None]
-        _row(rows, "shield_power: AFPO archive hypervolume / exact (min over seeds 1-3)", None,
+        _row(rows, "shield_power: AFPO archive hypervolume / exact (min over seeds 1-3)", "",
              min(ratios) if ratios else None, "make design", 6)
     damaged = (design.get("shield_damaged") or {}).get("S12")
     _row(rows, "shield_damaged: certified min S12 (12 soft, at most 8 soft)", "",

@@ -22,11 +22,11 @@ from granforce.dem.protocol import _polish, md_decides
 
 
 @njit(parallel=True, cache=True)
-def _md_decides_batch(q0, mass, kmat, radius, active, width, load, bottom, dt, md_tol, forces, steps):
+def _md_decides_batch(q0, mass, kmat, radius, active, width, fext, load, bottom, dt, md_tol, forces, steps):
     cap = 12 * radius.size + 16
     for g in prange(kmat.shape[0]):
         q = q0.copy()
-        status, used, res, npairs = md_decides(q, mass, kmat[g], radius, active, width, load, dt, md_tol, 2_000_000,
+        status, used, res, npairs = md_decides(q, mass, kmat[g], radius, active, width, fext, load, dt, md_tol, 2_000_000,
                                                np.zeros((cap, 2), np.int64), np.zeros(cap), np.zeros(q.size),
                                                np.zeros(q.size))
         bottom_forces(q, kmat[g], radius, active, bottom, forces[g])
@@ -42,7 +42,7 @@ kmat = np.ascontiguousarray(scene.stiffness(genomes), dtype=np.float64)
 tol = 1e-12 * scene.load
 forces = np.zeros((len(genomes), scene.n_bottom))
 steps = np.zeros(len(genomes), np.int64)
-args = (scene.q0, scene.mass, kmat, scene.radius, scene.active, scene.width, scene.load,
+args = (scene.q0, scene.mass, kmat, scene.radius, scene.active, scene.width, scene.fext, scene.f_in,
         scene.bottom.astype(np.int64), md_timestep(scene.k_ratio), tol)
 _md_decides_batch(*args[:2], kmat[:2], *args[3:], forces[:2], steps[:2])
 t = time.perf_counter()
@@ -61,7 +61,7 @@ if capped.any():
     cap = 12 * scene.n + 16
     for row, q in zip(np.flatnonzero(capped), q_last.copy()):
         _polish(q, kmat[row], scene.radius, scene.active, np.zeros((cap, 2), np.int64), np.zeros(cap), -1,
-                np.zeros(q.size), scene.width, scene.load, tol, 60)
+                np.zeros(q.size), scene.width, scene.fext, tol, 60)
         f = np.zeros(scene.n_bottom)
         bottom_forces(q, kmat[row], scene.radius, scene.active, scene.bottom.astype(np.int64), f)
         diff[row] = np.abs(forces[row] - f).max() / scene.load

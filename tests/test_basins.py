@@ -63,7 +63,7 @@ def test_md_decides_lands_where_md_run_to_the_end_lands(scene, genome):
     q = scene.q0.copy()
     cap = 12 * scene.n + 16
     status, steps, res, npairs = md_decides(
-        q, scene.mass, k, scene.radius, scene.active, scene.width, scene.load, md_timestep(scene.k_ratio),
+        q, scene.mass, k, scene.radius, scene.active, scene.width, scene.fext, scene.f_in, md_timestep(scene.k_ratio),
         1e-12 * scene.load, 2_000_000, np.zeros((cap, 2), np.int64), np.zeros(cap), np.zeros(q.size),
         np.zeros(q.size))
     assert status == 0 and res <= 1e-12 * scene.load
@@ -91,7 +91,7 @@ def test_a_probe_stopped_near_the_reported_state_would_have_ended_there(scene):
             q = precompressed(scene.q0, scene.radius, k, scene.load, scene.width, scene.n_bottom)
             cap = 12 * scene.n + 16
             status, iters, res, npairs = _polish(q, k, scene.radius, scene.active, np.zeros((cap, 2), np.int64),
-                                                 np.zeros(cap), -1, np.zeros(q.size), scene.width, scene.load,
+                                                 np.zeros(cap), -1, np.zeros(q.size), scene.width, scene.fext,
                                                  1e-12 * scene.load, 60, solved.q[row], near)
             runs.append((status, iters, q))
         (st_near, it_near, _), (st_full, it_full, q_full) = runs
@@ -122,7 +122,7 @@ def test_md_decides_follows_a_creep_longer_than_mds_step_cap(scene):
     q = capped.q[0].copy()
     cap = 12 * scene.n + 16
     status, _, _, _ = _polish(q, k, scene.radius, scene.active, np.zeros((cap, 2), np.int64), np.zeros(cap), -1,
-                              np.zeros(q.size), scene.width, scene.load, 1e-12 * scene.load, 60)
+                              np.zeros(q.size), scene.width, scene.fext, 1e-12 * scene.load, 60)
     jumped = np.zeros(scene.n_bottom)
     bottom_forces(q, k, scene.radius, scene.active, scene.bottom.astype(np.int64), jumped)
     assert status != 0 or np.abs(jumped / scene.load - full.forces[0]).max() > 1e-3

@@ -61,10 +61,10 @@ def test_force_and_factor_kernels_match_the_one_genome_kernels(scene):
     pair_constants_lanes(np.ascontiguousarray(k.T), scene.radius, pairs, npairs, cl)
     f, band, energy, need = np.zeros((m, lanes)), np.zeros((m, nb, lanes)), np.zeros(lanes), np.zeros(lanes, np.int64)
     ql, kl = np.ascontiguousarray(q.T), np.ascontiguousarray(k.T)
-    forces_stiffness_lanes(ql, kl, scene.radius, pairs, cl, npairs, walls, nwalls, scene.width, scene.load, f, band,
+    forces_stiffness_lanes(ql, kl, scene.radius, pairs, cl, npairs, walls, nwalls, scene.width, scene.fext, f, band,
                            energy, need)
     f_only = np.zeros((m, lanes))
-    forces_lanes(ql, kl, scene.radius, pairs, cl, npairs, walls, nwalls, scene.width, scene.load, f_only)
+    forces_lanes(ql, kl, scene.radius, pairs, cl, npairs, walls, nwalls, scene.width, scene.fext, f_only)
     factor = band.copy()
     failed = np.zeros(lanes, np.bool_)
     cholesky_lanes(factor, np.zeros(lanes), np.zeros(lanes), failed)
@@ -77,9 +77,9 @@ def test_force_and_factor_kernels_match_the_one_genome_kernels(scene):
         assert np.array_equal(c[:npairs], cl[:npairs, g])
         f1, b1 = np.zeros(m), np.zeros((m, nb))
         e1, need1 = forces_energy_stiffness(q[g], k[g], scene.radius, scene.active, pairs, c, npairs, scene.width,
-                                            scene.load, f1, b1)
+                                            scene.fext, f1, b1)
         f2 = np.zeros(m)
-        forces_energy(q[g], k[g], scene.radius, scene.active, pairs, c, npairs, scene.width, scene.load, f2)
+        forces_energy(q[g], k[g], scene.radius, scene.active, pairs, c, npairs, scene.width, scene.fext, f2)
         assert np.array_equal(f1, f[:, g]) and np.array_equal(b1, band[:, :, g]) and e1 == energy[g]
         assert np.array_equal(f2, f_only[:, g]) and need1 == need[g] == 0
         pivot = band_cholesky(b1, 0.0, 0.0)
@@ -102,8 +102,8 @@ def test_fire_lanes_run_fire_relax_bit_for_bit(scene, tol):
            np.zeros(rows, np.int64), np.zeros(rows, np.int64), np.zeros(rows)]
     dt0 = md_timestep(scene.k_ratio)
     tol_abs = tol * scene.load
-    fire_lanes(scene.q0, scene.mass, k, scene.radius, scene.active, scene.width, scene.load, dt0, tol_abs, 2_000_000,
-               *out)
+    fire_lanes(scene.q0, scene.mass, k, scene.radius, scene.active, scene.width, scene.fext, scene.f_in, dt0, tol_abs,
+               2_000_000, *out)
     q_l, v_l, ref_l, st_l, status_l, steps_l, res_l = out
     assert np.all(status_l != LANE_FALLBACK)  # the paper's scene stays on the common path
     pairs = np.zeros((12 * scene.n + 16, 2), np.int64)
@@ -111,7 +111,7 @@ def test_fire_lanes_run_fire_relax_bit_for_bit(scene, tol):
     for g in range(rows):
         q, v, st = scene.q0.copy(), np.zeros(m), fire_state(dt0, scene.load)
         status, steps, res, _ = fire_relax(q, v, st, scene.mass, k[g], scene.radius, scene.active, pairs, c, -1, ref,
-                                           SKIN, scene.width, scene.load, tol_abs, 2_000_000, f)
+                                           SKIN, scene.width, scene.fext, tol_abs, 2_000_000, f)
         assert (status, steps, res) == (status_l[g], steps_l[g], res_l[g]), genomes[g]
         assert np.array_equal(q, q_l[g]) and np.array_equal(v, v_l[g]) and np.array_equal(st, st_l[g])
         assert np.array_equal(ref, ref_l[g])
@@ -124,12 +124,12 @@ def test_flow_lanes_run_the_flow_start_bit_for_bit(scene):
     rows, m = len(genomes), scene.n_dof
     q_l, status_l, steps_l = np.zeros((rows, m)), np.zeros(rows, np.int64), np.zeros(rows, np.int64)
     tol_abs = 1e-3 * scene.load
-    flow_lanes(scene.q0, k, scene.radius, scene.active, scene.width, scene.load, tol_abs, FIRST_STEP, GROWTH, q_l,
+    flow_lanes(scene.q0, k, scene.radius, scene.active, scene.width, scene.fext, tol_abs, FIRST_STEP, GROWTH, q_l,
                status_l, steps_l)
     assert np.all(status_l != LANE_FALLBACK)
     pairs = np.zeros((12 * scene.n + 16, 2), np.int64)
     for g in range(rows):
-        status, steps, q = _flow_start(scene.q0, k[g], scene.radius, scene.active, scene.width, scene.load, tol_abs,
+        status, steps, q = _flow_start(scene.q0, k[g], scene.radius, scene.active, scene.width, scene.fext, tol_abs,
                                        pairs, np.zeros(pairs.shape[0]), np.zeros(m))
         assert (status, steps) == (status_l[g], steps_l[g]) and np.array_equal(q, q_l[g]), genomes[g]
 
@@ -154,6 +154,6 @@ def test_a_batch_too_small_for_lanes_is_handed_back_whole(scene):
     m = scene.n_dof
     out = [np.zeros((rows, m)), np.zeros((rows, m)), np.zeros((rows, m)), np.zeros((rows, 7)),
            np.zeros(rows, np.int64), np.zeros(rows, np.int64), np.zeros(rows)]
-    fire_lanes(scene.q0, scene.mass, k, scene.radius, scene.active, scene.width, scene.load,
+    fire_lanes(scene.q0, scene.mass, k, scene.radius, scene.active, scene.width, scene.fext, scene.f_in,
                md_timestep(scene.k_ratio), 1e-5, 2_000_000, *out)
     assert np.all(out[4] == LANE_FALLBACK)

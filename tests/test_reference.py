@@ -16,6 +16,7 @@ def _objective(scene, genomes, name, settings=None):
     r = granforce.solve(scene, genomes, settings)
     assert r.converged.all(), [r.reason(i) for i in np.flatnonzero(~r.converged)]
     assert r.stable.all()
+    assert not r.rearranged.any()  # every published pattern keeps the lattice's contact network
     return evaluate([SPECS[name]], r.genomes, r.forces)[:, 0], r
 
 

@@ -24,10 +24,11 @@ LANE_CHUNK = 256
 
 # nogil: a batch can run in a worker thread (Dask) without blocking its event loop
 @njit(cache=True, parallel=True, nogil=True, error_model="numpy")
-def solve_batch(method, q0, mass, kmat, radius, active, width, load, bottom, tol, max_steps, max_newton, probe, dt0,
+def solve_batch(method, q0, mass, kmat, radius, active, width, fext, f_in, bottom, tol, max_steps, max_newton, probe, dt0,
                 switch_tol, move_limit, lanes, threads,
                 q_out, forces_out, alt_out, info_out):
-    """solve_one for every row of kmat; ``lanes``: relax from the touching lattice in SIMD
+    """solve_one for every row of kmat; ``fext``: the external force on every dof (the point
+    loads, -load on the top wall), ``f_in``: F_i; ``lanes``: relax from the touching lattice in SIMD
     lanes first; ``threads``: numba's thread count (numba.get_num_threads() here would keep
     this function out of the cache)."""
     rows = kmat.shape[0]
@@ -52,7 +53,7 @@ def solve_batch(method, q0, mass, kmat, radius, active, width, load, bottom, tol
         if use_lanes and (method == 0 or method == 1):
             # the default's hand-over, whose tolerance the second opinion's flow shares, or FIRE
             # to the full tolerance
-            tols = _tolerances(kmat, lo, hi, q0, radius, width, load, bottom.size, tol,
+            tols = _tolerances(kmat, lo, hi, q0, radius, width, f_in, bottom.size, tol,
                                switch_tol if method == 0 else 0.0)
             for rows_g, tol_g in _groups(tols, lo):
                 kq = _rows_of(kmat, rows_g)
@@ -62,8 +63,8 @@ def solve_batch(method, q0, mass, kmat, radius, active, width, load, bottom, tol
                 out_status = np.zeros(size, dtype=np.int64)
                 out_steps = np.zeros(size, dtype=np.int64)
                 out_res = np.zeros(size)
-                fire_lanes(q0, mass, kq, radius, active, width, load, dt0, tol_g, max_steps, out_q, out_v, out_ref,
-                           out_st, out_status, out_steps, out_res)
+                fire_lanes(q0, mass, kq, radius, active, width, fext, f_in, dt0, tol_g, max_steps, out_q, out_v,
+                           out_ref, out_st, out_status, out_steps, out_res)
                 for r in range(size):
                     g = rows_g[r]
                     fire_q[g], fire_v[g], fire_ref[g], fire_st[g] = out_q[r], out_v[r], out_ref[r], out_st[r]
@@ -72,27 +73,27 @@ def solve_batch(method, q0, mass, kmat, radius, active, width, load, bottom, tol
                     end_q = np.zeros((size, m))
                     end_status = np.zeros(size, dtype=np.int64)
                     end_steps = np.zeros(size, dtype=np.int64)
-                    flow_lanes(q0, kq, radius, active, width, load, tol_g, FIRST_STEP, GROWTH, end_q, end_status,
+                    flow_lanes(q0, kq, radius, active, width, fext, tol_g, FIRST_STEP, GROWTH, end_q, end_status,
                                end_steps)
                     for r in range(size):
                         g = rows_g[r]
                         flow_q[g], flow_status[g], flow_steps[g] = end_q[r], end_status[r], end_steps[r]
         for g in range(lo, hi):
-            solve_one(method, q0, mass, kmat[g], radius, active, width, load, bottom, tol, max_steps, max_newton,
+            solve_one(method, q0, mass, kmat[g], radius, active, width, fext, f_in, bottom, tol, max_steps, max_newton,
                       probe, dt0, switch_tol, move_limit, fire_q[g], fire_v[g], fire_ref[g], fire_st[g], fire_status[g],
                       fire_steps[g], fire_res[g], flow_q[g], flow_status[g], flow_steps[g], q_out[g],
                       forces_out[g], alt_out[g], info_out[g])
 
 
 @kernel
-def _tolerances(kmat, lo, hi, q0, radius, width, load, n_bottom, tol, hand_over):
+def _tolerances(kmat, lo, hi, q0, radius, width, f_in, n_bottom, tol, hand_over):
     """solve_one's tolerance for the first relaxation of rows lo..hi (it depends on the genome
     through the round-off floor): the full one, or the hand-over where ``hand_over`` > 0."""
     m = q0.size
     tols = np.empty(hi - lo)
     for g in range(lo, hi):
-        tol_abs = max(tol * load, roundoff_floor(load, kmat[g], radius, n_bottom, width, q0[m - 1]))
-        tols[g - lo] = max(tol_abs, hand_over * load)
+        tol_abs = max(tol * f_in, roundoff_floor(f_in, kmat[g], radius, n_bottom, width, q0[m - 1]))
+        tols[g - lo] = max(tol_abs, hand_over * f_in)
     return tols
 
 

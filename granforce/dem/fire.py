@@ -22,19 +22,19 @@ _DT, _ALPHA, _NPOS, _NNEG, _STEP, _DTMAX, _DTMIN = range(7)
 
 
 @kernel
-def fire_state(dt0, load):
-    """Initial FIRE state. Hertz contacts soften as the load drops (stiffness ~ load^(1/3)),
-    so the largest step grows as load^(-1/6) below the paper's load."""
+def fire_state(dt0, f_in):
+    """Initial FIRE state. Hertz contacts soften as the load F_i drops (stiffness ~
+    F_i^(1/3)), so the largest step grows as F_i^(-1/6) below the paper's load."""
     st = np.zeros(7)
     st[_DT] = dt0
     st[_ALPHA] = ALPHA0
-    st[_DTMAX] = 10.0 * dt0 * max(1.0, (0.01 / load) ** (1.0 / 6.0))
+    st[_DTMAX] = 10.0 * dt0 * max(1.0, (0.01 / f_in) ** (1.0 / 6.0))
     st[_DTMIN] = 0.02 * dt0
     return st
 
 
 @kernel
-def _fire_steps(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, skin, width, load, tol_abs, max_steps, f):
+def _fire_steps(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, skin, width, fext, tol_abs, max_steps, f):
     m = q.size
     n = radius.size
     res = np.inf
@@ -96,7 +96,7 @@ def _fire_steps(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, sk
             for a in range(m):
                 q[a] += dt * v[a]
         st[_STEP] += 1.0
-        forces_energy(q, k, radius, active, pairs, cpair, npairs, width, load, f)
+        forces_energy(q, k, radius, active, pairs, cpair, npairs, width, fext, f)
         rx = 0.0
         ry = 0.0
         px = 0.0
@@ -126,7 +126,7 @@ def _fire_steps(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, sk
 
 
 @kernel
-def fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, skin, width, load, tol_abs, max_steps, f):
+def fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, skin, width, fext, tol_abs, max_steps, f):
     """Continue FIRE from (q, v, st) in place. ``npairs < 0`` asks for a fresh candidate list.
     Returns (status, steps, residual, npairs)."""
     if npairs < 0:
@@ -134,7 +134,7 @@ def fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, ski
         if npairs < 0:
             return CAPACITY, 0, np.inf, 0
         pair_constants(k, radius, pairs, npairs, cpair)
-    forces_energy(q, k, radius, active, pairs, cpair, npairs, width, load, f)
+    forces_energy(q, k, radius, active, pairs, cpair, npairs, width, fext, f)
     res = 0.0
     for a in range(q.size):
         res = max(res, abs(f[a]))
@@ -143,7 +143,7 @@ def fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, ski
     steps = 0
     while True:
         status, used, res = _fire_steps(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, skin,
-                                        width, load, tol_abs, max_steps - steps, f)
+                                        width, fext, tol_abs, max_steps - steps, f)
         steps += used
         if status != NEED_REBUILD:
             return status, steps, res, npairs

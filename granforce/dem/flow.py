@@ -26,7 +26,7 @@ MAX_FLOW_STEPS = 400
 
 
 @kernel
-def gradient_flow(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, load, tol_abs, drag, first_step,
+def gradient_flow(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, fext, tol_abs, drag, first_step,
                   growth, band, work, f, dq):
     """Follow the flow in place on q until the residual is below tol_abs; ``drag`` holds B's
     diagonal. Returns (status, steps); NEED_WIDER / NEED_REBUILD ask the caller for a new
@@ -35,7 +35,7 @@ def gradient_flow(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, 
     nb = band.shape[1]
     h = first_step
     for s in range(MAX_FLOW_STEPS):
-        energy, need = forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, load, f, band)
+        energy, need = forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, fext, f, band)
         res = 0.0
         for a in range(m):
             res = max(res, abs(f[a]))

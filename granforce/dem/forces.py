@@ -1,8 +1,10 @@
 """The one force law every relaxer shares: frictionless Hertz contacts.
 
 Disk-disk: F = k_eff sqrt(R_eff) d^1.5 with k_eff = k_i k_j/(k_i+k_j), R_eff = R_i R_j/(R_i+R_j).
-Disk-wall: F = k_i sqrt(R_i) d^1.5. Energy per contact: (2/5) c d^2.5. The load does work
-``load * Y_wall``. Only the candidate pairs are looked at; every disk-wall pair is checked.
+Disk-wall: F = k_i sqrt(R_i) d^1.5. Energy per contact: (2/5) c d^2.5. The external forces
+``fext`` (one per dof: the point loads, and -load on the top wall) are constant, so they add
+``-fext . q`` to the energy and nothing to the Hessian. Only the candidate pairs are looked
+at; every disk-wall pair is checked.
 """
 from __future__ import annotations
 
@@ -21,15 +23,27 @@ def pair_constants(k, radius, pairs, npairs, out):
 
 
 @kernel
-def forces_energy(q, k, radius, active, pairs, cpair, npairs, width, load, f):
+def external_forces(q, fext, f):
+    """f = fext; returns their energy -fext . q. The top wall's term first and the point loads'
+    after it, each only where it is not zero: a scene without point loads gets the bits of
+    ``load * Y_wall`` (no -0.0 terms), and the loop costs a compare per dof."""
+    m = q.size
+    for a in range(m):
+        f[a] = fext[a]
+    energy = -(fext[m - 1] * q[m - 1])
+    for a in range(m - 1):
+        if fext[a] != 0.0:
+            energy -= fext[a] * q[a]
+    return energy
+
+
+@kernel
+def forces_energy(q, k, radius, active, pairs, cpair, npairs, width, fext, f):
     """Fill f with the net force on every degree of freedom; return the energy. The hot loop of
     FIRE and md, which need no Hessian (Newton and the flow use ``forces_energy_stiffness``)."""
     n = radius.size
-    for a in range(f.size):
-        f[a] = 0.0
+    energy = external_forces(q, fext, f)
     wall = q[2 * n]
-    f[2 * n] = -load
-    energy = load * wall
     for c in range(npairs):
         i = pairs[c, 0]
         j = pairs[c, 1]
@@ -91,7 +105,7 @@ def max_abs(f, pinned_dof):
 
 
 @kernel
-def forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, load, f, band):
+def forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, fext, f, band):
     """``forces_energy`` and the Hessian of the energy in one pass over the contacts, which
     share their roots and divisions (Newton and the implicit flow need both at every point).
     The Hessian covers all dofs, the top wall (the last dof) included, as upper band storage
@@ -101,14 +115,11 @@ def forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, l
     wall (band then invalid). Forces, energy and stiffness are the separate kernels' bits."""
     n = radius.size
     nb = band.shape[1]
-    for a in range(f.size):
-        f[a] = 0.0
+    energy = external_forces(q, fext, f)
     for a in range(band.shape[0]):
         for b in range(nb):
             band[a, b] = 0.0
     wall = q[2 * n]
-    f[2 * n] = -load
-    energy = load * wall
     for c in range(npairs):
         i = pairs[c, 0]
         j = pairs[c, 1]
@@ -202,7 +213,8 @@ def forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, l
 def assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band):
     """The Hessian alone (see ``forces_energy_stiffness``); returns 0 or the band width needed."""
     f = np.empty(q.size)
-    energy, need = forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, 0.0, f, band)
+    energy, need = forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, np.zeros(q.size), f,
+                                           band)
     return need
 
 

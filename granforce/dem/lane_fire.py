@@ -56,7 +56,7 @@ def _record(g, lane, q, v, ref, st, steps, res, q_out, v_out, ref_out, st_out, s
 
 
 @kernel
-def _load_lane(lane, g, q0, kmat, radius, active, pairs, npairs, width, load, dt0, q, ref, v, k, cpair, st, f,
+def _load_lane(lane, g, q0, kmat, radius, active, pairs, npairs, width, fext, f_in, dt0, q, ref, v, k, cpair, st, f,
                cpair_one, f_one):
     """Put genome g in the lane at the touching lattice; return its starting residual."""
     m = q0.size
@@ -70,10 +70,10 @@ def _load_lane(lane, g, q0, kmat, radius, active, pairs, npairs, width, load, dt
     pair_constants(kmat[g], radius, pairs, npairs, cpair_one)
     for c in range(npairs):
         cpair[c, lane] = cpair_one[c]
-    st0 = fire_state(dt0, load)
+    st0 = fire_state(dt0, f_in)
     for s in range(st0.size):
         st[s, lane] = st0[s]
-    forces_energy(q0, kmat[g], radius, active, pairs, cpair_one, npairs, width, load, f_one)
+    forces_energy(q0, kmat[g], radius, active, pairs, cpair_one, npairs, width, fext, f_one)
     res = 0.0
     for a in range(m):
         f[a, lane] = f_one[a]
@@ -82,7 +82,7 @@ def _load_lane(lane, g, q0, kmat, radius, active, pairs, npairs, width, load, dt
 
 
 @kernel
-def fire_lanes(q0, mass, kmat, radius, active, width, load, dt0, tol_abs, max_steps, q_out, v_out, ref_out,
+def fire_lanes(q0, mass, kmat, radius, active, width, fext, f_in, dt0, tol_abs, max_steps, q_out, v_out, ref_out,
                st_out, status_out, steps_out, res_out):
     """``fire_relax`` from q0 with a fresh list for every row of kmat (genomes' stiffnesses),
     to ``tol_abs``. Fills the outputs of each row (``ref_out``: where its list was last built);
@@ -142,8 +142,8 @@ def fire_lanes(q0, mass, kmat, radius, active, width, load, dt0, tol_abs, max_st
             while genome[lane] < 0 and following < n_gen:
                 g = following
                 following += 1
-                res0 = _load_lane(lane, g, q0, kmat, radius, active, pairs, npairs, width, load, dt0, q, ref, v, k,
-                                  cpair, st, f, cpair_one, f_one)
+                res0 = _load_lane(lane, g, q0, kmat, radius, active, pairs, npairs, width, fext, f_in, dt0, q, ref, v,
+                                  k, cpair, st, f, cpair_one, f_one)
                 if res0 < tol_abs:
                     _record(g, lane, q, v, ref, st, 0, res0, q_out, v_out, ref_out, st_out, status_out, steps_out,
                             res_out)
@@ -212,7 +212,7 @@ def fire_lanes(q0, mass, kmat, radius, active, width, load, dt0, tol_abs, max_st
                 if has_force[lane]:
                     v[a, lane] = keep[lane] * v[a, lane] + mix[lane] * f[a, lane]
                 q[a, lane] += dt[lane] * v[a, lane]
-        forces_lanes(q, k, radius, pairs, cpair, npairs, walls, nwalls, width, load, f)
+        forces_lanes(q, k, radius, pairs, cpair, npairs, walls, nwalls, width, fext, f)
         for lane in range(W):
             rx[lane] = 0.0
             ry[lane] = 0.0

@@ -30,7 +30,7 @@ def _release(lane, genome, q, h, q0):
 
 
 @kernel
-def flow_lanes(q0, kmat, radius, active, width, load, tol_abs, first_step, growth, q_out, status_out, steps_out):
+def flow_lanes(q0, kmat, radius, active, width, fext, tol_abs, first_step, growth, q_out, status_out, steps_out):
     """``_flow_start`` (unit drag) from q0 for every row of kmat, to ``tol_abs``."""
     n_gen = kmat.shape[0]
     m = q0.size
@@ -90,7 +90,7 @@ def flow_lanes(q0, kmat, radius, active, width, load, tol_abs, first_step, growt
                 busy += 1
         if busy == 0:
             return
-        forces_stiffness_lanes(q, k, radius, pairs, cpair, npairs, walls, nwalls, width, load, f, band, energy, need)
+        forces_stiffness_lanes(q, k, radius, pairs, cpair, npairs, walls, nwalls, width, fext, f, band, energy, need)
         for lane in range(W):
             g = genome[lane]
             if g < 0:

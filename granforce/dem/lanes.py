@@ -78,7 +78,7 @@ def shared_lists(q0, radius, active, width):
 
 
 @kernel
-def forces_lanes(q, k, radius, pairs, cpair, npairs, walls, nwalls, width, load, f):
+def forces_lanes(q, k, radius, pairs, cpair, npairs, walls, nwalls, width, fext, f):
     """The forces of ``forces_energy`` per lane, f (dofs, W), over the candidate pairs and wall
     candidates. No energy: FIRE does not need it, and a force's bits do not depend on it."""
     W = q.shape[1]
@@ -86,9 +86,7 @@ def forces_lanes(q, k, radius, pairs, cpair, npairs, walls, nwalls, width, load,
     m = 2 * n + 1
     for a in range(m):
         for lane in range(W):
-            f[a, lane] = 0.0
-    for lane in range(W):
-        f[2 * n, lane] = -load
+            f[a, lane] = fext[a]
     for c in range(npairs):
         i = pairs[c, 0]
         j = pairs[c, 1]
@@ -134,7 +132,7 @@ def forces_lanes(q, k, radius, pairs, cpair, npairs, walls, nwalls, width, load,
 
 
 @kernel
-def forces_stiffness_lanes(q, k, radius, pairs, cpair, npairs, walls, nwalls, width, load, f, band, energy, need):
+def forces_stiffness_lanes(q, k, radius, pairs, cpair, npairs, walls, nwalls, width, fext, f, band, energy, need):
     """``forces_energy_stiffness`` per lane over the candidate pairs and wall candidates;
     need[l] > 0 where a lane's top-wall contact does not fit the band (its band is then
     invalid)."""
@@ -144,14 +142,18 @@ def forces_stiffness_lanes(q, k, radius, pairs, cpair, npairs, walls, nwalls, wi
     nb = band.shape[1]
     for a in range(m):
         for lane in range(W):
-            f[a, lane] = 0.0
+            f[a, lane] = fext[a]
         for b in range(nb):
             for lane in range(W):
                 band[a, b, lane] = 0.0
     for lane in range(W):
-        f[2 * n, lane] = -load
-        energy[lane] = load * q[2 * n, lane]
+        energy[lane] = -(fext[m - 1] * q[m - 1, lane])
         need[lane] = 0
+    # the point loads' energy, in external_forces' order
+    for a in range(m - 1):
+        if fext[a] != 0.0:
+            for lane in range(W):
+                energy[lane] -= fext[a] * q[a, lane]
     for c in range(npairs):
         i = pairs[c, 0]
         j = pairs[c, 1]

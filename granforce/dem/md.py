@@ -21,7 +21,7 @@ def md_timestep(k_ratio: float) -> float:
 
 
 @kernel
-def _md_steps(q, v, a_old, mass, k, radius, active, pairs, cpair, npairs, ref, skin, width, load,
+def _md_steps(q, v, a_old, mass, k, radius, active, pairs, cpair, npairs, ref, skin, width, fext,
               dt, drag, tol_abs, max_steps, f):
     m = q.size
     half = 0.5 * dt
@@ -31,7 +31,7 @@ def _md_steps(q, v, a_old, mass, k, radius, active, pairs, cpair, npairs, ref, s
     for step in range(max_steps):
         for a in range(m):
             q[a] += v[a] * dt + a_old[a] * sq_half
-        forces_energy(q, k, radius, active, pairs, cpair, npairs, width, load, f)
+        forces_energy(q, k, radius, active, pairs, cpair, npairs, width, fext, f)
         res = 0.0
         for a in range(m):
             if abs(f[a]) > res:
@@ -50,7 +50,7 @@ def _md_steps(q, v, a_old, mass, k, radius, active, pairs, cpair, npairs, ref, s
 
 
 @kernel
-def md_relax(q, mass, k, radius, active, pairs, cpair, ref, skin, width, load, dt, drag, tol_abs, max_steps, f):
+def md_relax(q, mass, k, radius, active, pairs, cpair, ref, skin, width, fext, dt, drag, tol_abs, max_steps, f):
     """Relax q in place from rest. Returns (status, steps, residual, npairs)."""
     m = q.size
     v = np.zeros(m)
@@ -59,13 +59,13 @@ def md_relax(q, mass, k, radius, active, pairs, cpair, ref, skin, width, load, d
     if npairs < 0:
         return CAPACITY, 0, np.inf, 0
     pair_constants(k, radius, pairs, npairs, cpair)
-    forces_energy(q, k, radius, active, pairs, cpair, npairs, width, load, f)
+    forces_energy(q, k, radius, active, pairs, cpair, npairs, width, fext, f)
     for a in range(m):
         a_old[a] = f[a] / mass[a]
     steps = 0
     while True:
         status, used, res = _md_steps(q, v, a_old, mass, k, radius, active, pairs, cpair, npairs, ref, skin,
-                                      width, load, dt, drag, tol_abs, max_steps - steps, f)
+                                      width, fext, dt, drag, tol_abs, max_steps - steps, f)
         steps += used
         if status != NEED_REBUILD:
             return status, steps, res, npairs

@@ -22,13 +22,34 @@ SOFT_MODE = 0.012
 
 
 @kernel
-def _pin_free_particles(band, active, pinned):
+def _pin_free_particles(band, active, pinned, f):
+    """Pin every dof with no stiffness and no force: a vacancy, a particle with no contact, or
+    one whose only contacts are walls across that dof (a rattler touching the top wall, say).
+    A dof with no stiffness that a point load pulls on is not pinned: it has no equilibrium,
+    and its force must stay in the residual."""
     n = active.size
     for i in range(n):
-        free = (not active[i]) or (band[2 * i, 0] == 0.0 and band[2 * i + 1, 0] == 0.0)
-        pinned[2 * i] = free
-        pinned[2 * i + 1] = free
+        for a in (2 * i, 2 * i + 1):
+            pinned[a] = (not active[i]) or (band[a, 0] == 0.0 and f[a] == 0.0)
     pinned[2 * n] = False
+
+
+# A particle whose diagonal stiffness is below RATTLER times the mean diagonal touches its
+# neighbours or a wall with forces some 1e-9 of a typical contact's or less (Hertz stiffness
+# grows as F^(1/3)): a rattler held at the residual's level, free in at least one direction.
+# Its zero mode is not an instability of the packing, so the stability test pins it as it pins
+# a particle with no contact at all. The paper's scene has no rattlers; point loads make them
+# (a pressed particle can lift the top wall off its neighbours).
+RATTLER = 1e-3
+
+
+@kernel
+def _pin_rattlers(band, active, pinned, mean):
+    n = active.size
+    for i in range(n):
+        if active[i] and band[2 * i, 0] + band[2 * i + 1, 0] < RATTLER * mean:
+            pinned[2 * i] = True
+            pinned[2 * i + 1] = True
 
 
 @kernel
@@ -48,7 +69,8 @@ def stiffness_check(q, k, radius, active, pairs, cpair, npairs, width, band, wor
     need = assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band)
     if need:
         return False, -float(need)
-    _pin_free_particles(band, active, pinned)
+    _pin_free_particles(band, active, pinned, np.zeros(band.shape[0]))  # a converged state's forces
+    _pin_rattlers(band, active, pinned, _mean_diagonal(band, pinned))
     pin_dofs(band, pinned)
     floor = 1e-13 * _max_diagonal(band)
     mean = _mean_diagonal(band, pinned)
@@ -115,7 +137,7 @@ def _within(q, q_near, near):
 
 
 @kernel
-def newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, load, tol_abs, max_iter, max_step,
+def newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, fext, tol_abs, max_iter, max_step,
                  band, work, pinned, f, ftrial, qtrial, dq, q_near, near):
     """Newton in place on q. Returns (status, iterations, residual); NEED_WIDER asks for a
     wider band (its width in the residual slot). With ``near`` > 0, AT_REFERENCE as soon as
@@ -124,11 +146,11 @@ def newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, l
     m = q.size
     # band always holds the Hessian at the last point whose forces were evaluated: the
     # accepted trial of a line search is the next iteration's point
-    e, need = forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, load, f, band)
+    e, need = forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, fext, f, band)
     for it in range(max_iter):
         if need:
             return NEED_WIDER, it, float(need)
-        _pin_free_particles(band, active, pinned)
+        _pin_free_particles(band, active, pinned, f)
         res = max_abs(f, pinned)
         if not np.isfinite(res):
             return NON_FINITE, it, res
@@ -164,7 +186,7 @@ def newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, l
         for ls in range(40):
             for a in range(m):
                 qtrial[a] = q[a] + alpha * dq[a]
-            et, need = forces_energy_stiffness(qtrial, k, radius, active, pairs, cpair, npairs, width, load, ftrial,
+            et, need = forces_energy_stiffness(qtrial, k, radius, active, pairs, cpair, npairs, width, fext, ftrial,
                                                band)
             rt = max_abs(ftrial, pinned)
             roundoff = 1e-13 * (abs(e) + abs(et))
@@ -181,6 +203,6 @@ def newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, skin, width, l
         if not list_still_valid(q, ref, radius, skin):
             return NEED_REBUILD, it + 1, rt
     need = assemble_stiffness(q, k, radius, active, pairs, cpair, npairs, width, band)
-    _pin_free_particles(band, active, pinned)
+    _pin_free_particles(band, active, pinned, f)
     res = max_abs(f, pinned)
     return (CONVERGED if res <= tol_abs else MAX_STEPS), max_iter, res

@@ -52,7 +52,7 @@ N_INFO = 9
 
 
 @kernel
-def _polish(q, k, radius, active, pairs, cpair, npairs_in, ref, width, load, tol_abs, max_iter, q_near=None,
+def _polish(q, k, radius, active, pairs, cpair, npairs_in, ref, width, fext, tol_abs, max_iter, q_near=None,
             near=0.0):
     """Newton with list rebuilds; returns (status, iterations, residual, npairs). ``q_near``
     and ``near``: stop with AT_REFERENCE once within ``near`` of that state (newton_relax)."""
@@ -75,7 +75,7 @@ def _polish(q, k, radius, active, pairs, cpair, npairs_in, ref, width, load, tol
         ft = np.zeros(m)
         qt = np.zeros(m)
         dq = np.zeros(m)
-        status, it, res = newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, SKIN, width, load, tol_abs,
+        status, it, res = newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, SKIN, width, fext, tol_abs,
                                        max_iter - total, 0.05, band, work, pinned, f, ft, qt, dq, q_near, near)
         total += it
         if status == NEED_WIDER:
@@ -115,15 +115,15 @@ def _fresh_pairs(q, radius, active, pairs, ref, k, cpair):
 
 
 @kernel
-def precompressed(q0, radius, k, load, width, n_bottom, factor=1.0):
-    """A uniformly compressed lattice whose bottom contacts carry about the load: the usual
-    static-solver start, used here only as a probe for other equilibria."""
+def precompressed(q0, radius, k, f_in, width, n_bottom, factor=1.0):
+    """A uniformly compressed lattice whose bottom contacts carry about the load F_i: the
+    usual static-solver start, used here only as a probe for other equilibria."""
     n = radius.size
     kw = 0.0
     for i in range(n):
         kw += k[i] * np.sqrt(radius[i])
     kw /= n
-    d0 = (load / n_bottom / kw) ** (2.0 / 3.0)
+    d0 = (f_in / n_bottom / kw) ** (2.0 / 3.0)
     strain = factor * d0 / radius[0]
     q = q0.copy()
     for i in range(n):
@@ -133,7 +133,7 @@ def precompressed(q0, radius, k, load, width, n_bottom, factor=1.0):
 
 
 @kernel
-def roundoff_floor(load, k, radius, n_bottom, width, height):
+def roundoff_floor(f_in, k, radius, n_bottom, width, height):
     """The smallest force residual double precision can resolve: one ulp of a coordinate
     times the stiffness of a disk's contacts at this load (Hertz stiffness grows as load^(1/3),
     so at very small loads the floor, relative to F_i, rises above any tight tolerance)."""
@@ -146,7 +146,7 @@ def roundoff_floor(load, k, radius, n_bottom, width, height):
         kmax = max(kmax, k[i])
         rmax = max(rmax, radius[i])
     kw /= n
-    d = (load / (n_bottom * kw)) ** (2.0 / 3.0)
+    d = (f_in / (n_bottom * kw)) ** (2.0 / 3.0)
     kn = 1.5 * kmax * np.sqrt(rmax) * np.sqrt(d)
     return 2.220446049250313e-16 * max(width, height) * 6.0 * kn
 
@@ -168,7 +168,7 @@ PROBE_STRAINS = (1.0, 4.0, 0.3)
 
 
 @kernel
-def _flow(q, k, radius, active, width, load, tol, drag, first_step, growth, pairs, cpair, ref):
+def _flow(q, k, radius, active, width, fext, tol, drag, first_step, growth, pairs, cpair, ref):
     """The gradient flow in place on q to ``tol``, on a fresh candidate list; (status, steps)."""
     m = q.size
     npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
@@ -179,7 +179,7 @@ def _flow(q, k, radius, active, width, load, tol, drag, first_step, growth, pair
     for attempt in range(50):
         band = np.zeros((m, nb))
         work = np.zeros((m, nb))
-        status, steps = gradient_flow(q, k, radius, active, pairs, cpair, npairs, ref, SKIN, width, load, tol, drag,
+        status, steps = gradient_flow(q, k, radius, active, pairs, cpair, npairs, ref, SKIN, width, fext, tol, drag,
                                       first_step, growth, band, work, f, dq)
         total += steps
         if status == NEED_WIDER:
@@ -193,10 +193,10 @@ def _flow(q, k, radius, active, width, load, tol, drag, first_step, growth, pair
 
 
 @kernel
-def _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref):
+def _flow_start(q0, k, radius, active, width, fext, hand_tol, pairs, cpair, ref):
     """The unit-drag gradient flow from the touching lattice to ``hand_tol``; (status, steps, state)."""
     q = q0.copy()
-    status, steps = _flow(q, k, radius, active, width, load, hand_tol, np.ones(q.size), FIRST_STEP, GROWTH, pairs,
+    status, steps = _flow(q, k, radius, active, width, fext, hand_tol, np.ones(q.size), FIRST_STEP, GROWTH, pairs,
                           cpair, ref)
     return status, steps, q
 
@@ -212,38 +212,38 @@ CREEP_GROWTH = 1.1
 
 
 @kernel
-def md_decides(q, mass, k, radius, active, width, load, dt, md_tol, max_steps, pairs, cpair, ref, f):
+def md_decides(q, mass, k, radius, active, width, fext, f_in, dt, md_tol, max_steps, pairs, cpair, ref, f):
     """md's state from the touching lattice, in place on q: (status, steps, residual, npairs).
     Where the creep limit does not converge, md runs to the end instead."""
     m = q.size
     q_start = q.copy()
-    status, steps, res, npairs = md_relax(q, mass, k, radius, active, pairs, cpair, ref, SKIN, width, load, dt, DRAG,
-                                          max(md_tol, CREEP_FROM * load), max_steps, f)
+    status, steps, res, npairs = md_relax(q, mass, k, radius, active, pairs, cpair, ref, SKIN, width, fext, dt, DRAG,
+                                          max(md_tol, CREEP_FROM * f_in), max_steps, f)
     if status != CONVERGED or res <= md_tol:
         return status, steps, res, npairs
     drag = np.empty(m)
     for a in range(m):
         drag[a] = DRAG * mass[a]
-    st_c, creep_steps = _flow(q, k, radius, active, width, load, md_tol, drag, CREEP_FIRST_STEP, CREEP_GROWTH,
+    st_c, creep_steps = _flow(q, k, radius, active, width, fext, md_tol, drag, CREEP_FIRST_STEP, CREEP_GROWTH,
                               pairs, cpair, ref)
     steps += creep_steps
     if st_c == CONVERGED:
         npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
-        forces_energy(q, k, radius, active, pairs, cpair, npairs, width, load, f)
+        forces_energy(q, k, radius, active, pairs, cpair, npairs, width, fext, f)
         res = 0.0
         for a in range(m):
             res = max(res, abs(f[a]))
         return CONVERGED, steps, res, npairs
     for a in range(m):
         q[a] = q_start[a]
-    status, more, res, npairs = md_relax(q, mass, k, radius, active, pairs, cpair, ref, SKIN, width, load, dt, DRAG,
+    status, more, res, npairs = md_relax(q, mass, k, radius, active, pairs, cpair, ref, SKIN, width, fext, dt, DRAG,
                                          md_tol, max_steps, f)
     return status, steps + more, res, npairs
 
 
 @kernel
-def _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_newton, q_state, forces, pairs, cpair,
-           ref, soft, flow_q, flow_status, flow_steps):
+def _probe(q0, k, radius, active, width, fext, f_in, bottom, tol_abs, hand_tol, max_newton, q_state, forces, pairs,
+           cpair, ref, soft, flow_q, flow_status, flow_steps):
     """Newton from a pre-compressed lattice and from the gradient flow's path, and for a soft
     state from two more pre-compressions; returns the first stationary state whose bottom
     forces differ from ``forces``: (found, stable, its forces, iterations)."""
@@ -254,7 +254,7 @@ def _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_ne
     for start in range(n_starts):
         if start == 1:
             if flow_status == LANE_FALLBACK:
-                st_f, it_f, qp = _flow_start(q0, k, radius, active, width, load, hand_tol, pairs, cpair, ref)
+                st_f, it_f, qp = _flow_start(q0, k, radius, active, width, fext, hand_tol, pairs, cpair, ref)
             else:
                 st_f, it_f, qp = flow_status, flow_steps, flow_q.copy()  # the lane's, bit for bit
             iters += it_f
@@ -263,16 +263,16 @@ def _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_ne
             npairs_p = _fresh_pairs(qp, radius, active, pairs, ref, k, cpair)
         else:
             strain = PROBE_STRAINS[0] if start == 0 else PROBE_STRAINS[start - 1]
-            qp = precompressed(q0, radius, k, load, width, bottom.size, strain)
+            qp = precompressed(q0, radius, k, f_in, width, bottom.size, strain)
             npairs_p = -1
-        st_p, it_p, res_p, np_p = _polish(qp, k, radius, active, pairs, cpair, npairs_p, ref, width, load, tol_abs,
+        st_p, it_p, res_p, np_p = _polish(qp, k, radius, active, pairs, cpair, npairs_p, ref, width, fext, tol_abs,
                                           max_newton, q_state, SAME_STATE)
         iters += it_p
         if st_p != CONVERGED:
             continue  # AT_REFERENCE: the state already reported
         bottom_forces(qp, k, radius, active, bottom, fp)
         for b in range(fp.size):
-            fp[b] /= load
+            fp[b] /= f_in
         if _max_diff(fp, forces) > DIFF_TOL:
             np_p = _fresh_pairs(qp, radius, active, pairs, ref, k, cpair)
             stable_p, piv_p = _check(qp, k, radius, active, pairs, cpair, np_p, width)
@@ -281,7 +281,7 @@ def _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_ne
 
 
 @kernel
-def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max_steps, max_newton, probe, dt0,
+def solve_one(method, q0, mass, k, radius, active, width, fext, f_in, bottom, tol, max_steps, max_newton, probe, dt0,
               switch_tol, move_limit, fire_q, fire_v, fire_ref, fire_st, fire_status, fire_steps, fire_res, flow_q,
               flow_status, flow_steps, q_out, forces_out, alt_out, info):
     """One genome. ``fire_*``: the first FIRE run from the touching lattice, and ``flow_*``: the
@@ -289,8 +289,8 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
     granforce.dem.lane_flow) unless its status is LANE_FALLBACK."""
     m = q0.size
     n = radius.size
-    floor = roundoff_floor(load, k, radius, bottom.size, width, q0[q0.size - 1])
-    tol_abs = max(tol * load, floor)
+    floor = roundoff_floor(f_in, k, radius, bottom.size, width, q0[q0.size - 1])
+    tol_abs = max(tol * f_in, floor)
     # velocity Verlet accumulates round-off in every position update: its floor is higher
     md_tol = max(tol_abs, 4.0 * floor)
     cap = 12 * n + 16
@@ -307,33 +307,33 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
     checked = False
     piv = 0.0
     if method == 2:
-        status, steps, res, npairs = md_relax(q, mass, k, radius, active, pairs, cpair, ref, SKIN, width, load,
+        status, steps, res, npairs = md_relax(q, mass, k, radius, active, pairs, cpair, ref, SKIN, width, fext,
                                               dt0, DRAG, md_tol, max_steps, f)
         iters = steps
     elif method == 3:
         # plain static solve: Newton from the uniformly pre-compressed lattice
-        q = precompressed(q0, radius, k, load, width, bottom.size)
-        status, iters, res, npairs = _polish(q, k, radius, active, pairs, cpair, -1, ref, width, load, tol_abs,
+        q = precompressed(q0, radius, k, f_in, width, bottom.size)
+        status, iters, res, npairs = _polish(q, k, radius, active, pairs, cpair, -1, ref, width, fext, tol_abs,
                                              max_newton)
     elif method == 4:
         # the overdamped gradient flow from the touching lattice, polished by Newton
-        st_f, iters, q = _flow_start(q0, k, radius, active, width, load, max(tol_abs, switch_tol * load), pairs,
+        st_f, iters, q = _flow_start(q0, k, radius, active, width, fext, max(tol_abs, switch_tol * f_in), pairs,
                                      cpair, ref)
         status = st_f
         res = np.inf
         npairs = 0
         if st_f == CONVERGED:
             npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
-            status, it_n, res, npairs = _polish(q, k, radius, active, pairs, cpair, npairs, ref, width, load, tol_abs,
+            status, it_n, res, npairs = _polish(q, k, radius, active, pairs, cpair, npairs, ref, width, fext, tol_abs,
                                                 max_newton)
             iters += it_n
     else:
-        first_tol = tol_abs if method == 1 else max(tol_abs, switch_tol * load)
+        first_tol = tol_abs if method == 1 else max(tol_abs, switch_tol * f_in)
         if fire_status == LANE_FALLBACK:
             v = np.zeros(m)
-            st = fire_state(dt0, load)
+            st = fire_state(dt0, f_in)
             status, steps, res, npairs = fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, -1, ref, SKIN,
-                                                    width, load, first_tol, max_steps, f)
+                                                    width, fext, first_tol, max_steps, f)
         else:
             # the lane ran fire_relax bit for bit; its list is the one built at the touching
             # lattice, last built at fire_ref
@@ -347,7 +347,7 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
         iters = steps
         if method == 0 and status == CONVERGED and res > tol_abs:
             q_fire = q.copy()
-            st_n, it_n, res_n, npairs = _polish(q, k, radius, active, pairs, cpair, npairs, ref, width, load,
+            st_n, it_n, res_n, npairs = _polish(q, k, radius, active, pairs, cpair, npairs, ref, width, fext,
                                                 tol_abs, max_newton)
             iters += it_n
             good = st_n == CONVERGED and _max_diff(q, q_fire) <= move_limit
@@ -361,7 +361,7 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
                     q[a] = q_fire[a]
                 npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
                 status, steps, res, npairs = fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref,
-                                                        SKIN, width, load, tol_abs, max_steps - iters, f)
+                                                        SKIN, width, fext, tol_abs, max_steps - iters, f)
                 iters += steps
                 info[I_DOUBT] = 1.0
     stable = False
@@ -377,35 +377,35 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
         piv = 0.0
     bottom_forces(q, k, radius, active, bottom, forces_out)
     for b in range(forces_out.size):
-        forces_out[b] /= load
+        forces_out[b] /= f_in
 
     if method == 0 and probe and status == CONVERGED:
         pairs_p = np.zeros((cap, 2), dtype=np.int64)
         cpair_p = np.zeros(cap)
         ref_p = np.zeros(m)
-        hand_tol = max(tol_abs, switch_tol * load)
-        found, stable_p, fp, it_p = _probe(q0, k, radius, active, width, load, bottom, tol_abs, hand_tol, max_newton,
-                                           q, forces_out, pairs_p, cpair_p, ref_p, piv < PROBE_BELOW, flow_q,
-                                           flow_status, flow_steps)
+        hand_tol = max(tol_abs, switch_tol * f_in)
+        found, stable_p, fp, it_p = _probe(q0, k, radius, active, width, fext, f_in, bottom, tol_abs, hand_tol,
+                                           max_newton, q, forces_out, pairs_p, cpair_p, ref_p, piv < PROBE_BELOW,
+                                           flow_q, flow_status, flow_steps)
         iters += it_p
         if found:
             info[I_DOUBT] = 1.0
             # the paper's dynamics decides which state is reported, to its end: near a soft
             # mode md creeps, and a Newton hand-over part way can still land in another basin
             qm = q0.copy()
-            st_m, it_m, res_m, np_m = md_decides(qm, mass, k, radius, active, width, load, dt0, md_tol, max_steps,
-                                                 pairs_p, cpair_p, ref_p, f)
+            st_m, it_m, res_m, np_m = md_decides(qm, mass, k, radius, active, width, fext, f_in, dt0, md_tol,
+                                                 max_steps, pairs_p, cpair_p, ref_p, f)
             iters += it_m
             # md creeping at its step cap has still chosen its basin: Newton finishes from there
             if st_m == CONVERGED or st_m == MAX_STEPS:
                 st_m2, it_m2, res_m2, np_m = _polish(qm, k, radius, active, pairs_p, cpair_p, np_m, ref_p,
-                                                     width, load, tol_abs, max_newton)
+                                                     width, fext, tol_abs, max_newton)
                 iters += it_m2
                 stable_m, piv_m = _check(qm, k, radius, active, pairs_p, cpair_p, np_m, width)
                 fm = np.zeros(bottom.size)
                 bottom_forces(qm, k, radius, active, bottom, fm)
                 for b in range(fm.size):
-                    fm[b] /= load
+                    fm[b] /= f_in
                 if st_m2 == CONVERGED and stable_m and _max_diff(fm, forces_out) > DIFF_TOL:
                     # md disagrees with FIRE: report md's state, keep FIRE's as the other
                     info[I_BYMD] = 1.0
@@ -428,7 +428,7 @@ def solve_one(method, q0, mass, k, radius, active, width, load, bottom, tol, max
     for a in range(m):
         q_out[a] = q[a]
     info[I_STATUS] = status
-    info[I_RESID] = res / load
+    info[I_RESID] = res / f_in
     info[I_ITERS] = iters
     info[I_STABLE] = 1.0 if stable else 0.0
     info[I_PIVOT] = piv

@@ -11,6 +11,7 @@ from granforce.dem.md import md_timestep
 from granforce.dem.protocol import (
     MOVE_LIMIT, SWITCH_TOL, I_BYMD, I_DOUBT, I_ITERS, I_MULTI, I_RESID, I_STABLE, I_STATUS, METHODS, N_INFO,
 )
+from granforce.dem.rearranged import rearranged as is_rearranged
 from granforce.dem.scene import Scene
 from granforce.dem.status import CONVERGED, REASONS
 from granforce.genome import parse_genome
@@ -50,7 +51,7 @@ class SolveResult:
     multistable: np.ndarray   # (g,) a second stable state was found
     doubt: np.ndarray         # (g,) another stationary state was seen, so md decided
     decided_by_md: np.ndarray # (g,) md picked a different state than FIRE
-    rearranged: np.ndarray    # (g,) the bottom wall's contacts are no longer the bottom row's
+    rearranged: np.ndarray    # (g,) the contact network is no longer the lattice's (granforce.dem.rearranged)
     load: float               # the top wall's load
     f_in: float | None = None  # F_i, the scale of forces and residual (None: ``load``, no point loads)
 
@@ -86,8 +87,6 @@ def solve(scene: Scene, genomes, settings: SolverSettings | None = None) -> Solv
     """Static force network of each genome (a string, a list of strings or a (g, n) array)."""
     settings = settings or SolverSettings()
     g = as_genome_matrix(genomes, scene.n)
-    if scene.has_points:
-        raise NotImplementedError("point loads are not wired into the DEM kernels yet")
     if settings.threads:
         numba.set_num_threads(min(settings.threads, numba.config.NUMBA_NUM_THREADS))
     kmat = np.ascontiguousarray(scene.stiffness(g), dtype=np.float64)
@@ -99,15 +98,11 @@ def solve(scene: Scene, genomes, settings: SolverSettings | None = None) -> Solv
     if rows:
         solve_batch(
             METHODS[settings.method], scene.q0, scene.mass, kmat, scene.radius, scene.active, scene.width,
-            scene.load, scene.bottom.astype(np.int64), settings.tol, settings.max_steps, settings.max_newton,
+            scene.fext, scene.f_in, scene.bottom.astype(np.int64), settings.tol, settings.max_steps, settings.max_newton,
             settings.probe, md_timestep(scene.k_ratio), settings.switch_tol, settings.move_limit, settings.lanes,
             numba.get_num_threads(), q, forces, alt, info,
         )
-    n = scene.n
-    y = q[:, 1:2 * n:2]
-    others = np.setdiff1d(np.flatnonzero(scene.active), scene.bottom)
-    rearranged = np.any(y[:, others] < scene.radius[others], axis=1) | np.any(
-        forces[:, scene.active[scene.bottom]] <= 0.0, axis=1)
+    rearranged = is_rearranged(scene, q)
     return SolveResult(
         genomes=g, q=q, forces=forces, alt_forces=alt,
         status=info[:, I_STATUS].astype(np.int64), residual=info[:, I_RESID],

@@ -27,12 +27,12 @@ def is_stable(scene: Scene, genome: np.ndarray, q: np.ndarray) -> tuple[bool, fl
 
 
 def net_forces(scene: Scene, genome: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Net force on every degree of freedom (the load on the top wall included)."""
+    """Net force on every degree of freedom (the load on the top wall and the point loads included)."""
     k = scene.stiffness(genome).astype(float)
     pairs, cpair, npairs = _pairs(scene, k, q)
     f = np.zeros(scene.n_dof)
     forces_energy(np.ascontiguousarray(q, dtype=float), k, scene.radius, scene.active, pairs, cpair, npairs,
-                  scene.width, scene.load, f)
+                  scene.width, scene.fext, f)
     return f
 
 

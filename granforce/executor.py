@@ -47,7 +47,7 @@ class LocalExecutor:
             parts.append(solve(scene, genomes[lo:lo + chunk], settings))
             if progress:
                 progress(min(n, lo + chunk), n)
-        return _concat(parts, scene.load)
+        return _concat(parts, scene)
 
     def map(self, fn: Callable, items: Sequence, **kwargs) -> list:
         return [fn(item, **kwargs) for item in items]

@@ -159,3 +159,19 @@ def test_evolve_two_objective_front(tmp_path, capsys, brute):
     exact = _front(np.column_stack([np.round(loads.contact_max[:, 4], 8), soft]))
     for s, c in points:
         assert not any(e[0] < round(s, 8) - 1e-9 and e[1] <= c for e in exact if e[1] == c)
+
+
+def test_stored_table_of_fewer_patterns_is_refused(tmp_path, capsys):
+    limited = tmp_path / "limited.yaml"
+    limited.write_text(SMALL + "constraints: {fixed: {5: soft}}\n")
+    table = tmp_path / "limited.h5"
+    assert run_cli(["enumerate", str(limited), "--out", str(table), "--json"]) == 0
+    first = json.loads(capsys.readouterr().out)
+    # the same constraints reuse it; a config that allows more patterns is refused
+    assert run_cli(["enumerate", str(limited), "--forces", str(table), "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["optima"]["shield"]["value"] == pytest.approx(first["optima"]["shield"]["value"], abs=1e-12)
+    free = tmp_path / "free.yaml"
+    free.write_text(SMALL)
+    assert run_cli(["enumerate", str(free), "--forces", str(table)]) == 2
+    assert "exclude patterns this config allows" in capsys.readouterr().err

@@ -1,6 +1,8 @@
 """The HDF5 layout of ``granforce enumerate`` (docs/performance.md)."""
 from __future__ import annotations
 
+import json
+
 import numpy as np
 
 from granforce.io.hdf5 import new_file, open_result, write_provenance
@@ -35,8 +37,14 @@ def write_enumeration(path, enum, certificates, front, cfg, config_text: str, st
         if front is not None:
             fr = h5.create_group("front")
             fr.create_dataset("genomes", data=np.array([[int(ch) for ch in p["genome"]] for p in front], np.uint8))
-            fr.create_dataset("flips", data=np.array([p["flips"] for p in front], np.int64))
-            fr.create_dataset("value", data=np.array([p["value"] for p in front], float))
+            if front and "flips" in front[0]:
+                fr.create_dataset("flips", data=np.array([p["flips"] for p in front], np.int64))
+                fr.create_dataset("value", data=np.array([p["value"] for p in front], float))
+            names = list(front[0]["objectives"]) if front else []
+            # every front, flips or not: its objectives in the config's order (docs/performance.md)
+            fr.create_dataset("objectives", data=np.array([[p["objectives"][k] for k in names] for p in front],
+                                                          float).reshape(len(front), len(names)))
+            fr.attrs["objective_names"] = json.dumps(names)
             fr.attrs["start"] = start or ""
 
 
@@ -53,14 +61,13 @@ def read_forces(path, rows, constraints=None):
             raise UserError(f"{path}: enumerates rows {list(h5.attrs['rows'])}, the config has {list(rows)}")
         extra = {k: v[()] for k, v in h5["columns"].items()} if "columns" in h5 else {}
         stored = h5["allowed"][()] if "allowed" in h5 else None
-    feasible = stored
+    feasible = None
     if constraints is not None and not constraints.empty:
-        mask = np.zeros(1 << sum(rows), bool)
+        feasible = np.zeros(1 << sum(rows), bool)
         for idx in constraints.feasible_indices():
-            mask[idx] = True
-        if stored is not None and np.any(mask & ~stored):
-            raise UserError(f"{path}: was enumerated under constraints that exclude patterns this config allows")
-        feasible = mask
+            feasible[idx] = True
+    if stored is not None and (feasible is None or np.any(feasible & ~stored)):
+        raise UserError(f"{path}: was enumerated under constraints that exclude patterns this config allows")
     with open_result(path) as h5:
         return Enumeration(tuple(rows), h5["forces"][()], h5["converged"][()], h5["flagged"][()],
                            h5["multistable"][()], int(h5.attrs["solved"]), float(h5.attrs["seconds"]), extra,

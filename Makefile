@@ -21,6 +21,7 @@ EXTRAS = .[test,dask,video]
 # one kernel cache (granforce/__init__.py: ~/.cache/granforce/numba by default)
 
 .PHONY: help install which-python demo test validate bench enumerate reproduce report fig3 fig4 fig-feasibility fig-case1 fig-case2 fig-case3 fig-case4 figS3 clean distclean
+.PHONY: design design-steps router
 
 help:
 	@grep -E '^[a-zA-Z0-9 %-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/; s/: fig-%//'
@@ -66,7 +67,7 @@ STIFF = $(EXP)/particle_stiffness
 STAGES = fig3 fig4 fig-feasibility fig-case1 fig-case2 enumerate fig-case3 fig-case4 figS3
 
 # a single stage (`make fig3`) installs first too: its commands run on $(PY)
-$(STAGES) report: install
+$(STAGES) report design router: install
 
 reproduce: install ## the whole paper into runs/ (figures and runs/REPORT.md), each stage timed in runs/timing.json
 	mkdir -p runs
@@ -107,9 +108,28 @@ fig-case3 fig-case4: fig-%: ## Figs. 6-7: bi-objective AFPO, TOPSIS picks and sw
 	$(GF) switch configs/$*.yaml --run runs/$*_1.h5 --plot runs/fig_$*_switch.png --overwrite --json > runs/switch_$*.json
 	$(GF) enumerate configs/$*.yaml --forces runs/enumerate.h5 --json > runs/enumerate_$*.json
 
-enumerate: ## all 2^23 patterns: certified optima of O0, O1, O2 (the long step)
+enumerate: ## all 2^23 patterns: certified optima of O0, O1, O2 and S12 (the long step)
 	mkdir -p runs
 	$(GF) enumerate configs/enumerate.yaml --out runs/enumerate.h5 --plot runs/enumerate.png --overwrite --max-minutes 60 --json > runs/enumerate.json
+
+design: ## beyond the paper (docs/design.md): shield, shield_power, shield_damaged from the stored table; prints its time
+	mkdir -p runs
+	@start=$$(date +%s); \
+	$(MAKE) --no-print-directory design-steps && \
+	echo "make design took $$(( $$(date +%s) - start )) s"
+
+design-steps:
+	test -f runs/enumerate.h5 || $(MAKE) --no-print-directory enumerate
+	$(GF) enumerate configs/shield.yaml --forces runs/enumerate.h5 --json > runs/enumerate_shield.json
+	$(GF) enumerate configs/shield_power.yaml --forces runs/enumerate.h5 --json > runs/enumerate_shield_power.json
+	$(GF) enumerate configs/shield_damaged.yaml --forces runs/enumerate.h5 --json > runs/enumerate_shield_damaged.json
+	$(GF) evolve configs/shield_power.yaml --seeds 1-3 --jobs 3 --out 'runs/shield_power_{seed}.h5' --overwrite --json > runs/evolve_shield_power.json
+	$(PY) -m granforce.design runs
+	$(GF) report runs --out runs/REPORT.md --overwrite
+
+router: ## the router's exact front: two load cases with point loads, all 2^23 patterns each (long)
+	mkdir -p runs
+	$(GF) enumerate configs/router.yaml --max-minutes 120 --json > runs/enumerate_router.json
 
 figS3: ## ESI S3: quasi-static load sweep of C*
 	mkdir -p runs

@@ -11,6 +11,7 @@ from granforce.dem.md import md_timestep
 from granforce.dem.protocol import (
     MOVE_LIMIT, SWITCH_TOL, I_BYMD, I_DOUBT, I_ITERS, I_MULTI, I_RESID, I_STABLE, I_STATUS, METHODS, N_INFO,
 )
+from granforce.dem.rearranged import rearranged as is_rearranged
 from granforce.dem.scene import Scene
 from granforce.dem.status import CONVERGED, REASONS
 from granforce.dem.compile_note import note_if_compiling
@@ -37,7 +38,8 @@ class SolverSettings:
 @dataclass(frozen=True, eq=False)
 class SolveResult:
     """One row per genome. ``forces`` are each bottom particle's force on the bottom wall over
-    F_i, left to right. A row whose ``converged`` is False must not be used as a value."""
+    F_i (``f_in``: the top-wall load plus the point loads' downward parts), left to right. A
+    row whose ``converged`` is False must not be used as a value."""
 
     genomes: np.ndarray       # (g, n) uint8
     q: np.ndarray             # (g, 2n+1) final state
@@ -50,8 +52,13 @@ class SolveResult:
     multistable: np.ndarray   # (g,) a second stable state was found
     doubt: np.ndarray         # (g,) another stationary state was seen, so md decided
     decided_by_md: np.ndarray # (g,) md picked a different state than FIRE
-    rearranged: np.ndarray    # (g,) the bottom wall's contacts are no longer the bottom row's
-    load: float
+    rearranged: np.ndarray    # (g,) the contact network is no longer the lattice's (granforce.dem.rearranged)
+    load: float               # the top wall's load
+    f_in: float | None = None  # F_i, the scale of forces and residual (None: ``load``, no point loads)
+
+    def __post_init__(self):
+        if self.f_in is None:
+            object.__setattr__(self, "f_in", float(self.load))
 
     @property
     def converged(self) -> np.ndarray:
@@ -93,19 +100,15 @@ def solve(scene: Scene, genomes, settings: SolverSettings | None = None) -> Solv
         note_if_compiling()
         solve_batch(
             METHODS[settings.method], scene.q0, scene.mass, kmat, scene.radius, scene.active, scene.width,
-            scene.load, scene.bottom.astype(np.int64), settings.tol, settings.max_steps, settings.max_newton,
+            scene.fext, scene.f_in, scene.bottom.astype(np.int64), settings.tol, settings.max_steps, settings.max_newton,
             settings.probe, md_timestep(scene.k_ratio), settings.switch_tol, settings.move_limit, settings.lanes,
             numba.get_num_threads(), q, forces, alt, info,
         )
-    n = scene.n
-    y = q[:, 1:2 * n:2]
-    others = np.setdiff1d(np.flatnonzero(scene.active), scene.bottom)
-    rearranged = np.any(y[:, others] < scene.radius[others], axis=1) | np.any(
-        forces[:, scene.active[scene.bottom]] <= 0.0, axis=1)
+    rearranged = is_rearranged(scene, q)
     return SolveResult(
         genomes=g, q=q, forces=forces, alt_forces=alt,
         status=info[:, I_STATUS].astype(np.int64), residual=info[:, I_RESID],
         iterations=info[:, I_ITERS].astype(np.int64), stable=info[:, I_STABLE] > 0,
         multistable=info[:, I_MULTI] > 0, doubt=info[:, I_DOUBT] > 0, decided_by_md=info[:, I_BYMD] > 0,
-        rearranged=rearranged, load=scene.load,
+        rearranged=rearranged, load=scene.load, f_in=scene.f_in,
     )

@@ -17,7 +17,8 @@ from pathlib import Path
 # read-only site-packages, so the cache goes to a user directory unless the caller chose one.
 # Numba keys a cached kernel on its own file only, so a kernel that calls an edited kernel in
 # another file would come back stale: one subdirectory per version of the kernel sources.
-_KERNEL_SOURCES = sorted((Path(__file__).parent / "dem").glob("*.py")) + [Path(__file__).parent / "photo" / "model.py"]
+_KERNEL_SOURCES = (sorted((Path(__file__).parent / "dem").glob("*.py")) + [Path(__file__).parent / "photo" / "model.py"]
+                   + sorted((Path(__file__).parent / "vib").glob("*.py")))
 
 
 def _kernel_cache_dir() -> str:

@@ -41,6 +41,31 @@ class LoadSweep(_Strict):
         return np.linspace(self.start, self.stop, self.count)
 
 
+class LatticeConfig(_Strict):
+    """``scene.lattice``: a rows x columns triangular lattice of equal disks (the vibration
+    scene); the paper's ``rows`` list stays the default."""
+
+    rows: int = Field(ge=2, le=100)
+    columns: int = Field(ge=3, le=100)
+    spacing: float = Field(0.1, gt=0)
+
+
+class BoundaryConfig(_Strict):
+    x: Literal["walls", "periodic"] = "walls"
+    top: Literal["load", "fixed"] = "load"
+
+
+class ResponseConfig(_Strict):
+    """``response``: the drive set-up of ``granforce vibrate`` and of gate searches (particles 1..N)."""
+
+    source: int = Field(4, ge=1)
+    output: int = Field(28, ge=1)
+    amplitude: float = Field(1e-3, gt=0)
+    drag: float = Field(1.0, ge=0)
+    omega: float = Field(10.0, gt=0)
+    method: Literal["linear", "md"] = "linear"
+
+
 class SceneConfig(_Strict):
     rows: list[int] = Field(default_factory=lambda: [5, 4, 5, 4, 5], min_length=1)
     k_ratio: float = Field(3.0, gt=0)
@@ -50,6 +75,12 @@ class SceneConfig(_Strict):
     seed: int = 0
     top_wall_mass: Optional[float] = Field(None, gt=0)
     vacancies: list[int] = Field(default_factory=list)
+    # the vibration scene (docs/vibration.md); each is used only where a config sets it
+    lattice: Optional[LatticeConfig] = None
+    boundary: BoundaryConfig = Field(default_factory=BoundaryConfig)
+    contact: Literal["hertz", "harmonic"] = "hertz"
+    pair_stiffness: Literal["series", "equal_same"] = "series"
+    compression: Optional[float] = Field(None, gt=0, lt=1)
 
     @field_validator("rows")
     @classmethod
@@ -76,8 +107,25 @@ class SceneConfig(_Strict):
                 raise ValueError(f"vacancy {v} is not a particle number 1..{n}")
         return self
 
+    @model_validator(mode="after")
+    def _one_supported_scene(self):
+        vib = (self.lattice is not None, self.boundary.x == "periodic", self.boundary.top == "fixed",
+               self.contact == "harmonic", self.compression is not None)
+        if any(vib) and not all(vib):
+            keys = ("lattice", "boundary.x: periodic", "boundary.top: fixed", "contact: harmonic", "compression")
+            missing = [k for k, on in zip(keys, vib) if not on]
+            raise ValueError("the vibration scene needs scene." + ", scene.".join(keys)
+                             + f" together; missing: {', '.join(missing)}")
+        return self
+
+    @property
+    def is_vibration(self) -> bool:
+        return self.lattice is not None
+
     @property
     def n_particles(self) -> int:
+        if self.lattice is not None:
+            return self.lattice.rows * self.lattice.columns
         return sum(self.rows)
 
     def loads(self) -> np.ndarray:
@@ -182,6 +230,20 @@ class Config(_Strict):
     switch: SwitchConfig = Field(default_factory=SwitchConfig)
     executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
     photo: PhotoConfig = Field(default_factory=PhotoConfig)
+    response: ResponseConfig = Field(default_factory=ResponseConfig)
+
+    @model_validator(mode="after")
+    def _response_fits_scene(self):
+        if not self.scene.is_vibration:  # the paper's scene has no drives
+            return self
+        n = self.scene.n_particles
+        for key in ("source", "output"):
+            p = getattr(self.response, key)
+            if not 1 <= p <= n:
+                raise ValueError(f"response.{key}: particle {p} does not exist (particles are 1..{n})")
+        if self.response.source == self.response.output:
+            raise ValueError(f"response.output: particle {self.response.output} is the source")
+        return self
 
     @model_validator(mode="after")
     def _objectives_fit_scene(self):
@@ -254,6 +316,9 @@ def scene_from_config(cfg: Config, load: float | None = None):
     from granforce.dem.scene import lattice_scene
 
     s = cfg.scene
+    if s.is_vibration:
+        raise UserError("this config holds the vibration scene (scene.lattice); it is solved by "
+                        "`granforce vibrate`, not by the paper's Hertz solver")
     return lattice_scene(
         rows=tuple(s.rows),
         k_ratio=s.k_ratio,
@@ -263,6 +328,17 @@ def scene_from_config(cfg: Config, load: float | None = None):
         top_wall_mass=s.top_wall_mass,
         vacancies=tuple(v - 1 for v in s.vacancies),
     )
+
+
+def vib_scene_from_config(cfg: Config):
+    """The vibration scene of a config; a UserError where the config holds the paper's scene."""
+    from granforce.vib.scene import vib_scene
+
+    s = cfg.scene
+    if s.lattice is None:
+        raise UserError("this command needs the vibration scene: scene.lattice, boundary {x: periodic, "
+                        "top: fixed}, contact: harmonic and compression (see configs/nand.yaml)")
+    return vib_scene(s.lattice.rows, s.lattice.columns, s.lattice.spacing, s.compression, s.pair_stiffness)
 
 
 def objective_specs(cfg: Config):

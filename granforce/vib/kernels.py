@@ -1,0 +1,143 @@
+"""Numba kernels of the harmonic scene: forces, the banded Hessian, and the contact list.
+
+Pair energy 0.5 k_ij (1 - r/D)^2, wall energy 0.5 k_i (1 - d/R)^2 (R = D/2, d the distance
+to the wall). Pair stiffness: rule 0 springs in series, k_i k_j / (k_i + k_j); rule 1 the
+authors' ``equal_same``: k_i where the integer tenths are equal, else in series.
+The candidate list holds the pairs within 1.2 D; callers rebuild it once any disk has moved
+more than half the skin since it was built, so it never misses a contact.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from granforce.dem.jit import kernel
+
+LIST_FACTOR = 1.2
+
+
+@kernel
+def pair_k(ti, tj, ki, kj, rule):
+    if rule == 1 and ti == tj:
+        return ki
+    return ki * kj / (ki + kj)
+
+
+@kernel
+def build_list(q, n, diameter, lx, pairs):
+    """Pairs (i < j) within LIST_FACTOR D under the minimum image in x; returns their count."""
+    r_list = LIST_FACTOR * diameter
+    m = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            dy = q[2 * j + 1] - q[2 * i + 1]
+            if abs(dy) < r_list:
+                dx = q[2 * j] - q[2 * i]
+                dx -= np.rint(dx / lx) * lx
+                if abs(dx) < r_list and dx * dx + dy * dy < r_list * r_list:
+                    if m < pairs.shape[0]:
+                        pairs[m, 0] = i
+                        pairs[m, 1] = j
+                    m += 1
+    return m
+
+
+@kernel
+def list_stale(q, q_list, n, diameter, lx):
+    """True once some disk has moved more than half the skin since the list was built."""
+    half_skin = 0.5 * (LIST_FACTOR - 1.0) * diameter
+    for i in range(n):
+        dx = q[2 * i] - q_list[2 * i]
+        dx -= np.rint(dx / lx) * lx
+        dy = q[2 * i + 1] - q_list[2 * i + 1]
+        if dx * dx + dy * dy > half_skin * half_skin:
+            return True
+    return False
+
+
+@kernel
+def forces(q, f, n, diameter, lx, ly, k, tenths, rule, pairs, n_pairs):
+    """f = -dE/dq, walls first and then the listed pairs in order (the authors' order of
+    summation). Returns the number of contacts."""
+    for a in range(2 * n):
+        f[a] = 0.0
+    r = 0.5 * diameter
+    cont = 0
+    for i in range(n):
+        y = q[2 * i + 1]
+        d_up = ly - y
+        if d_up < r:
+            f[2 * i + 1] += -k[i] * (1.0 - d_up / r) / r
+            cont += 1
+        d_bot = y
+        if d_bot < r:
+            f[2 * i + 1] += k[i] * (1.0 - d_bot / r) / r
+            cont += 1
+    for p in range(n_pairs):
+        i = pairs[p, 0]
+        j = pairs[p, 1]
+        dy = q[2 * j + 1] - q[2 * i + 1]
+        if abs(dy) < diameter:
+            dx = q[2 * j] - q[2 * i]
+            dx -= np.rint(dx / lx) * lx
+            if abs(dx) < diameter:
+                dist = np.sqrt(dx * dx + dy * dy)
+                if dist < diameter:
+                    kij = pair_k(tenths[i], tenths[j], k[i], k[j], rule)
+                    c = -kij * (1.0 - dist / diameter) / diameter / dist
+                    f[2 * i] += c * dx
+                    f[2 * j] -= c * dx
+                    f[2 * i + 1] += c * dy
+                    f[2 * j + 1] -= c * dy
+                    cont += 1
+    return cont
+
+
+@kernel
+def hessian_band(q, band, n, diameter, lx, ly, k, tenths, rule, pairs, n_pairs):
+    """Upper band storage of d2E/dq2, band[a, t] = H[a, a + t]. Returns False when a contact
+    couples dofs farther apart than the band holds (it cannot happen near the lattice)."""
+    w = band.shape[1] - 1
+    for a in range(band.shape[0]):
+        for t in range(w + 1):
+            band[a, t] = 0.0
+    r = 0.5 * diameter
+    for i in range(n):
+        y = q[2 * i + 1]
+        if ly - y < r:
+            band[2 * i + 1, 0] += k[i] / (r * r)
+        if y < r:
+            band[2 * i + 1, 0] += k[i] / (r * r)
+    ok = True
+    for p in range(n_pairs):
+        i = pairs[p, 0]
+        j = pairs[p, 1]
+        dy = q[2 * j + 1] - q[2 * i + 1]
+        dx = q[2 * j] - q[2 * i]
+        dx -= np.rint(dx / lx) * lx
+        dist = np.sqrt(dx * dx + dy * dy)
+        if dist < diameter:
+            if 2 * (j - i) + 1 > w:
+                ok = False
+                continue
+            kij = pair_k(tenths[i], tenths[j], k[i], k[j], rule)
+            nx = dx / dist
+            ny = dy / dist
+            d2 = kij / (diameter * diameter)            # E''
+            d1 = -kij * (1.0 - dist / diameter) / diameter / dist  # E' / r
+            hxx = d2 * nx * nx + d1 * (1.0 - nx * nx)
+            hyy = d2 * ny * ny + d1 * (1.0 - ny * ny)
+            hxy = (d2 - d1) * nx * ny
+            a = 2 * i
+            b = 2 * j
+            band[a, 0] += hxx
+            band[a, 1] += hxy
+            band[a + 1, 0] += hyy
+            band[b, 0] += hxx
+            band[b, 1] += hxy
+            band[b + 1, 0] += hyy
+            off = b - a
+            band[a, off] -= hxx
+            band[a, off + 1] -= hxy
+            band[a + 1, off - 1] -= hxy
+            band[a + 1, off] -= hyy
+    return ok

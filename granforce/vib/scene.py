@@ -1,0 +1,105 @@
+"""The vibration scene: equal disks on a triangular lattice of ``rows`` x ``columns``,
+periodic in x (Lx = columns d0), between fixed walls at y = 0 and y = Ly, compressed by
+inflating the diameter. Lengths and stiffnesses are in the authors' units (d0 = spacing),
+so that frequencies compare with theirs directly.
+
+Stiffnesses are held as integer tenths: the authors' pair rule (k_i where k_i == k_j)
+compares them, and an equality of integers is exact where one of floats is not.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from granforce.errors import UserError
+
+SQRT3 = np.sqrt(3.0)
+K_MIN_TENTHS = 10
+K_MAX_TENTHS = 100
+
+PAIR_RULES = {"series": 0, "equal_same": 1}
+
+
+@dataclass(frozen=True, eq=False)
+class VibScene:
+    """Everything a solve needs besides the stiffnesses. Degrees of freedom interleaved,
+    q = (x_0, y_0, x_1, y_1, ...), particles in lattice order (bottom row first)."""
+
+    rows: int
+    columns: int
+    spacing: float
+    diameter: float        # the inflated D
+    q0: np.ndarray         # (2n,) the lattice
+    lx: float
+    ly: float
+    pair_rule: int         # PAIR_RULES value
+    compression: float
+
+    @property
+    def n(self) -> int:
+        return self.rows * self.columns
+
+    @property
+    def n_dof(self) -> int:
+        return 2 * self.n
+
+    @property
+    def reach(self) -> int:
+        """Farthest dof coupling in lattice order: a disk's periodic image neighbour in the next
+        row is columns + columns - 1 disks on."""
+        return 2 * (2 * self.columns - 1) + 1
+
+    def k(self, tenths: np.ndarray) -> np.ndarray:
+        return np.asarray(tenths, dtype=np.int64) / 10.0
+
+
+def vib_scene(rows: int = 5, columns: int = 6, spacing: float = 0.1, compression: float = 0.1,
+              pair_stiffness: str = "equal_same") -> VibScene:
+    """Particle c + columns r sits at x = (c + (r mod 2)/2) d0, y = (r sqrt(3)/2 + 1/2) d0;
+    D = d0 sqrt(1 + compression / phi0), phi0 the lattice's packing fraction at d0."""
+    if rows < 2 or columns < 3:
+        raise ValueError(f"a periodic lattice needs at least 2 rows and 3 columns, got {rows} x {columns}")
+    d0 = float(spacing)
+    n = rows * columns
+    lx = columns * d0
+    ly = (rows - 1) * SQRT3 / 2 * d0 + d0
+    phi0 = n * np.pi * d0 ** 2 / 4 / (lx * ly)
+    diameter = d0 * np.sqrt(1.0 + compression / phi0)
+    q0 = np.empty(2 * n)
+    for r in range(rows):
+        for c in range(columns):
+            i = r * columns + c
+            q0[2 * i] = (c + 0.5 * (r % 2)) * d0
+            q0[2 * i + 1] = r * SQRT3 / 2 * d0 + 0.5 * d0
+    return VibScene(int(rows), int(columns), d0, float(diameter), q0, float(lx), float(ly),
+                    PAIR_RULES[pair_stiffness], float(compression))
+
+
+def stiffness_tenths(values, n: int, what: str = "--stiffness") -> np.ndarray:
+    """Stiffnesses in [1, 10] in steps of 0.1, as integer tenths; bad input is a UserError."""
+    vals = np.asarray(values, dtype=float).ravel()
+    if vals.size != n:
+        raise UserError(f"{what}: expected {n} stiffnesses (one per particle), got {vals.size}")
+    if not np.all(np.isfinite(vals)):
+        raise UserError(f"{what}: stiffnesses must be finite numbers")
+    tenths = np.rint(vals * 10.0)
+    off_grid = np.abs(vals * 10.0 - tenths) > 1e-6
+    if off_grid.any():
+        bad = vals[np.argmax(off_grid)]
+        raise UserError(f"{what}: stiffness {bad:g} is not a multiple of 0.1")
+    out = (tenths < K_MIN_TENTHS) | (tenths > K_MAX_TENTHS)
+    if out.any():
+        i = int(np.argmax(out))
+        raise UserError(f"{what}: stiffness {vals[i]:g} of particle {i + 1} is outside [1, 10]")
+    return tenths.astype(np.int64)
+
+
+def parse_stiffness(text: str, n: int, what: str = "--stiffness") -> np.ndarray:
+    """'k1 k2 ... kN' (spaces or commas) -> integer tenths."""
+    parts = text.replace(",", " ").split()
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise UserError(f"{what} {text!r}: expected {n} numbers") from None
+    return stiffness_tenths(vals, n, what)

@@ -70,8 +70,9 @@ def _h_entry(band, a, b):
 
 
 @kernel
-def response_kernel(q, n, diameter, lx, ly, k, tenths, rule, reach, drives, omegas, drag, outputs, gains):
-    """gains[i, j, c] for omega i, output j and case c = (0,0), (0,1), (1,0), (1,1)."""
+def response_kernel(q, n, diameter, lx, ly, k, tenths, rule, reach, drives, diags, outputs, gains):
+    """gains[i, j, c] for frequency i, output j and case c = (0,0), (0,1), (1,0), (1,1);
+    diags[i] is the frequency's mass-and-drag term, -w^2 + i w B for the continuous equations."""
     m = 2 * n
     pairs = np.empty((MAX_PAIRS, 2), dtype=np.int64)
     n_pairs = kn.build_list(q, n, diameter, lx, pairs)
@@ -92,9 +93,8 @@ def response_kernel(q, n, diameter, lx, ly, k, tenths, rule, reach, drives, omeg
             rhs[d, a] = 0.0 if clamped[a] else -_h_entry(band, a, col)
         rhs[d, col] = 1.0
     u = np.empty(m, dtype=np.complex128)
-    for i in range(omegas.shape[0]):
-        w = omegas[i]
-        diag = complex(-w * w, w * drag)
+    for i in range(diags.shape[0]):
+        diag = diags[i]
         for a in range(m):
             for t in range(reach + 1):
                 A[a, t] = band[a, t]
@@ -123,9 +123,23 @@ def response_kernel(q, n, diameter, lx, ly, k, tenths, rule, reach, drives, omeg
     return True
 
 
+def dynamic_terms(omegas: np.ndarray, drag: float, dt: float | None = None) -> np.ndarray:
+    """The mass-and-drag term per unit mass at each frequency. ``dt=None``: the continuous
+    equations, -w^2 + i w B. With a step dt: the exact steady state of the authors' velocity
+    Verlet, whose drag acts with the velocity of the step before; with z = exp(i w dt) its
+    terms are (z - 1)^2 / (z dt^2) and B (1 - z^-2) / (2 dt). They differ from the continuous
+    ones at first order, by an added mass -B dt: about 0.3% at dt = D/40, B = 1, and more near
+    a resonance (docs/vibration.md)."""
+    if dt is None:
+        return -omegas ** 2 + 1j * omegas * drag
+    z = np.exp(1j * omegas * dt)
+    return (z - 1) ** 2 / (z * dt * dt) + drag * (1 - z ** -2) / (2 * dt)
+
+
 def linear_gains(scene: VibScene, state: StaticState, tenths: np.ndarray, drives: Drives, omegas, outputs,
-                 drag: float = 1.0) -> np.ndarray:
+                 drag: float = 1.0, dt: float | None = None) -> np.ndarray:
     """(len(omegas), len(outputs), 4) gains [g00, g01, g10, g11]; outputs are 0-based.
+    ``dt``: model the authors' integrator at that step instead of the continuous equations.
     An unconverged or unstable static state gives nan: it has no response to report."""
     omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
     outputs = np.atleast_1d(np.asarray(outputs, dtype=np.int64))
@@ -134,7 +148,7 @@ def linear_gains(scene: VibScene, state: StaticState, tenths: np.ndarray, drives
         return gains
     tenths = np.ascontiguousarray(tenths, dtype=np.int64)
     response_kernel(state.q, scene.n, scene.diameter, scene.lx, scene.ly, scene.k(tenths), tenths,
-                    scene.pair_rule, scene.reach, drives.indices(), omegas, float(drag), outputs, gains)
+                    scene.pair_rule, scene.reach, drives.indices(), dynamic_terms(omegas, float(drag), dt), outputs, gains)
     return gains
 
 

@@ -43,6 +43,7 @@ COMMAND_MODULES = [
     "fit_photo",
     "fit_law",
     "compare",
+    "vibrate",
 ]
 
 

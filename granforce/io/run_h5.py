@@ -372,3 +372,26 @@ def read_run(path) -> RunData:
             best=h5["curves/best"][:g], best_so_far=h5["curves/best_so_far"][:g], mean=h5["curves/mean"][:g],
             last_objectives=h5["population/objectives"][g - 1], best_group=best_group, fronts=fronts,
         )
+
+
+def read_best_design(path, n: int):
+    """The best vibration design of a run file: (stiffness tenths (n,), (in1, in2) 0-based).
+    Written by gate searches as the ``best`` group's ``stiffness`` and ``inputs`` attributes
+    (inputs numbered 1..N)."""
+    from granforce.io.hdf5 import open_result
+    from granforce.vib.scene import stiffness_tenths
+
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{path}: no such run file")
+    h5 = open_result(path)
+    with h5:
+        b = h5.get("best")
+        if b is None or "stiffness" not in b.attrs or "inputs" not in b.attrs:
+            raise UserError(f"{path}: holds no vibration design (its best has no stiffness and inputs)")
+        stiffness = json.loads(b.attrs["stiffness"])
+        inputs = json.loads(b.attrs["inputs"])
+    tenths = stiffness_tenths(stiffness, n, what=f"{path}: best stiffness")
+    if len(inputs) != 2 or not all(1 <= int(i) <= n for i in inputs):
+        raise UserError(f"{path}: best inputs {inputs} are not two particles 1..{n}")
+    return tenths, (int(inputs[0]) - 1, int(inputs[1]) - 1)

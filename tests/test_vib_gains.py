@@ -100,8 +100,13 @@ def test_linear_response_against_the_published_gains(designs):
 def test_complex_band_factorisation_against_a_dense_solve(designs):
     scene, ds = designs
     t, drives, state = ds["nand_s3"]
-    H = dense_hessian(scene, state, t)
     m, w = scene.n_dof, scene.reach
+    # into the band's (slot) order, where the matrix is banded
+    order = np.empty(m, dtype=int)
+    order[2 * scene.slot] = 2 * np.arange(scene.n)
+    order[2 * scene.slot + 1] = 2 * np.arange(scene.n) + 1
+    H = dense_hessian(scene, state, t)[np.ix_(order, order)]
+    assert np.abs(np.triu(H, w + 1)).max() == 0
     A = H + np.diag(np.full(m, dynamic_terms(np.array([13.0]), 1.0)[0]))
     band = np.zeros((m, w + 1), dtype=complex)
     for off in range(w + 1):

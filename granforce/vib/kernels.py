@@ -61,16 +61,19 @@ def forces(q, f, n, diameter, lx, ly, k, tenths, rule, pairs, n_pairs):
     for a in range(2 * n):
         f[a] = 0.0
     r = 0.5 * diameter
+    inv_r = 1.0 / r
+    inv_d = 1.0 / diameter
+    inv_lx = 1.0 / lx
     cont = 0
     for i in range(n):
         y = q[2 * i + 1]
         d_up = ly - y
         if d_up < r:
-            f[2 * i + 1] += -k[i] * (1.0 - d_up / r) / r
+            f[2 * i + 1] += -k[i] * (1.0 - d_up * inv_r) * inv_r
             cont += 1
         d_bot = y
         if d_bot < r:
-            f[2 * i + 1] += k[i] * (1.0 - d_bot / r) / r
+            f[2 * i + 1] += k[i] * (1.0 - d_bot * inv_r) * inv_r
             cont += 1
     for p in range(n_pairs):
         i = pairs[p, 0]
@@ -78,12 +81,14 @@ def forces(q, f, n, diameter, lx, ly, k, tenths, rule, pairs, n_pairs):
         dy = q[2 * j + 1] - q[2 * i + 1]
         if abs(dy) < diameter:
             dx = q[2 * j] - q[2 * i]
-            dx -= np.rint(dx / lx) * lx
+            dx -= np.rint(dx * inv_lx) * lx
             if abs(dx) < diameter:
-                dist = np.sqrt(dx * dx + dy * dy)
-                if dist < diameter:
+                dist2 = dx * dx + dy * dy
+                if dist2 < diameter * diameter:
+                    inv_dist = 1.0 / np.sqrt(dist2)
                     kij = pair_k(tenths[i], tenths[j], k[i], k[j], rule)
-                    c = -kij * (1.0 - dist / diameter) / diameter / dist
+                    # -E'(r) / r with E' = -k (1 - r/D) / D: one division, not three
+                    c = -kij * inv_d * (inv_dist - inv_d)
                     f[2 * i] += c * dx
                     f[2 * j] -= c * dx
                     f[2 * i + 1] += c * dy
@@ -93,9 +98,10 @@ def forces(q, f, n, diameter, lx, ly, k, tenths, rule, pairs, n_pairs):
 
 
 @kernel
-def hessian_band(q, band, n, diameter, lx, ly, k, tenths, rule, pairs, n_pairs):
-    """Upper band storage of d2E/dq2, band[a, t] = H[a, a + t]. Returns False when a contact
-    couples dofs farther apart than the band holds (it cannot happen near the lattice)."""
+def hessian_band(q, band, n, diameter, lx, ly, k, tenths, rule, pairs, n_pairs, slot):
+    """Upper band storage of d2E/dq2 with disk i at dofs 2 slot[i], 2 slot[i] + 1:
+    band[a, t] = H[a, a + t]. Returns False when a contact couples dofs farther apart than the
+    band holds (it cannot happen near the lattice)."""
     w = band.shape[1] - 1
     for a in range(band.shape[0]):
         for t in range(w + 1):
@@ -104,9 +110,9 @@ def hessian_band(q, band, n, diameter, lx, ly, k, tenths, rule, pairs, n_pairs):
     for i in range(n):
         y = q[2 * i + 1]
         if ly - y < r:
-            band[2 * i + 1, 0] += k[i] / (r * r)
+            band[2 * slot[i] + 1, 0] += k[i] / (r * r)
         if y < r:
-            band[2 * i + 1, 0] += k[i] / (r * r)
+            band[2 * slot[i] + 1, 0] += k[i] / (r * r)
     ok = True
     for p in range(n_pairs):
         i = pairs[p, 0]
@@ -116,7 +122,9 @@ def hessian_band(q, band, n, diameter, lx, ly, k, tenths, rule, pairs, n_pairs):
         dx -= np.rint(dx / lx) * lx
         dist = np.sqrt(dx * dx + dy * dy)
         if dist < diameter:
-            if 2 * (j - i) + 1 > w:
+            a = 2 * min(slot[i], slot[j])
+            b = 2 * max(slot[i], slot[j])
+            if b - a + 1 > w:
                 ok = False
                 continue
             kij = pair_k(tenths[i], tenths[j], k[i], k[j], rule)
@@ -127,8 +135,6 @@ def hessian_band(q, band, n, diameter, lx, ly, k, tenths, rule, pairs, n_pairs):
             hxx = d2 * nx * nx + d1 * (1.0 - nx * nx)
             hyy = d2 * ny * ny + d1 * (1.0 - ny * ny)
             hxy = (d2 - d1) * nx * ny
-            a = 2 * i
-            b = 2 * j
             band[a, 0] += hxx
             band[a, 1] += hxy
             band[a + 1, 0] += hyy

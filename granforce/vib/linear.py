@@ -70,25 +70,25 @@ def _h_entry(band, a, b):
 
 
 @kernel
-def response_kernel(q, n, diameter, lx, ly, k, tenths, rule, reach, drives, diags, outputs, gains):
+def response_kernel(q, n, diameter, lx, ly, k, tenths, rule, reach, slot, drives, diags, outputs, gains):
     """gains[i, j, c] for frequency i, output j and case c = (0,0), (0,1), (1,0), (1,1);
     diags[i] is the frequency's mass-and-drag term, -w^2 + i w B for the continuous equations."""
     m = 2 * n
     pairs = np.empty((MAX_PAIRS, 2), dtype=np.int64)
     n_pairs = kn.build_list(q, n, diameter, lx, pairs)
     band = np.empty((m, reach + 1))
-    ok = kn.hessian_band(q, band, n, diameter, lx, ly, k, tenths, rule, pairs, n_pairs)
+    ok = kn.hessian_band(q, band, n, diameter, lx, ly, k, tenths, rule, pairs, n_pairs, slot)
     if not ok or n_pairs > MAX_PAIRS:
         gains[:, :, :] = np.nan
         return False
     clamped = np.zeros(m, dtype=np.bool_)
     for d in range(3):
-        clamped[2 * drives[d]] = True
-        clamped[2 * drives[d] + 1] = True
+        clamped[2 * slot[drives[d]]] = True
+        clamped[2 * slot[drives[d]] + 1] = True
     A = np.empty((m, reach + 1), dtype=np.complex128)
     rhs = np.empty((3, m), dtype=np.complex128)
     for d in range(3):
-        col = 2 * drives[d]
+        col = 2 * slot[drives[d]]
         for a in range(m):
             rhs[d, a] = 0.0 if clamped[a] else -_h_entry(band, a, col)
         rhs[d, col] = 1.0
@@ -114,7 +114,7 @@ def response_kernel(q, n, diameter, lx, ly, k, tenths, rule, reach, drives, diag
             u[:] = rhs[d]
             band_ldlt_solve(A, u)
             for j in range(outputs.shape[0]):
-                us[d, j] = u[2 * outputs[j]]
+                us[d, j] = u[2 * slot[outputs[j]]]
         for j in range(outputs.shape[0]):
             gains[i, j, 0] = abs(us[0, j])
             gains[i, j, 1] = abs(us[0, j] + us[2, j]) / 2.0
@@ -148,7 +148,7 @@ def linear_gains(scene: VibScene, state: StaticState, tenths: np.ndarray, drives
         return gains
     tenths = np.ascontiguousarray(tenths, dtype=np.int64)
     response_kernel(state.q, scene.n, scene.diameter, scene.lx, scene.ly, scene.k(tenths), tenths,
-                    scene.pair_rule, scene.reach, drives.indices(), dynamic_terms(omegas, float(drag), dt), outputs, gains)
+                    scene.pair_rule, scene.reach, scene.slot, drives.indices(), dynamic_terms(omegas, float(drag), dt), outputs, gains)
     return gains
 
 
@@ -159,13 +159,17 @@ def dense_hessian(scene: VibScene, state: StaticState, tenths: np.ndarray) -> np
     n_pairs = kn.build_list(state.q, scene.n, scene.diameter, scene.lx, pairs)
     band = np.empty((m, scene.reach + 1))
     kn.hessian_band(state.q, band, scene.n, scene.diameter, scene.lx, scene.ly, scene.k(tenths), tenths,
-                    scene.pair_rule, pairs, n_pairs)
-    H = np.zeros((m, m))
+                    scene.pair_rule, pairs, n_pairs, scene.slot)
+    Hs = np.zeros((m, m))
     for t in range(scene.reach + 1):
         idx = np.arange(m - t)
-        H[idx, idx + t] = band[idx, t]
-        H[idx + t, idx] = band[idx, t]
-    return H
+        Hs[idx, idx + t] = band[idx, t]
+        Hs[idx + t, idx] = band[idx, t]
+    # back from slot order to particle order
+    dof_slot = np.empty(m, dtype=np.int64)
+    dof_slot[0::2] = 2 * scene.slot
+    dof_slot[1::2] = 2 * scene.slot + 1
+    return Hs[np.ix_(dof_slot, dof_slot)]
 
 
 def clamped_modes(scene: VibScene, state: StaticState, tenths: np.ndarray, drives: Drives) -> np.ndarray:

@@ -35,6 +35,8 @@ class VibScene:
     ly: float
     pair_rule: int         # PAIR_RULES value
     compression: float
+    slot: np.ndarray       # (n,) where each disk sits in the banded matrices' order
+    reach: int             # the band's half-width in dofs: the farthest lattice neighbours in slot order
 
     @property
     def n(self) -> int:
@@ -44,14 +46,39 @@ class VibScene:
     def n_dof(self) -> int:
         return 2 * self.n
 
-    @property
-    def reach(self) -> int:
-        """Farthest dof coupling in lattice order: a disk's periodic image neighbour in the next
-        row is columns + columns - 1 disks on."""
-        return 2 * (2 * self.columns - 1) + 1
-
     def k(self, tenths: np.ndarray) -> np.ndarray:
         return np.asarray(tenths, dtype=np.int64) / 10.0
+
+
+def ring_order(columns: int) -> np.ndarray:
+    """Slot of each column when a periodic row is folded, 0, c-1, 1, c-2, ...: ring neighbours
+    end up at most two slots apart, where the plain order puts the wrap-around pair c - 1
+    apart. Over the rows the band then spans columns + 2 disks instead of 2 columns - 1,
+    and a band factorisation costs about half (its work goes as the band's width squared)."""
+    seq = []
+    lo, hi = 0, columns - 1
+    while lo <= hi:
+        seq.append(lo)
+        if hi != lo:
+            seq.append(hi)
+        lo, hi = lo + 1, hi - 1
+    slot = np.empty(columns, dtype=np.int64)
+    slot[np.array(seq)] = np.arange(columns)
+    return slot
+
+
+def _reach(rows: int, columns: int, slot: np.ndarray) -> int:
+    far = 0
+    for r in range(rows):
+        for c in range(columns):
+            i = r * columns + c
+            nbrs = [r * columns + (c + 1) % columns]
+            if r + 1 < rows:
+                shift = (0, 1) if r % 2 else (-1, 0)
+                nbrs += [(r + 1) * columns + (c + s) % columns for s in shift]
+            for j in nbrs:
+                far = max(far, abs(int(slot[j]) - int(slot[i])))
+    return 2 * far + 1
 
 
 def vib_scene(rows: int = 5, columns: int = 6, spacing: float = 0.1, compression: float = 0.1,
@@ -72,8 +99,10 @@ def vib_scene(rows: int = 5, columns: int = 6, spacing: float = 0.1, compression
             i = r * columns + c
             q0[2 * i] = (c + 0.5 * (r % 2)) * d0
             q0[2 * i + 1] = r * SQRT3 / 2 * d0 + 0.5 * d0
+    ring = ring_order(columns)
+    slot = np.array([r * columns + ring[c] for r in range(rows) for c in range(columns)], dtype=np.int64)
     return VibScene(int(rows), int(columns), d0, float(diameter), q0, float(lx), float(ly),
-                    PAIR_RULES[pair_stiffness], float(compression))
+                    PAIR_RULES[pair_stiffness], float(compression), slot, _reach(rows, columns, slot))
 
 
 def stiffness_tenths(values, n: int, what: str = "--stiffness") -> np.ndarray:

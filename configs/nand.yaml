@@ -11,3 +11,5 @@ afpo:
   population: 50
   generations: 500
   seed: 1
+objectives:
+  - {name: nand10, kind: gate, truth: NAND, omega: 10, output: 28, measure: worst, round: 2}

@@ -7,11 +7,11 @@ The keys are documented in docs/config.md.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal, Optional, Union
+from typing import Annotated, Literal, Optional, Union
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator, model_validator
 
 from granforce.errors import UserError
 from granforce.genome import parse_genome
@@ -293,6 +293,49 @@ class PhotoConfig(_Strict):
     warm_start: bool = True
 
 
+class GateObjective(_Strict):
+    """``kind: gate`` (vibration scene): the gate error of the gains at ``output`` and ``omega``
+    against a truth table (docs/vibration.md); minimised."""
+
+    name: str
+    kind: Literal["gate"]
+    truth: Union[Literal["NAND", "AND", "OR", "XOR", "NOR"], dict[Literal["00", "01", "10", "11"], float]]
+    omega: float = Field(gt=0)
+    output: Optional[int] = Field(None, ge=1)
+    measure: Literal["worst", "mean"] = "worst"
+    round: Optional[int] = Field(None, ge=0, le=6)
+    sense: Literal["min"] = "min"
+
+    @field_validator("truth")
+    @classmethod
+    def _four_cases(cls, truth):
+        if isinstance(truth, dict) and set(truth) != {"00", "01", "10", "11"}:
+            raise ValueError(f"a truth table needs the four cases 00, 01, 10, 11, got {sorted(truth)}")
+        return truth
+
+    def targets(self) -> tuple:
+        from granforce.vib.gate import CASE_KEYS, TRUTH_TABLES
+
+        if isinstance(self.truth, str):
+            return tuple(float(v) for v in TRUTH_TABLES[self.truth])
+        return tuple(float(self.truth[c]) for c in CASE_KEYS)
+
+    @property
+    def maximize(self) -> bool:
+        return False
+
+
+def _objective_kind(value) -> str:
+    kind = value.get("kind") if isinstance(value, dict) else getattr(value, "kind", None)
+    return "gate" if kind == "gate" else "quantity"
+
+
+# a gate objective has keys of its own; the tag picks the model, so that an error names the
+# key of the kind the user wrote
+AnyObjective = Annotated[Union[Annotated[Objective, Tag("quantity")], Annotated[GateObjective, Tag("gate")]],
+                         Discriminator(_objective_kind)]
+
+
 class ExecutorConfig(_Strict):
     kind: Literal["local", "dask"] = "local"
     address: Optional[str] = None
@@ -301,7 +344,7 @@ class ExecutorConfig(_Strict):
 class Config(_Strict):
     scene: SceneConfig = Field(default_factory=SceneConfig)
     solver: SolverConfig = Field(default_factory=SolverConfig)
-    objectives: list[Objective] = Field(default_factory=list)
+    objectives: list[AnyObjective] = Field(default_factory=list)
     load_cases: list[LoadCase] = Field(default_factory=list)
     constraints: Constraints = Field(default_factory=Constraints)
     afpo: AfpoConfig = Field(default_factory=AfpoConfig)
@@ -329,8 +372,10 @@ class Config(_Strict):
         if len(set(names)) != len(names):
             raise ValueError(f"objective names must be unique, got {names}")
         self._check_load_cases()
+        self._check_gates()
         for c, o in enumerate(self.objectives):
-            self._check_quantity(o, f"objectives.{c}")
+            if not isinstance(o, GateObjective):
+                self._check_quantity(o, f"objectives.{c}")
         for c, b in enumerate(self.constraints.bounds):
             self._check_quantity(b, f"constraints.bounds.{c}")
         n = self.scene.n_particles
@@ -345,6 +390,24 @@ class Config(_Strict):
             except UserError as exc:
                 raise ValueError(str(exc).removeprefix("the config: ")) from None
         return self
+
+    def _check_gates(self) -> None:
+        gates = [isinstance(o, GateObjective) for o in self.objectives]
+        if not any(gates):
+            if self.scene.is_vibration and self.objectives:
+                raise ValueError("key 'objectives': the vibration scene takes objectives of kind gate only")
+            return
+        if not self.scene.is_vibration:
+            raise ValueError("key 'objectives': kind gate needs the vibration scene (scene.lattice, see configs/nand.yaml)")
+        if not all(gates):
+            raise ValueError("key 'objectives': gate objectives cannot be mixed with other kinds")
+        n = self.scene.n_particles
+        for c, o in enumerate(self.objectives):
+            out = o.output if o.output is not None else self.response.output
+            if not 1 <= out <= n:
+                raise ValueError(f"key 'objectives.{c}.output': particle {out} does not exist (particles are 1..{n})")
+            if out == self.response.source:
+                raise ValueError(f"key 'objectives.{c}.output': particle {out} is the source")
 
     def _check_load_cases(self) -> None:
         if not self.load_cases:
@@ -402,7 +465,10 @@ def start_genome(obj: Objective, n: int) -> np.ndarray:
 
 def _format_validation_error(path: str, exc: ValidationError) -> str:
     err = exc.errors()[0]
-    loc = ".".join(str(p) for p in err["loc"] if not isinstance(p, int) or True)
+    parts = list(err["loc"])
+    # drop the objective-kind tag pydantic puts after a list index (see AnyObjective)
+    parts = [p for i, p in enumerate(parts) if not (p in ("quantity", "gate") and i and isinstance(parts[i - 1], int))]
+    loc = ".".join(str(p) for p in parts)
     msg = err["msg"].removeprefix("Value error, ")
     if err["type"] == "extra_forbidden":
         return f"{path}: unknown key '{loc}'"
@@ -507,10 +573,20 @@ def _quantity_spec(cfg: Config, q: Quantity, name: str, maximize: bool):
     )
 
 
+def gate_specs(cfg: Config) -> list:
+    """The gate objectives of a vibration config (outputs 0-based)."""
+    from granforce.vib.gate import GateSpec
+
+    return [GateSpec(o.name, o.targets(), float(o.omega), (o.output or cfg.response.output) - 1, o.measure, o.round)
+            for o in cfg.objectives]
+
+
 def objective_specs(cfg: Config):
     """The kernel-side objective specs of a config; the paper's O0/O1/O2 when none are given."""
     from granforce.evo.objectives import paper_objectives
 
+    if cfg.scene.is_vibration:
+        return gate_specs(cfg)
     if not cfg.objectives:
         return paper_objectives(cfg.scene.rows[0])
     return [_quantity_spec(cfg, o, o.name, o.maximize) for o in cfg.objectives]

@@ -9,6 +9,7 @@ import typer
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, err_console, out_console
 from granforce.errors import Interrupted, UserError
+from granforce.evo.run import design_text
 from granforce.evo.seeds import SeedJob, dask_address, evolve_seeds, parse_seeds, seed_path
 
 
@@ -201,7 +202,7 @@ def _report(results, figures) -> None:
     t.add_column("")
     for r in results:
         t.add_column(f"seed {r.seed}", justify="right")
-    rows = [("best genome", [r.best["genome"] for r in results])]
+    rows = [("best genome", [design_text(r.best) for r in results])]
     for name in results[0].best["objectives"]:
         rows.append((f"best: {name}", [f"{r.best['objectives'][name]:.10g}" for r in results]))
     rows += [

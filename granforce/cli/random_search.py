@@ -51,12 +51,14 @@ def random_search_cmd(
 def _report(s) -> None:
     from rich.table import Table
 
+    from granforce.evo.run import design_text
+
     t = Table(title=f"granforce random-search  {s.n} genomes, seed {s.seed}")
     for col in ("objective", "best", "mean", "std", "best genome"):
         t.add_column(col, justify="right")
     for name in s.objective_names:
         t.add_row(name, f"{s.best['objectives'][name]:.8f}", f"{s.mean[name]:.8f}", f"{s.std[name]:.8f}",
-                  s.best["genome"])
+                  design_text(s.best))
     out_console.print(t)
     out_console.print(f"evaluations {s.evaluations:,}, cache hits {s.cache_hits}, not converged {s.not_converged}"
                       + (f"; wrote {s.path}" if s.path else ""))

@@ -183,6 +183,10 @@ def _problem(cfg, threads: int | None, what: str) -> _Problem:
     from granforce.config import bound_specs, case_scenes, check_satisfiable, objective_specs, solver_settings
 
     validate_config(cfg, what)
+    if cfg.scene.is_vibration:
+        from granforce.vib.search import gate_problem
+
+        return gate_problem(cfg)
     specs = objective_specs(cfg)
     solved = [c for c, s in enumerate(specs) if s.solved]
     flips = [c for c, s in enumerate(specs) if s.kind == "flips"]
@@ -239,8 +243,20 @@ def pareto_2d(specs, genomes: np.ndarray, objectives: np.ndarray, n: int) -> dic
             "hypervolume": hypervolume_2d(cost[:, 0], -cost[:, 1], ref[0], -ref[1])}
 
 
-def pareto_points(fr: dict, specs) -> list:
-    return [{"genome": genome_to_str(g),
+def describe(prob, genome) -> dict:
+    """A design as JSON: the genome string, or what the problem's own representation says."""
+    return prob.describe(genome) if hasattr(prob, "describe") else {"genome": genome_to_str(genome)}
+
+
+def design_text(best: dict) -> str:
+    """One line for a table: the genome, or a vibration design's stiffnesses and inputs."""
+    if "genome" in best:
+        return best["genome"]
+    return " ".join(f"{k:g}" for k in best["stiffness"]) + " | inputs " + ",".join(str(i) for i in best["inputs"])
+
+
+def pareto_points(fr: dict, specs, prob=None) -> list:
+    return [{**(describe(prob, g) if prob is not None else {"genome": genome_to_str(g)}),
              "objectives": {s.name: (int(round(v)) if s.integer else float(v)) for s, v in zip(specs, row)}}
             for g, row in zip(fr["genomes"], fr["objectives"])]
 
@@ -386,7 +402,7 @@ def _finish(prob: _Problem, algo: Afpo, writer, seed: int, G: int, counters: dic
     summary = EvolveSummary(
         path=None if out_path is None else Path(out_path), seed=seed, population=algo.size, generations=G,
         objective_names=list(prob.names),
-        best={"genome": genome_to_str(best_genome),
+        best={**describe(prob, best_genome),
               "objectives": {name: float(best_obj[c]) for c, name in enumerate(prob.names)}},
         first_generation_of_best=first, **counters,
     )
@@ -410,11 +426,14 @@ def _finish(prob: _Problem, algo: Afpo, writer, seed: int, G: int, counters: dic
         specs = prob.specs[:2]
         fronts = {"pareto_archive": pareto_2d(specs, ag[keep], ao[keep], prob.n),
                   "pareto_final": pareto_2d(specs, pop.genomes[rows], pop.objectives[rows], prob.n)}
-        summary.pareto = {name: pareto_points(fr, specs) for name, fr in fronts.items()}
+        summary.pareto = {name: pareto_points(fr, specs, prob) for name, fr in fronts.items()}
         summary.hypervolume_archive = fronts["pareto_archive"]["hypervolume"]
         summary.hypervolume_final = fronts["pareto_final"]["hypervolume"]
         summary.reference = fronts["pareto_archive"]["reference"]
-    if writer is not None:
+    if writer is not None and hasattr(prob, "best_record"):
+        best = prob.best_record(best_genome, int(pop.ids[b]), first, best_obj)
+        writer.write_final(pop.genomes[front_mask], pop.objectives[front_mask], pop.ids[front_mask], best, fronts)
+    elif writer is not None:
         from granforce.simulate import simulate_genomes
 
         sim = simulate_genomes(prob.scenes, best_genome[None, :], prob.settings, prob.specs, with_network=True)
@@ -484,7 +503,7 @@ def random_search(cfg, config_text: str, seed: int, n: int, out_path=None, overw
     names = prob.names
     return RandomSearchSummary(
         path=None if out_path is None else Path(out_path), seed=seed, n=n, objective_names=list(names),
-        best={"genome": genome_to_str(genomes[best_row]),
+        best={**describe(prob, genomes[best_row]),
               "objectives": {nm: float(obj[best_row, c]) for c, nm in enumerate(names)}},
         mean={nm: float(good[:, c].mean()) for c, nm in enumerate(names)},
         std={nm: float(good[:, c].std()) for c, nm in enumerate(names)},

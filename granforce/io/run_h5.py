@@ -288,6 +288,10 @@ class RunFile:
         b.attrs["id"] = int(best["id"])
         b.attrs["first_generation"] = int(best["first_generation"])
         b.create_dataset("objectives", data=np.asarray(best["objectives"], float))
+        if "stiffness" in best:  # a vibration design (granforce.vib.search)
+            b.attrs["stiffness"] = json.dumps(list(best["stiffness"]))
+            b.attrs["inputs"] = json.dumps(list(best["inputs"]))
+            b.create_dataset("gains", data=np.asarray(best["gains"], float))
         if best.get("q") is not None:
             b.create_dataset("forces", data=np.asarray(best["forces"], float))
             b.create_dataset("q", data=np.asarray(best["q"], float))

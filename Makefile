@@ -4,6 +4,7 @@ export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 REF ?= ../shared/reference
 
 .PHONY: design design-steps router
+.PHONY: fig-vib vibration vibration-steps
 .PHONY: help install demo test validate bench enumerate reproduce report fig3 fig4 fig-feasibility fig-case1 fig-case2 fig-case3 fig-case4 figS3 clean
 
 help:
@@ -36,7 +37,7 @@ GF = granforce
 reproduce: install ## the whole paper into runs/ (figures and runs/REPORT.md)
 	mkdir -p runs
 	@start=$$(date +%s); \
-	$(MAKE) --no-print-directory fig3 fig4 fig-feasibility fig-case1 fig-case2 enumerate fig-case3 fig-case4 figS3 && \
+	$(MAKE) --no-print-directory fig3 fig4 fig-feasibility fig-case1 fig-case2 enumerate fig-case3 fig-case4 figS3 fig-vib && \
 	end=$$(date +%s) && \
 	$(PY) -c "import json,platform,os; json.dump({'seconds': $$end-$$start, 'machine': f'{platform.machine()} {os.cpu_count()} cores'}, open('runs/timing.json','w'))"
 	$(GF) report runs --out runs/REPORT.md --overwrite
@@ -99,3 +100,33 @@ figS3: ## ESI S3: quasi-static load sweep of C*
 
 clean:
 	rm -rf runs/*.h5 runs/*.png .pytest_cache .numba_cache
+
+# The vibration scene (docs/vibration.md). Designs nand_s1 and nand_s3 of
+# ../shared/reference/gecco2023/configs.csv (inputs there are 0-based; here 1..N).
+NAND_S1 = 9.1 6.1 6.8 2.3 7.2 9.5 8.5 7.3 1.4 6.6 6.5 6.2 7.9 8.1 1.6 7.4 4.3 3.8 3.9 8.1 9.4 5.8 4.9 3.1 9.4 8.2 6.3 7.2 5.9 8.3
+NAND_S3 = 5.7 8.3 1.4 8.3 4.7 9.2 9.3 6.5 2.7 6.7 3.7 4.3 5.1 9.2 5.6 1.2 3.8 5 4.1 6.4 7 2 6 9.5 5.3 5.3 9.5 7.2 5.2 8.5
+
+fig-vib: ## GECCO 2023 Fig. 7 (both frequency sweeps, linear and md), Fig. 8 (packing by gain) and a short NAND search (about 30 s)
+	mkdir -p runs
+	$(GF) vibrate configs/nand.yaml --stiffness "$(NAND_S1)" --inputs 30,3 --omegas 1:54 --plot runs/fig7_s1_linear.png --overwrite --json > runs/vib_s1_linear.json
+	$(GF) vibrate configs/nand.yaml --stiffness "$(NAND_S1)" --inputs 30,3 --omegas 1:54 --method md --plot runs/fig7_s1_md.png --overwrite --json > runs/vib_s1_md.json
+	$(GF) vibrate configs/nand.yaml --stiffness "$(NAND_S3)" --inputs 6,25 --omegas 1:54 --method md --plot runs/fig7_s3_md.png --overwrite --json > runs/vib_s3_md.json
+	$(GF) vibrate configs/nand.yaml --stiffness "$(NAND_S1)" --inputs 30,3 --outputs all --plot runs/fig8_s1.png --overwrite --json > runs/vib_s1_outputs.json
+	$(GF) evolve configs/nand.yaml --seed 1 --generations 100 --threads 1 --out runs/vib_nand_short.h5 --overwrite --json > runs/evolve_vib_nand_short.json
+	$(GF) vibrate configs/nand.yaml --run runs/vib_nand_short.h5 --method md --json > runs/vib_nand_short_md.json
+
+vibration: install ## the full vibration searches (docs/vibration.md): AFPO seeds 1-5 as the authors, and 100 times their budget; prints its time
+	mkdir -p runs/vib
+	@start=$$(date +%s); \
+	$(MAKE) --no-print-directory vibration-steps && \
+	echo "make vibration took $$(( $$(date +%s) - start )) s"
+
+vibration-steps:
+	$(GF) evolve configs/nand.yaml --seeds 1-5 --jobs 2 --threads 1 --out 'runs/vib/nand_{seed}.h5' --overwrite --json > runs/vib/evolve_nand.json
+	$(GF) evolve configs/poly.yaml --seeds 1-5 --jobs 2 --threads 1 --out 'runs/vib/poly_{seed}.h5' --overwrite --json > runs/vib/evolve_poly.json
+	$(GF) evolve configs/nand.yaml --seeds 11-12 --population 500 --generations 2500 --jobs 2 --threads 1 --out 'runs/vib/nand_big_{seed}.h5' --overwrite --json > runs/vib/evolve_nand_big.json
+	$(GF) evolve configs/poly.yaml --seeds 11-12 --population 500 --generations 2500 --jobs 2 --threads 1 --out 'runs/vib/poly_big_{seed}.h5' --overwrite --json > runs/vib/evolve_poly_big.json
+	for f in runs/vib/nand_1 runs/vib/nand_2 runs/vib/nand_3 runs/vib/nand_4 runs/vib/nand_5 runs/vib/nand_big_11 runs/vib/nand_big_12; do \
+	  $(GF) vibrate configs/nand.yaml --run $$f.h5 --method md --json > $$f.md.json || exit 1; done
+	for f in runs/vib/poly_1 runs/vib/poly_2 runs/vib/poly_3 runs/vib/poly_4 runs/vib/poly_5 runs/vib/poly_big_11 runs/vib/poly_big_12; do \
+	  $(GF) vibrate configs/poly.yaml --run $$f.h5 --method md --omegas 10:20:10 --json > $$f.md.json || exit 1; done

@@ -106,13 +106,12 @@ clean:
 NAND_S1 = 9.1 6.1 6.8 2.3 7.2 9.5 8.5 7.3 1.4 6.6 6.5 6.2 7.9 8.1 1.6 7.4 4.3 3.8 3.9 8.1 9.4 5.8 4.9 3.1 9.4 8.2 6.3 7.2 5.9 8.3
 NAND_S3 = 5.7 8.3 1.4 8.3 4.7 9.2 9.3 6.5 2.7 6.7 3.7 4.3 5.1 9.2 5.6 1.2 3.8 5 4.1 6.4 7 2 6 9.5 5.3 5.3 9.5 7.2 5.2 8.5
 
-fig-vib: ## GECCO 2023 Fig. 7 (both frequency sweeps, linear and md), Fig. 8 (packing by gain) and a short NAND search (about 30 s)
+fig-vib: ## GECCO 2023 Fig. 7 (both frequency sweeps by md), Fig. 8 (packing by gain) and a short NAND search re-checked by md
 	mkdir -p runs
-	$(GF) vibrate configs/nand.yaml --stiffness "$(NAND_S1)" --inputs 30,3 --omegas 1:54 --plot runs/fig7_s1_linear.png --overwrite --json > runs/vib_s1_linear.json
 	$(GF) vibrate configs/nand.yaml --stiffness "$(NAND_S1)" --inputs 30,3 --omegas 1:54 --method md --plot runs/fig7_s1_md.png --overwrite --json > runs/vib_s1_md.json
 	$(GF) vibrate configs/nand.yaml --stiffness "$(NAND_S3)" --inputs 6,25 --omegas 1:54 --method md --plot runs/fig7_s3_md.png --overwrite --json > runs/vib_s3_md.json
 	$(GF) vibrate configs/nand.yaml --stiffness "$(NAND_S1)" --inputs 30,3 --outputs all --plot runs/fig8_s1.png --overwrite --json > runs/vib_s1_outputs.json
-	$(GF) evolve configs/nand.yaml --seed 1 --generations 100 --threads 1 --out runs/vib_nand_short.h5 --overwrite --json > runs/evolve_vib_nand_short.json
+	$(GF) evolve configs/nand.yaml --seed 1 --generations 50 --threads 1 --out runs/vib_nand_short.h5 --overwrite --json > runs/evolve_vib_nand_short.json
 	$(GF) vibrate configs/nand.yaml --run runs/vib_nand_short.h5 --method md --json > runs/vib_nand_short_md.json
 
 vibration: install ## the full vibration searches (docs/vibration.md): AFPO seeds 1-5 as the authors, and 100 times their budget; prints its time

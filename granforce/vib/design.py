@@ -17,9 +17,9 @@ K_STEP_TENTHS = 1.0   # the normal step's standard deviation, 0.1 in k
 @dataclass(frozen=True)
 class DesignSpace:
     n: int
-    source: int   # 0-based
-    output: int   # 0-based: the ports an input may never take (every gate objective's output)
-    outputs: tuple = ()
+    source: int          # 0-based, as the other ports
+    output: int          # response.output
+    outputs: tuple = ()  # every gate objective's output: no input may sit on one
 
     empty = False
 

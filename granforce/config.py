@@ -63,7 +63,7 @@ class ResponseConfig(_Strict):
     amplitude: float = Field(1e-3, gt=0)
     drag: float = Field(1.0, ge=0)
     omega: float = Field(10.0, gt=0)
-    method: Literal["linear", "md"] = "linear"
+    method: Literal["linear", "verlet", "md"] = "linear"
 
 
 class SceneConfig(_Strict):

@@ -40,7 +40,7 @@ def genome_of(stiffness, in1, in2):
     return np.array([round(k * 10) for k in stiffness] + [in1, in2], dtype=np.uint8)
 
 
-@pytest.mark.parametrize("method,tol", [("md", 1e-9), ("linear", 0.011)])
+@pytest.mark.parametrize("method,tol", [("md", 1e-9), ("verlet", 1e-9), ("linear", 0.011)])
 def test_problem_values_the_published_design(method, tol):
     cfg, _ = load_config(NAND)
     cfg = cfg.model_copy(update={"response": cfg.response.model_copy(update={"method": method})})

@@ -7,11 +7,11 @@ The keys are documented in docs/config.md.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal, Optional, Union
+from typing import Annotated, Literal, Optional, Union
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError, field_validator, model_validator
 
 from granforce.errors import UserError
 from granforce.genome import parse_genome
@@ -41,6 +41,31 @@ class LoadSweep(_Strict):
         return np.linspace(self.start, self.stop, self.count)
 
 
+class LatticeConfig(_Strict):
+    """``scene.lattice``: a rows x columns triangular lattice of equal disks (the vibration
+    scene); the paper's ``rows`` list stays the default."""
+
+    rows: int = Field(ge=2, le=100)
+    columns: int = Field(ge=3, le=100)
+    spacing: float = Field(0.1, gt=0)
+
+
+class BoundaryConfig(_Strict):
+    x: Literal["walls", "periodic"] = "walls"
+    top: Literal["load", "fixed"] = "load"
+
+
+class ResponseConfig(_Strict):
+    """``response``: the drive set-up of ``granforce vibrate`` and of gate searches (particles 1..N)."""
+
+    source: int = Field(4, ge=1)
+    output: int = Field(28, ge=1)
+    amplitude: float = Field(1e-3, gt=0)
+    drag: float = Field(1.0, ge=0)
+    omega: float = Field(10.0, gt=0)
+    method: Literal["linear", "verlet", "md"] = "linear"
+
+
 class SceneConfig(_Strict):
     rows: list[int] = Field(default_factory=lambda: [5, 4, 5, 4, 5], min_length=1)
     k_ratio: float = Field(3.0, gt=0)
@@ -50,6 +75,12 @@ class SceneConfig(_Strict):
     seed: int = 0
     top_wall_mass: Optional[float] = Field(None, gt=0)
     vacancies: list[int] = Field(default_factory=list)
+    # the vibration scene (docs/vibration.md); each is used only where a config sets it
+    lattice: Optional[LatticeConfig] = None
+    boundary: BoundaryConfig = Field(default_factory=BoundaryConfig)
+    contact: Literal["hertz", "harmonic"] = "hertz"
+    pair_stiffness: Literal["series", "equal_same"] = "series"
+    compression: Optional[float] = Field(None, gt=0, lt=1)
 
     @field_validator("rows")
     @classmethod
@@ -76,8 +107,25 @@ class SceneConfig(_Strict):
                 raise ValueError(f"vacancy {v} is not a particle number 1..{n}")
         return self
 
+    @model_validator(mode="after")
+    def _one_supported_scene(self):
+        vib = (self.lattice is not None, self.boundary.x == "periodic", self.boundary.top == "fixed",
+               self.contact == "harmonic", self.compression is not None)
+        if any(vib) and not all(vib):
+            keys = ("lattice", "boundary.x: periodic", "boundary.top: fixed", "contact: harmonic", "compression")
+            missing = [k for k, on in zip(keys, vib) if not on]
+            raise ValueError("the vibration scene needs scene." + ", scene.".join(keys)
+                             + f" together; missing: {', '.join(missing)}")
+        return self
+
+    @property
+    def is_vibration(self) -> bool:
+        return self.lattice is not None
+
     @property
     def n_particles(self) -> int:
+        if self.lattice is not None:
+            return self.lattice.rows * self.lattice.columns
         return sum(self.rows)
 
     def loads(self) -> np.ndarray:
@@ -243,6 +291,49 @@ class PhotoConfig(_Strict):
     warm_start: bool = True
 
 
+class GateObjective(_Strict):
+    """``kind: gate`` (vibration scene): the gate error of the gains at ``output`` and ``omega``
+    against a truth table (docs/vibration.md); minimised."""
+
+    name: str
+    kind: Literal["gate"]
+    truth: Union[Literal["NAND", "AND", "OR", "XOR", "NOR"], dict[Literal["00", "01", "10", "11"], float]]
+    omega: float = Field(gt=0)
+    output: Optional[int] = Field(None, ge=1)
+    measure: Literal["worst", "mean"] = "worst"
+    round: Optional[int] = Field(None, ge=0, le=6)
+    sense: Literal["min"] = "min"
+
+    @field_validator("truth")
+    @classmethod
+    def _four_cases(cls, truth):
+        if isinstance(truth, dict) and set(truth) != {"00", "01", "10", "11"}:
+            raise ValueError(f"a truth table needs the four cases 00, 01, 10, 11, got {sorted(truth)}")
+        return truth
+
+    def targets(self) -> tuple:
+        from granforce.vib.gate import CASE_KEYS, TRUTH_TABLES
+
+        if isinstance(self.truth, str):
+            return tuple(float(v) for v in TRUTH_TABLES[self.truth])
+        return tuple(float(self.truth[c]) for c in CASE_KEYS)
+
+    @property
+    def maximize(self) -> bool:
+        return False
+
+
+def _objective_kind(value) -> str:
+    kind = value.get("kind") if isinstance(value, dict) else getattr(value, "kind", None)
+    return "gate" if kind == "gate" else "quantity"
+
+
+# a gate objective has keys of its own; the tag picks the model, so that an error names the
+# key of the kind the user wrote
+AnyObjective = Annotated[Union[Annotated[Objective, Tag("quantity")], Annotated[GateObjective, Tag("gate")]],
+                         Discriminator(_objective_kind)]
+
+
 class ExecutorConfig(_Strict):
     kind: Literal["local", "dask"] = "local"
     address: Optional[str] = None
@@ -251,13 +342,27 @@ class ExecutorConfig(_Strict):
 class Config(_Strict):
     scene: SceneConfig = Field(default_factory=SceneConfig)
     solver: SolverConfig = Field(default_factory=SolverConfig)
-    objectives: list[Objective] = Field(default_factory=list)
+    objectives: list[AnyObjective] = Field(default_factory=list)
     load_cases: list[LoadCase] = Field(default_factory=list)
     constraints: Constraints = Field(default_factory=Constraints)
     afpo: AfpoConfig = Field(default_factory=AfpoConfig)
     switch: SwitchConfig = Field(default_factory=SwitchConfig)
     executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
     photo: PhotoConfig = Field(default_factory=PhotoConfig)
+    response: ResponseConfig = Field(default_factory=ResponseConfig)
+
+    @model_validator(mode="after")
+    def _response_fits_scene(self):
+        if not self.scene.is_vibration:  # the paper's scene has no drives
+            return self
+        n = self.scene.n_particles
+        for key in ("source", "output"):
+            p = getattr(self.response, key)
+            if not 1 <= p <= n:
+                raise ValueError(f"response.{key}: particle {p} does not exist (particles are 1..{n})")
+        if self.response.source == self.response.output:
+            raise ValueError(f"response.output: particle {self.response.output} is the source")
+        return self
 
     @model_validator(mode="after")
     def _objectives_fit_scene(self):
@@ -265,8 +370,10 @@ class Config(_Strict):
         if len(set(names)) != len(names):
             raise ValueError(f"objective names must be unique, got {names}")
         self._check_load_cases()
+        self._check_gates()
         for c, o in enumerate(self.objectives):
-            self._check_quantity(o, f"objectives.{c}")
+            if not isinstance(o, GateObjective):
+                self._check_quantity(o, f"objectives.{c}")
         for c, b in enumerate(self.constraints.bounds):
             self._check_quantity(b, f"constraints.bounds.{c}")
         n = self.scene.n_particles
@@ -281,6 +388,24 @@ class Config(_Strict):
             except UserError as exc:
                 raise ValueError(str(exc).removeprefix("the config: ")) from None
         return self
+
+    def _check_gates(self) -> None:
+        gates = [isinstance(o, GateObjective) for o in self.objectives]
+        if not any(gates):
+            if self.scene.is_vibration and self.objectives:
+                raise ValueError("key 'objectives': the vibration scene takes objectives of kind gate only")
+            return
+        if not self.scene.is_vibration:
+            raise ValueError("key 'objectives': kind gate needs the vibration scene (scene.lattice, see configs/nand.yaml)")
+        if not all(gates):
+            raise ValueError("key 'objectives': gate objectives cannot be mixed with other kinds")
+        n = self.scene.n_particles
+        for c, o in enumerate(self.objectives):
+            out = o.output if o.output is not None else self.response.output
+            if not 1 <= out <= n:
+                raise ValueError(f"key 'objectives.{c}.output': particle {out} does not exist (particles are 1..{n})")
+            if out == self.response.source:
+                raise ValueError(f"key 'objectives.{c}.output': particle {out} is the source")
 
     def _check_load_cases(self) -> None:
         if not self.load_cases:
@@ -395,7 +520,10 @@ def _expected(err: dict) -> str:
 
 
 def _key(err: dict) -> list:
-    return [p for p in err["loc"] if not _is_branch_label(p)]
+    parts = list(err["loc"])
+    # the objective-kind tag pydantic puts after a list index (see AnyObjective) is no key either
+    parts = [p for i, p in enumerate(parts) if not (p in ("quantity", "gate") and i and isinstance(parts[i - 1], int))]
+    return [p for p in parts if not _is_branch_label(p)]
 
 
 def _format_validation_error(path: str, exc: ValidationError) -> str:
@@ -462,6 +590,9 @@ def scene_from_config(cfg: Config, load: float | None = None):
     from granforce.dem.scene import lattice_scene
 
     s = cfg.scene
+    if s.is_vibration:
+        raise UserError("this config holds the vibration scene (scene.lattice); it is solved by "
+                        "`granforce vibrate`, not by the paper's Hertz solver")
     return lattice_scene(
         rows=tuple(s.rows),
         k_ratio=s.k_ratio,
@@ -471,6 +602,17 @@ def scene_from_config(cfg: Config, load: float | None = None):
         top_wall_mass=s.top_wall_mass,
         vacancies=tuple(v - 1 for v in s.vacancies),
     )
+
+
+def vib_scene_from_config(cfg: Config):
+    """The vibration scene of a config; a UserError where the config holds the paper's scene."""
+    from granforce.vib.scene import vib_scene
+
+    s = cfg.scene
+    if s.lattice is None:
+        raise UserError("this command needs the vibration scene: scene.lattice, boundary {x: periodic, "
+                        "top: fixed}, contact: harmonic and compression (see configs/nand.yaml)")
+    return vib_scene(s.lattice.rows, s.lattice.columns, s.lattice.spacing, s.compression, s.pair_stiffness)
 
 
 def case_names(cfg: Config) -> list[str]:
@@ -508,10 +650,20 @@ def _quantity_spec(cfg: Config, q: Quantity, name: str, maximize: bool):
     )
 
 
+def gate_specs(cfg: Config) -> list:
+    """The gate objectives of a vibration config (outputs 0-based)."""
+    from granforce.vib.gate import GateSpec
+
+    return [GateSpec(o.name, o.targets(), float(o.omega), (o.output or cfg.response.output) - 1, o.measure, o.round)
+            for o in cfg.objectives]
+
+
 def objective_specs(cfg: Config):
     """The kernel-side objective specs of a config; the paper's O0/O1/O2 when none are given."""
     from granforce.evo.objectives import paper_objectives
 
+    if cfg.scene.is_vibration:
+        return gate_specs(cfg)
     if not cfg.objectives:
         return paper_objectives(cfg.scene.rows[0])
     return [_quantity_spec(cfg, o, o.name, o.maximize) for o in cfg.objectives]

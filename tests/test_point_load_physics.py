@@ -108,8 +108,24 @@ def test_a_pressed_end_disk_that_slides_into_the_gap_is_flagged_rearranged():
     genomes = _random(4, 44)
     slow = granforce.solve(scene, genomes, MD)
     fast = granforce.solve(scene, genomes)
-    assert slow.rearranged.all() and _max_move(scene, slow.q).max() > 1.0
-    # the default reports each as converged-and-rearranged or with a non-converged status
-    assert (fast.rearranged | ~fast.converged).all()
-    both = slow.converged & fast.converged
-    assert np.abs(fast.forces[both] - slow.forces[both]).max(initial=0) < 1e-8
+    assert slow.converged.all() and slow.rearranged.all() and _max_move(scene, slow.q).max() > 1.0
+    # the default flags every one too; which collapsed state it reaches can differ from md's
+    # (docs/solver.md, "Point loads"), so only the flag is asserted, and force balance
+    assert fast.converged.all() and fast.rearranged.all()
+    for g, q in zip(genomes, fast.q):
+        net, wall = hertz_net_forces(scene, g, q)
+        assert np.abs(net).max() < 1e-10 * scene.f_in and abs(wall) < 1e-10 * scene.f_in
+
+
+def test_lanes_carry_point_loads_bit_for_bit():
+    # the lanes run every genome of a batch under the same external forces: with them on and
+    # off, each output is the same bits (a chunk needs MIN_BATCH genomes for the lanes to run)
+    scene = paper_scene().with_loads(0.002, {19: (0.0003, -0.002)})
+    genomes = _random(140, 45)
+    on = granforce.solve(scene, genomes, granforce.SolverSettings(threads=1))
+    off = granforce.solve(scene, genomes, granforce.SolverSettings(threads=1, lanes=False))
+    for field in ("q", "forces", "alt_forces", "status", "residual", "iterations", "stable", "multistable", "doubt",
+                  "decided_by_md", "rearranged"):
+        a, b = getattr(on, field), getattr(off, field)
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), field
+    assert on.converged.all()

@@ -26,7 +26,8 @@ def _md_decides_batch(q0, mass, kmat, radius, active, width, fext, load, bottom,
     cap = 12 * radius.size + 16
     for g in prange(kmat.shape[0]):
         q = q0.copy()
-        status, used, res, npairs = md_decides(q, mass, kmat[g], radius, active, width, fext, load, dt, md_tol, 2_000_000,
+        status, used, res, npairs = md_decides(q, mass, kmat[g], radius, active, width, fext, load, dt, md_tol,
+                                               2_000_000,
                                                np.zeros((cap, 2), np.int64), np.zeros(cap), np.zeros(q.size),
                                                np.zeros(q.size))
         bottom_forces(q, kmat[g], radius, active, bottom, forces[g])

@@ -24,8 +24,8 @@ LANE_CHUNK = 256
 
 # nogil: a batch can run in a worker thread (Dask) without blocking its event loop
 @njit(cache=True, parallel=True, nogil=True, error_model="numpy")
-def solve_batch(method, q0, mass, kmat, radius, active, width, fext, f_in, bottom, tol, max_steps, max_newton, probe, dt0,
-                switch_tol, move_limit, lanes, threads,
+def solve_batch(method, q0, mass, kmat, radius, active, width, fext, f_in, bottom, tol, max_steps, max_newton, probe,
+                dt0, switch_tol, move_limit, lanes, threads,
                 q_out, forces_out, alt_out, info_out):
     """solve_one for every row of kmat; ``fext``: the external force on every dof (the point
     loads, -load on the top wall), ``f_in``: F_i; ``lanes``: relax from the touching lattice in SIMD

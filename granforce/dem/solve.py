@@ -98,8 +98,8 @@ def solve(scene: Scene, genomes, settings: SolverSettings | None = None) -> Solv
     if rows:
         solve_batch(
             METHODS[settings.method], scene.q0, scene.mass, kmat, scene.radius, scene.active, scene.width,
-            scene.fext, scene.f_in, scene.bottom.astype(np.int64), settings.tol, settings.max_steps, settings.max_newton,
-            settings.probe, md_timestep(scene.k_ratio), settings.switch_tol, settings.move_limit, settings.lanes,
+            scene.fext, scene.f_in, scene.bottom.astype(np.int64), settings.tol, settings.max_steps,
+            settings.max_newton, settings.probe, md_timestep(scene.k_ratio), settings.switch_tol, settings.move_limit, settings.lanes,
             numba.get_num_threads(), q, forces, alt, info,
         )
     rearranged = is_rearranged(scene, q)

@@ -167,7 +167,7 @@ def _report(run, cfg, json_out: bool, wall: float, cases=None) -> None:
         if not conv[0]:
             payload["reason"] = r.reason(0)
         payload["forces"] = [float(v) for v in r.forces[0]]
-        payload["forces_N"] = [float(v) for v in cfg.scene.units.force_N(r.forces[0] * r.load)]
+        payload["forces_N"] = [float(v) for v in cfg.scene.units.force_N(r.forces[0] * r.f_in)]
         first = _case_payload(run, 0)
         payload["contact_max"] = first["contact_max"]
         payload["contact_sum"] = first["contact_sum"]

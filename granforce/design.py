@@ -14,16 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from granforce.named import NAMED_GENOMES
+from granforce.report import load_json
 
 REFERENCES = {"all-soft": "0" * 23, "all-stiff": "1" * 23, "C*": NAMED_GENOMES["C*"]}
-
-
-def _load(folder: Path, name: str):
-    p = folder / name
-    if not p.is_file():
-        return None
-    text = p.read_text().strip()
-    return json.loads(text) if text else None
 
 
 def next_patterns(table, spec, rows, count: int = 8) -> list[dict]:
@@ -56,7 +49,7 @@ def shield(folder: Path, config: Path) -> dict:
 
     cfg, _ = load_config(config)
     spec = objective_specs(cfg)[0]
-    cert = (_load(folder, "enumerate_shield.json") or {}).get("optima", {}).get(spec.name)
+    cert = (load_json(folder, "enumerate_shield.json") or {}).get("optima", {}).get(spec.name)
     out = {"objective": spec.name, "certified": cert}
     genomes = dict(REFERENCES)
     best = cert["genome"] if cert else _best_found(folder, spec.name)
@@ -82,7 +75,7 @@ def shield(folder: Path, config: Path) -> dict:
 
 
 def _best_found(folder: Path, name: str):
-    ev = _load(folder, "evolve_shield_power.json") or {}
+    ev = load_json(folder, "evolve_shield_power.json") or {}
     runs = ev.get("runs", [ev] if "front" in ev else [])
     points = [p for r in runs for p in r.get("front", [])]
     return min(points, key=lambda p: p["objectives"][name])["genome"] if points else None
@@ -90,8 +83,8 @@ def _best_found(folder: Path, name: str):
 
 def shield_power(folder: Path) -> dict:
     """The exact front of (S12, soft count) and the AFPO fronts of seeds 1-3 over it."""
-    exact = (_load(folder, "enumerate_shield_power.json") or {}).get("front")
-    ev = _load(folder, "evolve_shield_power.json") or {}
+    exact = (load_json(folder, "enumerate_shield_power.json") or {}).get("front")
+    ev = load_json(folder, "evolve_shield_power.json") or {}
     runs = ev.get("runs", [ev] if "front" in ev else [])
     out = {"exact": exact, "seeds": [{"seed": r["seed"], "front": r["front"], "hypervolume": r["hypervolume"]}
                                       for r in runs]}
@@ -121,7 +114,7 @@ def main(argv: list[str]) -> int:
     sh = shield(folder, root / "configs" / "shield.yaml")
     sim, genomes = sh.pop("_sim"), sh.pop("_genomes")
     result["shield"] = sh
-    result["shield_damaged"] = (_load(folder, "enumerate_shield_damaged.json") or {}).get("optima")
+    result["shield_damaged"] = (load_json(folder, "enumerate_shield_damaged.json") or {}).get("optima")
     damaged_table = folder / "enumerate_shield_damaged.h5"
     if result["shield_damaged"] and damaged_table.is_file():
         from granforce.config import check_satisfiable, load_config, objective_specs
@@ -131,7 +124,7 @@ def main(argv: list[str]) -> int:
         table = read_forces(damaged_table, cfg.scene.rows, check_satisfiable(cfg))
         result["shield_damaged_next"] = next_patterns(table, objective_specs(cfg)[0], cfg.scene.rows)
     result["shield_power"] = shield_power(folder)
-    result["router"] = (_load(folder, "enumerate_router.json") or {}).get("front")
+    result["router"] = (load_json(folder, "enumerate_router.json") or {}).get("front")
     from granforce.io.design_figures import shield_front_figure, shield_network_figure
 
     if "optimum" in genomes:

@@ -14,7 +14,8 @@ from granforce.named import NAMED_GENOMES
 PAPER_OPTIMA_NOTE = "../shared/reference/paper_optima.csv"
 
 
-def _load(folder: Path, name: str):
+def load_json(folder: Path, name: str):
+    """A run's JSON output in ``folder``, or None where it is missing or empty."""
     p = folder / name
     if not p.is_file():
         return None
@@ -48,7 +49,7 @@ def _published_optima(reference: Path) -> dict:
 def _design_rows(rows, folder: Path) -> None:
     """Beyond the paper (docs/design.md): the paper's Fig. 1 made a design target, and others.
     The paper gives no number for these, so its column says what it shows instead."""
-    design = _load(folder, "design.json")
+    design = load_json(folder, "design.json")
     if not design:
         rows.append("| shield, shield_power, shield_damaged, router (docs/design.md) | | not run | | `make design` |")
         return
@@ -82,7 +83,7 @@ def _design_rows(rows, folder: Path) -> None:
 def build_report(folder: Path, reference: Path) -> str:
     folder = Path(folder)
     rows = ["| claim | paper | granforce | difference | command |", "|---|---|---|---|---|"]
-    law = _load(folder, "law.json")
+    law = load_json(folder, "law.json")
     groups = {g["name"]: g for g in (law or {}).get("groups", [])}
     soft, stiff, empty = (groups.get(n, {}) for n in ("softparticles", "stiffparticles1", "emptyparticles"))
     _row(rows, "k_soft (MPa), Fig. 3B", 0.34, soft.get("k_mean_MPa"), "make fig3", 3)
@@ -90,7 +91,7 @@ def build_report(folder: Path, reference: Path) -> str:
     _row(rows, "k_stiff / k_soft", 3.0, stiff.get("k_ratio"), "make fig3", 2)
     _row(rows, "empty shell k (MPa)", 0.2, empty.get("k_mean_MPa"), "make fig3", 3)
 
-    cmp = _load(folder, "compare.json")
+    cmp = load_json(folder, "compare.json")
     packs = {p["name"]: p for p in (cmp or {}).get("packings", [])}
     value_c = _published_optima(Path(reference)).get("O0", (None, None))[1]
     _row(rows, "O0_sim of C* in the authors' data (paper_optima.csv)", value_c,
@@ -100,11 +101,11 @@ def build_report(folder: Path, reference: Path) -> str:
         _row(rows, f"O0_sim of {label} (text)", p.get("O0_sim_paper"), p.get("O0_sim"), "make fig4")
         _row(rows, f"O0_exp of {label}, slope above 4 N", p.get("O0_exp_paper"), p.get("O0_exp"), "make fig4")
 
-    enum = _load(folder, "enumerate.json")
+    enum = load_json(folder, "enumerate.json")
     published = _published_optima(Path(reference))
     paper_gens = {"feasibility": 100, "case1": 80, "case2": 80}
     for case, obj in (("feasibility", "O0"), ("case1", "O1"), ("case2", "O2")):
-        ev = _load(folder, f"evolve_{case}.json")
+        ev = load_json(folder, f"evolve_{case}.json")
         runs = (ev or {}).get("runs", [])
         gens = [r["first_generation_of_best"] for r in runs]
         bests = [r["best"]["objectives"][obj] for r in runs]
@@ -121,9 +122,9 @@ def build_report(folder: Path, reference: Path) -> str:
             rows.append(f"| the paper's EA found the global optimum of {obj} | {genome} | {found} | | `make enumerate` |")
 
     for case, force, start in (("case3", "O2", "C1*m"), ("case4", "O1", "C2*")):
-        ev = _load(folder, f"evolve_{case}.json")
+        ev = load_json(folder, f"evolve_{case}.json")
         runs = (ev or {}).get("runs", [])
-        exact = _load(folder, f"enumerate_{case}.json")
+        exact = load_json(folder, f"enumerate_{case}.json")
         sizes = [len(r.get("front", [])) for r in runs]
         _row(rows, f"{case}: front size (archive, min over seeds 1-3)", 20, min(sizes) if sizes else None,
              f"make fig-{case}", 0)
@@ -137,21 +138,21 @@ def build_report(folder: Path, reference: Path) -> str:
             _row(rows, f"{case}: archive hypervolume / exact (min over seeds)", 0.999, ratio, f"make fig-{case}", 6)
         for w, expect in (("1,0", f"the start {start}"), ("0,1", "C2*" if case == "case3" else "C1* or C1*m"),
                           ("0.5,0.5", "Fig. 6C" if case == "case3" else "Fig. 7C")):
-            t = _load(folder, f"topsis_{case}_{w.replace(',', '_')}.json")
+            t = load_json(folder, f"topsis_{case}_{w.replace(',', '_')}.json")
             pick = None
             if t:
                 g = t["choice"]["genome"]
                 named = [n for n, bits in NAMED_GENOMES.items() if bits == g]
                 pick = f"{named[0] if named else g} ({t['choice']['flips']} flips)"
             rows.append(f"| {case}: TOPSIS pick, W = [{w}] | {expect} | {_fmt(pick)} | | `make fig-{case}` |")
-        sw = _load(folder, f"switch_{case}.json")
+        sw = load_json(folder, f"switch_{case}.json")
         if sw:
             rows.append(f"| {case}: switch plan at W = [0.5,0.5] | | heat {sw['heat']}, cool {sw['cool']}, "
                         f"{sw['energy_J']:.0f} J | | `make fig-{case}` |")
 
     _design_rows(rows, folder)
 
-    sweep = _load(folder, "sweep.json")
+    sweep = load_json(folder, "sweep.json")
     if sweep:
         import numpy as np
 
@@ -162,7 +163,7 @@ def build_report(folder: Path, reference: Path) -> str:
         rows.append(f"| ESI S3: F_o,3 proportional to F_i until a discontinuous drop (C*) | yes | F_o,3/F_i "
                     f"{f3[0]:.3f} at F_i = {loads[0]:.3f}, {f3[k]:.3f} at {loads[k]:.3f}, then {f3[k + 1]:.3f} at "
                     f"{loads[k + 1]:.3f} (k_soft D^2) | | `make figS3` |")
-    timing = _load(folder, "timing.json")
+    timing = load_json(folder, "timing.json")
     lines = ["# granforce: the paper, reproduced", "",
              "Made by `make reproduce` from the JSON files in this folder (`granforce report runs`).",
              "Paper values are the paper's text, `../shared/reference` (published data) where noted.", ""]

@@ -215,7 +215,8 @@ exec {system} "$@"
     venv = tmp_path / "v"
     r = _make("install", f"PYTHON={fake}", f"VENV={venv}")
     assert r.returncode != 0
-    ours = [ln for ln in r.stderr.splitlines() if not ln.startswith("make: ***")]
+    # make's own "*** Error" lines (make[1] under a parent make such as `make test`) are not ours
+    ours = [ln for ln in r.stderr.splitlines() if not re.match(r"make(\[\d+\])?: \*\*\*", ln)]
     assert len(ours) == 1 and "python3-venv" in ours[0], r.stderr
     assert "ensurepip" not in r.stderr
     assert not venv.exists()   # no half-made environment left to trip the next run

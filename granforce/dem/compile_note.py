@@ -12,12 +12,12 @@ def solver_needs_compiling() -> bool:
     build of it for this machine. (Numba's cache index, read as numba reads it: an entry from
     older kernel sources or another CPU does not count.)"""
     try:
-        from granforce.dem.batch import solve_batch
+        from granforce.dem.batch import _solve_chunk
 
-        if solve_batch.signatures:
+        if _solve_chunk.signatures:
             return False
-        index = solve_batch._cache._cache_file._load_index()
-        magic = solve_batch.targetctx.codegen().magic_tuple()
+        index = _solve_chunk._cache._cache_file._load_index()
+        magic = _solve_chunk.targetctx.codegen().magic_tuple()
         return not any(key[1] == magic for key in index)
     except Exception:  # noqa: BLE001 - numba's internals moved: better no note than a wrong one
         return False

@@ -16,3 +16,6 @@ kernel = njit(cache=True, error_model="numpy")
 # inlined into its caller at Numba's level, so that a constant argument (a loop bound) is a
 # compile-time constant there
 inlined_kernel = njit(cache=True, error_model="numpy", inline="always")
+
+# releases the GIL, so that threads can run it side by side (granforce.dem.batch)
+nogil_kernel = njit(cache=True, nogil=True, error_model="numpy")

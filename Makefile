@@ -64,8 +64,11 @@ bench: install ## speed against error (granforce bench), faithfulness and throug
 
 EXP = $(REF)/experiments
 STIFF = $(EXP)/particle_stiffness
-# the stages of `make reproduce`, each timed into runs/timing.json
-STAGES = fig3 fig4 fig-feasibility fig-case1 fig-case2 enumerate fig-case3 fig-case4 figS3 fig-vib
+# the stages of `make reproduce`, each timed into runs/timing.json. The enumeration comes first:
+# the AFPO runs and random searches after it read each pattern's forces from its table
+# (TABLE, `--forces`) instead of solving the pattern again (docs/performance.md)
+STAGES = fig3 fig4 enumerate fig-feasibility fig-case1 fig-case2 fig-case3 fig-case4 figS3 fig-vib
+TABLE ?=
 
 # a single stage (`make fig3`) installs first too: its commands run on $(PY)
 $(STAGES) report design router vibration-steps: install
@@ -74,7 +77,7 @@ reproduce: install ## the whole paper into runs/ (figures and runs/REPORT.md), e
 	mkdir -p runs
 	@rm -f runs/.stage_times
 	@for s in $(STAGES); do \
-	  t=$$(date +%s.%N); $(MAKE) --no-print-directory $$s || exit 1; \
+	  t=$$(date +%s.%N); $(MAKE) --no-print-directory $$s TABLE='--forces runs/enumerate.h5' || exit 1; \
 	  echo "$$s $$t $$(date +%s.%N)" >> runs/.stage_times; \
 	done
 	@$(PY) benchmarks/stage_times.py runs/.stage_times > runs/timing.json && rm -f runs/.stage_times
@@ -95,13 +98,13 @@ fig4: ## Fig. 4E: experiment against simulation
 
 fig-feasibility fig-case1 fig-case2: fig-%: ## Figs. 4B-D, 5B-D, 5F-H: AFPO seeds 1-3 and the random search
 	mkdir -p runs
-	$(GF) evolve configs/$*.yaml --seeds 1-3 --jobs 3 --out 'runs/$*_{seed}.h5' --overwrite --json > runs/evolve_$*.json
-	$(GF) random-search configs/$*.yaml --n 5000 --seed 1 --out runs/rs_$*.h5 --overwrite --json > runs/rs_$*.json
+	$(GF) evolve configs/$*.yaml --seeds 1-3 --jobs 3 --out 'runs/$*_{seed}.h5' --overwrite $(TABLE) --json > runs/evolve_$*.json
+	$(GF) random-search configs/$*.yaml --n 5000 --seed 1 --out runs/rs_$*.h5 --overwrite $(TABLE) --json > runs/rs_$*.json
 	$(GF) plot runs/$*_1.h5 runs/$*_2.h5 runs/$*_3.h5 runs/rs_$*.h5 --out runs/fig_$* --overwrite
 
 fig-case3 fig-case4: fig-%: ## Figs. 6-7: bi-objective AFPO, TOPSIS picks and switch plans
 	mkdir -p runs
-	$(GF) evolve configs/$*.yaml --seeds 1-3 --jobs 3 --out 'runs/$*_{seed}.h5' --overwrite --json > runs/evolve_$*.json
+	$(GF) evolve configs/$*.yaml --seeds 1-3 --jobs 3 --out 'runs/$*_{seed}.h5' --overwrite $(TABLE) --json > runs/evolve_$*.json
 	$(GF) plot runs/$*_1.h5 runs/$*_2.h5 runs/$*_3.h5 --out runs/fig_$* --overwrite
 	$(GF) topsis runs/$*_1.h5 --weights 1,0 --json > runs/topsis_$*_1_0.json
 	$(GF) topsis runs/$*_1.h5 --weights 0,1 --json > runs/topsis_$*_0_1.json

@@ -99,14 +99,26 @@ def _column_values(key: str, loads) -> np.ndarray:
     return loads.wall(head.removeprefix("wall_"))[:, p]
 
 
-def estimate_seconds(scene: Scene, settings: SolverSettings, threads: int, sample: int = 64, seed: int = 0) -> float:
+def table_values(enum: Enumeration, genomes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each genome's bottom-wall forces and converged flag as the enumeration solved them."""
+    g = np.asarray(genomes, dtype=np.int64)
+    idx = (g << np.arange(g.shape[1])).sum(axis=1)
+    return enum.forces[idx], enum.converged[idx]
+
+
+def estimate_seconds(scene: Scene, settings: SolverSettings, threads: int, sample: int | None = None,
+                     seed: int = 0) -> float:
+    """Wall time to solve one of every mirror pair on ``threads`` threads, timed on a random
+    sample. The sample is a full lane chunk per thread: a smaller one skips the SIMD lanes that
+    the enumeration's chunks run in, and overestimated it 3-4 times (1.3 h against about 25 min)."""
+    from granforce.dem.batch import LANE_CHUNK
+
+    sample = sample or LANE_CHUNK * max(1, threads)
     g = np.random.default_rng(seed).integers(0, 2, (sample, scene.n)).astype(np.uint8)
     solve(scene, g[:2], settings)
     t = time.perf_counter()
     solve(scene, g, settings)
-    per = (time.perf_counter() - t) / sample * max(1, min(threads, sample))
-    n_canonical = (1 << scene.n) / 2
-    return per * n_canonical / max(1, threads)
+    return (time.perf_counter() - t) / sample * (1 << scene.n) / 2
 
 
 def enumerate_patterns(scene: Scene, settings: SolverSettings | None = None,
@@ -144,17 +156,22 @@ def enumerate_patterns(scene: Scene, settings: SolverSettings | None = None,
         r = run(scene, genomes, settings)
         f = np.where(r.converged[:, None], r.forces, np.nan)
         loads = particle_loads(scene, genomes, r.q) if columns else None
-        targets = [(idx, f, {k: k for k in columns})]
+        everyone = np.ones(idx.size, bool)
+        targets = [(idx, everyone, f, {k: k for k in columns})]
         if symmetric:
-            targets.append((mirror_indices(idx, scene.rows), f[:, ::-1], {k: _mirror_key(k, scene.rows) for k in columns}))
-        for target, values, keys in targets:
-            forces[target] = values
-            converged[target] = r.converged
-            flagged[target] = r.doubt
-            multi[target] = r.multistable
+            mirrored = mirror_indices(idx, scene.rows)
+            # a palindrome is its own mirror image: it keeps its own solve's values, which the
+            # mirrored ones equal only to round-off (the solver is mirror-symmetric to round-off)
+            targets.append((mirrored, mirrored != idx, f[:, ::-1], {k: _mirror_key(k, scene.rows) for k in columns}))
+        for target, rows, values, keys in targets:
+            target = target[rows]
+            forces[target] = values[rows]
+            converged[target] = r.converged[rows]
+            flagged[target] = r.doubt[rows]
+            multi[target] = r.multistable[rows]
             for key, source in keys.items():
                 # the mirror image's value at a particle is this pattern's at the mirrored one
-                extra[key][target] = np.where(r.converged, _column_values(source, loads), np.nan)
+                extra[key][target] = np.where(r.converged, _column_values(source, loads), np.nan)[rows]
         if progress:
             progress(min(start + chunk, todo.size), todo.size)
     return Enumeration(tuple(scene.rows), forces, converged, flagged, multi, int(todo.size), time.perf_counter() - t0,

@@ -51,11 +51,9 @@ def enumerate_cmd(
         raise UserError(f"{config}: 2^{scene.n} patterns cannot be enumerated here (the limit is 2^30; the "
                         f"forces alone would need {(2 ** scene.n) * scene.n_bottom * 8 / 1e9:,.0f} GB)")
     if forces is not None:
-        from granforce.io.enumerate_h5 import read_forces
+        from granforce.io.enumerate_h5 import read_table
 
-        if len(scenes) > 1:
-            raise UserError(f"--forces {forces}: one stored table serves a config without load_cases")
-        enums = [read_forces(forces, scene.rows, constraints)]
+        enums = [read_table(forces, cfg, constraints)]
     else:
         cores = settings.threads or numba.config.NUMBA_NUM_THREADS
         distinct = sum(not any(mirror_cases(scenes[d], sc) for d in range(c)) for c, sc in enumerate(scenes))

@@ -62,6 +62,8 @@ def evolve_cmd(
     resume: bool = typer.Option(False, "--resume", help="Continue the run file(s) from the last complete generation."),
     jobs: int = typer.Option(1, "--jobs", min=1, help="Seeds run in parallel (processes)."),
     threads: Optional[int] = typer.Option(None, "--threads", min=1, help="Numba threads per run."),
+    forces: Optional[Path] = typer.Option(None, "--forces", help="Read each pattern's forces from an enumerate file of "
+                                          "the same scene and solver instead of solving it (the same values)."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Also write the figures: PREFIX_curves.png, PREFIX_best.png (and PREFIX_front.png)."),
     json_out: bool = typer.Option(False, "--json", help="Print JSON instead of tables; no progress bar."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler",
@@ -111,7 +113,11 @@ def evolve_cmd(
         for name in FIGURES:
             if name != "histogram":
                 check_new_output(Path(f"{plot}_{name}.png"), overwrite)
-    jobs_list = [SeedJob(text, str(config), s, p, population, generations, resume, overwrite, threads)
+    if forces is not None:
+        from granforce.io.enumerate_h5 import check_table
+
+        check_table(forces, cfg)
+    jobs_list = [SeedJob(text, str(config), s, p, population, generations, resume, overwrite, threads, forces)
                  for s, p in zip(seed_list, paths)]
 
     for s, p in zip(seed_list, paths):
@@ -134,7 +140,7 @@ def evolve_cmd(
             bar.stop()
             bar = None
         raise Interrupted(_interrupted(config, seeds, seed, out, paths, seed_list, population, generations, jobs,
-                                       threads, scheduler)) from None
+                                       threads, scheduler, forces)) from None
     finally:
         if bar is not None:
             bar.stop()
@@ -159,7 +165,7 @@ def evolve_cmd(
 
 
 def _interrupted(config, seeds, seed, out, paths, seed_list, population, generations, jobs, threads,
-                 scheduler) -> str:
+                 scheduler, forces=None) -> str:
     """What an interrupted evolve kept, and the command that continues it."""
     import shlex
 
@@ -176,7 +182,7 @@ def _interrupted(config, seeds, seed, out, paths, seed_list, population, generat
     elif seed is not None:
         cmd += ["--seed", str(seed)]
     for flag, value in (("--population", population), ("--generations", generations), ("--threads", threads),
-                        ("--scheduler", scheduler)):
+                        ("--scheduler", scheduler), ("--forces", forces)):
         if value is not None:
             cmd += [flag, str(value)]
     if jobs > 1:

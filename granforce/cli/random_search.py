@@ -18,6 +18,8 @@ def random_search_cmd(
     out: Optional[Path] = typer.Option(None, "--out", help="Run file (HDF5), the same layout as evolve's."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing output file."),
     threads: Optional[int] = typer.Option(None, "--threads", min=1, help="Numba threads."),
+    forces: Optional[Path] = typer.Option(None, "--forces", help="Read each pattern's forces from an enumerate file of "
+                                          "the same scene and solver instead of solving it (the same values)."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object instead of a table."),
 ):
     """Evaluate N uniformly random soft/stiff patterns (the baseline of the paper's Figs. 4C, 5C, 5G)."""
@@ -29,9 +31,13 @@ def random_search_cmd(
 
     validate_config(cfg, "random-search", str(config))
     out = check_new_output(out, overwrite)
+    if forces is not None:
+        from granforce.io.enumerate_h5 import check_table
+
+        check_table(forces, cfg)
     seed = cfg.afpo.seed if seed is None else seed
     if json_out:
-        summary = random_search(cfg, text, seed, n, out, overwrite=overwrite, threads=threads)
+        summary = random_search(cfg, text, seed, n, out, overwrite=overwrite, threads=threads, forces=forces)
         emit_json(summary.to_json())
         return
     from granforce.cli.evolve import progress_bar
@@ -44,7 +50,7 @@ def random_search_cmd(
             rate = p.solves_now / p.seconds if p.seconds > 0 else 0.0
             bar.update(task, completed=p.generation, best=f"{p.best:.6f}", mean=f"{p.mean:.6f}", rate=f"{rate:,.0f}")
 
-        summary = random_search(cfg, text, seed, n, out, overwrite=overwrite, progress=cb, threads=threads)
+        summary = random_search(cfg, text, seed, n, out, overwrite=overwrite, progress=cb, threads=threads, forces=forces)
     _report(summary)
 
 

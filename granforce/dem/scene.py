@@ -74,6 +74,14 @@ class Scene:
         """Per-particle k (units of k_soft) for one genome or a stack of them."""
         return np.where(np.asarray(genome) != 0, self.k_ratio, 1.0)
 
+    def same_as(self, other: "Scene") -> bool:
+        """Every number a solve reads is the same, bit for bit (the dataclass's own == would
+        compare arrays elementwise)."""
+        arrays = ("radius", "q0", "mass", "active", "bottom", "points")
+        return (tuple(self.rows) == tuple(other.rows) and self.width == other.width and self.k_ratio == other.k_ratio
+                and self.load == other.load
+                and all(np.array_equal(getattr(self, a), getattr(other, a)) for a in arrays))
+
     def with_load(self, load: float) -> "Scene":
         """The same scene, point loads included, under another top-wall load."""
         return Scene(self.rows, self.radius, self.q0, self.mass, self.active, self.width, self.k_ratio, float(load),

@@ -139,6 +139,7 @@ class _Problem:
     k: int = 0                   # the number of objectives (the columns compared)
     value_bounds: list = field(default_factory=list)   # (spec, lo, hi) decided after the solve
     constraints: object = None   # PatternConstraints, held by construction
+    table: object = None         # an Enumeration of this scene and solver: values read, not solved
 
     @property
     def scene(self):
@@ -147,9 +148,23 @@ class _Problem:
     def evaluator(self, genomes: np.ndarray):
         from granforce.simulate import simulate_genomes
 
+        if self.table is not None:
+            return self._looked_up(genomes)
+
         sim = simulate_genomes(self.scenes, genomes, self.settings, self.specs, bounds=self.value_bounds)
         values = np.column_stack([sim.objectives, sim.bound_values]) if self.value_bounds else sim.objectives
         return values, sim.converged
+
+    def _looked_up(self, genomes: np.ndarray):
+        """The evaluator's answer from the table: the solver's values, without the solve."""
+        from granforce.enumerate import table_values
+        from granforce.evo.objectives import evaluate
+
+        forces, conv = table_values(self.table, genomes)
+        quantities = self.specs + [b[0] for b in self.value_bounds]
+        values = evaluate(quantities, genomes, [forces])
+        values[~conv] = np.nan
+        return values, conv
 
     @property
     def bi_objective(self) -> bool:
@@ -179,11 +194,15 @@ def validate_config(cfg, what: str = "evolve", source: str = "the config") -> No
         raise UserError(f"{source}: {what} solves at one load, but scene.load is a sweep (start/stop/count)")
 
 
-def _problem(cfg, threads: int | None, what: str) -> _Problem:
+def _problem(cfg, threads: int | None, what: str, forces=None) -> _Problem:
+    """The search's problem; ``forces``: an enumerate file of the same scene and solver whose
+    table answers the evaluations instead of the solver (granforce.io.enumerate_h5.read_table)."""
     from granforce.config import bound_specs, case_scenes, check_satisfiable, objective_specs, solver_settings
 
     validate_config(cfg, what)
     if cfg.scene.is_vibration:
+        if forces is not None:
+            raise UserError(f"--forces {forces}: a table of soft/stiff patterns; this config is a vibration scene")
         from granforce.vib.search import gate_problem
 
         return gate_problem(cfg)
@@ -194,9 +213,15 @@ def _problem(cfg, threads: int | None, what: str) -> _Problem:
     value_bounds = [b for b in bound_specs(cfg) if b[0].solved]
     names = [s.name for s in specs] + [f"bound {b[0].name}" for b in value_bounds]
     maximize = [s.maximize for s in specs] + [False] * len(value_bounds)
+    constraints = check_satisfiable(cfg)
+    table = None
+    if forces is not None:
+        from granforce.io.enumerate_h5 import read_table
+
+        table = read_table(forces, cfg, constraints)
     return _Problem(case_scenes(cfg), solver_settings(cfg, threads), specs, names, maximize,
                     solved[0] if solved else 0, flips[0] if bi else None, cfg.scene.n_particles, len(specs),
-                    value_bounds, check_satisfiable(cfg))
+                    value_bounds, constraints, table)
 
 
 def _stats(obj: np.ndarray, maximize) -> tuple[np.ndarray, np.ndarray]:
@@ -267,10 +292,12 @@ def _points(fr: dict) -> list:
 
 def evolve(cfg, config_text: str, seed: int, out_path=None, population: int | None = None,
            generations: int | None = None, resume: bool = False, overwrite: bool = False,
-           progress: Callable[[Progress], None] | None = None, threads: int | None = None) -> EvolveSummary:
+           progress: Callable[[Progress], None] | None = None, threads: int | None = None,
+           forces=None) -> EvolveSummary:
     """Run AFPO on the config's objectives (see docs/afpo.md). With ``out_path`` the run is
-    written to that file generation by generation; ``resume`` continues such a file."""
-    prob = _problem(cfg, threads, "evolve")
+    written to that file generation by generation; ``resume`` continues such a file.
+    ``forces``: an enumerate file whose table answers the evaluations (the same values)."""
+    prob = _problem(cfg, threads, "evolve", forces)
     P = int(population or cfg.afpo.population)
     if P < 2:
         raise UserError(f"--population {P}: AFPO needs at least 2")
@@ -315,7 +342,7 @@ def evolve(cfg, config_text: str, seed: int, out_path=None, population: int | No
             G = int(generations or cfg.afpo.generations)
             writer = RunFile.create(out_path, "evolve", config_text, seed, P, G, prob.n, prob.names, prob.maximize,
                                     overwrite=overwrite, mutation_rate=float(cfg.afpo.mutation_rate),
-                                    solver=_settings_json(prob.settings))
+                                    solver=_settings_json(prob.settings), **_values_from(forces))
     else:
         G = int(generations or cfg.afpo.generations)
     evals_at_start = counters["evaluations"]
@@ -370,6 +397,11 @@ def evolve(cfg, config_text: str, seed: int, out_path=None, population: int | No
         summary.evaluations_after_resume = counters["evaluations"] - evals_at_start
     summary.seconds = time.perf_counter() - t0
     return summary
+
+
+def _values_from(forces) -> dict:
+    """The run file's record of where its values came from, where not from the solver."""
+    return {} if forces is None else {"values_from": f"the table of {forces} (granforce enumerate)"}
 
 
 def _settings_json(settings) -> str:
@@ -448,11 +480,11 @@ def _finish(prob: _Problem, algo: Afpo, writer, seed: int, G: int, counters: dic
 
 def random_search(cfg, config_text: str, seed: int, n: int, out_path=None, overwrite: bool = False,
                   progress: Callable[[Progress], None] | None = None, threads: int | None = None,
-                  chunk: int = 500) -> RandomSearchSummary:
+                  chunk: int = 500, forces=None) -> RandomSearchSummary:
     """The paper's baseline: ``n`` uniformly random genomes from ``numpy.random.default_rng(seed)``
     (the same draw as AFPO's generation 0 with P = n). Genomes that do not converge are kept in
     the sample with NaN objectives and counted; duplicates are solved once."""
-    prob = _problem(cfg, threads, "random-search")
+    prob = _problem(cfg, threads, "random-search", forces)
     if n < 1:
         raise UserError(f"--n {n}: must be at least 1")
     rng = np.random.default_rng(seed)
@@ -465,7 +497,7 @@ def random_search(cfg, config_text: str, seed: int, n: int, out_path=None, overw
         from granforce.io.run_h5 import RunFile
 
         writer = RunFile.create(out_path, "random-search", config_text, seed, n, 1, prob.n, prob.names, prob.maximize,
-                                overwrite=overwrite, solver=_settings_json(prob.settings))
+                                overwrite=overwrite, solver=_settings_json(prob.settings), **_values_from(forces))
     cache = GenomeCache(prob.n, len(prob.names))
     ids = np.arange(n, dtype=np.int64)
     obj = np.empty((n, len(prob.names)))

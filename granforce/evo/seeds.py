@@ -32,6 +32,7 @@ class SeedJob:
     resume: bool = False
     overwrite: bool = False
     threads: Optional[int] = None
+    forces: Optional[Path] = None   # an enumerate file whose table answers the evaluations
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -143,7 +144,7 @@ def run_seed(job: SeedJob, report: Optional[Callable[[Progress], None]] = None):
 
         return evolve(cfg, job.config_text, job.seed, job.out, population=job.population,
                       generations=job.generations, resume=job.resume, overwrite=job.overwrite,
-                      progress=cb, threads=job.threads)
+                      progress=cb, threads=job.threads, forces=job.forces)
 
 
 def _compile_once(job: SeedJob) -> None:
@@ -151,7 +152,7 @@ def _compile_once(job: SeedJob) -> None:
     compile the same solver at the same time (a minute of every core's time, once per process)."""
     from granforce.dem.compile_note import solver_needs_compiling
 
-    if not solver_needs_compiling():
+    if job.forces is not None or not solver_needs_compiling():
         return
     import numpy as np
 

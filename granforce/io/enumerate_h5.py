@@ -72,3 +72,46 @@ def read_forces(path, rows, constraints=None):
         return Enumeration(tuple(rows), h5["forces"][()], h5["converged"][()], h5["flagged"][()],
                            h5["multistable"][()], int(h5.attrs["solved"]), float(h5.attrs["seconds"]), extra,
                            feasible, bool(h5.attrs.get("mirror_pairs_once", True)))
+
+
+def read_table(path, cfg, constraints=None):
+    """The table of an enumerate file, for a search that reads each genome's forces from it
+    instead of solving (refused as :func:`check_table` refuses)."""
+    check_table(path, cfg)
+    return read_forces(path, cfg.scene.rows, constraints)
+
+
+def check_table(path, cfg) -> None:
+    """Refuse an enumerate file that was not enumerated on this config's scene with its solver
+    settings, or a config whose objectives need more than bottom-wall forces: only then is every
+    value read from it the one a solve would give, bit for bit. (Reads the file's attributes.)"""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from granforce.config import bound_specs, case_scenes, objective_specs, parse_config, solver_settings
+    from granforce.errors import UserError
+
+    reading_loads = [q.name for q in objective_specs(cfg) + [b[0] for b in bound_specs(cfg)] if q.needs_loads]
+    if reading_loads:
+        raise UserError(f"--forces {path}: the table holds bottom-wall forces; objective {reading_loads[0]!r} "
+                        "needs the contact report of each solve")
+    if not Path(path).is_file():
+        raise UserError(f"--forces {path}: no such file")
+    with open_result(path) as h5:
+        kind = h5.attrs.get("kind")
+        text = h5.attrs.get("config_yaml", "")
+    if kind != "enumerate":
+        raise UserError(f"--forces {path}: not an enumerate file (kind {kind!r})")
+    try:
+        stored = parse_config(text, f"{path} (its config)")
+    except UserError as exc:
+        raise UserError(f"--forces {path}: its stored config does not load ({exc})") from None
+    if cfg.load_cases or len(case_scenes(cfg)) != 1:
+        raise UserError(f"--forces {path}: a table holds one load case; the config has load_cases")
+    if stored.load_cases or not case_scenes(stored)[0].same_as(case_scenes(cfg)[0]):
+        raise UserError(f"--forces {path}: enumerated on another scene than the config's "
+                        "(key 'scene': rows, k_ratio, load and point loads must be the same)")
+    mine, theirs = replace(solver_settings(cfg), threads=None), replace(solver_settings(stored), threads=None)
+    if mine != theirs:
+        raise UserError(f"--forces {path}: enumerated with other solver settings than the config's "
+                        f"(key 'solver': {theirs} there, {mine} here)")

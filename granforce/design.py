@@ -21,10 +21,10 @@ REFERENCES = {"all-soft": "0" * 23, "all-stiff": "1" * 23, "C*": NAMED_GENOMES["
 
 def next_patterns(table, spec, rows, count: int = 8) -> list[dict]:
     """The best ``count`` mirror-distinct patterns of a quantity over a stored enumeration."""
-    from granforce.enumerate import _objective_values, genomes_of, mirror_indices
+    from granforce.enumerate import objective_values, genomes_of, mirror_indices
     from granforce.genome import genome_to_str
 
-    values = _objective_values(spec, table)
+    values = objective_values(spec, table)
     score = np.where(np.isnan(values), np.inf, -values if spec.maximize else values)
     order = np.argsort(score, kind="stable")
     n = sum(rows)

@@ -99,13 +99,6 @@ def _column_values(key: str, loads) -> np.ndarray:
     return loads.wall(head.removeprefix("wall_"))[:, p]
 
 
-def table_values(enum: Enumeration, genomes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each genome's bottom-wall forces and converged flag as the enumeration solved them."""
-    g = np.asarray(genomes, dtype=np.int64)
-    idx = (g << np.arange(g.shape[1])).sum(axis=1)
-    return enum.forces[idx], enum.converged[idx]
-
-
 def estimate_seconds(scene: Scene, settings: SolverSettings, threads: int, sample: int | None = None,
                      seed: int = 0) -> float:
     """Wall time to solve one of every mirror pair on ``threads`` threads, timed on a random
@@ -265,7 +258,7 @@ def certify_optimum(scene: Scene, enum: Enumeration, spec: ObjectiveSpec, settin
                     margin: float = CERTIFY_MARGIN) -> Certificate:
     """The optimum of a force objective, its ties, certified by md on every close candidate."""
     settings = settings or SolverSettings()
-    values = _objective_values(spec, enum)
+    values = objective_values(spec, enum)
     sign = 1.0 if spec.maximize else -1.0
     score = np.where(np.isnan(values), -np.inf, sign * values)
     best = np.nanmax(score)
@@ -291,7 +284,7 @@ def certify_optimum(scene: Scene, enum: Enumeration, spec: ObjectiveSpec, settin
                        [(genome_to_str(genomes_of([cand[i]], scene.n)[0]), float(md_vals[i])) for i in order])
 
 
-def _objective_values(spec: ObjectiveSpec, enum: Enumeration) -> np.ndarray:
+def objective_values(spec: ObjectiveSpec, enum: Enumeration) -> np.ndarray:
     """Every pattern's value of a quantity; NaN where not solved, not converged or not allowed."""
     from granforce.evo.objectives import geometric_mean
 
@@ -345,7 +338,7 @@ def pareto_front(scenes, enums, specs, settings: SolverSettings | None = None,
     a, b = specs
     enum0 = enums[0]
     n = scenes[0].n
-    vals = [_objective_values(s, enums[s.case] if s.solved else enum0) for s in specs]
+    vals = [objective_values(s, enums[s.case] if s.solved else enum0) for s in specs]
     allowed = enum0.allowed & np.isfinite(vals[0]) & np.isfinite(vals[1])
     idx = np.flatnonzero(allowed)
     if idx.size == 0:

@@ -15,15 +15,19 @@ from tests.conftest import run_cli
 
 SCENE = "scene: {rows: [4, 3, 4], k_ratio: 3.0, load: 0.01}\n"
 OBJECTIVES = "objectives:\n  - {name: O, kind: force, particles: [2]}\n"
+SHIELD = "objectives:\n  - {name: S, kind: contact, particles: [6], measure: max}\n"
 AFPO = "afpo: {population: 16, generations: 12, seed: 1}\n"
 
 
 @pytest.fixture(scope="module")
 def table(tmp_path_factory):
     d = tmp_path_factory.mktemp("table")
+    # the table keeps the contact column of particle 6 beside the bottom-wall forces
+    both = d / "both.yaml"
+    both.write_text(SCENE + OBJECTIVES + SHIELD.replace("objectives:\n", "") + AFPO)
+    assert run_cli(["enumerate", str(both), "--out", str(d / "e.h5"), "--json"]) == 0
     cfg = d / "small.yaml"
     cfg.write_text(SCENE + OBJECTIVES + AFPO)
-    assert run_cli(["enumerate", str(cfg), "--out", str(d / "e.h5"), "--json"]) == 0
     return d, cfg
 
 
@@ -49,7 +53,7 @@ def _same_run(solved, looked_up) -> None:
 
 def test_table_values_are_the_solvers(table):
     import granforce
-    from granforce.enumerate import canonical_indices, genomes_of, mirror_indices, table_values
+    from granforce.enumerate import canonical_indices, genomes_of
     from granforce.io.enumerate_h5 import read_forces
 
     d, _ = table
@@ -57,20 +61,42 @@ def test_table_values_are_the_solvers(table):
     scene = granforce.lattice_scene(rows=(4, 3, 4), k_ratio=3.0, load=0.01)
     canon = canonical_indices(11, (4, 3, 4))
     others = np.setdiff1d(np.arange(2048), canon)
-    assert np.array_equal(mirror_indices(mirror_indices(others, (4, 3, 4)), (4, 3, 4)), others)
     direct = granforce.solve(scene, genomes_of(np.arange(2048), 11))
-    forces, converged = table_values(enum, genomes_of(np.arange(2048), 11))
-    assert np.array_equal(converged, direct.converged)
-    assert np.array_equal(forces[canon], direct.forces[canon])
-    np.testing.assert_allclose(forces[others], direct.forces[others], rtol=1e-12, atol=1e-15)
+    assert np.array_equal(enum.converged, direct.converged)
+    assert np.array_equal(enum.forces[canon], direct.forces[canon])
+    np.testing.assert_allclose(enum.forces[others], direct.forces[others], rtol=1e-12, atol=1e-15)
 
 
 def test_evolve_from_the_table_is_the_solved_run(table, tmp_path):
+    # particle 2's force has no mirror twin among the other patterns' values, so nothing ties to
+    # round-off and the search takes the same path, genome for genome
     d, cfg = table
     assert run_cli(["evolve", str(cfg), "--out", str(tmp_path / "solved.h5"), "--json"]) == 0
     assert run_cli(["evolve", str(cfg), "--out", str(tmp_path / "table.h5"), "--forces", str(d / "e.h5"),
                     "--json"]) == 0
     _same_run(tmp_path / "solved.h5", tmp_path / "table.h5")
+
+
+def test_a_contact_objective_reads_its_column(table, tmp_path):
+    # particle 6 sits on the mirror axis: a pattern and its mirror image tie, exactly in the table
+    # and to round-off in the solver, so the two searches may part; every value read must still
+    # be the solver's
+    import granforce
+    from granforce.config import load_config, objective_specs
+    from granforce.simulate import simulate_genomes
+
+    d, _ = table
+    cfg = tmp_path / "shield.yaml"
+    cfg.write_text(SCENE + SHIELD + AFPO)
+    assert run_cli(["evolve", str(cfg), "--out", str(tmp_path / "table.h5"), "--forces", str(d / "e.h5"),
+                    "--json"]) == 0
+    with h5py.File(tmp_path / "table.h5", "r") as h5:
+        genomes, values = h5["archive/genomes"][()], h5["archive/objectives"][()]
+    config, _ = load_config(cfg)
+    scene = granforce.lattice_scene(rows=(4, 3, 4), k_ratio=3.0, load=0.01)
+    solved = simulate_genomes(scene, genomes, specs=objective_specs(config)).objectives
+    assert len(genomes) > 100
+    np.testing.assert_allclose(values, solved, rtol=1e-12, atol=0)
 
 
 def test_random_search_from_the_table_is_the_solved_sample(table, tmp_path):
@@ -84,7 +110,7 @@ def test_random_search_from_the_table_is_the_solved_sample(table, tmp_path):
 @pytest.mark.parametrize("config, words", [
     (SCENE.replace("3.0", "2.0") + OBJECTIVES + AFPO, "another scene"),
     (SCENE + "solver: {tol: 1.0e-10}\n" + OBJECTIVES + AFPO, "other solver settings"),
-    (SCENE + "objectives:\n  - {name: S, kind: contact, particles: [6], measure: max}\n" + AFPO, "contact report"),
+    (SCENE + SHIELD.replace("[6]", "[7]") + AFPO, "holds no column contact_max_7"),
 ])
 def test_a_table_that_would_give_other_values_is_refused(table, tmp_path, capsys, config, words):
     d, _ = table

@@ -139,7 +139,7 @@ class _Problem:
     k: int = 0                   # the number of objectives (the columns compared)
     value_bounds: list = field(default_factory=list)   # (spec, lo, hi) decided after the solve
     constraints: object = None   # PatternConstraints, held by construction
-    table: object = None         # an Enumeration of this scene and solver: values read, not solved
+    table: object = None         # from an enumeration of this scene and solver: (values, converged) of every pattern
 
     @property
     def scene(self):
@@ -157,14 +157,10 @@ class _Problem:
 
     def _looked_up(self, genomes: np.ndarray):
         """The evaluator's answer from the table: the solver's values, without the solve."""
-        from granforce.enumerate import table_values
-        from granforce.evo.objectives import evaluate
-
-        forces, conv = table_values(self.table, genomes)
-        quantities = self.specs + [b[0] for b in self.value_bounds]
-        values = evaluate(quantities, genomes, [forces])
-        values[~conv] = np.nan
-        return values, conv
+        values, converged = self.table
+        g = np.asarray(genomes, dtype=np.int64)
+        idx = (g << np.arange(g.shape[1])).sum(axis=1)
+        return values[idx], converged[idx]
 
     @property
     def bi_objective(self) -> bool:
@@ -218,7 +214,13 @@ def _problem(cfg, threads: int | None, what: str, forces=None) -> _Problem:
     if forces is not None:
         from granforce.io.enumerate_h5 import read_table
 
-        table = read_table(forces, cfg, constraints)
+        from granforce.enumerate import objective_values
+
+        enum = read_table(forces, cfg, constraints)
+        # every pattern's value of every quantity, worked out once (NaN where not converged)
+        values = np.column_stack([objective_values(q, enum) for q in specs + [b[0] for b in value_bounds]])
+        values[~enum.converged] = np.nan
+        table = (values, enum.converged)
     return _Problem(case_scenes(cfg), solver_settings(cfg, threads), specs, names, maximize,
                     solved[0] if solved else 0, flips[0] if bi else None, cfg.scene.n_particles, len(specs),
                     value_bounds, constraints, table)

@@ -83,25 +83,29 @@ def read_table(path, cfg, constraints=None):
 
 def check_table(path, cfg) -> None:
     """Refuse an enumerate file that was not enumerated on this config's scene with its solver
-    settings, or a config whose objectives need more than bottom-wall forces: only then is every
-    value read from it the one a solve would give, bit for bit. (Reads the file's attributes.)"""
+    settings, or one that lacks a column the config's objectives read: only then is every value
+    read from it the one a solve would give. (Reads the file's attributes, not its table.)"""
     from dataclasses import replace
     from pathlib import Path
 
     from granforce.config import bound_specs, case_scenes, objective_specs, parse_config, solver_settings
     from granforce.errors import UserError
 
-    reading_loads = [q.name for q in objective_specs(cfg) + [b[0] for b in bound_specs(cfg)] if q.needs_loads]
-    if reading_loads:
-        raise UserError(f"--forces {path}: the table holds bottom-wall forces; objective {reading_loads[0]!r} "
-                        "needs the contact report of each solve")
+    from granforce.enumerate import column_key
+
     if not Path(path).is_file():
         raise UserError(f"--forces {path}: no such file")
     with open_result(path) as h5:
         kind = h5.attrs.get("kind")
         text = h5.attrs.get("config_yaml", "")
+        stored_columns = set(h5["columns"]) if "columns" in h5 else set()
     if kind != "enumerate":
         raise UserError(f"--forces {path}: not an enumerate file (kind {kind!r})")
+    for q in objective_specs(cfg) + [b[0] for b in bound_specs(cfg)]:
+        missing = [column_key(q, p) for p in q.particles if q.needs_loads and column_key(q, p) not in stored_columns]
+        if missing:
+            raise UserError(f"--forces {path}: holds no column {missing[0]} for objective {q.name!r} (its table keeps "
+                            "the bottom-wall forces and the columns its own config's objectives read)")
     try:
         stored = parse_config(text, f"{path} (its config)")
     except UserError as exc:

@@ -203,12 +203,12 @@ def _place_label(fig, ax, x, y, text, placed) -> None:
 def enumeration_histogram(path, enum, specs, certificates):
     """Each force objective over every pattern, the certified optimum marked (the paper's
     random-search histograms made exact)."""
-    from granforce.enumerate import _objective_values
+    from granforce.enumerate import objective_values
 
     plt = _plt()
     fig, axes = plt.subplots(1, len(specs), figsize=(4.5 * len(specs), 3.4), squeeze=False)
     for ax, spec, cert in zip(axes[0], specs, certificates):
-        v = _objective_values(spec, enum)
+        v = objective_values(spec, enum)
         v = v[np.isfinite(v)]
         ax.hist(v, bins=200, color="0.55")
         ax.axvline(cert.value, color="C3", lw=1.5, label=f"optimum {cert.value:.4f}")

@@ -127,7 +127,7 @@ design-steps:
 	$(GF) enumerate configs/shield.yaml --forces runs/enumerate.h5 --json > runs/enumerate_shield.json
 	$(GF) enumerate configs/shield_power.yaml --forces runs/enumerate.h5 --json > runs/enumerate_shield_power.json
 	$(GF) enumerate configs/shield_damaged.yaml --forces runs/enumerate.h5 --json > runs/enumerate_shield_damaged.json
-	$(GF) evolve configs/shield_power.yaml --seeds 1-3 --jobs 3 --out 'runs/shield_power_{seed}.h5' --overwrite --json > runs/evolve_shield_power.json
+	$(GF) evolve configs/shield_power.yaml --seeds 1-3 --jobs 3 --out 'runs/shield_power_{seed}.h5' --overwrite --forces runs/enumerate.h5 --json > runs/evolve_shield_power.json
 	$(PY) -m granforce.design runs
 	$(GF) report runs --out runs/REPORT.md --overwrite
 

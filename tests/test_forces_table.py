@@ -132,3 +132,14 @@ def test_not_an_enumerate_file_is_refused(table, tmp_path, capsys):
         assert run_cli(["random-search", str(cfg), "--n", "20", "--forces", str(given)]) == 2
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and words in err and str(given) in err
+
+
+def test_the_enumeration_bar_draws_before_its_total_is_known():
+    # the first chunk of 2^23 patterns takes minutes, and the bar is drawn before it ends
+    from granforce.cli.enumerate import progress_bar
+
+    bar = progress_bar()
+    task = bar.add_task("solve", total=None, count="")
+    list(bar.get_renderables())
+    bar.update(task, completed=3, total=10, count="3/10")
+    list(bar.get_renderables())

@@ -11,6 +11,15 @@ from granforce.cli.common import check_new_output, emit_json, err_console, out_c
 from granforce.errors import UserError
 
 
+def progress_bar(disable: bool = False):
+    """The enumeration's bar. Its count is a field of its own: the bar is drawn before the first
+    chunk is done, while the task's total is still unknown (None)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    return Progress(TextColumn("enumerate"), BarColumn(), TextColumn("{task.fields[count]}"), TimeRemainingColumn(),
+                    console=err_console, disable=disable)
+
+
 @app.command("enumerate")
 def enumerate_cmd(
     config: Path = typer.Argument(..., help="YAML case definition."),
@@ -71,14 +80,11 @@ def enumerate_cmd(
         if est > max_minutes * 60:
             raise UserError(f"{config}: 2^{scene.n} patterns would take about {_human(est)} on {cores} cores "
                             f"(limit --max-minutes {max_minutes:g})")
-        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-        with Progress(TextColumn("enumerate"), BarColumn(), TextColumn("{task.completed:,}/{task.total:,}"),
-                      TimeRemainingColumn(), console=err_console, disable=json_out) as bar:
-            task = bar.add_task("solve", total=None)
+        with progress_bar(json_out) as bar:
+            task = bar.add_task("solve", total=None, count="")
 
             def progress(done, total):
-                bar.update(task, completed=done, total=total)
+                bar.update(task, completed=done, total=total, count=f"{done:,}/{total:,}")
 
             from granforce.executor import make_executor
 

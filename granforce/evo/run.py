@@ -212,9 +212,8 @@ def _problem(cfg, threads: int | None, what: str, forces=None) -> _Problem:
     constraints = check_satisfiable(cfg)
     table = None
     if forces is not None:
-        from granforce.io.enumerate_h5 import read_table
-
         from granforce.enumerate import objective_values
+        from granforce.io.enumerate_h5 import read_table
 
         enum = read_table(forces, cfg, constraints)
         # every pattern's value of every quantity, worked out once (NaN where not converged)

@@ -98,6 +98,27 @@ def shield_power(folder: Path) -> dict:
     return out
 
 
+def router(folder: Path, config: Path) -> dict | None:
+    """The router's exact front (`make router`), its most even design (the largest smaller of
+    the two cases' forces), and the figures of both."""
+    from granforce.config import case_scenes, load_config, objective_specs, solver_settings
+    from granforce.io.design_figures import router_front_figure, router_network_figure
+    from granforce.simulate import simulate_genomes
+
+    front = (load_json(folder, "enumerate_router.json") or {}).get("front")
+    if not front:
+        return None
+    cfg, _ = load_config(config)
+    specs = objective_specs(cfg)
+    names = tuple(s.name for s in specs)
+    balanced = max(front, key=lambda p: min(p["objectives"][n] for n in names))
+    router_front_figure(folder / "fig_router_front.png", front, names, balanced)
+    sim = simulate_genomes(case_scenes(cfg), [balanced["genome"]], solver_settings(cfg), specs, with_loads=True)
+    router_network_figure(folder / "fig_router_network.png", sim, balanced["genome"])
+    return {"front": front, "most_even": balanced,
+            "most_even_converged": bool(sim.converged[0]), "most_even_rearranged": [bool(r.rearranged[0]) for r in sim.results]}
+
+
 def front_hypervolume(front, names=("S12", "soft"), reference=(1.0, 24.0)) -> float:
     """Area a (S12 down, soft count down) front dominates up to ``reference`` (docs/afpo.md)."""
     from granforce.evo.pareto import hypervolume_2d
@@ -124,7 +145,7 @@ def main(argv: list[str]) -> int:
         table = read_forces(damaged_table, cfg.scene.rows, check_satisfiable(cfg))
         result["shield_damaged_next"] = next_patterns(table, objective_specs(cfg)[0], cfg.scene.rows)
     result["shield_power"] = shield_power(folder)
-    result["router"] = (load_json(folder, "enumerate_router.json") or {}).get("front")
+    result["router"] = router(folder, root / "configs" / "router.yaml")
     from granforce.io.design_figures import shield_front_figure, shield_network_figure
 
     if "optimum" in genomes:

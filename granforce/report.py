@@ -75,9 +75,14 @@ def _design_rows(rows, folder: Path) -> None:
     damaged = (design.get("shield_damaged") or {}).get("S12")
     _row(rows, "shield_damaged: certified min S12 (12 soft, at most 8 soft)", "",
          damaged.get("value") if damaged else None, "make design", 6)
-    router = design.get("router")
-    _row(rows, "router: exact front size (F_5 left against F_1 right)", "", len(router) if router else None,
-         "make router", 0)
+    router = design.get("router") or {}
+    _row(rows, "router: exact front size (F_5 left against F_1 right)", "",
+         len(router["front"]) if router.get("front") else None, "make router", 0)
+    even = router.get("most_even")
+    if even:
+        values = ", ".join(f"{k} {v:.4f}" for k, v in even["objectives"].items())
+        rows.append(f"| router: most even design (the larger of its smaller force) | | {even['genome']}, {values} | | "
+                    "`make router` |")
 
 
 def build_report(folder: Path, reference: Path) -> str:

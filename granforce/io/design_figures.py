@@ -43,3 +43,35 @@ def shield_front_figure(path, power: dict) -> None:
     ax.legend(fontsize=8)
     ax.set_title("shield against power (configs/shield_power.yaml)", fontsize=9)
     _save(fig, path)
+
+
+def router_front_figure(path, front: list, names: tuple, balanced: dict | None = None) -> None:
+    """The router's exact front: the bottom force under 5 with the press on 19 against the one
+    under 1 with the press on 23, the most even design marked."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.2, 4.4))
+    pts = sorted((p["objectives"][names[0]], p["objectives"][names[1]]) for p in front)
+    ax.plot([a for a, _ in pts], [b for _, b in pts], "o-", color="black", ms=4, lw=1,
+            label=f"exact front ({len(pts)} points)")
+    if balanced:
+        ax.plot([balanced["objectives"][names[0]]], [balanced["objectives"][names[1]]], "s", ms=10, mfc="none",
+                color="tab:red", label="most even: " + balanced["genome"])
+    ax.set_xlabel("$F_5 / F_i$, press on 19 (left case)")
+    ax.set_ylabel("$F_1 / F_i$, press on 23 (right case)")
+    ax.legend(fontsize=7)
+    ax.set_title("force router (configs/router.yaml): both cases from one packing", fontsize=9)
+    _save(fig, path)
+
+
+def router_network_figure(path, sim, genome: str) -> None:
+    """One packing under each press: the chain from the pressed corner crosses to the far side."""
+    from granforce.dem.contacts import contact_network
+
+    states, titles = [], []
+    for case, (pressed, target) in enumerate(((19, 5), (23, 1))):
+        scene, r = sim.scenes[case], sim.results[case]
+        net = contact_network(r.q[0], scene.stiffness(r.genomes[0]), scene.radius, scene.active, scene.width)
+        states.append((r.q[0], r.genomes[0], net, sim.case_loads(case).contact_sum[0]))
+        titles.append(f"press on {pressed}: $F_{{{target}}} / F_i$ = {r.forces[0, target - 1]:.4f}")
+    network_pair_figure(path, sim.scenes[0], states, titles, ringed=(18, 22, 0, 4),
+                        suptitle=f"router {genome}: each press sent to the far bottom corner (ringed: pressed and target)")

@@ -237,7 +237,8 @@ def _md_values(scene, indices, spec, settings):
     if not spec.solved:
         return pattern_values(spec, np.asarray(indices, np.int64))
     md = replace(settings, method="md", tol=1e-12, probe=False)
-    sim = simulate_genomes(scene, genomes_of(indices, scene.n), md, [spec])
+    # ``scene`` is the spec's own load case, the only one solved here
+    sim = simulate_genomes(scene, genomes_of(indices, scene.n), md, [replace(spec, case=0)])
     return sim.objectives[:, 0]
 
 

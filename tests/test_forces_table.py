@@ -143,3 +143,22 @@ def test_the_enumeration_bar_draws_before_its_total_is_known():
     list(bar.get_renderables())
     bar.update(task, completed=3, total=10, count="3/10")
     list(bar.get_renderables())
+
+
+def test_enumerate_certifies_an_objective_of_the_second_load_case(tmp_path, capsys):
+    # the md re-solve of the certificate solves that case alone: the objective's case index
+    # must then be 0 (the router crashed here after all 2^23 solves)
+    import json
+
+    cfg = tmp_path / "two.yaml"
+    cfg.write_text("scene: {rows: [3, 2, 3], load: 0.002}\n"
+                   "load_cases:\n  - {name: left, top: 0.002, points: {6: [0, -0.002]}}\n"
+                   "  - {name: right, top: 0.002, points: {8: [0, -0.002]}}\n"
+                   "objectives:\n  - {name: L, kind: force, particles: [3], case: left}\n"
+                   "  - {name: R, kind: force, particles: [1], case: right}\n")
+    assert run_cli(["enumerate", str(cfg), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    left, right = out["optima"]["L"], out["optima"]["R"]
+    # the right case is the left one's mirror image: its optimum is the left optimum mirrored
+    assert right["value"] == pytest.approx(left["value"], rel=1e-9)
+    assert out["front"]

@@ -29,7 +29,13 @@ def genomes_of(indices: np.ndarray, n: int) -> np.ndarray:
 
 
 def index_of(genome: np.ndarray) -> int:
-    return int(np.sum(np.asarray(genome, dtype=np.int64) << np.arange(len(genome))))
+    return int(indices_of(np.asarray(genome)[None, :])[0])
+
+
+def indices_of(genomes: np.ndarray) -> np.ndarray:
+    """The pattern index of each row of a (g, n) genome stack (the inverse of genomes_of)."""
+    g = np.asarray(genomes, dtype=np.int64)
+    return (g << np.arange(g.shape[1])).sum(axis=1)
 
 
 def mirror_indices(indices: np.ndarray, rows: Sequence[int]) -> np.ndarray:

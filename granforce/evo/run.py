@@ -157,9 +157,10 @@ class _Problem:
 
     def _looked_up(self, genomes: np.ndarray):
         """The evaluator's answer from the table: the solver's values, without the solve."""
+        from granforce.enumerate import indices_of
+
         values, converged = self.table
-        g = np.asarray(genomes, dtype=np.int64)
-        idx = (g << np.arange(g.shape[1])).sum(axis=1)
+        idx = indices_of(genomes)
         return values[idx], converged[idx]
 
     @property

@@ -96,3 +96,17 @@ def test_random_search_and_two_frequency_front(capsys):
     p = cli_json(capsys, ["evolve", POLY, "--seed", "1", "--population", "8", "--generations", "3"])
     assert set(p["best"]["objectives"]) == {"nand10", "nand20"}
     assert p["front"] and all("stiffness" in e and "inputs" in e for e in p["front"])
+
+
+def test_topsis_on_a_two_frequency_run_names_designs(tmp_path, capsys):
+    run = tmp_path / "poly.h5"
+    cli_json(capsys, ["evolve", POLY, "--seed", "1", "--population", "8", "--generations", "3", "--out", str(run)])
+    t = cli_json(capsys, ["topsis", str(run), "--weights", "0.5,0.5"])
+    c = t["choice"]
+    assert len(c["stiffness"]) == 30 and all(1.0 <= k <= 10.0 for k in c["stiffness"])
+    assert c["genome"].endswith(f"| inputs {c['inputs'][0]},{c['inputs'][1]}")
+    # the pick, re-evaluated by vibrate, has the gate errors the front holds (rounded as the config)
+    v = cli_json(capsys, ["vibrate", POLY, "--stiffness", " ".join(map(str, c["stiffness"])),
+                          "--inputs", ",".join(map(str, c["inputs"])), "--omegas", "10:20:10"])
+    worst = [np.max(np.abs(np.array([1, 1, 1, 0]) - np.round(np.array(v["gains"][f][0]), 2))) for f in (0, 1)]
+    assert worst == pytest.approx([c["objectives"]["nand10"], c["objectives"]["nand20"]])

@@ -135,7 +135,6 @@ def _pareto_front(path: Path, which: str):
     flips objective, or None when the file has none."""
     import json
 
-    from granforce.genome import genome_to_str
     from granforce.io.hdf5 import open_result
 
     with open_result(path) as h5:
@@ -147,9 +146,27 @@ def _pareto_front(path: Path, which: str):
         values = np.asarray(grp["objectives"][()], float)
         names = json.loads(_text(grp.attrs["objective_names"]))
         maximize = json.loads(_text(grp.attrs["maximize"]))
+        config_yaml = _text(h5.attrs.get("config_yaml", ""))
     if genomes.shape[0] == 0:
         raise UserError(f"{path}: front '{name}' is empty")
-    return [genome_to_str(g) for g in genomes], values, names, maximize
+    return _designs(genomes, config_yaml), values, names, maximize
+
+
+def _designs(genomes: np.ndarray, config_yaml: str) -> list[dict]:
+    """Front entries as JSON: a pattern's 0/1 string, or a vibration design's stiffnesses and
+    inputs beside its text (its row holds tenths and 0-based inputs, which a 0/1 string would
+    garble)."""
+    from granforce.genome import genome_to_str
+
+    if config_yaml and "lattice" in config_yaml:
+        from granforce.config import parse_config
+
+        if parse_config(config_yaml).scene.is_vibration:
+            from granforce.evo.run import design_text
+            from granforce.vib.design import describe_row
+
+            return [{"genome": design_text(d), **d} for d in map(describe_row, genomes)]
+    return [{"genome": genome_to_str(g)} for g in genomes]
 
 
 def _topsis_pareto(path, which, w, normalize, json_out: bool) -> bool:
@@ -164,7 +181,7 @@ def _topsis_pareto(path, which, w, normalize, json_out: bool) -> bool:
     res = topsis(values, w, maximize, normalize)
 
     def entry(i):
-        return {"genome": genomes[i], "objectives": {nm: float(values[i, c]) for c, nm in enumerate(names)},
+        return {**genomes[i], "objectives": {nm: float(values[i, c]) for c, nm in enumerate(names)},
                 "score": float(res.scores[i])}
 
     payload = {"run": str(path), "front": which, "weights": list(w), "normalize": normalize,

@@ -75,7 +75,12 @@ class DesignSpace:
         return ok
 
     def describe(self, genome: np.ndarray) -> dict:
-        """The JSON form: stiffness over particles 1..N and inputs [I1, I2] (1..N)."""
-        g = np.asarray(genome)
-        return {"stiffness": [round(int(v) / 10.0, 1) for v in g[:self.n]],
-                "inputs": [int(g[self.n]) + 1, int(g[self.n + 1]) + 1]}
+        return describe_row(genome)
+
+
+def describe_row(genome: np.ndarray) -> dict:
+    """A design row's JSON form: stiffness over particles 1..N and inputs [I1, I2] (1..N)."""
+    g = np.asarray(genome)
+    n = g.shape[0] - 2
+    return {"stiffness": [round(int(v) / 10.0, 1) for v in g[:n]],
+            "inputs": [int(g[n]) + 1, int(g[n + 1]) + 1]}

@@ -282,7 +282,10 @@ def certify_optimum(scene: Scene, enum: Enumeration, spec: ObjectiveSpec, settin
     order = np.argsort(-md_score)[:10]
     what = "mirror-distinct patterns" if enum.symmetric else "patterns"
     allowed = "" if enum.feasible is None else " the constraints allow"
-    how = (f"default solver on all {enum.solved} {what}{allowed}; the {cand.size} patterns within "
+    # a mirrored load case solves nothing itself: its values are its mirror image's (mirrored_enumeration)
+    source = (f"default solver on all {enum.solved} {what}{allowed}" if enum.solved else
+              f"default solver on the mirror-image load case, read off its table{allowed}")
+    how = (f"{source}; the {cand.size} patterns within "
            f"{margin:g} of the optimum (and any unconverged) re-solved with md from the touching lattice")
     return Certificate(spec.name, float(sign * md_best), genome_to_str(genomes_of([winner], scene.n)[0]),
                        None if mirror is None else genome_to_str(genomes_of([mirror], scene.n)[0]),

@@ -162,3 +162,5 @@ def test_enumerate_certifies_an_objective_of_the_second_load_case(tmp_path, caps
     # the right case is the left one's mirror image: its optimum is the left optimum mirrored
     assert right["value"] == pytest.approx(left["value"], rel=1e-9)
     assert out["front"]
+    # the right case solved nothing itself, and its certificate says where its values came from
+    assert "all 256 patterns" in left["how"] and "mirror-image load case" in right["how"]

@@ -22,7 +22,7 @@ EXTRAS = .[test,dask,video]
 
 .PHONY: help install which-python demo test validate bench enumerate reproduce report fig3 fig4 fig-feasibility fig-case1 fig-case2 fig-case3 fig-case4 figS3 clean distclean
 .PHONY: design design-steps router
-.PHONY: fig-vib vibration vibration-steps
+.PHONY: fig-vib warm-vib vibration vibration-steps
 
 help:
 	@grep -E '^[a-zA-Z0-9 %-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/; s/: fig-%//'
@@ -76,10 +76,12 @@ $(STAGES) report design router vibration-steps: install
 reproduce: install ## the whole paper into runs/ (figures and runs/REPORT.md), each stage timed in runs/timing.json
 	mkdir -p runs
 	@rm -f runs/.stage_times
-	@for s in $(STAGES); do \
+	@$(MAKE) --no-print-directory warm-vib > runs/.warm-vib.log 2>&1 & warm=$$!; \
+	for s in $(STAGES); do \
+	  if [ $$s = enumerate ]; then wait $$warm || cat runs/.warm-vib.log >&2; fi; \
 	  t=$$(date +%s.%N); $(MAKE) --no-print-directory $$s TABLE='--forces runs/enumerate.h5' || exit 1; \
 	  echo "$$s $$t $$(date +%s.%N)" >> runs/.stage_times; \
-	done
+	done; rm -f runs/.warm-vib.log
 	@$(PY) benchmarks/stage_times.py runs/.stage_times > runs/timing.json && rm -f runs/.stage_times
 	$(GF) report runs --out runs/REPORT.md --overwrite
 	@echo "runs/REPORT.md written; stage times in runs/timing.json"
@@ -149,6 +151,14 @@ distclean: clean ## also remove ./.venv
 # ../shared/reference/gecco2023/configs.csv (inputs there are 0-based; here 1..N).
 NAND_S1 = 9.1 6.1 6.8 2.3 7.2 9.5 8.5 7.3 1.4 6.6 6.5 6.2 7.9 8.1 1.6 7.4 4.3 3.8 3.9 8.1 9.4 5.8 4.9 3.1 9.4 8.2 6.3 7.2 5.9 8.3
 NAND_S3 = 5.7 8.3 1.4 8.3 4.7 9.2 9.3 6.5 2.7 6.7 3.7 4.3 5.1 9.2 5.6 1.2 3.8 5 4.1 6.4 7 2 6 9.5 5.3 5.3 9.5 7.2 5.2 8.5
+
+# A cold compile runs on one core. `make reproduce` compiles the vibration kernels (about 40 s) in
+# the background while fig3 and fig4 compile the solver on the other core; fig-vib then finds them
+# cached. The same commands as fig-vib on tiny inputs, so that they compile what it runs.
+warm-vib: install
+	$(GF) vibrate configs/nand.yaml --stiffness "$(NAND_S1)" --inputs 30,3 --omega 10 --method md --json > /dev/null
+	$(GF) vibrate configs/nand.yaml --stiffness "$(NAND_S1)" --inputs 30,3 --outputs all --json > /dev/null
+	$(GF) evolve configs/nand.yaml --seed 1 --population 4 --generations 2 --threads 1 --json > /dev/null
 
 fig-vib: ## GECCO 2023 Fig. 7 (both frequency sweeps by md), Fig. 8 (packing by gain) and a short NAND search re-checked by md
 	mkdir -p runs

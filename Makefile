@@ -22,7 +22,7 @@ EXTRAS = .[test,dask,video]
 
 .PHONY: help install which-python demo test validate bench enumerate reproduce report fig3 fig4 fig-feasibility fig-case1 fig-case2 fig-case3 fig-case4 figS3 clean distclean
 .PHONY: design design-steps router
-.PHONY: fig-vib warm-vib vibration vibration-steps
+.PHONY: fig-vib vibration vibration-steps
 
 help:
 	@grep -E '^[a-zA-Z0-9 %-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/; s/: fig-%//'
@@ -64,10 +64,15 @@ bench: install ## speed against error (granforce bench), faithfulness and throug
 
 EXP = $(REF)/experiments
 STIFF = $(EXP)/particle_stiffness
-# the stages of `make reproduce`, each timed into runs/timing.json. The enumeration comes first:
-# the AFPO runs and random searches after it read each pattern's forces from its table
-# (TABLE, `--forces`) instead of solving the pattern again (docs/performance.md)
-STAGES = fig3 fig4 enumerate fig-feasibility fig-case1 fig-case2 fig-case3 fig-case4 figS3 fig-vib
+# the stages of `make reproduce`, each timed into runs/timing.json, in three phases. A cold
+# compile runs on one core, so while fig4 compiles the solver, fig3 and then fig-vib (which
+# compiles the vibration kernels) take the other. The enumeration then has both cores. The
+# stages after it read each pattern's forces from its table (TABLE, `--forces`) instead of
+# solving the pattern again (docs/performance.md); none needs another's output, so they run
+# two at a time, each stage's output kept together (--output-sync).
+EARLY = fig4 fig3 fig-vib
+LATE = fig-case4 fig-case3 fig-case2 fig-case1 fig-feasibility figS3
+STAGES = $(EARLY) enumerate $(LATE)
 TABLE ?=
 
 # a single stage (`make fig3`) installs first too: its commands run on $(PY)
@@ -76,15 +81,17 @@ $(STAGES) report design router vibration-steps: install
 reproduce: install ## the whole paper into runs/ (figures and runs/REPORT.md), each stage timed in runs/timing.json
 	mkdir -p runs
 	@rm -f runs/.stage_times
-	@$(MAKE) --no-print-directory warm-vib > runs/.warm-vib.log 2>&1 & warm=$$!; \
-	for s in $(STAGES); do \
-	  if [ $$s = enumerate ]; then wait $$warm || cat runs/.warm-vib.log >&2; fi; \
-	  t=$$(date +%s.%N); $(MAKE) --no-print-directory $$s TABLE='--forces runs/enumerate.h5' || exit 1; \
-	  echo "$$s $$t $$(date +%s.%N)" >> runs/.stage_times; \
-	done; rm -f runs/.warm-vib.log
+	@$(MAKE) --no-print-directory -j2 --output-sync=target $(addprefix timed-,$(EARLY))
+	@$(MAKE) --no-print-directory timed-enumerate
+	@$(MAKE) --no-print-directory -j2 --output-sync=target $(addprefix timed-,$(LATE))
 	@$(PY) benchmarks/stage_times.py runs/.stage_times > runs/timing.json && rm -f runs/.stage_times
 	$(GF) report runs --out runs/REPORT.md --overwrite
 	@echo "runs/REPORT.md written; stage times in runs/timing.json"
+
+# one stage, its start and end appended to runs/.stage_times once it has succeeded
+timed-%:
+	@t=$$(date +%s.%N); $(MAKE) --no-print-directory $* TABLE='--forces runs/enumerate.h5' && \
+	echo "$* $$t $$(date +%s.%N)" >> runs/.stage_times
 
 report: ## rebuild runs/REPORT.md from the JSON files already in runs/
 	$(GF) report runs --out runs/REPORT.md --overwrite
@@ -114,9 +121,12 @@ fig-case3 fig-case4: fig-%: ## Figs. 6-7: bi-objective AFPO, TOPSIS picks and sw
 	$(GF) switch configs/$*.yaml --run runs/$*_1.h5 --plot runs/fig_$*_switch.png --overwrite --json > runs/switch_$*.json
 	$(GF) enumerate configs/$*.yaml --forces runs/enumerate.h5 --json > runs/enumerate_$*.json
 
-enumerate: ## all 2^23 patterns: certified optima of O0, O1, O2 and S12 (the long step)
+# an enumeration that was killed is continued where it stopped (FILE.progress, docs/hdf5.md)
+resume_if_killed = $(if $(wildcard $(1).progress),--resume)
+
+enumerate: ## all 2^23 patterns: certified optima of O0, O1, O2 and S12 (the long step; a rerun after a kill continues it)
 	mkdir -p runs
-	$(GF) enumerate configs/enumerate.yaml --out runs/enumerate.h5 --plot runs/enumerate.png --overwrite --max-minutes 60 --json > runs/enumerate.json
+	$(GF) enumerate configs/enumerate.yaml --out runs/enumerate.h5 --plot runs/enumerate.png --overwrite $(call resume_if_killed,runs/enumerate.h5) --max-minutes 60 --json > runs/enumerate.json
 
 design: ## beyond the paper (docs/design.md): shield, shield_power, shield_damaged from the stored table; prints its time
 	mkdir -p runs
@@ -133,16 +143,16 @@ design-steps:
 	$(PY) -m granforce.design runs
 	$(GF) report runs --out runs/REPORT.md --overwrite
 
-router: ## the router's exact front: two load cases with point loads, all 2^23 patterns each (long)
+router: ## the router's exact front: two load cases with point loads, all 2^23 patterns each (long; a rerun after a kill continues it)
 	mkdir -p runs
-	$(GF) enumerate configs/router.yaml --max-minutes 120 --json > runs/enumerate_router.json
+	$(GF) enumerate configs/router.yaml --out runs/enumerate_router.h5 --overwrite $(call resume_if_killed,runs/enumerate_router.h5) --max-minutes 120 --json > runs/enumerate_router.json
 
 figS3: ## ESI S3: quasi-static load sweep of C*
 	mkdir -p runs
 	$(GF) simulate configs/sweep.yaml --genome 'C*' --out runs/sweep.h5 --plot runs/figS3.png --overwrite --json > runs/sweep.json
 
 clean: ## remove the outputs in runs/ (the virtual environment stays)
-	rm -rf runs/*.h5 runs/*.png .pytest_cache .numba_cache
+	rm -rf runs/*.h5 runs/*.png runs/*.progress .pytest_cache .numba_cache
 
 distclean: clean ## also remove ./.venv
 	rm -rf $(VENV) .installed-*
@@ -151,14 +161,6 @@ distclean: clean ## also remove ./.venv
 # ../shared/reference/gecco2023/configs.csv (inputs there are 0-based; here 1..N).
 NAND_S1 = 9.1 6.1 6.8 2.3 7.2 9.5 8.5 7.3 1.4 6.6 6.5 6.2 7.9 8.1 1.6 7.4 4.3 3.8 3.9 8.1 9.4 5.8 4.9 3.1 9.4 8.2 6.3 7.2 5.9 8.3
 NAND_S3 = 5.7 8.3 1.4 8.3 4.7 9.2 9.3 6.5 2.7 6.7 3.7 4.3 5.1 9.2 5.6 1.2 3.8 5 4.1 6.4 7 2 6 9.5 5.3 5.3 9.5 7.2 5.2 8.5
-
-# A cold compile runs on one core. `make reproduce` compiles the vibration kernels (about 40 s) in
-# the background while fig3 and fig4 compile the solver on the other core; fig-vib then finds them
-# cached. The same commands as fig-vib on tiny inputs, so that they compile what it runs.
-warm-vib: install
-	$(GF) vibrate configs/nand.yaml --stiffness "$(NAND_S1)" --inputs 30,3 --omega 10 --method md --json > /dev/null
-	$(GF) vibrate configs/nand.yaml --stiffness "$(NAND_S1)" --inputs 30,3 --outputs all --json > /dev/null
-	$(GF) evolve configs/nand.yaml --seed 1 --population 4 --generations 2 --threads 1 --json > /dev/null
 
 fig-vib: ## GECCO 2023 Fig. 7 (both frequency sweeps by md), Fig. 8 (packing by gain) and a short NAND search re-checked by md
 	mkdir -p runs

@@ -120,23 +120,27 @@ def estimate_seconds(scene: Scene, settings: SolverSettings, threads: int, sampl
     return (time.perf_counter() - t) / sample * (1 << scene.n) / 2
 
 
-def enumerate_patterns(scene: Scene, settings: SolverSettings | None = None,
-                       progress: Callable[[int, int], None] | None = None, chunk: int = CHUNK,
-                       executor=None, columns: Sequence[str] = (), constraints=None) -> Enumeration:
-    """Solve every pattern (every one the ``constraints`` allow), mirror pairs once where the
-    scene and the constraints are mirror-symmetric; ``columns`` (see ``column_key``) are kept
-    from each state's contact report beside the bottom-wall forces."""
-    from granforce.dem.network import particle_loads
+@dataclass(frozen=True, eq=False)
+class SolvedRows:
+    """What the solves of a run of consecutive patterns, in the enumeration's solving order
+    (``solving_order``), gave: enough to fill the table without solving them again, so that a
+    killed enumeration continues where it stopped (granforce.io.enumerate_progress)."""
+    forces: np.ndarray        # (rows, n_bottom) F_o,p / F_i; NaN where not converged
+    converged: np.ndarray     # (rows,)
+    doubt: np.ndarray         # (rows,) another equilibrium was seen
+    multistable: np.ndarray   # (rows,)
+    columns: dict             # every column the table or its mirror half reads, by name
+    seconds: float = 0.0      # solving time of these rows
 
-    settings = settings or SolverSettings()
-    run = solve if executor is None else (lambda sc, g, st: executor.solve(sc, g, st))
-    n = scene.n
-    total = 1 << n
-    forces = np.full((total, scene.n_bottom), np.nan)
-    converged = np.zeros(total, bool)
-    flagged = np.zeros(total, bool)
-    multi = np.zeros(total, bool)
-    extra = {key: np.full(total, np.nan) for key in columns}
+    @property
+    def count(self) -> int:
+        return int(self.converged.size)
+
+
+def solving_order(scene: Scene, constraints=None) -> tuple[np.ndarray, np.ndarray | None, bool]:
+    """The patterns an enumeration solves, in order (one of every mirror pair where the scene
+    and the constraints are mirror-symmetric); the patterns allowed (None: all); symmetric."""
+    total = 1 << scene.n
     feasible = None
     symmetric = mirror_symmetric(scene) and (constraints is None or constraints_symmetric(constraints, scene.rows))
     if constraints is not None and not constraints.empty:
@@ -148,33 +152,84 @@ def enumerate_patterns(scene: Scene, settings: SolverSettings | None = None,
         todo = np.arange(total, dtype=np.int64)
     if symmetric:
         todo = todo[todo <= mirror_indices(todo, scene.rows)]
-    t0 = time.perf_counter()
-    for start in range(0, todo.size, chunk):
-        idx = todo[start:start + chunk]
-        genomes = genomes_of(idx, n)
-        r = run(scene, genomes, settings)
-        f = np.where(r.converged[:, None], r.forces, np.nan)
-        loads = particle_loads(scene, genomes, r.q) if columns else None
+    return todo, feasible, symmetric
+
+
+def column_sources(columns: Sequence[str], rows, symmetric: bool) -> list[str]:
+    """The columns a solve must report for a table with ``columns``: with mirror pairs solved
+    once, the mirror image's value at a particle is this pattern's at the mirrored particle."""
+    keys = set(columns)
+    if symmetric:
+        keys |= {_mirror_key(k, rows) for k in columns}
+    return sorted(keys)
+
+
+def enumerate_patterns(scene: Scene, settings: SolverSettings | None = None,
+                       progress: Callable[[int, int], None] | None = None, chunk: int = CHUNK,
+                       executor=None, columns: Sequence[str] = (), constraints=None,
+                       done: SolvedRows | None = None,
+                       keep: Callable[[int, SolvedRows], None] | None = None) -> Enumeration:
+    """Solve every pattern (every one the ``constraints`` allow), mirror pairs once where the
+    scene and the constraints are mirror-symmetric; ``columns`` (see ``column_key``) are kept
+    from each state's contact report beside the bottom-wall forces. ``done``: the first rows of
+    the solving order, solved before (a resumed run); ``keep(start, rows)`` is handed the rows
+    of every chunk once it is solved."""
+    from granforce.dem.network import particle_loads
+
+    settings = settings or SolverSettings()
+    run = solve if executor is None else (lambda sc, g, st: executor.solve(sc, g, st))
+    n = scene.n
+    total = 1 << n
+    forces = np.full((total, scene.n_bottom), np.nan)
+    converged = np.zeros(total, bool)
+    flagged = np.zeros(total, bool)
+    multi = np.zeros(total, bool)
+    extra = {key: np.full(total, np.nan) for key in columns}
+    todo, feasible, symmetric = solving_order(scene, constraints)
+    sources = column_sources(columns, scene.rows, symmetric)
+
+    def store(idx, rows: SolvedRows):
         everyone = np.ones(idx.size, bool)
-        targets = [(idx, everyone, f, {k: k for k in columns})]
+        targets = [(idx, everyone, rows.forces, {k: k for k in columns})]
         if symmetric:
             mirrored = mirror_indices(idx, scene.rows)
             # a palindrome is its own mirror image: it keeps its own solve's values, which the
             # mirrored ones equal only to round-off (the solver is mirror-symmetric to round-off)
-            targets.append((mirrored, mirrored != idx, f[:, ::-1], {k: _mirror_key(k, scene.rows) for k in columns}))
-        for target, rows, values, keys in targets:
-            target = target[rows]
-            forces[target] = values[rows]
-            converged[target] = r.converged[rows]
-            flagged[target] = r.doubt[rows]
-            multi[target] = r.multistable[rows]
+            targets.append((mirrored, mirrored != idx, rows.forces[:, ::-1],
+                            {k: _mirror_key(k, scene.rows) for k in columns}))
+        for target, mask, values, keys in targets:
+            target = target[mask]
+            forces[target] = values[mask]
+            converged[target] = rows.converged[mask]
+            flagged[target] = rows.doubt[mask]
+            multi[target] = rows.multistable[mask]
             for key, source in keys.items():
-                # the mirror image's value at a particle is this pattern's at the mirrored one
-                extra[key][target] = np.where(r.converged, _column_values(source, loads), np.nan)[rows]
+                extra[key][target] = rows.columns[source][mask]
+
+    first = 0
+    before = 0.0
+    if done is not None and done.count:
+        first, before = done.count, done.seconds
+        store(todo[:first], done)
+        if progress:
+            progress(first, todo.size)
+    t0 = time.perf_counter()
+    for start in range(first, todo.size, chunk):
+        t_chunk = time.perf_counter()
+        idx = todo[start:start + chunk]
+        genomes = genomes_of(idx, n)
+        r = run(scene, genomes, settings)
+        loads = particle_loads(scene, genomes, r.q) if columns else None
+        rows = SolvedRows(np.where(r.converged[:, None], r.forces, np.nan), r.converged, r.doubt, r.multistable,
+                          {key: np.where(r.converged, _column_values(key, loads), np.nan) for key in sources},
+                          time.perf_counter() - t_chunk)
+        store(idx, rows)
+        if keep:
+            keep(start, rows)
         if progress:
             progress(min(start + chunk, todo.size), todo.size)
-    return Enumeration(tuple(scene.rows), forces, converged, flagged, multi, int(todo.size), time.perf_counter() - t0,
-                       extra, feasible, symmetric)
+    return Enumeration(tuple(scene.rows), forces, converged, flagged, multi, int(todo.size),
+                       before + time.perf_counter() - t0, extra, feasible, symmetric)
 
 
 def mirror_symmetric(scene: Scene) -> bool:

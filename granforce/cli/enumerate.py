@@ -31,6 +31,7 @@ def enumerate_cmd(
     threads: Optional[int] = typer.Option(None, "--threads", min=1, help="Numba threads (default: all cores)."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run the chunks on a Dask cluster: tcp://HOST:PORT."),
+    resume: bool = typer.Option(False, "--resume", help="Continue an interrupted enumeration of --out from its last solved chunk (with --overwrite, the other outputs are replaced)."),
 ):
     """Solve all 2^N patterns (mirror pairs once) and certify each objective's global optimum."""
     import numba
@@ -42,6 +43,12 @@ def enumerate_cmd(
                                      pareto_front)
 
     cfg, text = load_config(config)
+    if resume and out is None:
+        raise UserError("--resume needs --out FILE.h5 (the enumeration to continue)")
+    if resume and forces is not None:
+        raise UserError("--resume continues the solves of an enumeration; --forces solves nothing")
+    if resume and out.exists() and not _progress_path(out).exists():
+        raise UserError(f"{out}: already complete; nothing to resume")
     out = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite)
     specs = objective_specs(cfg)
@@ -59,32 +66,54 @@ def enumerate_cmd(
     if scene.n > 30:
         raise UserError(f"{config}: 2^{scene.n} patterns cannot be enumerated here (the limit is 2^30; the "
                         f"forces alone would need {(2 ** scene.n) * scene.n_bottom * 8 / 1e9:,.0f} GB)")
+    progress_store = None
     if forces is not None:
         from granforce.io.enumerate_h5 import read_table
 
         enums = [read_table(forces, cfg, constraints)]
     else:
+        from granforce.enumerate import CHUNK, solving_order
+        from granforce.io.enumerate_progress import EnumerationProgress, progress_path
+
+        if out is not None and not resume and progress_path(out).exists():
+            if not overwrite:
+                raise UserError(f"{progress_path(out)}: holds an interrupted enumeration of {out}; pass --resume to "
+                                "continue it, or --overwrite to start over")
+            EnumerationProgress(progress_path(out), text).remove()
+        if resume:
+            progress_store = EnumerationProgress.reopen(out, text, str(config))
+        chunk = progress_store.chunk if progress_store else CHUNK
+        solved_cases = [c for c, sc in enumerate(scenes) if not any(mirror_cases(scenes[d], sc) for d in range(c))]
+        done = {c: progress_store.solved(c) if progress_store else None for c in solved_cases}
+        to_solve = sum(solving_order(scenes[c], constraints)[0].size for c in solved_cases)
+        left = 1.0 - sum(d.count for d in done.values() if d is not None) / max(1, to_solve)
         cores = settings.threads or numba.config.NUMBA_NUM_THREADS
-        distinct = sum(not any(mirror_cases(scenes[d], sc) for d in range(c)) for c, sc in enumerate(scenes))
         try:
-            est = estimate_seconds(scene, settings, cores) * distinct * (1 if mirror_symmetric(scene) else 2)
+            est = estimate_seconds(scene, settings, cores) * len(solved_cases) * (1 if mirror_symmetric(scene) else 2)
         except NotImplementedError as exc:
             raise UserError(f"{config}: {exc}") from None
         allowed = constraints.count()
         if allowed < 1 << scene.n:
             est *= allowed / (1 << scene.n)
+        est *= left
         if not json_out:
             err_console.print(f"{allowed:,} of {1 << scene.n:,} patterns satisfy the constraints, "
                               f"{len(scenes)} load case(s)" if allowed < 1 << scene.n else
                               f"{allowed:,} patterns, {len(scenes)} load case(s)")
+            if progress_store:
+                err_console.print(f"resuming: {1 - left:.0%} of the solves were done before")
         if est > max_minutes * 60:
             raise UserError(f"{config}: 2^{scene.n} patterns would take about {_human(est)} on {cores} cores "
                             f"(limit --max-minutes {max_minutes:g})")
+        if out is not None and progress_store is None:
+            # from here on a kill loses at most the chunk in flight
+            progress_store = EnumerationProgress.start(out, text, chunk)
+        count = [0, to_solve]
         with progress_bar(json_out) as bar:
             task = bar.add_task("solve", total=None, count="")
 
-            def progress(done, total):
-                bar.update(task, completed=done, total=total, count=f"{done:,}/{total:,}")
+            def progress(done_rows, total):
+                bar.update(task, completed=done_rows, total=total, count=f"{done_rows:,}/{total:,}")
 
             from granforce.executor import make_executor
 
@@ -100,9 +129,21 @@ def enumerate_cmd(
                     mine = [s for s in specs if s.solved and s.case == c]
                     later = [s for s in specs if s.solved and s.case > c and mirror_cases(sc, scenes[s.case])]
                     cols = sorted(set(columns_needed(mine)) | set(columns_needed(later, scene.rows)))
-                    enums.append(enumerate_patterns(sc, settings, progress, columns=cols,
+
+                    def keep(start, rows, c=c):
+                        count[0] += rows.count
+                        if progress_store:
+                            progress_store.keep(c, start, rows)
+
+                    count[0] += done[c].count if done[c] is not None else 0
+                    enums.append(enumerate_patterns(sc, settings, progress, chunk=chunk, columns=cols,
                                                     executor=None if executor.kind == "local" else executor,
-                                                    constraints=constraints))
+                                                    constraints=constraints, done=done[c], keep=keep))
+            except KeyboardInterrupt:
+                from granforce.errors import Interrupted
+
+                raise Interrupted(_interrupted(config, out, plot, overwrite, max_minutes, threads, json_out, scheduler,
+                                               count, progress_store)) from None
             finally:
                 executor.close()
     enum = enums[0]
@@ -122,6 +163,8 @@ def enumerate_cmd(
         from granforce.io.enumerate_h5 import write_enumeration
 
         write_enumeration(out, enum, certificates, front, cfg, text, start)
+        if progress_store:
+            progress_store.remove()
         if len(enums) > 1:
             err_console.print(f"{out}: holds the first load case's table ({case_names(cfg)[0]})")
     if plot is not None:
@@ -166,6 +209,37 @@ def enumerate_cmd(
             f.add_row(*[str(p["objectives"][nm]) if isinstance(p["objectives"][nm], int)
                         else f"{p['objectives'][nm]:.8f}" for nm in names], p["genome"])
         out_console.print(f)
+
+
+def _progress_path(out):
+    from granforce.io.enumerate_progress import progress_path
+
+    return progress_path(out)
+
+
+def _interrupted(config, out, plot, overwrite, max_minutes, threads, json_out, scheduler, count, progress_store) -> str:
+    """What an interrupted enumeration kept, and the command that continues it."""
+    import shlex
+
+    done, total = count
+    if progress_store is None:
+        return (f"interrupted after {done:,} of {total:,} solves; nothing was kept "
+                "(with --out FILE.h5 a run keeps its solved chunks)")
+    cmd = ["granforce", "enumerate", str(config), "--out", str(out)]
+    if plot is not None:
+        cmd += ["--plot", str(plot)]
+    if max_minutes != 30.0:
+        cmd += ["--max-minutes", f"{max_minutes:g}"]
+    if threads is not None:
+        cmd += ["--threads", str(threads)]
+    if scheduler is not None:
+        cmd += ["--scheduler", scheduler]
+    if json_out:
+        cmd += ["--json"]
+    if overwrite:
+        cmd += ["--overwrite"]
+    return (f"interrupted; {done:,} of {total:,} solves are kept in {progress_store.folder}. "
+            f"Continue with: {shlex.join(cmd + ['--resume'])}")
 
 
 def _human(seconds: float) -> str:

@@ -14,8 +14,9 @@ def write_enumeration(path, enum, certificates, front, cfg, config_text: str, st
     with new_file(path) as h5:
         write_provenance(h5, "enumerate", config_text, seed=None, bit_order=BIT_ORDER, rows=list(enum.rows),
                          solved=enum.solved, seconds=enum.seconds)
-        h5.create_dataset("forces", data=enum.forces, chunks=(min(1 << 16, enum.forces.shape[0]), enum.forces.shape[1]), compression="gzip",
-                          compression_opts=1, shuffle=True)
+        # the floats stored plain: gzip made the 2^23 table 22% smaller (332 against 428 MB) but took
+        # 9.2 s to write against 0.6 s, and every search that reads the table paid 0.6 s more
+        h5.create_dataset("forces", data=enum.forces)
         h5.create_dataset("converged", data=enum.converged, compression="gzip", compression_opts=1)
         h5.create_dataset("flagged", data=enum.flagged, compression="gzip", compression_opts=1)
         h5.create_dataset("multistable", data=enum.multistable, compression="gzip", compression_opts=1)
@@ -24,8 +25,7 @@ def write_enumeration(path, enum, certificates, front, cfg, config_text: str, st
             x.attrs["meaning"] = ("contact_max_P / contact_sum_P: particle P's largest / summed contact force / F_i; "
                                   "wall_W_P: its force on wall W / F_i; NaN where not converged or not allowed")
             for key, values in enum.extra.items():
-                x.create_dataset(key, data=values, chunks=(min(1 << 16, values.size),), compression="gzip",
-                                 compression_opts=1, shuffle=True)
+                x.create_dataset(key, data=values)
         if enum.feasible is not None:
             h5.create_dataset("allowed", data=enum.feasible, compression="gzip", compression_opts=1)
         h5.attrs["mirror_pairs_once"] = bool(enum.symmetric)

@@ -16,6 +16,14 @@ DATA = Path(__file__).resolve().parent / "data"
 # caller set NUMBA_CACHE_DIR: a test run after `make demo` compiles nothing again
 import granforce  # noqa: E402,F401  (sets NUMBA_CACHE_DIR, which the Dask workers inherit)
 
+# A shell starts a background job (`make test &`, nohup) with SIGINT ignored, and an ignored
+# signal stays ignored across exec: the tests that press Ctrl-C, in this process or in a
+# command they start, would then see nothing happen. Python's own handler undoes that here
+# and, reset to the default on exec, in every child.
+import signal  # noqa: E402
+
+signal.signal(signal.SIGINT, signal.default_int_handler)
+
 PUBLISHED = {
     "O0": "random_search_feasibility.csv",
     "O1": "random_search_case1.csv",

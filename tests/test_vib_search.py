@@ -83,6 +83,9 @@ def test_evolve_json_best_resume_and_vibrate_run(tmp_path, capsys):
     assert s["best"] == d["best"] and s["evaluations"] == d["evaluations"]
     with h5py.File(direct) as h5:
         assert json.loads(h5["best"].attrs["inputs"]) == d["best"]["inputs"]
+        # one text form of a design, in the run file as in every table
+        stiffness = " ".join(f"{k:g}" for k in d["best"]["stiffness"])
+        assert h5["best"].attrs["genome"] == f"{stiffness} | inputs {d['best']['inputs'][0]},{d['best']['inputs'][1]}"
         assert h5["population/genomes"].shape[1:] == (8, 32)
     # the run's best, re-evaluated by vibrate, has the gate error the search reported
     v = cli_json(capsys, ["vibrate", NAND, "--run", str(direct)])

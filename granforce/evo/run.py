@@ -279,7 +279,9 @@ def design_text(best: dict) -> str:
     """One line for a table: the genome, or a vibration design's stiffnesses and inputs."""
     if "genome" in best:
         return best["genome"]
-    return " ".join(f"{k:g}" for k in best["stiffness"]) + " | inputs " + ",".join(str(i) for i in best["inputs"])
+    from granforce.vib.design import design_label
+
+    return design_label(best)
 
 
 def pareto_points(fr: dict, specs, prob=None) -> list:

@@ -78,6 +78,13 @@ class DesignSpace:
         return describe_row(genome)
 
 
+def design_label(design: dict) -> str:
+    """A design on one line, as tables and run files write it: its stiffnesses over particles
+    1..N, then its inputs (1..N)."""
+    return (" ".join(f"{k:g}" for k in design["stiffness"]) + " | inputs "
+            + ",".join(str(i) for i in design["inputs"]))
+
+
 def describe_row(genome: np.ndarray) -> dict:
     """A design row's JSON form: stiffness over particles 1..N and inputs [I1, I2] (1..N)."""
     g = np.asarray(genome)

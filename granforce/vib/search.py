@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from granforce.dem import status as st
-from granforce.vib.design import DesignSpace
+from granforce.vib.design import DesignSpace, design_label
 from granforce.vib.drives import Drives
 from granforce.vib.evaluate import LinearEvaluator
 from granforce.vib.gate import GateSpec, gate_error
@@ -128,7 +128,7 @@ class GateProblem:
         """The run file's ``best`` group: the design, its gains and its static state."""
         d = self.describe(genome)
         gains, _ = self.gains(np.asarray(genome))
-        return {"genome": " ".join(f"{k:g}" for k in d["stiffness"]) + f" | {d['inputs'][0]},{d['inputs'][1]}",
+        return {"genome": design_label(d),
                 "id": int(ident), "first_generation": int(first), "objectives": objectives,
                 "stiffness": d["stiffness"], "inputs": d["inputs"], "gains": gains}
 

@@ -75,6 +75,7 @@ def test_json_best_matches_an_independent_solve(tmp_path, capsys):
         assert h5["population/genomes"].shape == (6, 12, 23)
         assert h5["population/objectives"].shape == (6, 12, 1)
         assert h5.attrs["status"] == "complete" and h5.attrs["seed"] == 3
+        assert h5.attrs["genome_kind"] == "pattern"
         assert "O0" in h5.attrs["config_yaml"]
         best = h5["curves/best"][:, 0]
         assert best[s["first_generation_of_best"]] == s["best"]["objectives"]["O0"]

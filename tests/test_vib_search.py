@@ -105,6 +105,10 @@ def test_topsis_on_a_two_frequency_run_names_designs(tmp_path, capsys):
     run = tmp_path / "poly.h5"
     cli_json(capsys, ["evolve", POLY, "--seed", "1", "--population", "8", "--generations", "3", "--out", str(run)])
     t = cli_json(capsys, ["topsis", str(run), "--weights", "0.5,0.5"])
+    with h5py.File(run, "a") as h5:
+        assert h5.attrs["genome_kind"] == "vibration design"
+        del h5.attrs["genome_kind"]   # as in a file written before the attribute: its config tells
+    assert cli_json(capsys, ["topsis", str(run), "--weights", "0.5,0.5"]) == t
     c = t["choice"]
     assert len(c["stiffness"]) == 30 and all(1.0 <= k <= 10.0 for k in c["stiffness"])
     assert c["genome"].endswith(f"| inputs {c['inputs'][0]},{c['inputs'][1]}")

@@ -146,26 +146,37 @@ def _pareto_front(path: Path, which: str):
         values = np.asarray(grp["objectives"][()], float)
         names = json.loads(_text(grp.attrs["objective_names"]))
         maximize = json.loads(_text(grp.attrs["maximize"]))
-        config_yaml = _text(h5.attrs.get("config_yaml", ""))
+        kind = _genome_kind(h5)
     if genomes.shape[0] == 0:
         raise UserError(f"{path}: front '{name}' is empty")
-    return _designs(genomes, config_yaml), values, names, maximize
+    return _designs(genomes, kind), values, names, maximize
 
 
-def _designs(genomes: np.ndarray, config_yaml: str) -> list[dict]:
+def _genome_kind(h5) -> str:
+    """What the file's genome rows are (root attribute ``genome_kind``); a file written before
+    2026-12-17 has none, and its stored config tells."""
+    kind = h5.attrs.get("genome_kind")
+    if kind is not None:
+        return _text(kind)
+    config_yaml = _text(h5.attrs.get("config_yaml", ""))
+    if config_yaml and "lattice" in config_yaml:   # a vibration scene has scene.lattice
+        from granforce.config import parse_config
+
+        if parse_config(config_yaml).scene.is_vibration:
+            return "vibration design"
+    return "pattern"
+
+
+def _designs(genomes: np.ndarray, kind: str) -> list[dict]:
     """Front entries as JSON: a pattern's 0/1 string, or a vibration design's stiffnesses and
     inputs beside its text (its row holds tenths and 0-based inputs, which a 0/1 string would
     garble)."""
     from granforce.genome import genome_to_str
 
-    if config_yaml and "lattice" in config_yaml:
-        from granforce.config import parse_config
+    if kind == "vibration design":
+        from granforce.vib.design import describe_row, design_label
 
-        if parse_config(config_yaml).scene.is_vibration:
-            from granforce.evo.run import design_text
-            from granforce.vib.design import describe_row
-
-            return [{"genome": design_text(d), **d} for d in map(describe_row, genomes)]
+        return [{"genome": design_label(d), **d} for d in map(describe_row, genomes)]
     return [{"genome": genome_to_str(g)} for g in genomes]
 
 

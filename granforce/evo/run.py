@@ -140,6 +140,8 @@ class _Problem:
     value_bounds: list = field(default_factory=list)   # (spec, lo, hi) decided after the solve
     constraints: object = None   # PatternConstraints, held by construction
     table: object = None         # from an enumeration of this scene and solver: (values, converged) of every pattern
+    # what a genome row is, for the run file's readers (docs/afpo.md): here one 0/1 byte a particle
+    GENOME_KIND = "pattern"
 
     @property
     def scene(self):
@@ -346,7 +348,8 @@ def evolve(cfg, config_text: str, seed: int, out_path=None, population: int | No
             G = int(generations or cfg.afpo.generations)
             writer = RunFile.create(out_path, "evolve", config_text, seed, P, G, prob.n, prob.names, prob.maximize,
                                     overwrite=overwrite, mutation_rate=float(cfg.afpo.mutation_rate),
-                                    solver=_settings_json(prob.settings), **_values_from(forces))
+                                    solver=_settings_json(prob.settings), genome_kind=prob.GENOME_KIND,
+                                    **_values_from(forces))
     else:
         G = int(generations or cfg.afpo.generations)
     evals_at_start = counters["evaluations"]
@@ -501,7 +504,8 @@ def random_search(cfg, config_text: str, seed: int, n: int, out_path=None, overw
         from granforce.io.run_h5 import RunFile
 
         writer = RunFile.create(out_path, "random-search", config_text, seed, n, 1, prob.n, prob.names, prob.maximize,
-                                overwrite=overwrite, solver=_settings_json(prob.settings), **_values_from(forces))
+                                overwrite=overwrite, solver=_settings_json(prob.settings), genome_kind=prob.GENOME_KIND,
+                                **_values_from(forces))
     cache = GenomeCache(prob.n, len(prob.names))
     ids = np.arange(n, dtype=np.int64)
     obj = np.empty((n, len(prob.names)))

@@ -34,6 +34,8 @@ class GateProblem:
     primary: int = 0
     flips: None = None
     value_bounds: list = field(default_factory=list)
+    # a genome row: N stiffness tenths (10..100), then the two inputs, 0-based (docs/hdf5.md)
+    GENOME_KIND = "vibration design"
 
     def __post_init__(self):
         self.names = [s.name for s in self.specs]

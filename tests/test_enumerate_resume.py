@@ -134,3 +134,23 @@ def test_resume_needs_an_out_file(tmp_path, capsys):
     assert run_cli(["enumerate", str(cfg), "--out", str(tmp_path / "e.h5"), "--resume"]) == 2
     err = capsys.readouterr().err
     assert "no interrupted enumeration" in err and not (tmp_path / "e.h5").exists()
+
+
+def test_stopped_before_a_chunk_is_solved_leaves_nothing(tmp_path, capsys, monkeypatch):
+    cfg = tmp_path / "small.yaml"
+    cfg.write_text(CONFIG)
+    monkeypatch.setattr(en, "CHUNK", CHUNK)
+    real_solve, calls = en.solve, []
+
+    def solve(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:          # the first chunk, after the time estimate's two solves
+            raise KeyboardInterrupt
+        return real_solve(*args, **kwargs)
+
+    monkeypatch.setattr(en, "solve", solve)
+    out = tmp_path / "e.h5"
+    assert run_cli(["enumerate", str(cfg), "--out", str(out)]) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == "granforce: error: interrupted after 0 of 1,056 solves; nothing was kept (no chunk was complete)"
+    assert not out.exists() and not progress_path(out).exists()

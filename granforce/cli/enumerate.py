@@ -105,10 +105,9 @@ def enumerate_cmd(
         if est > max_minutes * 60:
             raise UserError(f"{config}: 2^{scene.n} patterns would take about {_human(est)} on {cores} cores "
                             f"(limit --max-minutes {max_minutes:g})")
-        if out is not None and progress_store is None:
-            # from here on a kill loses at most the chunk in flight
-            progress_store = EnumerationProgress.start(out, text, chunk)
         count = [0, to_solve]
+        # made with the first solved chunk, so that a run stopped before it leaves nothing behind
+        store = [progress_store]
         with progress_bar(json_out) as bar:
             task = bar.add_task("solve", total=None, count="")
 
@@ -132,8 +131,10 @@ def enumerate_cmd(
 
                     def keep(start, rows, c=c):
                         count[0] += rows.count
-                        if progress_store:
-                            progress_store.keep(c, start, rows)
+                        if out is not None:
+                            if store[0] is None:
+                                store[0] = EnumerationProgress.start(out, text, chunk)
+                            store[0].keep(c, start, rows)
 
                     count[0] += done[c].count if done[c] is not None else 0
                     enums.append(enumerate_patterns(sc, settings, progress, chunk=chunk, columns=cols,
@@ -143,9 +144,10 @@ def enumerate_cmd(
                 from granforce.errors import Interrupted
 
                 raise Interrupted(_interrupted(config, out, plot, overwrite, max_minutes, threads, json_out, scheduler,
-                                               count, progress_store)) from None
+                                               count, store[0])) from None
             finally:
                 executor.close()
+        progress_store = store[0]
     enum = enums[0]
     certificates = [certify_optimum(scenes[s.case], enums[s.case], s, settings) for s in force_specs]
     front = None
@@ -224,7 +226,7 @@ def _interrupted(config, out, plot, overwrite, max_minutes, threads, json_out, s
     done, total = count
     if progress_store is None:
         return (f"interrupted after {done:,} of {total:,} solves; nothing was kept "
-                "(with --out FILE.h5 a run keeps its solved chunks)")
+                + ("(no chunk was complete)" if out is not None else "(with --out FILE.h5 a run keeps its solved chunks)"))
     cmd = ["granforce", "enumerate", str(config), "--out", str(out)]
     if plot is not None:
         cmd += ["--plot", str(plot)]

@@ -154,3 +154,20 @@ def test_stopped_before_a_chunk_is_solved_leaves_nothing(tmp_path, capsys, monke
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1] == "granforce: error: interrupted after 0 of 1,056 solves; nothing was kept (no chunk was complete)"
     assert not out.exists() and not progress_path(out).exists()
+
+
+def test_info_reads_an_enumerate_file(tmp_path, capsys):
+    """An enumerate file's array attribute (its lattice rows) once made `info` fail with a traceback."""
+    import json
+
+    cfg = tmp_path / "small.yaml"
+    cfg.write_text(CONFIG)
+    out = tmp_path / "e.h5"
+    assert run_cli(["enumerate", str(cfg), "--json", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert run_cli(["info", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["attrs"]["rows"] == [4, 3, 4] and summary["attrs"]["solved"] == 1056
+    assert summary["datasets"]["forces"] == [2048, 4]
+    assert run_cli(["info", str(out)]) == 0
+    assert "[4, 3, 4]" in capsys.readouterr().out

@@ -45,6 +45,13 @@ def _columns(h5, names):
     return cols
 
 
+def _plain(value):
+    """An attribute as a Python value: an array attribute (an enumerate file's ``rows``) as a list."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return value.item() if hasattr(value, "item") else value
+
+
 @app.command("info")
 def info_cmd(
     file: Path = typer.Argument(..., help="A granforce HDF5 file."),
@@ -57,7 +64,7 @@ def info_cmd(
 
     csv_out = check_new_output(csv_out, overwrite)
     with open_result(file) as h5:
-        attrs = {k: (v.item() if hasattr(v, "item") else v) for k, v in h5.attrs.items() if k != "config_yaml"}
+        attrs = {k: _plain(v) for k, v in h5.attrs.items() if k != "config_yaml"}
         datasets = {}
         h5.visititems(lambda name, obj: datasets.__setitem__(name, list(obj.shape)) if hasattr(obj, "shape") else None)
         from granforce.io.hdf5 import MAIN_TABLES
@@ -74,7 +81,7 @@ def info_cmd(
                 for r in range(rows):
                     w.writerow([c[1][r] for c in cols])
     if json_out:
-        emit_json({"attrs": {k: (v if isinstance(v, (int, float, str)) else str(v)) for k, v in attrs.items()},
+        emit_json({"attrs": {k: (v if isinstance(v, (int, float, str, list)) else str(v)) for k, v in attrs.items()},
                    "datasets": datasets})
         return
     from rich.table import Table

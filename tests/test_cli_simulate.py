@@ -121,6 +121,14 @@ def test_bad_genome_in_file_leaves_no_output(tmp_path):
     assert not out.exists() and not list(tmp_path.glob("*.partial"))
 
 
+def test_a_binary_genome_file_is_one_line_exit_2(tmp_path):
+    src = tmp_path / "g.h5"
+    src.write_bytes(b"\x89HDF\r\n\x1a\n" + bytes(range(256)))
+    p = _cli_subprocess("simulate", FEAS, "--genomes", str(src))
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    assert p.stderr.strip() == f"granforce: error: {src}: not a text file of genomes (one per line, or a CSV with a 'genome' column)"
+
+
 def test_version():
     p = _cli_subprocess("--version")
     assert p.returncode == 0 and p.stdout.startswith("granforce ")

@@ -134,6 +134,17 @@ def test_not_an_enumerate_file_is_refused(table, tmp_path, capsys):
         assert len(err.splitlines()) == 1 and words in err and str(given) in err
 
 
+def test_a_vibration_search_refuses_a_table(table, capsys):
+    """A table holds soft/stiff patterns; a vibration design is stiffnesses and inputs."""
+    from tests.conftest import ROOT
+
+    d, _ = table
+    for cmd in (["evolve"], ["random-search", "--n", "5"]):
+        assert run_cli([cmd[0], str(ROOT / "configs" / "nand.yaml"), *cmd[1:], "--forces", str(d / "e.h5")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "vibration scene" in err and "e.h5" in err
+
+
 def test_the_enumeration_bar_draws_before_its_total_is_known():
     # the first chunk of 2^23 patterns takes minutes, and the bar is drawn before it ends
     from granforce.cli.enumerate import progress_bar

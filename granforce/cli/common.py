@@ -78,7 +78,10 @@ def numbered_genomes(path: str | Path) -> list[tuple[int, str]]:
     p = Path(path)
     if not p.is_file():
         raise UserError(f"{p}: no such genome file")
-    text = p.read_text()
+    try:
+        text = p.read_text()
+    except UnicodeDecodeError:
+        raise UserError(f"{p}: not a text file of genomes (one per line, or a CSV with a 'genome' column)") from None
     lines = [(i, ln.strip()) for i, ln in enumerate(text.splitlines(), 1) if ln.strip()]
     if not lines:
         raise UserError(f"{p}: holds no genomes")

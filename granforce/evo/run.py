@@ -201,7 +201,9 @@ def _problem(cfg, threads: int | None, what: str, forces=None) -> _Problem:
     validate_config(cfg, what)
     if cfg.scene.is_vibration:
         if forces is not None:
-            raise UserError(f"--forces {forces}: a table of soft/stiff patterns; this config is a vibration scene")
+            from granforce.io.enumerate_h5 import check_table
+
+            check_table(forces, cfg)   # refuses it: a table holds soft/stiff patterns
         from granforce.vib.search import gate_problem
 
         return gate_problem(cfg)

@@ -101,6 +101,8 @@ def check_table(path, cfg) -> None:
         stored_columns = set(h5["columns"]) if "columns" in h5 else set()
     if kind != "enumerate":
         raise UserError(f"--forces {path}: not an enumerate file (kind {kind!r})")
+    if cfg.scene.is_vibration:
+        raise UserError(f"--forces {path}: a table of soft/stiff patterns; this config is a vibration scene")
     for q in objective_specs(cfg) + [b[0] for b in bound_specs(cfg)]:
         missing = [column_key(q, p) for p in q.particles if q.needs_loads and column_key(q, p) not in stored_columns]
         if missing:

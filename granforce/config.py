@@ -585,6 +585,13 @@ def load_config(path: str | Path | None) -> tuple[Config, str]:
     return parse_config(text, str(p)), text
 
 
+def check_one_load(cfg: Config, what: str, source: str) -> None:
+    """Refuse a load sweep for a command that solves at one load (only `simulate --genome`
+    sweeps)."""
+    if len(cfg.scene.loads()) > 1:
+        raise UserError(f"{source}: {what} solves at one load, but scene.load is a sweep (start/stop/count)")
+
+
 def scene_from_config(cfg: Config, load: float | None = None):
     """The kernel's scene for a validated config (at the first load of a sweep by default)."""
     from granforce.dem.scene import lattice_scene

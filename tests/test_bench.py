@@ -17,3 +17,13 @@ def test_bench_json_reports_every_relaxer_with_measured_error(capsys, tmp_path):
     # a loose FIRE tolerance is visibly worse: the error is measured, not assumed
     assert rows[("fire", 1e-4)]["max_error"] > 1e-7
     assert png.stat().st_size > 5000
+
+
+def test_bench_refuses_a_load_sweep(tmp_path, capsys):
+    """bench times one load; a sweep config used to be benched at its first load, silently."""
+    from tests.conftest import ROOT
+
+    sweep = ROOT / "configs" / "sweep.yaml"
+    assert run_cli(["bench", str(sweep), "--n", "3"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"granforce: error: {sweep}: bench solves at one load, but scene.load is a sweep (start/stop/count)"

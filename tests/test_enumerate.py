@@ -92,6 +92,13 @@ def test_cli_json_and_refusal(tmp_path, capsys):
     assert run_cli(["enumerate", str(big)]) == 2
     err = capsys.readouterr().err
     assert "2^35" in err and len(err.strip().splitlines()) == 1
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text("scene: {rows: [4, 3, 4], load: {start: 0.01, stop: 0.02, count: 3}}\n"
+                     "objectives:\n  - {name: O, kind: force, particles: [1]}\n")
+    assert run_cli(["enumerate", str(sweep), "--out", str(tmp_path / "s.h5")]) == 2   # it used to enumerate one load
+    err = capsys.readouterr().err.strip()
+    assert err == f"granforce: error: {sweep}: enumerate solves at one load, but scene.load is a sweep (start/stop/count)"
+    assert not (tmp_path / "s.h5").exists()
     mid = tmp_path / "mid.yaml"
     mid.write_text("scene: {rows: [6, 5, 6, 5]}\nobjectives:\n  - {name: O, kind: force, particles: [1]}\n")
     assert run_cli(["enumerate", str(mid), "--max-minutes", "0.01"]) == 2

@@ -25,9 +25,10 @@ def bench_cmd(
 ):
     """Time each relaxer over a ladder of tolerances on one core; error against the paper's md."""
     from granforce.bench import run_bench
-    from granforce.config import load_config, scene_from_config
+    from granforce.config import check_one_load, load_config, scene_from_config
 
     cfg, _ = load_config(config)
+    check_one_load(cfg, "bench", str(config))
     out = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite)
     scene = scene_from_config(cfg)

@@ -42,7 +42,10 @@ def enumerate_cmd(
                                      exact_front, mirror_cases, mirror_symmetric, mirrored_enumeration,
                                      pareto_front)
 
+    from granforce.evo.run import validate_config
+
     cfg, text = load_config(config)
+    validate_config(cfg, "enumerate", str(config))
     if resume and out is None:
         raise UserError("--resume needs --out FILE.h5 (the enumeration to continue)")
     if resume and forces is not None:

@@ -189,8 +189,9 @@ def validate_config(cfg, what: str = "evolve", source: str = "the config") -> No
     """Refuse a config this search cannot run (before any work or file is made)."""
     if not cfg.objectives:
         raise UserError(f"{source}: lists no objectives; {what} needs at least one under 'objectives'")
-    if len(cfg.scene.loads()) > 1:
-        raise UserError(f"{source}: {what} solves at one load, but scene.load is a sweep (start/stop/count)")
+    from granforce.config import check_one_load
+
+    check_one_load(cfg, what, source)
 
 
 def _problem(cfg, threads: int | None, what: str, forces=None) -> _Problem:

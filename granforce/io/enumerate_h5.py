@@ -14,7 +14,7 @@ def write_enumeration(path, enum, certificates, front, cfg, config_text: str, st
     with new_file(path) as h5:
         write_provenance(h5, "enumerate", config_text, seed=None, bit_order=BIT_ORDER, rows=list(enum.rows),
                          solved=enum.solved, seconds=enum.seconds)
-        # the floats stored plain: gzip made the 2^23 table 22% smaller (332 against 428 MB) but took
+        # the floats stored plain: gzip made the 2^23 table 18% smaller (332 against 403 MB) but took
         # 9.2 s to write against 0.6 s, and every search that reads the table paid 0.6 s more
         h5.create_dataset("forces", data=enum.forces)
         h5.create_dataset("converged", data=enum.converged, compression="gzip", compression_opts=1)

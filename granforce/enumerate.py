@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
+from functools import partial
 from typing import Callable, Sequence
 
 import numpy as np
@@ -230,6 +231,35 @@ def enumerate_patterns(scene: Scene, settings: SolverSettings | None = None,
             progress(min(start + chunk, todo.size), todo.size)
     return Enumeration(tuple(scene.rows), forces, converged, flagged, multi, int(todo.size),
                        before + time.perf_counter() - t0, extra, feasible, symmetric)
+
+
+def solved_cases(scenes: Sequence[Scene]) -> list[int]:
+    """The load cases an enumeration solves: a case that is the mirror image of an earlier one
+    is read off that case's table instead."""
+    return [c for c, sc in enumerate(scenes) if not any(mirror_cases(scenes[d], sc) for d in range(c))]
+
+
+def enumerate_cases(scenes: Sequence[Scene], specs, settings: SolverSettings | None = None,
+                    progress: Callable[[int, int], None] | None = None, chunk: int = CHUNK, executor=None,
+                    constraints=None, done: dict | None = None,
+                    keep: Callable[[int, int, SolvedRows], None] | None = None) -> list[Enumeration]:
+    """Every load case's enumeration (``enumerate_patterns``), keeping the columns that the
+    objectives ``specs`` read, of this case and of the mirror-image cases read off it. ``done``:
+    {case: SolvedRows} of a resumed run; ``keep(case, start, rows)`` gets every solved chunk."""
+    enums = []
+    solved = solved_cases(scenes)
+    for c, sc in enumerate(scenes):
+        if c not in solved:
+            twin = next(d for d in range(c) if mirror_cases(scenes[d], sc))
+            enums.append(mirrored_enumeration(enums[twin]))
+            continue
+        mine = [s for s in specs if s.solved and s.case == c]
+        later = [s for s in specs if s.solved and s.case > c and mirror_cases(sc, scenes[s.case])]
+        cols = sorted(set(columns_needed(mine)) | set(columns_needed(later, sc.rows)))
+        enums.append(enumerate_patterns(sc, settings, progress, chunk=chunk, executor=executor, columns=cols,
+                                        constraints=constraints, done=(done or {}).get(c),
+                                        keep=None if keep is None else partial(keep, c)))
+    return enums
 
 
 def mirror_symmetric(scene: Scene) -> bool:

@@ -2,6 +2,7 @@
 an uninterrupted run writes, bit for bit (the yardstick: the uninterrupted run itself)."""
 from __future__ import annotations
 
+import json
 import re
 
 import h5py
@@ -158,8 +159,6 @@ def test_stopped_before_a_chunk_is_solved_leaves_nothing(tmp_path, capsys, monke
 
 def test_info_reads_an_enumerate_file(tmp_path, capsys):
     """An enumerate file's array attribute (its lattice rows) once made `info` fail with a traceback."""
-    import json
-
     cfg = tmp_path / "small.yaml"
     cfg.write_text(CONFIG)
     out = tmp_path / "e.h5"
@@ -171,3 +170,40 @@ def test_info_reads_an_enumerate_file(tmp_path, capsys):
     assert summary["datasets"]["forces"] == [2048, 4]
     assert run_cli(["info", str(out)]) == 0
     assert "[4, 3, 4]" in capsys.readouterr().out
+
+
+def test_two_load_cases_resume_case_by_case(tmp_path, capsys, monkeypatch):
+    """Two load cases that are not mirror images: each keeps its own chunks, and an interrupt
+    in the second resumes there (the yardstick: the uninterrupted run)."""
+    cfg = tmp_path / "two.yaml"
+    cfg.write_text("scene: {rows: [4, 3, 4], load: 0.01}\n"
+                   "load_cases:\n  - {name: a, top: 0.01, points: {8: [0, -0.01]}}\n"
+                   "  - {name: b, top: 0.01, points: {9: [0, -0.01]}}\n"
+                   "objectives:\n  - {name: A, kind: force, particles: [2], case: a}\n"
+                   "  - {name: B, kind: force, particles: [3], case: b}\n")
+    monkeypatch.setattr(en, "CHUNK", 512)
+    full = tmp_path / "full.h5"
+    assert run_cli(["enumerate", str(cfg), "--json", "--out", str(full)]) == 0
+    whole = capsys.readouterr().out
+    real_solve, calls = en.solve, []
+
+    def solve(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2 + 4 + 2:   # the estimate's two, case a's four chunks, then case b's second
+            raise KeyboardInterrupt
+        return real_solve(*args, **kwargs)
+
+    monkeypatch.setattr(en, "solve", solve)
+    out = tmp_path / "e.h5"
+    assert run_cli(["enumerate", str(cfg), "--json", "--out", str(out)]) == 130
+    capsys.readouterr()
+    names = sorted(p.name for p in progress_path(out).glob("*.npz"))
+    assert [n[:5] for n in names] == ["case0"] * 4 + ["case1"]
+    monkeypatch.setattr(en, "solve", real_solve)
+    assert run_cli(["enumerate", str(cfg), "--json", "--out", str(out), "--resume"]) == 0
+    resumed = capsys.readouterr().out
+    _assert_same(_tables(out), _tables(full))
+    def without_time(text):
+        return {k: v for k, v in json.loads(text).items() if k != "seconds"}
+
+    assert without_time(resumed) == without_time(whole)

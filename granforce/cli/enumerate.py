@@ -38,9 +38,8 @@ def enumerate_cmd(
 
     from granforce.config import (bound_specs, case_names, case_scenes, check_satisfiable, load_config,
                                   objective_specs, solver_settings)
-    from granforce.enumerate import (certify_optimum, columns_needed, enumerate_patterns, estimate_seconds,
-                                     exact_front, mirror_cases, mirror_symmetric, mirrored_enumeration,
-                                     pareto_front)
+    from granforce.enumerate import (certify_optimum, enumerate_cases, estimate_seconds, exact_front,
+                                     mirror_symmetric, pareto_front, solved_cases)
 
     from granforce.evo.run import validate_config
 
@@ -86,13 +85,14 @@ def enumerate_cmd(
         if resume:
             progress_store = EnumerationProgress.reopen(out, text, str(config))
         chunk = progress_store.chunk if progress_store else CHUNK
-        solved_cases = [c for c, sc in enumerate(scenes) if not any(mirror_cases(scenes[d], sc) for d in range(c))]
-        done = {c: progress_store.solved(c) if progress_store else None for c in solved_cases}
-        to_solve = sum(solving_order(scenes[c], constraints)[0].size for c in solved_cases)
-        left = 1.0 - sum(d.count for d in done.values() if d is not None) / max(1, to_solve)
+        solved = solved_cases(scenes)
+        done = {c: progress_store.solved(c) for c in solved} if progress_store else {}
+        to_solve = sum(solving_order(scenes[c], constraints)[0].size for c in solved)
+        already = sum(d.count for d in done.values() if d is not None)
+        left = 1.0 - already / max(1, to_solve)
         cores = settings.threads or numba.config.NUMBA_NUM_THREADS
         try:
-            est = estimate_seconds(scene, settings, cores) * len(solved_cases) * (1 if mirror_symmetric(scene) else 2)
+            est = estimate_seconds(scene, settings, cores) * len(solved) * (1 if mirror_symmetric(scene) else 2)
         except NotImplementedError as exc:
             raise UserError(f"{config}: {exc}") from None
         allowed = constraints.count()
@@ -108,9 +108,17 @@ def enumerate_cmd(
         if est > max_minutes * 60:
             raise UserError(f"{config}: 2^{scene.n} patterns would take about {_human(est)} on {cores} cores "
                             f"(limit --max-minutes {max_minutes:g})")
-        count = [0, to_solve]
+        count = [already, to_solve]
         # made with the first solved chunk, so that a run stopped before it leaves nothing behind
         store = [progress_store]
+
+        def keep(case, start, rows):
+            count[0] += rows.count
+            if out is not None:
+                if store[0] is None:
+                    store[0] = EnumerationProgress.start(out, text, chunk)
+                store[0].keep(case, start, rows)
+
         with progress_bar(json_out) as bar:
             task = bar.add_task("solve", total=None, count="")
 
@@ -121,28 +129,9 @@ def enumerate_cmd(
 
             executor = make_executor("dask" if scheduler else cfg.executor.kind, scheduler or cfg.executor.address)
             try:
-                enums = []
-                for c, sc in enumerate(scenes):
-                    twin = next((d for d in range(c) if mirror_cases(scenes[d], sc)), None)
-                    if twin is not None:
-                        # a mirror image of an earlier case: its values are that case's, mirrored
-                        enums.append(mirrored_enumeration(enums[twin]))
-                        continue
-                    mine = [s for s in specs if s.solved and s.case == c]
-                    later = [s for s in specs if s.solved and s.case > c and mirror_cases(sc, scenes[s.case])]
-                    cols = sorted(set(columns_needed(mine)) | set(columns_needed(later, scene.rows)))
-
-                    def keep(start, rows, c=c):
-                        count[0] += rows.count
-                        if out is not None:
-                            if store[0] is None:
-                                store[0] = EnumerationProgress.start(out, text, chunk)
-                            store[0].keep(c, start, rows)
-
-                    count[0] += done[c].count if done[c] is not None else 0
-                    enums.append(enumerate_patterns(sc, settings, progress, chunk=chunk, columns=cols,
-                                                    executor=None if executor.kind == "local" else executor,
-                                                    constraints=constraints, done=done[c], keep=keep))
+                enums = enumerate_cases(scenes, specs, settings, progress, chunk=chunk,
+                                        executor=None if executor.kind == "local" else executor,
+                                        constraints=constraints, done=done, keep=keep)
             except KeyboardInterrupt:
                 from granforce.errors import Interrupted
 

@@ -9,6 +9,7 @@ import typer
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, err_console, out_console
 from granforce.errors import UserError
+from granforce.io.enumerate_progress import EnumerationProgress, discard, progress_path
 
 
 def progress_bar(disable: bool = False):
@@ -49,7 +50,7 @@ def enumerate_cmd(
         raise UserError("--resume needs --out FILE.h5 (the enumeration to continue)")
     if resume and forces is not None:
         raise UserError("--resume continues the solves of an enumeration; --forces solves nothing")
-    if resume and out.exists() and not _progress_path(out).exists():
+    if resume and out.exists() and not progress_path(out).exists():
         raise UserError(f"{out}: already complete; nothing to resume")
     out = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite)
@@ -75,13 +76,12 @@ def enumerate_cmd(
         enums = [read_table(forces, cfg, constraints)]
     else:
         from granforce.enumerate import CHUNK, solving_order
-        from granforce.io.enumerate_progress import EnumerationProgress, progress_path
 
         if out is not None and not resume and progress_path(out).exists():
             if not overwrite:
                 raise UserError(f"{progress_path(out)}: holds an interrupted enumeration of {out}; pass --resume to "
                                 "continue it, or --overwrite to start over")
-            EnumerationProgress(progress_path(out), text).remove()
+            discard(progress_path(out))
         if resume:
             progress_store = EnumerationProgress.reopen(out, text, str(config))
         chunk = progress_store.chunk if progress_store else CHUNK
@@ -203,12 +203,6 @@ def enumerate_cmd(
             f.add_row(*[str(p["objectives"][nm]) if isinstance(p["objectives"][nm], int)
                         else f"{p['objectives'][nm]:.8f}" for nm in names], p["genome"])
         out_console.print(f)
-
-
-def _progress_path(out):
-    from granforce.io.enumerate_progress import progress_path
-
-    return progress_path(out)
 
 
 def _interrupted(config, out, plot, overwrite, max_minutes, threads, json_out, scheduler, count, progress_store) -> str:

@@ -9,6 +9,7 @@ refused. The folder goes once the enumerate file is written.
 """
 from __future__ import annotations
 
+import io
 import json
 import os
 import shutil
@@ -30,9 +31,8 @@ def progress_path(out: str | Path) -> Path:
 class EnumerationProgress:
     """The chunks solved so far, by load case, in each case's solving order."""
 
-    def __init__(self, folder: Path, config_text: str):
+    def __init__(self, folder: Path):
         self.folder = folder
-        self.config_text = config_text
 
     @classmethod
     def start(cls, out: str | Path, config_text: str, chunk: int) -> "EnumerationProgress":
@@ -40,7 +40,7 @@ class EnumerationProgress:
         folder.mkdir()
         meta = {"kind": KIND, "granforce_version": __version__, "chunk": int(chunk), "config_yaml": config_text}
         _write_atomic(folder / "meta.json", json.dumps(meta, indent=1).encode())
-        return cls(folder, config_text)
+        return cls(folder)
 
     @classmethod
     def reopen(cls, out: str | Path, config_text: str, config_name: str) -> "EnumerationProgress":
@@ -58,7 +58,7 @@ class EnumerationProgress:
         if meta.get("config_yaml") != config_text:
             raise UserError(f"{folder}: was started from another config than {config_name}; "
                             "pass --overwrite to start over")
-        return cls(folder, config_text)
+        return cls(folder)
 
     @property
     def chunk(self) -> int:
@@ -69,11 +69,9 @@ class EnumerationProgress:
         arrays = {"forces": rows.forces, "converged": rows.converged, "doubt": rows.doubt,
                   "multistable": rows.multistable, "seconds": np.float64(rows.seconds)}
         arrays.update({f"column:{key}": values for key, values in rows.columns.items()})
-        path = self.folder / f"case{case}_{start:012d}.npz"
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
-        os.replace(tmp, path)
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        _write_atomic(self.folder / f"case{case}_{start:012d}.npz", buf.getvalue())
 
     def solved(self, case: int):
         """The rows solved for load case ``case``: the chunks that follow on from row 0, one after
@@ -103,7 +101,12 @@ class EnumerationProgress:
                           float(sum(float(p["seconds"]) for p in parts)))
 
     def remove(self) -> None:
-        shutil.rmtree(self.folder, ignore_errors=True)
+        discard(self.folder)
+
+
+def discard(folder: Path) -> None:
+    """Throw away the progress in ``folder`` (a finished run, or a start over with --overwrite)."""
+    shutil.rmtree(folder, ignore_errors=True)
 
 
 def _write_atomic(path: Path, data: bytes) -> None:

@@ -17,19 +17,25 @@ from pathlib import Path
 # read-only site-packages, so the cache goes to a user directory unless the caller chose one.
 # Numba keys a cached kernel on its own file only, so a kernel that calls an edited kernel in
 # another file would come back stale: one subdirectory per version of the kernel sources.
-_KERNEL_SOURCES = (sorted((Path(__file__).parent / "dem").glob("*.py")) + [Path(__file__).parent / "photo" / "model.py"]
+# dem/laws/ is inlined into the kernels of dem/, so it counts as their source.
+_KERNEL_SOURCES = (sorted((Path(__file__).parent / "dem").glob("*.py"))
+                   + sorted((Path(__file__).parent / "dem" / "laws").glob("*.py"))
+                   + [Path(__file__).parent / "photo" / "model.py"]
                    + sorted((Path(__file__).parent / "vib").glob("*.py")))
 
 
 def _kernel_cache_dir() -> str:
     import hashlib
+    import re
 
     base = Path(os.environ.get("NUMBA_CACHE_DIR") or
                 Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "granforce" / "numba")
     digest = hashlib.sha1()
     for path in _KERNEL_SOURCES:
         text = path.read_bytes()
-        if b"njit" in text or b"@kernel" in text:  # plain Python modules beside the kernels do not invalidate them
+        # plain Python modules beside the kernels do not invalidate them; an inlined law
+        # (@inlined_kernel) does, as it is compiled into its callers
+        if b"njit" in text or re.search(rb"^@\w*kernel\b", text, re.M):
             digest.update(path.name.encode() + text)
     key = "kernels-" + digest.hexdigest()[:12]
     return str(base if base.name == key else base / key)

@@ -1,7 +1,11 @@
-"""The one force law every relaxer shares: frictionless Hertz contacts.
+"""The force scene's kernels: frictionless Hertz contacts between walls under a free top wall,
+the (hertz, walls, free top) specialisation of the one core (docs/solver.md, "One core").
 
-Disk-disk: F = k_eff sqrt(R_eff) d^1.5 with k_eff = k_i k_j/(k_i+k_j), R_eff = R_i R_j/(R_i+R_j).
-Disk-wall: F = k_i sqrt(R_i) d^1.5. Energy per contact: (2/5) c d^2.5. The external forces
+The law is :mod:`granforce.dem.laws.normal`'s ``hertz``, written once there and inlined here:
+disk-disk F = k_eff sqrt(R_eff) d^1.5 with k_eff = k_i k_j/(k_i+k_j), R_eff = R_i R_j/(R_i+R_j);
+disk-wall F = k_i sqrt(R_i) d^1.5; energy per contact (2/5) c d^2.5. The walls are unrolled in
+:mod:`granforce.dem.boundary`'s order (left, right, bottom, top): the hot loop keeps its
+branch per wall, and the sums their order, bit for bit. The external forces
 ``fext`` (one per dof: the point loads, and -load on the top wall) are constant, so they add
 ``-fext . q`` to the energy and nothing to the Hessian. Only the candidate pairs are looked
 at; every disk-wall pair is checked.
@@ -10,7 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from granforce.dem.boundary import pair_separation
 from granforce.dem.jit import kernel
+from granforce.dem.laws.normal import (hertz_energy, hertz_force, hertz_pair_constant, hertz_pair_lateral,
+                                       hertz_pair_stiffness, hertz_wall_constant, hertz_wall_stiffness)
 
 
 @kernel
@@ -19,7 +26,7 @@ def pair_constants(k, radius, pairs, npairs, out):
     for c in range(npairs):
         i = pairs[c, 0]
         j = pairs[c, 1]
-        out[c] = k[i] * k[j] / (k[i] + k[j]) * np.sqrt(radius[i] * radius[j] / (radius[i] + radius[j]))
+        out[c] = hertz_pair_constant(k[i], k[j], radius[i], radius[j])
 
 
 @kernel
@@ -47,15 +54,12 @@ def forces_energy(q, k, radius, active, pairs, cpair, npairs, width, fext, f):
     for c in range(npairs):
         i = pairs[c, 0]
         j = pairs[c, 1]
-        dx = q[2 * j] - q[2 * i]
-        dy = q[2 * j + 1] - q[2 * i + 1]
-        s = radius[i] + radius[j]
-        r2 = dx * dx + dy * dy
+        dx, dy, r2, s = pair_separation(q, radius, i, j)
         if r2 < s * s:
             r = np.sqrt(r2)
             d = s - r
-            fm = cpair[c] * d * np.sqrt(d)
-            energy += 0.4 * fm * d
+            fm = hertz_force(cpair[c], d)
+            energy += hertz_energy(fm, d)
             fx = fm * dx / r
             fy = fm * dy / r
             f[2 * i] -= fx
@@ -66,30 +70,30 @@ def forces_energy(q, k, radius, active, pairs, cpair, npairs, width, fext, f):
         if not active[i]:
             continue
         ri = radius[i]
-        kw = k[i] * np.sqrt(ri)
+        kw = hertz_wall_constant(k[i], ri)
         x = q[2 * i]
         y = q[2 * i + 1]
         d = ri - x
         if d > 0.0:
-            fm = kw * d * np.sqrt(d)
+            fm = hertz_force(kw, d)
             f[2 * i] += fm
-            energy += 0.4 * fm * d
+            energy += hertz_energy(fm, d)
         d = x + ri - width
         if d > 0.0:
-            fm = kw * d * np.sqrt(d)
+            fm = hertz_force(kw, d)
             f[2 * i] -= fm
-            energy += 0.4 * fm * d
+            energy += hertz_energy(fm, d)
         d = ri - y
         if d > 0.0:
-            fm = kw * d * np.sqrt(d)
+            fm = hertz_force(kw, d)
             f[2 * i + 1] += fm
-            energy += 0.4 * fm * d
+            energy += hertz_energy(fm, d)
         d = y + ri - wall
         if d > 0.0:
-            fm = kw * d * np.sqrt(d)
+            fm = hertz_force(kw, d)
             f[2 * i + 1] -= fm
             f[2 * n] += fm
-            energy += 0.4 * fm * d
+            energy += hertz_energy(fm, d)
     return energy
 
 
@@ -123,24 +127,21 @@ def forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, f
     for c in range(npairs):
         i = pairs[c, 0]
         j = pairs[c, 1]
-        dx = q[2 * j] - q[2 * i]
-        dy = q[2 * j + 1] - q[2 * i + 1]
-        s = radius[i] + radius[j]
-        r2 = dx * dx + dy * dy
+        dx, dy, r2, s = pair_separation(q, radius, i, j)
         if r2 < s * s:
             r = np.sqrt(r2)
             d = s - r
             sd = np.sqrt(d)
-            fm = cpair[c] * d * sd
-            energy += 0.4 * fm * d
+            fm = hertz_force(cpair[c], d)
+            energy += hertz_energy(fm, d)
             fx = fm * dx / r
             fy = fm * dy / r
             f[2 * i] -= fx
             f[2 * i + 1] -= fy
             f[2 * j] += fx
             f[2 * j + 1] += fy
-            kn = 1.5 * cpair[c] * sd          # normal stiffness dF/dd
-            kt = -cpair[c] * d * sd / r       # a compressed contact softens sideways
+            kn = hertz_pair_stiffness(cpair[c], sd)
+            kt = hertz_pair_lateral(cpair[c], d, sd, r)
             nx = dx / r
             ny = dy / r
             kxx = kn * nx * nx + kt * (1.0 - nx * nx)
@@ -166,39 +167,39 @@ def forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, f
         if not active[i]:
             continue
         ri = radius[i]
-        kw = k[i] * np.sqrt(ri)
-        kwn = 1.5 * k[i] * np.sqrt(ri)
+        kw = hertz_wall_constant(k[i], ri)
+        sri = np.sqrt(ri)
         x = q[2 * i]
         y = q[2 * i + 1]
         d = ri - x
         if d > 0.0:
             sd = np.sqrt(d)
-            fm = kw * d * sd
+            fm = hertz_force(kw, d)
             f[2 * i] += fm
-            energy += 0.4 * fm * d
-            band[2 * i, 0] += kwn * sd
+            energy += hertz_energy(fm, d)
+            band[2 * i, 0] += hertz_wall_stiffness(k[i], sri, sd)
         d = x + ri - width
         if d > 0.0:
             sd = np.sqrt(d)
-            fm = kw * d * sd
+            fm = hertz_force(kw, d)
             f[2 * i] -= fm
-            energy += 0.4 * fm * d
-            band[2 * i, 0] += kwn * sd
+            energy += hertz_energy(fm, d)
+            band[2 * i, 0] += hertz_wall_stiffness(k[i], sri, sd)
         d = ri - y
         if d > 0.0:
             sd = np.sqrt(d)
-            fm = kw * d * sd
+            fm = hertz_force(kw, d)
             f[2 * i + 1] += fm
-            energy += 0.4 * fm * d
-            band[2 * i + 1, 0] += kwn * sd
+            energy += hertz_energy(fm, d)
+            band[2 * i + 1, 0] += hertz_wall_stiffness(k[i], sri, sd)
         d = y + ri - wall
         if d > 0.0:
             sd = np.sqrt(d)
-            fm = kw * d * sd
+            fm = hertz_force(kw, d)
             f[2 * i + 1] -= fm
             f[2 * n] += fm
-            energy += 0.4 * fm * d
-            st = kwn * sd
+            energy += hertz_energy(fm, d)
+            st = hertz_wall_stiffness(k[i], sri, sd)
             off = 2 * n - (2 * i + 1)
             if off >= nb:
                 need = max(need, off + 1)
@@ -224,4 +225,4 @@ def bottom_forces(q, k, radius, active, bottom, out):
     for b in range(bottom.size):
         i = bottom[b]
         d = radius[i] - q[2 * i + 1]
-        out[b] = k[i] * np.sqrt(radius[i]) * d * np.sqrt(d) if (d > 0.0 and active[i]) else 0.0
+        out[b] = hertz_force(hertz_wall_constant(k[i], radius[i]), d) if (d > 0.0 and active[i]) else 0.0

@@ -23,9 +23,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from granforce.dem.boundary import TOP, disk_wall_overlap, pair_separation
 from granforce.dem.contacts import SKIN, build_pairs, list_still_valid
-from granforce.dem.friction import Friction, coulomb_spring, tangential_stiffness
+from granforce.dem.friction import Friction
 from granforce.dem.jit import kernel
+from granforce.dem.laws.normal import hertz_force, hertz_wall_constant, reduced_radius, series
+from granforce.dem.laws.tangential import coulomb_spring, tangential_stiffness
 from granforce.dem.md import DRAG
 from granforce.dem.status import CAPACITY, CONVERGED, MAX_STEPS, NON_FINITE
 
@@ -41,22 +44,18 @@ def contact_forces(q, vh, wh, k, radius, active, pairs, npairs, width, fext, mu,
         f[a] = fext[a]
     for i in range(n):
         tau[i] = 0.0
-    wall = q[2 * n]
     for c in range(npairs):
         i = pairs[c, 0]
         j = pairs[c, 1]
-        dx = q[2 * j] - q[2 * i]
-        dy = q[2 * j + 1] - q[2 * i + 1]
-        s = radius[i] + radius[j]
-        r2 = dx * dx + dy * dy
+        dx, dy, r2, s = pair_separation(q, radius, i, j)
         if r2 >= s * s:
             xi[c] = 0.0
             continue
         r = np.sqrt(r2)
         d = s - r
-        k_eff = k[i] * k[j] / (k[i] + k[j])
-        r_eff = radius[i] * radius[j] / s
-        fn = k_eff * np.sqrt(r_eff) * d * np.sqrt(d)
+        k_eff = series(k[i], k[j])
+        r_eff = reduced_radius(radius[i], radius[j])
+        fn = hertz_force(k_eff * np.sqrt(r_eff), d)
         nx = dx / r
         ny = dy / r
         ft = 0.0
@@ -81,26 +80,13 @@ def contact_forces(q, vh, wh, k, radius, active, pairs, npairs, width, fext, mu,
         if not active[i]:
             continue
         ri = radius[i]
-        x = q[2 * i]
-        y = q[2 * i + 1]
         for w in range(4):
-            # n from the disk to the wall, t = z x n
-            if w == 0:
-                d = ri - x
-                nx, ny = -1.0, 0.0
-            elif w == 1:
-                d = x + ri - width
-                nx, ny = 1.0, 0.0
-            elif w == 2:
-                d = ri - y
-                nx, ny = 0.0, -1.0
-            else:
-                d = y + ri - wall
-                nx, ny = 0.0, 1.0
+            # t = z x n, n from the disk to the wall
+            d, nx, ny = disk_wall_overlap(q, radius, i, w, width)
             if d <= 0.0:
                 xiw[i, w] = 0.0
                 continue
-            fn = k[i] * np.sqrt(ri) * d * np.sqrt(d)
+            fn = hertz_force(hertz_wall_constant(k[i], ri), d)
             ft = 0.0
             if mu_wall > 0.0:
                 # the walls do not move along their own tangent (the top wall moves only in y)
@@ -111,7 +97,7 @@ def contact_forces(q, vh, wh, k, radius, active, pairs, npairs, width, fext, mu,
                 tau[i] += ri * ft
             f[2 * i] += -fn * nx - ft * ny
             f[2 * i + 1] += -fn * ny + ft * nx
-            if w == 3:
+            if w == TOP:
                 f[2 * n] += fn
 
 

@@ -15,8 +15,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from granforce.dem.boundary import BOTTOM, LEFT, RIGHT, wall_overlap
 from granforce.dem.contacts import SKIN, build_pairs
 from granforce.dem.jit import kernel
+from granforce.dem.laws.normal import (hertz_energy, hertz_force, hertz_pair_lateral, hertz_pair_stiffness,
+                                       hertz_wall_stiffness, reduced_radius, series)
 
 LANES = 8
 
@@ -27,13 +30,13 @@ def pair_constants_lanes(k, radius, pairs, npairs, out):
     for c in range(npairs):
         i = pairs[c, 0]
         j = pairs[c, 1]
-        reff = np.sqrt(radius[i] * radius[j] / (radius[i] + radius[j]))
+        reff = np.sqrt(reduced_radius(radius[i], radius[j]))
         for lane in range(W):
-            out[c, lane] = k[i, lane] * k[j, lane] / (k[i, lane] + k[j, lane]) * reff
+            out[c, lane] = series(k[i, lane], k[j, lane]) * reff
 
 
-# wall kinds of a wall candidate, in the order the one-genome kernel visits them
-LEFT, RIGHT, BOTTOM, TOP = range(4)
+# a wall candidate's kind is granforce.dem.boundary's wall number, the order in which the
+# one-genome kernel visits them
 
 
 # A disk within WALL_REACH (units of length, the disk diameter is 1) of a wall is that wall's
@@ -53,12 +56,8 @@ def wall_candidates(q, radius, active, width, walls):
     for i in range(n):
         if not active[i]:
             continue
-        ri = radius[i]
-        x = q[2 * i]
-        y = q[2 * i + 1]
-        overlaps = (ri - x, x + ri - width, ri - y, y + ri - wall)
         for kind in range(4):
-            if overlaps[kind] > -WALL_REACH:
+            if wall_overlap(kind, radius[i], q[2 * i], q[2 * i + 1], width, wall)[0] > -WALL_REACH:
                 walls[count, 0] = i
                 walls[count, 1] = kind
                 count += 1
@@ -98,7 +97,7 @@ def forces_lanes(q, k, radius, pairs, cpair, npairs, walls, nwalls, width, fext,
             touching = r2 < s * s
             r = np.sqrt(r2)
             d = s - r if touching else 0.0
-            fm = cpair[c, lane] * d * np.sqrt(d)
+            fm = hertz_force(cpair[c, lane], d)
             fx = fm * dx / r
             fy = fm * dy / r
             f[2 * i, lane] -= fx
@@ -114,19 +113,19 @@ def forces_lanes(q, k, radius, pairs, cpair, npairs, walls, nwalls, width, fext,
         if kind == LEFT:
             for lane in range(W):
                 d = max(ri - q[2 * i, lane], 0.0)
-                f[2 * i, lane] += k[i, lane] * sri * d * np.sqrt(d)
+                f[2 * i, lane] += hertz_force(k[i, lane] * sri, d)
         elif kind == RIGHT:
             for lane in range(W):
                 d = max(q[2 * i, lane] + ri - width, 0.0)
-                f[2 * i, lane] -= k[i, lane] * sri * d * np.sqrt(d)
+                f[2 * i, lane] -= hertz_force(k[i, lane] * sri, d)
         elif kind == BOTTOM:
             for lane in range(W):
                 d = max(ri - q[2 * i + 1, lane], 0.0)
-                f[2 * i + 1, lane] += k[i, lane] * sri * d * np.sqrt(d)
+                f[2 * i + 1, lane] += hertz_force(k[i, lane] * sri, d)
         else:
             for lane in range(W):
                 d = max(q[2 * i + 1, lane] + ri - q[2 * n, lane], 0.0)
-                fm = k[i, lane] * sri * d * np.sqrt(d)
+                fm = hertz_force(k[i, lane] * sri, d)
                 f[2 * i + 1, lane] -= fm
                 f[2 * n, lane] += fm
 
@@ -170,16 +169,16 @@ def forces_stiffness_lanes(q, k, radius, pairs, cpair, npairs, walls, nwalls, wi
             d = s - r if touching else 0.0
             sd = np.sqrt(d)
             cp = cpair[c, lane] if touching else 0.0
-            fm = cp * d * sd
-            energy[lane] += 0.4 * fm * d
+            fm = hertz_force(cp, d)
+            energy[lane] += hertz_energy(fm, d)
             fx = fm * dx / r
             fy = fm * dy / r
             f[2 * i, lane] -= fx
             f[2 * i + 1, lane] -= fy
             f[2 * j, lane] += fx
             f[2 * j + 1, lane] += fy
-            kn = 1.5 * cp * sd
-            kt = -cp * d * sd / r
+            kn = hertz_pair_stiffness(cp, sd)
+            kt = hertz_pair_lateral(cp, d, sd, r)
             nx = dx / r
             ny = dy / r
             kxx = kn * nx * nx + kt * (1.0 - nx * nx)
@@ -205,38 +204,38 @@ def forces_stiffness_lanes(q, k, radius, pairs, cpair, npairs, walls, nwalls, wi
             for lane in range(W):
                 d = max(ri - q[2 * i, lane], 0.0)
                 sd = np.sqrt(d)
-                fm = k[i, lane] * sri * d * sd
+                fm = hertz_force(k[i, lane] * sri, d)
                 f[2 * i, lane] += fm
-                energy[lane] += 0.4 * fm * d
-                band[2 * i, 0, lane] += 1.5 * k[i, lane] * sri * sd
+                energy[lane] += hertz_energy(fm, d)
+                band[2 * i, 0, lane] += hertz_wall_stiffness(k[i, lane], sri, sd)
         elif kind == RIGHT:
             for lane in range(W):
                 d = max(q[2 * i, lane] + ri - width, 0.0)
                 sd = np.sqrt(d)
-                fm = k[i, lane] * sri * d * sd
+                fm = hertz_force(k[i, lane] * sri, d)
                 f[2 * i, lane] -= fm
-                energy[lane] += 0.4 * fm * d
-                band[2 * i, 0, lane] += 1.5 * k[i, lane] * sri * sd
+                energy[lane] += hertz_energy(fm, d)
+                band[2 * i, 0, lane] += hertz_wall_stiffness(k[i, lane], sri, sd)
         elif kind == BOTTOM:
             for lane in range(W):
                 d = max(ri - q[2 * i + 1, lane], 0.0)
                 sd = np.sqrt(d)
-                fm = k[i, lane] * sri * d * sd
+                fm = hertz_force(k[i, lane] * sri, d)
                 f[2 * i + 1, lane] += fm
-                energy[lane] += 0.4 * fm * d
-                band[2 * i + 1, 0, lane] += 1.5 * k[i, lane] * sri * sd
+                energy[lane] += hertz_energy(fm, d)
+                band[2 * i + 1, 0, lane] += hertz_wall_stiffness(k[i, lane], sri, sd)
         else:
             woff = 2 * n - (2 * i + 1)
             fits = woff < nb
             for lane in range(W):
                 d = max(q[2 * i + 1, lane] + ri - q[2 * n, lane], 0.0)
                 sd = np.sqrt(d)
-                fm = k[i, lane] * sri * d * sd
+                fm = hertz_force(k[i, lane] * sri, d)
                 f[2 * i + 1, lane] -= fm
                 f[2 * n, lane] += fm
-                energy[lane] += 0.4 * fm * d
+                energy[lane] += hertz_energy(fm, d)
                 if fits:
-                    st = 1.5 * k[i, lane] * sri * sd
+                    st = hertz_wall_stiffness(k[i, lane], sri, sd)
                     band[2 * i + 1, 0, lane] += st
                     band[2 * n, 0, lane] += st
                     band[2 * i + 1, woff, lane] -= st

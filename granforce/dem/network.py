@@ -1,8 +1,9 @@
 """What a solved state reports beyond the bottom-wall forces: every contact, the load each
 particle carries, and the force each wall takes from each particle.
 
-Everything here is a pure function of the final state ``q`` (the same Hertz law as
-:mod:`granforce.dem.forces`, term for term, so a wall force here is bit for bit the solver's
+Everything here is a pure function of the final state ``q`` (the same Hertz law and wall
+geometry as :mod:`granforce.dem.forces`, from :mod:`granforce.dem.laws.normal` and
+:mod:`granforce.dem.boundary`, so a wall force here is bit for bit the solver's
 ``bottom_forces``), divided by the case's input force F_i (``scene.f_in`` where the scene has
 point loads, else the top-wall load). Bodies are 0-based particle indices; a wall is a negative
 code, the same as :class:`granforce.dem.contacts.ContactNetwork`: -1 left, -2 right, -3
@@ -14,7 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from granforce.dem.boundary import disk_wall_overlap, pair_separation
 from granforce.dem.jit import kernel
+from granforce.dem.laws.normal import hertz_force, hertz_pair_constant, hertz_wall_constant
 
 WALLS = ("left", "right", "bottom", "top")
 WALL_CODES = {"left": -1, "right": -2, "bottom": -3, "top": -4}
@@ -32,7 +35,6 @@ def _state_contacts(q, k, radius, active, width, f_in, store, normals, bi, bj, b
     ``normals``), each particle's largest and summed contact force and each wall's force per
     particle (all / f_in); returns the count."""
     n = radius.size
-    wall = q[2 * n]
     c = start
     for i in range(n):
         cmax[i] = 0.0
@@ -45,15 +47,11 @@ def _state_contacts(q, k, radius, active, width, f_in, store, normals, bi, bj, b
         for j in range(i + 1, n):
             if not active[j]:
                 continue
-            dx = q[2 * j] - q[2 * i]
-            dy = q[2 * j + 1] - q[2 * i + 1]
-            s = radius[i] + radius[j]
-            r2 = dx * dx + dy * dy
+            dx, dy, r2, s = pair_separation(q, radius, i, j)
             if r2 < s * s:
                 r = np.sqrt(r2)
                 d = s - r
-                cp = k[i] * k[j] / (k[i] + k[j]) * np.sqrt(radius[i] * radius[j] / (radius[i] + radius[j]))
-                fm = cp * d * np.sqrt(d) / f_in
+                fm = hertz_force(hertz_pair_constant(k[i], k[j], radius[i], radius[j]), d) / f_in
                 cmax[i] = max(cmax[i], fm)
                 cmax[j] = max(cmax[j], fm)
                 csum[i] += fm
@@ -69,24 +67,10 @@ def _state_contacts(q, k, radius, active, width, f_in, store, normals, bi, bj, b
     for i in range(n):
         if not active[i]:
             continue
-        ri = radius[i]
-        x = q[2 * i]
-        y = q[2 * i + 1]
         for w in range(4):
-            if w == 0:
-                d = ri - x
-                nx, ny = -1.0, 0.0
-            elif w == 1:
-                d = x + ri - width
-                nx, ny = 1.0, 0.0
-            elif w == 2:
-                d = ri - y
-                nx, ny = 0.0, -1.0
-            else:
-                d = y + ri - wall
-                nx, ny = 0.0, 1.0
+            d, nx, ny = disk_wall_overlap(q, radius, i, w, width)
             if d > 0.0:
-                fm = k[i] * np.sqrt(ri) * d * np.sqrt(d) / f_in
+                fm = hertz_force(hertz_wall_constant(k[i], radius[i]), d) / f_in
                 walls[w, i] = fm
                 cmax[i] = max(cmax[i], fm)
                 csum[i] += fm

@@ -1,9 +1,11 @@
-"""Vibrating packings: the scene of the GECCO 2023 logic gates (Parsa et al.) and its physics.
+"""Vibrating packings: the response analysis of the GECCO 2023 logic gates (Parsa et al.).
 
-A family of its own beside ``granforce.dem`` (the paper's Hertzian scene): equal disks on a
-lattice, periodic in x between two fixed walls, harmonic contacts, unit masses. ``scene``
-builds it, ``static`` finds and checks its static state, ``linear`` its linear response to
-drives, ``md`` the authors' driven-MD protocol, ``gate`` the logic-gate objectives.
+The scene (equal disks on a lattice, periodic in x between two fixed walls, harmonic contacts,
+unit masses) is one of the core's (docs/solver.md, "One core"): ``scene`` builds it, and its
+kernels and static solver are :mod:`granforce.dem.periodic` and
+:mod:`granforce.dem.periodic_static`. This package keeps what is particular to a response:
+``linear`` the linear response to drives and the modes, ``md`` the authors' driven-MD protocol,
+``gate`` the logic-gate objectives, ``design``/``search``/``evaluate`` a gate search.
 """
 from granforce.vib.scene import VibScene, vib_scene, parse_stiffness, stiffness_tenths
 from granforce.vib.static import StaticState, static_state

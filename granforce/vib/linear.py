@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from granforce.dem import periodic as kn
 from granforce.dem.jit import kernel
-from granforce.vib import kernels as kn
+from granforce.dem.periodic_static import MAX_PAIRS, StaticState
 from granforce.vib.drives import CASES, Drives
 from granforce.vib.scene import VibScene
-from granforce.vib.static import MAX_PAIRS, StaticState
 
 
 @kernel

@@ -1,8 +1,10 @@
-"""Numba kernels of the harmonic scene: forces, the banded Hessian, and the contact list.
+"""The vibration scene's kernels: harmonic contacts in a box periodic in x between a fixed
+bottom and a fixed top wall, the (harmonic, periodic x, fixed top) specialisation of the one
+core (docs/solver.md, "One core"): the contact list, the forces and the banded Hessian.
 
-Pair energy 0.5 k_ij (1 - r/D)^2, wall energy 0.5 k_i (1 - d/R)^2 (R = D/2, d the distance
-to the wall). Pair stiffness: rule 0 springs in series, k_i k_j / (k_i + k_j); rule 1 the
-authors' ``equal_same``: k_i where the integer tenths are equal, else in series.
+The law is :mod:`granforce.dem.laws.normal`'s ``harmonic`` (pair energy 0.5 k_ij (1 - r/D)^2,
+wall energy 0.5 k_i (1 - g/R)^2, R = D/2, g the distance to the wall), k_ij by the scene's
+pair-stiffness rule; the geometry (minimum image, wall gaps) is :mod:`granforce.dem.boundary`'s.
 The candidate list holds the pairs within 1.2 D; callers rebuild it once any disk has moved
 more than half the skin since it was built, so it never misses a contact.
 """
@@ -10,29 +12,25 @@ from __future__ import annotations
 
 import numpy as np
 
+from granforce.dem.boundary import BOTTOM, TOP, min_image, wall_gap
 from granforce.dem.jit import kernel
+from granforce.dem.laws.normal import (harmonic_pair_curvatures, harmonic_pair_force, harmonic_wall_force,
+                                       harmonic_wall_stiffness, pair_stiffness)
 
 LIST_FACTOR = 1.2
-
-
-@kernel
-def pair_k(ti, tj, ki, kj, rule):
-    if rule == 1 and ti == tj:
-        return ki
-    return ki * kj / (ki + kj)
 
 
 @kernel
 def build_list(q, n, diameter, lx, pairs):
     """Pairs (i < j) within LIST_FACTOR D under the minimum image in x; returns their count."""
     r_list = LIST_FACTOR * diameter
+    inv_lx = 1.0 / lx
     m = 0
     for i in range(n):
         for j in range(i + 1, n):
             dy = q[2 * j + 1] - q[2 * i + 1]
             if abs(dy) < r_list:
-                dx = q[2 * j] - q[2 * i]
-                dx -= np.rint(dx / lx) * lx
+                dx = min_image(q[2 * j] - q[2 * i], lx, inv_lx)
                 if abs(dx) < r_list and dx * dx + dy * dy < r_list * r_list:
                     if m < pairs.shape[0]:
                         pairs[m, 0] = i
@@ -45,9 +43,9 @@ def build_list(q, n, diameter, lx, pairs):
 def list_stale(q, q_list, n, diameter, lx):
     """True once some disk has moved more than half the skin since the list was built."""
     half_skin = 0.5 * (LIST_FACTOR - 1.0) * diameter
+    inv_lx = 1.0 / lx
     for i in range(n):
-        dx = q[2 * i] - q_list[2 * i]
-        dx -= np.rint(dx / lx) * lx
+        dx = min_image(q[2 * i] - q_list[2 * i], lx, inv_lx)
         dy = q[2 * i + 1] - q_list[2 * i + 1]
         if dx * dx + dy * dy > half_skin * half_skin:
             return True
@@ -67,28 +65,25 @@ def forces(q, f, n, diameter, lx, ly, k, tenths, rule, pairs, n_pairs):
     cont = 0
     for i in range(n):
         y = q[2 * i + 1]
-        d_up = ly - y
+        d_up = wall_gap(TOP, y, ly)
         if d_up < r:
-            f[2 * i + 1] += -k[i] * (1.0 - d_up * inv_r) * inv_r
+            f[2 * i + 1] -= harmonic_wall_force(k[i], d_up, inv_r)
             cont += 1
-        d_bot = y
+        d_bot = wall_gap(BOTTOM, y, ly)
         if d_bot < r:
-            f[2 * i + 1] += k[i] * (1.0 - d_bot * inv_r) * inv_r
+            f[2 * i + 1] += harmonic_wall_force(k[i], d_bot, inv_r)
             cont += 1
     for p in range(n_pairs):
         i = pairs[p, 0]
         j = pairs[p, 1]
         dy = q[2 * j + 1] - q[2 * i + 1]
         if abs(dy) < diameter:
-            dx = q[2 * j] - q[2 * i]
-            dx -= np.rint(dx * inv_lx) * lx
+            dx = min_image(q[2 * j] - q[2 * i], lx, inv_lx)
             if abs(dx) < diameter:
                 dist2 = dx * dx + dy * dy
                 if dist2 < diameter * diameter:
-                    inv_dist = 1.0 / np.sqrt(dist2)
-                    kij = pair_k(tenths[i], tenths[j], k[i], k[j], rule)
-                    # -E'(r) / r with E' = -k (1 - r/D) / D: one division, not three
-                    c = -kij * inv_d * (inv_dist - inv_d)
+                    c = harmonic_pair_force(pair_stiffness(tenths[i], tenths[j], k[i], k[j], rule), inv_d,
+                                            1.0 / np.sqrt(dist2))
                     f[2 * i] += c * dx
                     f[2 * j] -= c * dx
                     f[2 * i + 1] += c * dy
@@ -107,19 +102,19 @@ def hessian_band(q, band, n, diameter, lx, ly, k, tenths, rule, pairs, n_pairs, 
         for t in range(w + 1):
             band[a, t] = 0.0
     r = 0.5 * diameter
+    inv_lx = 1.0 / lx
     for i in range(n):
         y = q[2 * i + 1]
-        if ly - y < r:
-            band[2 * slot[i] + 1, 0] += k[i] / (r * r)
-        if y < r:
-            band[2 * slot[i] + 1, 0] += k[i] / (r * r)
+        if wall_gap(TOP, y, ly) < r:
+            band[2 * slot[i] + 1, 0] += harmonic_wall_stiffness(k[i], r)
+        if wall_gap(BOTTOM, y, ly) < r:
+            band[2 * slot[i] + 1, 0] += harmonic_wall_stiffness(k[i], r)
     ok = True
     for p in range(n_pairs):
         i = pairs[p, 0]
         j = pairs[p, 1]
         dy = q[2 * j + 1] - q[2 * i + 1]
-        dx = q[2 * j] - q[2 * i]
-        dx -= np.rint(dx / lx) * lx
+        dx = min_image(q[2 * j] - q[2 * i], lx, inv_lx)
         dist = np.sqrt(dx * dx + dy * dy)
         if dist < diameter:
             a = 2 * min(slot[i], slot[j])
@@ -127,11 +122,9 @@ def hessian_band(q, band, n, diameter, lx, ly, k, tenths, rule, pairs, n_pairs, 
             if b - a + 1 > w:
                 ok = False
                 continue
-            kij = pair_k(tenths[i], tenths[j], k[i], k[j], rule)
+            d2, d1 = harmonic_pair_curvatures(pair_stiffness(tenths[i], tenths[j], k[i], k[j], rule), dist, diameter)
             nx = dx / dist
             ny = dy / dist
-            d2 = kij / (diameter * diameter)            # E''
-            d1 = -kij * (1.0 - dist / diameter) / diameter / dist  # E' / r
             hxx = d2 * nx * nx + d1 * (1.0 - nx * nx)
             hyy = d2 * ny * ny + d1 * (1.0 - ny * ny)
             hxy = (d2 - d1) * nx * ny

@@ -87,7 +87,7 @@ def fit_law_cmd(
                 label = f"{f.stem} {a}-{b}" + (f" ({temps[len(result)]:g} C)" if temps else "")
                 result.append(GroupFit(label, grp))
     if plot is not None:
-        from granforce.law.figures import law_figure
+        from granforce.io.law_figures import law_figure
 
         law_figure(plot, result, radius, temps, [g.trials for g in result] if temps else None, melting)
     ref = result[0]

@@ -122,7 +122,7 @@ def fit_photo_cmd(
 
         write_photo_fits(out, sources, frames, fits, force, opt.surface, text)
     if plot is not None:
-        from granforce.photo.figures import fit_panel
+        from granforce.io.photo_figures import fit_panel
 
         fit_panel(plot, first_image, fits[0], opt, title=f"{sources[0]} frame {frames[0]}",
                   series=[f.params.f for f in fits])

@@ -52,7 +52,7 @@ def _force_scene(out: dict) -> None:
     out.update(net_force=contacts.force, net_i=contacts.i, net_j=contacts.j, net_normal=contacts.normal,
                net_walls=loads.walls, net_max=loads.contact_max, net_sum=loads.contact_sum)
     ramp = frictional_ramp(scene, "00100011001010100110001", Friction(), np.arange(1, 5) * 0.005)
-    out.update(ramp_forces=ramp.forces, ramp_q=ramp.q, ramp_steps=ramp.steps)
+    out.update(ramp_forces=ramp.forces, ramp_q=ramp.q, ramp_steps=ramp.steps, ramp_sliding=ramp.sliding)
 
 
 def _vibration_scene(out: dict) -> None:

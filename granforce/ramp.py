@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from granforce.dem.friction import Friction
-from granforce.dem.frictional_md import advance, start_state
+from granforce.dem.core import require
+from granforce.dem.frictional_md import advance, sliding_contacts, start_state
 from granforce.dem.md import md_timestep
 from granforce.dem.protocol import roundoff_floor
 from granforce.dem.rearranged import rearranged
@@ -76,35 +77,9 @@ def bottom_forces(scene: Scene, k: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 
 def _sliding(scene: Scene, k: np.ndarray, friction: Friction, state) -> int:
-    from granforce.dem.friction import tangential_stiffness
-
-    n = scene.n
-    q = state.q
-    count = 0
-    for c in range(int(state.counts[0])):
-        i, j = state.pairs[c]
-        s = scene.radius[i] + scene.radius[j]
-        r = np.hypot(q[2 * j] - q[2 * i], q[2 * j + 1] - q[2 * i + 1])
-        if r >= s or friction.mu == 0.0:
-            continue
-        d = s - r
-        k_eff = k[i] * k[j] / (k[i] + k[j])
-        r_eff = scene.radius[i] * scene.radius[j] / s
-        fn = k_eff * np.sqrt(r_eff) * d ** 1.5
-        kt = tangential_stiffness(friction.kt_ratio, k_eff, r_eff, d, friction.mindlin)
-        count += abs(kt * state.xi[c]) >= (1 - 1e-9) * friction.mu * fn
-    if friction.mu_wall > 0.0:
-        x, y, ri = q[0:2 * n:2], q[1:2 * n:2], scene.radius
-        gaps = np.stack([ri - x, x + ri - scene.width, ri - y, y + ri - q[2 * n]], axis=1)
-        for i in np.flatnonzero(scene.active):
-            for w in range(4):
-                d = gaps[i, w]
-                if d <= 0:
-                    continue
-                fn = k[i] * np.sqrt(ri[i]) * d ** 1.5
-                kt = tangential_stiffness(friction.kt_ratio, k[i], ri[i], d, friction.mindlin)
-                count += abs(kt * state.xiw[i, w]) >= (1 - 1e-9) * friction.mu_wall * fn
-    return int(count)
+    return int(sliding_contacts(state.q, k, scene.radius, scene.active, state.pairs, int(state.counts[0]), scene.width,
+                                state.xi, state.xiw, friction.mu, friction.mu_wall, friction.kt_ratio,
+                                friction.mindlin))
 
 
 def _mirror_symmetric(scene: Scene, q: np.ndarray) -> bool:
@@ -155,6 +130,7 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
     """The protocol above at ``loads`` (increasing or not: an unloading is a ramp down)."""
     from granforce.genome import parse_genome
 
+    require(scene, "granforce.dem.frictional_md", friction)
     loads = np.asarray(loads, dtype=float).reshape(-1)
     g = parse_genome(genome, scene.n)
     k = scene.stiffness(g).astype(float)

@@ -11,11 +11,30 @@ forces are summed; the contact network names them by the negative codes -1 - w.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from granforce.dem.jit import inlined_kernel
 
 LEFT, RIGHT, BOTTOM, TOP = range(4)
+
+X_KINDS = ("walls", "periodic")
+TOP_KINDS = ("free", "fixed")
+
+
+@dataclass(frozen=True)
+class Boundary:
+    """The kind of a scene's boundary; its sizes stay with the scene (``width``, ``lx``, ``ly``)."""
+
+    x: str = "walls"
+    top: str = "free"
+
+    def __post_init__(self):
+        if self.x not in X_KINDS:
+            raise ValueError(f"boundary x {self.x!r}: choose one of {', '.join(X_KINDS)}")
+        if self.top not in TOP_KINDS:
+            raise ValueError(f"boundary top {self.top!r}: choose one of {', '.join(TOP_KINDS)}")
 
 
 @inlined_kernel

@@ -102,6 +102,41 @@ def contact_forces(q, vh, wh, k, radius, active, pairs, npairs, width, fext, mu,
 
 
 @kernel
+def sliding_contacts(q, k, radius, active, pairs, npairs, width, xi, xiw, mu, mu_wall, kt_ratio, mindlin):
+    """The contacts at the Coulomb limit, |F_t| >= (1 - 1e-9) mu F_n: the slack takes the
+    round-off of a spring that sliding cut back to exactly the cap."""
+    n = radius.size
+    count = 0
+    if mu > 0.0:
+        for c in range(npairs):
+            i = pairs[c, 0]
+            j = pairs[c, 1]
+            dx, dy, r2, s = pair_separation(q, radius, i, j)
+            if r2 >= s * s:
+                continue
+            d = s - np.sqrt(r2)
+            k_eff = series(k[i], k[j])
+            r_eff = reduced_radius(radius[i], radius[j])
+            fn = hertz_force(k_eff * np.sqrt(r_eff), d)
+            kt = tangential_stiffness(kt_ratio, k_eff, r_eff, d, mindlin)
+            if abs(kt * xi[c]) >= (1.0 - 1e-9) * mu * fn:
+                count += 1
+    if mu_wall > 0.0:
+        for i in range(n):
+            if not active[i]:
+                continue
+            for w in range(4):
+                d, nx, ny = disk_wall_overlap(q, radius, i, w, width)
+                if d <= 0.0:
+                    continue
+                fn = hertz_force(hertz_wall_constant(k[i], radius[i]), d)
+                kt = tangential_stiffness(kt_ratio, k[i], radius[i], d, mindlin)
+                if abs(kt * xiw[i, w]) >= (1.0 - 1e-9) * mu_wall * fn:
+                    count += 1
+    return count
+
+
+@kernel
 def residual(f, tau, radius, active):
     """The largest force component, the top wall's included, or torque / R."""
     res = 0.0

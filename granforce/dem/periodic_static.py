@@ -18,10 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from granforce.dem import periodic as kn
 from granforce.dem import status as st
+from granforce.dem.core import require
 from granforce.dem.jit import kernel
 from granforce.dem.linalg import band_cholesky, band_solve, pin_dofs
-from granforce.dem import periodic as kn
+from granforce.dem.periodic_scene import VibScene
 
 TOL = 1e-11            # max |F| of a converged state (force units k / d0; forces are O(1))
 # FIRE hands over to Newton below this max |F| (about a fifth of a typical contact force).
@@ -228,10 +230,11 @@ def static_kernel(q, n, diameter, lx, ly, k, tenths, rule, reach, slot, handover
     return status, _max_abs(f), contacts, fire_steps, newton_steps
 
 
-def static_state(scene, tenths: np.ndarray, *, handover: float = HANDOVER, tol: float = TOL,
+def static_state(scene: VibScene, tenths: np.ndarray, *, handover: float = HANDOVER, tol: float = TOL,
                  max_fire: int = MAX_FIRE, max_newton: int = MAX_NEWTON) -> StaticState:
-    """The static state of one design of a vibration scene (:class:`granforce.vib.scene.VibScene`;
-    stiffnesses as integer tenths), relaxed from the lattice."""
+    """The static state of one design of a vibration scene (stiffnesses as integer tenths),
+    relaxed from the lattice."""
+    require(scene, kn.__name__)
     tenths = np.ascontiguousarray(tenths, dtype=np.int64)
     q = scene.q0.copy()
     status, res, contacts, nf, nn = static_kernel(q, scene.n, scene.diameter, scene.lx, scene.ly, scene.k(tenths),

@@ -10,7 +10,14 @@ from typing import Mapping, Sequence, Union
 
 import numpy as np
 
+from granforce.dem.boundary import Boundary
+from granforce.dem.laws import Laws
+
 SQRT3 = np.sqrt(3.0)
+# a frictional run hands its friction to its solver (granforce.ramp), which adds it to these
+# laws: the scene itself stays the one every frictionless solve and search shares
+HERTZ = Laws("hertz", "series")
+WALLS_FREE_TOP = Boundary("walls", "free")
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,6 +64,14 @@ class Scene:
         f[0:2 * self.n] = self.points.reshape(-1)
         f[2 * self.n] = -self.load
         return f
+
+    @property
+    def laws(self) -> Laws:
+        return HERTZ
+
+    @property
+    def boundary(self) -> Boundary:
+        return WALLS_FREE_TOP
 
     @property
     def n(self) -> int:

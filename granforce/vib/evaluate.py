@@ -7,10 +7,10 @@ import numpy as np
 
 from granforce.dem import status as st
 from granforce.dem.jit import kernel
+from granforce.dem.periodic_scene import VibScene
 from granforce.dem.periodic_static import HANDOVER, MAX_FIRE, MAX_NEWTON, TOL, static_kernel
 from granforce.vib.linear import dynamic_terms, response_kernel
 from granforce.vib.md import DT_RATIO
-from granforce.vib.scene import VibScene
 
 
 @kernel

@@ -15,9 +15,9 @@ import numpy as np
 
 from granforce.dem import periodic as kn
 from granforce.dem.jit import kernel
+from granforce.dem.periodic_scene import VibScene
 from granforce.dem.periodic_static import MAX_PAIRS, StaticState
 from granforce.vib.drives import CASES, Drives
-from granforce.vib.scene import VibScene
 
 
 @kernel

@@ -11,8 +11,8 @@ from typing import Annotated, Literal, Optional, Union
 
 import numpy as np
 import yaml
-from pydantic import (BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag, ValidationError,
-                      field_validator, model_validator)
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, PrivateAttr, Tag, ValidationError,
+                      ValidationInfo, field_validator, model_validator)
 
 from granforce.config_friction import FrictionConfig
 from granforce.config_thermal import ThermalConfig
@@ -107,6 +107,69 @@ class SceneConfig(_Strict):
     ramp_steps: int = Field(1000, ge=1, le=10_000_000)
     # polydispersity ensembles (a friction scene): each pattern over `size` seeded draws
     ensemble: Optional[EnsembleConfig] = None
+    # a scene from a file of disks (docs/scenes.md): its path, relative to the config file, and
+    # the distance between the side walls (default: the file's '# width W' line)
+    disks: Optional[str] = None
+    width: Optional[float] = Field(None, gt=0)
+    _disk_file: object = PrivateAttr(None)
+
+    @model_validator(mode="after")
+    def _read_disk_file(self, info: ValidationInfo):
+        if self.disks is None:
+            if self.width is not None:
+                raise ValueError("width sets the side walls of a scene from a file of disks; it needs scene.disks")
+            return self
+        lattice_keys = [k for k in ("rows", "vacancies", "polydispersity", "seed", "lattice", "boundary", "contact",
+                                    "pair_stiffness", "compression", "friction", "ensemble", "ramp_steps")
+                        if k in self.model_fields_set]
+        if lattice_keys:
+            raise ValueError(f"scene.disks gives the disks; scene.{lattice_keys[0]} belongs to the lattice scenes "
+                             "(remove it)")
+        from granforce.dem.disks import check_disks, read_disks
+
+        ctx = info.context or {}
+        path = Path(ctx.get("base") or ".") / self.disks
+        source = ctx.get("source", "the config")
+        try:
+            disks = read_disks(path)
+            width = self.width if self.width is not None else disks.width
+            if width is None:
+                raise UserError(f"{path}: states no width (a '# width W' line) and scene.width is not set")
+            check_disks(disks, width)
+        except UserError as exc:
+            # a UserError passes through pydantic: the one line names the config and the disk file
+            raise UserError(f"{source}: key 'scene.disks': {exc}") from None
+        self._disk_file = (disks, float(width))
+        return self
+
+    @property
+    def disk_file(self):
+        """(DiskFile, width) of a scene from a file of disks, else None."""
+        return self._disk_file
+
+    @property
+    def n_bottom(self) -> int:
+        """The bottom row's particles (a disk file's: the disks on the floor, docs/scenes.md)."""
+        if self._disk_file is not None:
+            from granforce.dem.disks import scene_order
+
+            return scene_order(self._disk_file[0])[1]
+        return self.rows[0]
+
+    def touching(self, wall: str) -> list[int]:
+        """0-based particles that touch ``wall`` (granforce.dem.network.touching_wall for the lattice;
+        for a disk file, those within BOTTOM_GAP of it, in particle order)."""
+        if self._disk_file is None:
+            from granforce.dem.network import touching_wall
+
+            return touching_wall(self.rows, wall)
+        from granforce.dem.disks import BOTTOM_GAP, scene_order
+
+        d, width = self._disk_file
+        order, nb = scene_order(d)
+        x, y, r = d.x[order], d.y[order], d.radius[order]
+        gap = {"bottom": y - r, "left": x - r, "right": width - x - r, "top": np.max(y + r) - y - r}[wall]
+        return [int(i) for i in np.flatnonzero(gap <= BOTTOM_GAP)]
 
     @field_validator("rows")
     @classmethod
@@ -169,6 +232,8 @@ class SceneConfig(_Strict):
     def n_particles(self) -> int:
         if self.lattice is not None:
             return self.lattice.rows * self.lattice.columns
+        if self._disk_file is not None:
+            return self._disk_file[0].n
         return sum(self.rows)
 
     def loads(self) -> np.ndarray:
@@ -519,9 +584,7 @@ class Config(_Strict):
         if q.particles is not None:
             touching = None
             if q.kind in ("force", "slope"):
-                from granforce.dem.network import touching_wall
-
-                touching = [p + 1 for p in touching_wall(self.scene.rows, q.wall_name)]
+                touching = [p + 1 for p in self.scene.touching(q.wall_name)]
             for p in q.particles:
                 if not 1 <= p <= n:
                     raise ValueError(f"key '{key}.particles': particle {p} is not a particle number 1..{n}")
@@ -655,7 +718,9 @@ def parse_config(text: str, source: str = "<config>", empty_ok: bool = True) -> 
     if not isinstance(data, dict):
         raise UserError(f"{source}: the top level must be a mapping of sections, got {type(data).__name__}")
     try:
-        return Config.model_validate(data)
+        # a scene.disks path is relative to the config file
+        base = Path(source).parent if Path(source).is_file() else None
+        return Config.model_validate(data, context={"base": base, "source": source})
     except ValidationError as exc:
         raise UserError(_format_validation_error(source, exc)) from None
 
@@ -711,6 +776,11 @@ def scene_from_config(cfg: Config, load: float | None = None):
     )
 
 
+    if s.disk_file is not None:
+        from granforce.dem.disks import disk_scene
+
+        disks, width = s.disk_file
+        return disk_scene(disks, width, s.k_ratio, float(s.loads()[0] if load is None else load), s.top_wall_mass)
 def vib_scene_from_config(cfg: Config):
     """The vibration scene of a config; a UserError where the config holds the paper's scene."""
     from granforce.vib.scene import vib_scene
@@ -773,7 +843,7 @@ def objective_specs(cfg: Config):
     if cfg.scene.is_vibration:
         return gate_specs(cfg)
     if not cfg.objectives:
-        return paper_objectives(cfg.scene.rows[0])
+        return paper_objectives(cfg.scene.n_bottom)
     return [_quantity_spec(cfg, o, o.name, o.maximize) for o in cfg.objectives]
 
 

@@ -281,6 +281,14 @@ def mirror_symmetric(scene: Scene) -> bool:
     """The scene and its loads are their own mirror image (the lattice always is; vacancies,
     diameters and point loads, their fx reversed, must be too)."""
     perm = mirror_permutation(scene.rows)
+    n = scene.n
+    x, y = scene.q0[0:2 * n:2], scene.q0[1:2 * n:2]
+    # the positions too: a scene from a file of disks (rows (n,)) is a lattice's mirror only by chance
+    if not (np.allclose(scene.width - x[perm], x, rtol=0, atol=1e-12) and np.array_equal(y[perm], y)):
+        return False
+    modulus = getattr(scene, "modulus", None)
+    if modulus is not None and not np.array_equal(modulus[perm], modulus):
+        return False
     points = getattr(scene, "points", None)
     same_points = points is None or bool(np.array_equal(points[perm] * np.array([-1.0, 1.0]), points))
     return bool(np.array_equal(scene.active, scene.active[perm]) and np.array_equal(scene.radius, scene.radius[perm])

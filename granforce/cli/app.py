@@ -50,6 +50,8 @@ COMMAND_MODULES = [
     "fit_thermal",
     "sensitivity",
     "fit_friction",
+    "pack",
+    "export",
 ]
 
 

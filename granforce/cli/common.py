@@ -65,7 +65,7 @@ out_console = _Console()
 
 
 # the parameter names every command gives the files it writes; any other path it is given is an input
-OUTPUT_PARAMS = ("out", "plot", "csv_out")
+OUTPUT_PARAMS = ("out", "plot", "csv_out", "lammps_out", "vtk_out")
 
 
 def check_new_output(path: str | Path | None, overwrite: bool, figure: bool = False) -> Path | None:

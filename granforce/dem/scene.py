@@ -38,6 +38,9 @@ class Scene:
     load: float                 # the top wall's load
     bottom: np.ndarray = field(default=None)  # (rows[0],) particle indices of the bottom row
     points: np.ndarray = field(default=None)  # (n, 2) external force on each particle (fx, fy)
+    # (n,) each particle's soft modulus in units of k_soft (a disk file's stiffness column,
+    # granforce.dem.disks); None: every particle's is 1, the lattice's
+    modulus: np.ndarray = field(default=None)
 
     def __post_init__(self):
         points = np.zeros((self.n, 2)) if self.points is None else np.array(self.points, dtype=np.float64)
@@ -83,11 +86,12 @@ class Scene:
 
     @property
     def n_bottom(self) -> int:
-        return int(self.rows[0])
+        return int(self.rows[0]) if self.bottom is None else int(self.bottom.size)
 
     def stiffness(self, genome: np.ndarray) -> np.ndarray:
         """Per-particle k (units of k_soft) for one genome or a stack of them."""
-        return np.where(np.asarray(genome) != 0, self.k_ratio, 1.0)
+        k = np.where(np.asarray(genome) != 0, self.k_ratio, 1.0)
+        return k if self.modulus is None else k * self.modulus
 
     def same_as(self, other: "Scene") -> bool:
         """Every number a solve reads is the same, bit for bit (the dataclass's own == would
@@ -95,12 +99,14 @@ class Scene:
         arrays = ("radius", "q0", "mass", "active", "bottom", "points")
         return (tuple(self.rows) == tuple(other.rows) and self.width == other.width and self.k_ratio == other.k_ratio
                 and self.load == other.load
-                and all(np.array_equal(getattr(self, a), getattr(other, a)) for a in arrays))
+                and all(np.array_equal(getattr(self, a), getattr(other, a)) for a in arrays)
+                and (self.modulus is None) == (other.modulus is None)
+                and (self.modulus is None or np.array_equal(self.modulus, other.modulus)))
 
     def with_load(self, load: float) -> "Scene":
         """The same scene, point loads included, under another top-wall load."""
         return Scene(self.rows, self.radius, self.q0, self.mass, self.active, self.width, self.k_ratio, float(load),
-                     self.bottom, self.points)
+                     self.bottom, self.points, self.modulus)
 
     def with_loads(self, top: float, points: Union[Mapping[int, Sequence[float]], np.ndarray, None] = None) -> "Scene":
         """The same scene under top-wall load ``top`` and point loads ``points``: a mapping
@@ -131,7 +137,7 @@ class Scene:
         if not (np.isfinite(top) and top > 0.0):
             raise ValueError(f"top-wall load {top!r} must be a positive number")
         scene = Scene(self.rows, self.radius, self.q0, self.mass, self.active, self.width, self.k_ratio, top,
-                      self.bottom, arr)
+                      self.bottom, arr, self.modulus)
         if not scene.f_in > 0.0:
             raise ValueError(f"F_i = top - sum(fy) = {scene.f_in!r} must be positive (top {top!r})")
         return scene

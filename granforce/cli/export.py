@@ -1,0 +1,67 @@
+"""granforce export: a scene and its solved state as a LAMMPS data file and as VTK for ParaView."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import typer
+
+from granforce.cli.app import app
+from granforce.cli.common import check_new_output, emit_json, out_console
+from granforce.errors import UserError
+
+
+@app.command("export")
+def export_cmd(
+    config: Path = typer.Argument(..., help="YAML case definition (a lattice or a scene.disks file)."),
+    genome: str = typer.Option(..., "--genome", help="The pattern (N bits, 1 = stiff) or a name: C*, C1*, ..."),
+    lammps_out: Optional[Path] = typer.Option(None, "--lammps", help="LAMMPS data file (atom_style sphere, 2D)."),
+    vtk_out: Optional[Path] = typer.Option(None, "--vtk", help="VTK for ParaView: .vtu (XML) or .vtk (legacy)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing output files."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object instead of a summary."),
+):
+    """Solve one pattern and export the scene and its state: --lammps FILE.data, --vtk FILE.vtu."""
+    from granforce.cli.simulate import resolve_genome_arg
+    from granforce.config import case_scenes, load_config, solver_settings
+    from granforce.dem.network import contact_list
+    from granforce.dem.solve import solve
+    from granforce.io.export import vtk_format, write_lammps, write_vtk
+
+    if lammps_out is None and vtk_out is None:
+        raise UserError("give --lammps FILE.data and/or --vtk FILE.vtu: export writes nothing else")
+    cfg, _text = load_config(config)
+    if cfg.scene.is_vibration:
+        raise UserError(f"{config}: export takes the force scene (a lattice or scene.disks), not the vibration scene")
+    bits = resolve_genome_arg(genome, cfg.scene.n_particles)
+    lammps_out = check_new_output(lammps_out, overwrite)
+    vtk_out = check_new_output(vtk_out, overwrite)
+    if vtk_out is not None:
+        vtk_format(vtk_out)
+    try:
+        import meshio  # noqa: F401
+    except ImportError:   # pragma: no cover - a dependency; a broken install says so in one line
+        raise UserError("export needs meshio (a granforce dependency): pip install meshio") from None
+    settings = solver_settings(cfg)
+    scene = case_scenes(cfg)[0]
+    g = (np.frombuffer(bits.encode("ascii"), np.uint8) - 48)[None, :]
+    res = solve(scene, g, settings)
+    if not res.converged[0]:
+        raise UserError(f"{config}: the solve of {bits} did not converge ({res.reason(0)}); nothing was written")
+    q = res.q[0]
+    k = scene.stiffness(g)[0]
+    contacts, loads = contact_list(scene, g, res.q, normals=False)
+    title = f"granforce export {config} --genome {bits}; top wall load {scene.load!r}, k_ratio {scene.k_ratio!r}"
+    if lammps_out is not None:
+        write_lammps(lammps_out, scene, q, k, g[0], title)
+    if vtk_out is not None:
+        write_vtk(vtk_out, scene, q, k, contacts, loads)
+    summary = {"genome": bits, "n": scene.n, "contacts": int(contacts.i.size),
+               "wall_contacts": int((contacts.j < 0).sum()), "residual": float(res.residual[0]),
+               "lammps": str(lammps_out) if lammps_out else None, "vtk": str(vtk_out) if vtk_out else None}
+    if json_out:
+        emit_json(summary)
+        return
+    written = ", ".join(str(p) for p in (lammps_out, vtk_out) if p is not None)
+    out_console.print(f"{written}: {scene.n} disks, {summary['contacts']} contacts ({summary['wall_contacts']} with "
+                      f"walls), residual {summary['residual']:.1e} F_i", highlight=False)

@@ -1,0 +1,337 @@
+"""Scenes from a file of disks (scene.disks, docs/scenes.md), `granforce pack` and
+`granforce export` (issue 24, "Scenes beyond the lattice").
+
+The numbers come from outside the code under test: the paper's 23-disk lattice is written here
+by hand from its geometry (rows 5, 4, 5, 4, 5 of unit disks, rows sqrt(3)/2 apart) and must give
+the lattice scene's forces; overlaps are computed here; LAMMPS reads the data file and says how
+many atoms and which box; meshio reads the VTK file back, and its forces are the Hertz forces of
+the solved state computed here from the positions.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.conftest import ROOT, run_cli
+
+C_STAR = "00100011001010100110001"
+C_STAR_O0 = 0.47534769900388846  # ../shared/reference/paper_optima.csv
+PATTERNS = [C_STAR, "11100111000001110010101", "0" * 23, "1" * 23]
+
+
+def lattice_rows() -> list[tuple[float, float, float]]:
+    """The paper's lattice, bottom row first, left to right: (x, y, radius)."""
+    out = []
+    for j, count in enumerate((5, 4, 5, 4, 5)):
+        x0 = 0.5 if count == 5 else 1.0
+        out += [(x0 + c, 0.5 + j * np.sqrt(3.0) / 2.0, 0.5) for c in range(count)]
+    return out
+
+
+def write_file(path, rows, width=5.0, extra=None, header="x,y,radius"):
+    lines = ([f"# width {width!r}"] if width is not None else []) + [header]
+    for a, (x, y, r) in enumerate(rows):
+        cells = [repr(float(x)), repr(float(y)), repr(float(r))] + ([repr(float(extra[a]))] if extra is not None else [])
+        lines.append(",".join(cells))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def config(tmp_path, body: str, name="c.yaml"):
+    p = tmp_path / name
+    p.write_text(body)
+    return str(p)
+
+
+def sim(capsys, cfg, genome):
+    capsys.readouterr()
+    assert run_cli(["simulate", cfg, "--genome", genome, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def cli_error(capsys, args) -> str:
+    capsys.readouterr()
+    assert run_cli(args) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.count("\n") == 1, captured.err
+    return captured.err.strip().removeprefix("granforce: error: ")
+
+
+def test_the_papers_lattice_from_a_file_gives_the_lattice_scenes_forces(tmp_path, capsys):
+    write_file(tmp_path / "lattice.csv", lattice_rows())
+    from_file = config(tmp_path, "scene:\n  disks: lattice.csv\n")
+    lattice = config(tmp_path, "scene:\n  rows: [5, 4, 5, 4, 5]\n", "lattice.yaml")
+    for g in PATTERNS:
+        a, b = sim(capsys, from_file, g), sim(capsys, lattice, g)
+        assert a["forces"] == b["forces"] and a["objectives"] == b["objectives"], g
+    assert abs(sim(capsys, from_file, "C*")["objectives"]["O0"] - C_STAR_O0) < 2e-8
+
+
+def test_load_cases_and_objectives_come_from_the_config(tmp_path, capsys):
+    write_file(tmp_path / "lattice.csv", lattice_rows())
+    tail = ("  load: 0.02\nobjectives:\n  - {name: F24, kind: force, particles: [2, 4]}\n"
+            "  - {name: C12, kind: contact, particles: [12], case: pressed}\n"
+            "load_cases:\n  - {name: top}\n  - {name: pressed, points: {12: [0.0, -0.005]}}\n")
+    a = sim(capsys, config(tmp_path, "scene:\n  disks: lattice.csv\n" + tail), C_STAR)
+    b = sim(capsys, config(tmp_path, "scene:\n  rows: [5, 4, 5, 4, 5]\n" + tail, "l.yaml"), C_STAR)
+    assert a["objectives"] == b["objectives"] and a["cases"] == b["cases"]
+
+
+def test_particles_are_numbered_bottom_disks_first_then_in_the_files_order(tmp_path, capsys):
+    rows = lattice_rows()
+    perm = np.random.default_rng(3).permutation(23)           # file row a holds lattice disk perm[a]
+    write_file(tmp_path / "shuffled.csv", [rows[p] for p in perm])
+    bottom_first = sorted((a for a in range(23) if perm[a] < 5), key=lambda a: rows[perm[a]][0])
+    order = bottom_first + [a for a in range(23) if perm[a] >= 5]   # particle -> file row
+    lattice_of_particle = perm[order]
+    assert list(lattice_of_particle[:5]) == [0, 1, 2, 3, 4]
+    cfg = config(tmp_path, "scene:\n  disks: shuffled.csv\n")
+    lattice = config(tmp_path, "scene: {}\n", "l.yaml")
+    for g in PATTERNS[:2]:
+        bits = "".join(g[p] for p in lattice_of_particle)
+        # the same state, its sums in another order: round-off only
+        np.testing.assert_allclose(sim(capsys, cfg, bits)["forces"], sim(capsys, lattice, g)["forces"], rtol=0,
+                                   atol=1e-12)
+
+
+def test_a_stiffness_column_is_each_disks_own_soft_modulus(tmp_path, capsys):
+    stiff = np.array([int(b) for b in C_STAR])
+    write_file(tmp_path / "k.csv", lattice_rows(), extra=np.where(stiff == 1, 3.0, 1.0),
+               header="x,y,radius,stiffness")
+    cfg = config(tmp_path, "scene:\n  disks: k.csv\n")
+    lattice = config(tmp_path, "scene: {}\n", "l.yaml")
+    assert sim(capsys, cfg, "0" * 23)["forces"] == sim(capsys, lattice, C_STAR)["forces"]
+    # a stiff bit multiplies the disk's own modulus: all soft moduli 3 and no stiff bit is all stiff
+    write_file(tmp_path / "k3.csv", lattice_rows(), extra=[3.0] * 23, header="x,y,radius,stiffness")
+    all3 = sim(capsys, config(tmp_path, "scene:\n  disks: k3.csv\n", "k3.yaml"), "0" * 23)
+    assert all3["forces"] == sim(capsys, lattice, "1" * 23)["forces"]
+
+
+def test_the_width_key_overrides_the_header_and_a_file_without_either_is_refused(tmp_path, capsys):
+    write_file(tmp_path / "nowidth.csv", lattice_rows(), width=None)
+    cfg = config(tmp_path, "scene:\n  disks: nowidth.csv\n")
+    msg = cli_error(capsys, ["simulate", cfg, "--genome", "C*"])
+    assert msg == (f"{cfg}: key 'scene.disks': {tmp_path / 'nowidth.csv'}: states no width (a '# width W' line) "
+                   "and scene.width is not set")
+    ok = config(tmp_path, "scene:\n  disks: nowidth.csv\n  width: 5\n", "ok.yaml")
+    assert abs(sim(capsys, ok, "C*")["objectives"]["O0"] - C_STAR_O0) < 2e-8
+
+
+@pytest.mark.parametrize("case", ["overlap", "wall", "floor", "number", "column", "short", "radius", "missing",
+                                  "header", "nodisk"])
+def test_bad_disk_files_are_refused_in_one_line(tmp_path, capsys, case):
+    rows = lattice_rows()
+    path = tmp_path / "d.csv"
+    if case == "overlap":
+        rows[1] = (1.3, 0.5, 0.5)     # 0.8 from the first disk: 0.2 D by hand (0.08 D with those above)
+        write_file(path, rows)
+        want = (f"{path}: lines 3 and 4: the disks at (0.5, 0.5) and (1.3, 0.5) overlap by 0.2 D, more than the "
+                "tolerance 0.15 D")
+    elif case == "wall":
+        rows[4] = (4.7, 0.5, 0.5)
+        write_file(path, rows, width=4.9)
+        want = (f"{path}: line 7: the disk at x = 4.7, y = 0.5 (radius 0.5) reaches 0.3 D past the right wall "
+                "x = 4.9, more than the tolerance 0.15 D")
+    elif case == "floor":
+        rows[0] = (0.5, 0.3, 0.5)
+        write_file(path, rows)
+        want = (f"{path}: line 3: the disk at x = 0.5, y = 0.3 (radius 0.5) reaches 0.2 D past the floor y = 0, "
+                "more than the tolerance 0.15 D")
+    elif case == "number":
+        path.write_text("# width 5\nx,y,radius\n0.5,0.5,0.5\n1.5,zero,0.5\n")
+        want = f"{path}: line 4: y 'zero' is not a number"
+    elif case == "column":
+        path.write_text("# width 5\nx,y,r\n0.5,0.5,0.5\n")
+        want = f"{path}: line 2: unknown column 'r'; the header names the columns x, y, radius and optionally stiffness"
+    elif case == "short":
+        path.write_text("# width 5\nx,y,radius\n0.5,0.5\n")
+        want = f"{path}: line 3: 2 values, the header names 3 columns"
+    elif case == "radius":
+        path.write_text("# width 5\nx,y,radius\n0.5,0.5,-0.5\n")
+        want = f"{path}: line 3: radius -0.5 must be positive"
+    elif case == "missing":
+        want = f"{path}: no such disk file"
+    elif case == "header":
+        path.write_text("# width 5\n# nothing else\n")
+        want = f"{path}: holds no header row (x,y,radius[,stiffness]) and no disks"
+    else:
+        path.write_text("# width 5\nx,y,radius\n0.5,2.5,0.5\n")
+        want = f"{path}: no disk touches the floor (y - radius <= 0.01 D); the lowest reaches y = 2"
+    cfg = config(tmp_path, "scene:\n  disks: d.csv\n")
+    out = tmp_path / "out.vtu"
+    assert cli_error(capsys, ["export", cfg, "--genome", "C*", "--vtk", str(out)]) == f"{cfg}: key 'scene.disks': {want}"
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["c.yaml"] + ([] if case == "missing" else ["d.csv"]))
+
+
+def test_keys_that_belong_to_the_lattice_and_particles_off_the_floor_are_refused(tmp_path, capsys):
+    write_file(tmp_path / "lattice.csv", lattice_rows())
+    cfg = config(tmp_path, "scene:\n  disks: lattice.csv\n  rows: [5, 4, 5, 4, 5]\n")
+    assert cli_error(capsys, ["simulate", cfg, "--genome", "C*"]) == (
+        f"{cfg}: key 'scene': scene.disks gives the disks; scene.rows belongs to the lattice scenes (remove it)")
+    cfg = config(tmp_path, "scene:\n  width: 5\n", "w.yaml")
+    assert cli_error(capsys, ["simulate", cfg, "--genome", "C*"]) == (
+        f"{cfg}: key 'scene': width sets the side walls of a scene from a file of disks; it needs scene.disks")
+    cfg = config(tmp_path, "scene:\n  disks: lattice.csv\nobjectives:\n  - {name: F, kind: force, particles: [6]}\n",
+                 "o.yaml")
+    assert cli_error(capsys, ["simulate", cfg, "--genome", "C*"]) == (
+        f"{cfg}: key 'objectives.0.particles': particle 6 does not touch the bottom wall (those that do: "
+        "[1, 2, 3, 4, 5])")
+
+
+def test_pack_writes_a_jammed_packing_and_the_same_seed_the_same_bytes(tmp_path, capsys):
+    a, b, c = tmp_path / "a.csv", tmp_path / "b.csv", tmp_path / "c.csv"
+    assert run_cli(["pack", str(a), "--n", "60", "--seed", "4", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert run_cli(["pack", str(b), "--n", "60", "--seed", "4", "--json"]) == 0
+    assert run_cli(["pack", str(c), "--n", "60", "--seed", "5", "--json"]) == 0
+    capsys.readouterr()
+    assert a.read_bytes() == b.read_bytes() and a.read_bytes() != c.read_bytes()
+    assert info["jammed"] and info["residual"] <= 1e-8 and info["min_contacts"] >= 3
+    text = a.read_text().splitlines()
+    assert text[0] == f"# width {info['width']!r}" and text[3] == "x,y,radius"
+    xyz = np.array([[float(v) for v in ln.split(",")] for ln in text[4:]])
+    x, y, r = xyz.T
+    assert xyz.shape == (60, 3) and sorted(np.round(2 * r, 12)) == sorted([round(2 / 2.4, 12)] * 30
+                                                                      + [round(2.8 / 2.4, 12)] * 30)
+    # every disk inside the walls and on the floor or on others; overlaps by hand
+    assert np.all(x - r > -0.15) and np.all(x + r < info["width"] + 0.15) and np.all(y - r > -0.15)
+    gap = np.hypot(x[:, None] - x[None], y[:, None] - y[None]) - r[:, None] - r[None]
+    np.fill_diagonal(gap, np.inf)
+    assert -0.15 < gap.min() < 0.0
+    # the jammed state is an equilibrium of the scene the file makes: all soft, it stays put
+    cfg = config(tmp_path, f"scene:\n  disks: a.csv\n  load: {info['load']!r}\nsolver: {{tol: 1.0e-8}}\n")
+    out = sim(capsys, cfg, "0" * 60)
+    assert out["converged"] and abs(sum(out["forces"]) - 1.0) < 1e-6
+    # its bottom disks are the first ones, left to right
+    bottom = np.flatnonzero(y - r <= 0.01)
+    assert list(bottom) == list(range(len(out["forces"]))) and np.all(np.diff(x[bottom]) > 0)
+    assert cli_error(capsys, ["pack", str(a), "--n", "60", "--seed", "4"]) == (
+        f"{a}: output file exists; pass --overwrite to replace it")
+    assert run_cli(["pack", str(a), "--n", "60", "--seed", "5", "--overwrite", "--json"]) == 0
+    assert a.read_bytes() == c.read_bytes()
+
+
+def test_pack_polydisperse_and_its_bad_options(tmp_path, capsys):
+    p = tmp_path / "p.csv"
+    assert run_cli(["pack", str(p), "--n", "40", "--seed", "1", "--polydispersity", "0.1", "--width", "6",
+                    "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["jammed"] and info["width"] == 6.0 and abs(info["load"] - 0.012) < 1e-15
+    r = np.array([float(ln.split(",")[2]) for ln in p.read_text().splitlines()[4:]])
+    assert r.size == 40 and 0.03 < np.std(2 * r) < 0.2
+    assert cli_error(capsys, ["pack", str(tmp_path / "q.csv"), "--n", "40", "--seed", "1", "--width", "1"]) == (
+        "--width 1: narrower than two of the largest disks (2.333 D)")
+    assert cli_error(capsys, ["pack", str(tmp_path / "q.csv"), "--n", "40", "--seed", "1",
+                              "--polydispersity", "0.3"]).startswith("--polydispersity 0.3: expected")
+    assert not (tmp_path / "q.csv").exists()
+
+
+def hertz_contacts(q, radius, k, width):
+    """Every contact of a state by hand: (i, j or wall code, force), F = k_eff sqrt(R_eff) d^1.5
+    (k_eff = k_i k_j / (k_i + k_j), R_eff = R_i R_j / (R_i + R_j); a wall: k_i sqrt(R_i))."""
+    n = radius.size
+    x, y, top = q[0:2 * n:2], q[1:2 * n:2], q[2 * n]
+    out = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = radius[i] + radius[j] - np.hypot(x[j] - x[i], y[j] - y[i])
+            if d > 0:
+                ke, re = k[i] * k[j] / (k[i] + k[j]), radius[i] * radius[j] / (radius[i] + radius[j])
+                out.append((i, j, ke * np.sqrt(re) * d ** 1.5))
+        for code, d in ((-1, radius[i] - x[i]), (-2, x[i] + radius[i] - width), (-3, radius[i] - y[i]),
+                        (-4, y[i] + radius[i] - top)):
+            if d > 0:
+                out.append((i, code, k[i] * np.sqrt(radius[i]) * d ** 1.5))
+    return out
+
+
+def test_export_vtk_reads_back_with_the_solved_contacts(tmp_path, capsys):
+    meshio = pytest.importorskip("meshio")
+    from granforce import paper_scene, solve
+
+    write_file(tmp_path / "lattice.csv", lattice_rows())
+    cfg = config(tmp_path, "scene:\n  disks: lattice.csv\n")
+    vtu = tmp_path / "s.vtu"
+    assert run_cli(["export", cfg, "--genome", C_STAR, "--vtk", str(vtu), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    scene = paper_scene()
+    res = solve(scene, C_STAR)
+    k = np.where(np.array([int(b) for b in C_STAR]) == 1, 3.0, 1.0)
+    want = hertz_contacts(res.q[0], scene.radius, k, 5.0)
+    walls = sum(1 for _, j, _ in want if j < 0)
+    mesh = meshio.read(vtu)
+    lines = mesh.cells_dict["line"]
+    assert mesh.points.shape == (23 + walls, 3) and lines.shape == (len(want), 2) == (summary["contacts"], 2)
+    assert mesh.cells_dict["vertex"].shape == (23, 1)
+    force = mesh.cell_data_dict["force"]["line"]
+    wall = mesh.point_data["wall"]
+    got = {}
+    for (a, b), f in zip(lines, force):
+        got[(int(a), int(b) if wall[b] == 0 else -int(wall[b]))] = f
+    assert set(got) == {(i, j) for i, j, _ in want}
+    for i, j, f in want:
+        assert abs(got[(i, j)] - f / 0.01) < 1e-9, (i, j)
+    np.testing.assert_allclose(mesh.point_data["radius"][:23], 0.5)
+    np.testing.assert_array_equal(mesh.point_data["stiffness"][:23], k)
+    per_disk = np.zeros(23)
+    for i, j, f in want:
+        per_disk[i] += f / 0.01
+        if j >= 0:
+            per_disk[j] += f / 0.01
+    np.testing.assert_allclose(mesh.point_data["force"][:23], per_disk, rtol=0, atol=1e-9)
+    # the disks sit at the solved positions, each wall point on its wall
+    np.testing.assert_allclose(mesh.points[:23, :2], res.q[0][:46].reshape(23, 2), rtol=0, atol=0)
+    on = mesh.points[23:]
+    code = wall[23:]
+    assert np.all(np.where(code == 1, on[:, 0] == 0, True)) and np.all(np.where(code == 3, on[:, 1] == 0, True))
+
+
+def test_export_refuses_a_vtp_name_an_existing_file_and_no_output(tmp_path, capsys):
+    feas = str(ROOT / "configs" / "feasibility.yaml")
+    assert cli_error(capsys, ["export", feas, "--genome", "C*", "--vtk", str(tmp_path / "s.vtp")]) == (
+        f"{tmp_path / 's.vtp'}: --vtk writes a VTK unstructured grid, which ParaView opens as it does PolyData; "
+        "name it .vtu (XML) or .vtk (legacy)")
+    assert cli_error(capsys, ["export", feas, "--genome", "C*"]) == (
+        "give --lammps FILE.data and/or --vtk FILE.vtu: export writes nothing else")
+    (tmp_path / "s.data").write_text("x")
+    assert cli_error(capsys, ["export", feas, "--genome", "C*", "--lammps", str(tmp_path / "s.data")]) == (
+        f"{tmp_path / 's.data'}: output file exists; pass --overwrite to replace it")
+    assert cli_error(capsys, ["export", feas, "--genome", "C*", "--lammps", str(tmp_path / "s.data"), "--vtk",
+                              str(tmp_path / "s.data"), "--overwrite"]) == (
+        f"{tmp_path / 's.data'}: --vtk would write over --lammps, another output of this command; name another file")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.data"]
+
+
+def test_lammps_reads_the_data_file(tmp_path, capsys):
+    try:
+        from tests.lammps_dem import import_lammps
+
+        lammps = import_lammps()
+    except ImportError as exc:
+        pytest.skip(f"LAMMPS is not importable here ({exc}); pip install 'granforce[lammps]'")
+    from granforce import paper_scene, solve
+
+    data = tmp_path / "s.data"
+    assert run_cli(["export", str(ROOT / "configs" / "feasibility.yaml"), "--genome", C_STAR, "--lammps", str(data),
+                    "--json"]) == 0
+    capsys.readouterr()
+    lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    try:
+        lmp.commands_string(f"units lj\ndimension 2\natom_style sphere\nboundary f f p\nread_data {data}")
+        q = solve(paper_scene(), C_STAR).q[0]
+        assert lmp.get_natoms() == 23
+        lo, hi = lmp.extract_box()[:2]
+        assert list(lo) == [0.0, 0.0, -0.5] and list(hi) == [5.0, q[46], 0.5]
+        ids = np.asarray(lmp.numpy.extract_atom("id"))[:23]
+        order = np.argsort(ids)
+        x = np.asarray(lmp.numpy.extract_atom("x"))[:23][order]
+        np.testing.assert_array_equal(x[:, :2], q[:46].reshape(23, 2))
+        np.testing.assert_allclose(np.asarray(lmp.numpy.extract_atom("rmass"))[:23], 1.0, rtol=1e-14)
+        np.testing.assert_array_equal(np.asarray(lmp.numpy.extract_atom("radius"))[:23], 0.5)
+        types = np.asarray(lmp.numpy.extract_atom("type"))[:23][order]
+        assert "".join(str(t - 1) for t in types) == C_STAR
+    finally:
+        lmp.close()

@@ -765,6 +765,11 @@ def scene_from_config(cfg: Config, load: float | None = None):
     if s.is_vibration:
         raise UserError("this config holds the vibration scene (scene.lattice); it is solved by "
                         "`granforce vibrate`, not by the paper's Hertz solver")
+    if s.disk_file is not None:
+        from granforce.dem.disks import disk_scene
+
+        disks, width = s.disk_file
+        return disk_scene(disks, width, s.k_ratio, float(s.loads()[0] if load is None else load), s.top_wall_mass)
     return lattice_scene(
         rows=tuple(s.rows),
         k_ratio=s.k_ratio,
@@ -776,11 +781,6 @@ def scene_from_config(cfg: Config, load: float | None = None):
     )
 
 
-    if s.disk_file is not None:
-        from granforce.dem.disks import disk_scene
-
-        disks, width = s.disk_file
-        return disk_scene(disks, width, s.k_ratio, float(s.loads()[0] if load is None else load), s.top_wall_mass)
 def vib_scene_from_config(cfg: Config):
     """The vibration scene of a config; a UserError where the config holds the paper's scene."""
     from granforce.vib.scene import vib_scene

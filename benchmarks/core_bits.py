@@ -5,7 +5,9 @@ default solve's forces, states and statuses for the 15,000 published patterns, s
 Newton and FIRE solves and the contact network of every 50th, a frictional ramp of C*, and the
 vibration scene's static states, linear gains and driven-md gains of the GECCO designs.
 ``compare A.npz B.npz`` prints the largest absolute difference of every array (0 where the
-bits agree). Run ``dump`` against two checkouts, e.g.
+bits agree). ``time`` prints the best of three wall times of 3,000 default solves in one call
+(the lanes), 300 one at a time, and 100 static states of random vibration designs, with the
+kernels compiled beforehand. Run ``dump`` (or ``time``) against two checkouts, e.g.
 
     git clone -q . /tmp/core_before
     PYTHONPATH=/tmp/core_before .venv/bin/python benchmarks/core_bits.py dump /tmp/before.npz
@@ -83,6 +85,33 @@ def dump(path: str) -> None:
     np.savez(path, **out)
 
 
+def timing() -> None:
+    import time
+
+    import granforce
+    from granforce.vib import static_state, vib_scene
+
+    scene = granforce.paper_scene()
+    genomes = _genomes()[:3000]
+    vib = vib_scene()
+    rng = np.random.default_rng(0)
+    designs = [np.rint(rng.uniform(1.0, 10.0, vib.n) * 10.0).astype(np.int64) for _ in range(100)]
+    granforce.solve(scene, genomes[:20])
+    granforce.solve(scene, genomes[:1])
+    static_state(vib, designs[0])
+    runs = {"3,000 default solves, one call": lambda: granforce.solve(scene, genomes),
+            "300 default solves, one at a time": lambda: [granforce.solve(scene, [g]) for g in genomes[:300]],
+            "100 vibration static states": lambda: [static_state(vib, t) for t in designs]}
+    print("granforce from", Path(granforce.__file__).parent)
+    for name, run in runs.items():
+        best = np.inf
+        for _ in range(3):
+            t = time.perf_counter()
+            run()
+            best = min(best, time.perf_counter() - t)
+        print(f"{name:36s} {best:.3f} s")
+
+
 def compare(a: str, b: str) -> None:
     x, y = np.load(a), np.load(b)
     if set(x.files) != set(y.files):
@@ -102,4 +131,5 @@ def compare(a: str, b: str) -> None:
 
 
 if __name__ == "__main__":
-    {"dump": lambda: dump(sys.argv[2]), "compare": lambda: compare(sys.argv[2], sys.argv[3])}[sys.argv[1]]()
+    {"dump": lambda: dump(sys.argv[2]), "compare": lambda: compare(sys.argv[2], sys.argv[3]),
+     "time": timing}[sys.argv[1]]()

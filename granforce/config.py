@@ -369,6 +369,16 @@ class AfpoConfig(_Strict):
     include_start: bool = True
 
 
+class GradientConfig(_Strict):
+    """``evolve --algorithm gradient`` (docs/design.md, "Gradient design"): greedy flips ranked by
+    the adjoint's first-order gain, a kick from the best when the ranked flips stop improving."""
+
+    evaluations: Optional[int] = Field(None, ge=2)     # budget; default afpo.population x afpo.generations
+    candidates: int = Field(8, ge=1)                   # unsolved flips tried per step before a kick
+    kick: Optional[int] = Field(None, ge=1)            # bits a kick flips; default max(2, n // 10)
+    start: str = "random"                              # random (from the seed), soft, stiff or a genome
+
+
 class SwitchConfig(_Strict):
     """``granforce switch``: the TOPSIS choice of a switching plan (its time and energy come
     from the ``thermal`` section's model)."""
@@ -461,6 +471,7 @@ class Config(_Strict):
     load_cases: list[LoadCase] = Field(default_factory=list)
     constraints: Constraints = Field(default_factory=Constraints)
     afpo: AfpoConfig = Field(default_factory=AfpoConfig)
+    gradient: GradientConfig = Field(default_factory=GradientConfig)
     switch: SwitchConfig = Field(default_factory=SwitchConfig)
     executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
     photo: PhotoConfig = Field(default_factory=PhotoConfig)

@@ -69,14 +69,30 @@ def evolve_cmd(
     scheduler: Optional[str] = typer.Option(None, "--scheduler",
                                             help="Run each seed as one task on a Dask cluster: tcp://HOST:PORT."),
     max_minutes: float = typer.Option(600.0, "--max-minutes", help="Refuse when the time estimate exceeds this."),
+    algorithm: str = typer.Option("afpo", "--algorithm", help="afpo, or gradient: greedy flips ranked by the "
+                                  "adjoint's dO/dk (docs/design.md, \"Gradient design\")."),
+    evaluations: Optional[int] = typer.Option(None, "--evaluations", min=2, help="gradient: the budget of "
+                                              "evaluations, solves and adjoints (default: gradient.evaluations)."),
 ):
     """Evolve soft/stiff patterns with Age-Fitness Pareto Optimization (see docs/afpo.md)."""
     from granforce.config import load_config
+    from granforce.evo.gradient_run import check_algorithm
 
+    check_algorithm(algorithm)
     cfg, text = load_config(config)
     from granforce.evo.run import validate_config
 
     validate_config(cfg, "evolve", str(config))
+    if algorithm == "gradient":
+        from granforce.cli.evolve_gradient import gradient_cmd
+
+        given = {"--population": population, "--generations": generations, "--forces": forces,
+                 "--scheduler": scheduler, "--plot": plot}
+        gradient_cmd(cfg, text, config, seed, seeds, out, overwrite, resume, jobs, threads, json_out, evaluations,
+                     [k for k, v in given.items() if v is not None])
+        return
+    if evaluations is not None:
+        raise UserError("--evaluations is the gradient design's budget; AFPO's is --population x --generations")
     if seed is not None and seeds is not None:
         raise UserError("give --seed or --seeds, not both")
     seed_list = parse_seeds(seeds) if seeds is not None else [cfg.afpo.seed if seed is None else seed]
@@ -105,6 +121,8 @@ def evolve_cmd(
             from granforce.io.run_h5 import check_resumable
 
             attrs = check_resumable(p, "evolve", text, s, population, generations)
+            if str(attrs.get("algorithm", "afpo")) != "afpo":
+                raise UserError(f"{p}: is a {attrs['algorithm']} run file; resume it with --algorithm {attrs['algorithm']}")
             totals[s] = generations or int(attrs["generations"])
             done = int(attrs["generations_complete"])
             left[s] = (int(attrs["population"]), totals[s] - done)
@@ -278,6 +296,7 @@ def _report(results, figures, complete=frozenset()) -> None:
         ("first generation of best", [str(r.first_generation_of_best) for r in results]),
         ("generations (P)", [f"{r.generations} ({r.population})" for r in results]),
         ("evaluations", [f"{r.evaluations:,}" for r in results]),
+        ("evaluations to best", [f"{r.evaluations_to_best:,}" for r in results]),
         ("cache hits", [f"{r.cache_hits:,}" for r in results]),
         ("not converged", [str(r.not_converged) for r in results]),
         ("file", [str(r.path or "-") for r in results]),

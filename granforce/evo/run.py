@@ -70,6 +70,8 @@ class EvolveSummary:
     pareto: Optional[dict] = None           # two objectives without a flips one: the fronts
     reference: Optional[list] = None        # their hypervolume reference point
     seconds: float = 0.0
+    evaluations_to_best: Optional[int] = None   # the evaluations made when the final best was first held
+    extra: Optional[dict] = None                # what another algorithm adds (granforce.evo.gradient_run)
 
     def _entry(self, p: FrontPoint) -> dict:
         return dict(p.to_json(), objectives={self.flips_objective: p.flips, self.force_objective: p.value})
@@ -83,6 +85,7 @@ class EvolveSummary:
             "best": self.best,
             "first_generation_of_best": self.first_generation_of_best,
             "evaluations": self.evaluations,
+            "evaluations_to_best": self.evaluations_to_best,
             "cache_hits": self.cache_hits,
             "not_converged": self.not_converged,
             "excluded": self.excluded,
@@ -102,6 +105,7 @@ class EvolveSummary:
             out["hypervolume"] = self.hypervolume_archive
             out["hypervolume_final"] = self.hypervolume_final
             out["hypervolume_reference"] = self.reference
+        out.update(self.extra or {})
         out["seconds"] = self.seconds
         return out
 
@@ -496,6 +500,16 @@ def _first_generation_of_best(curve: np.ndarray, value: float, maximize: bool) -
     return int(hit[0])
 
 
+def _evaluations_to_best(prob, algo: Afpo, value: float) -> int:
+    """Every archive row is one solve, in order, so row r was solved as evaluation r + 1."""
+    from granforce.evo.gradient import evaluations_to_best
+
+    _, ao, aconv, _, _ = algo.cache.arrays()
+    ok = aconv & prob.feasible(ao)
+    return evaluations_to_best(ao[:, prob.primary], np.arange(1, len(ao) + 1), ok, value,
+                               bool(prob.maximize[prob.primary]))
+
+
 def _finish(prob: _Problem, algo: Afpo, writer, seed: int, G: int, counters: dict, out_path,
             best_curve: np.ndarray) -> EvolveSummary:
     pop = algo.population
@@ -521,6 +535,7 @@ def _finish(prob: _Problem, algo: Afpo, writer, seed: int, G: int, counters: dic
               "objectives": {name: float(best_obj[c]) for c, name in enumerate(prob.names)}},
         first_generation_of_best=first, **counters,
     )
+    summary.evaluations_to_best = _evaluations_to_best(prob, algo, float(best_obj[prob.primary]))
     if prob.bi_objective:
         ag, ao, aconv, _, _ = algo.cache.arrays()
         keep = aconv & prob.feasible(ao)

@@ -3,6 +3,7 @@
 force network (4D, 5D, 5H) and, for bi-objective runs, the flips fronts."""
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -173,6 +174,61 @@ def front_figure(path, runs: list) -> None:
     ax.set_xlabel(f"{first.get('flips_objective', 'flips')}: flips from {first.get('start', 'the start')}")
     ax.set_ylabel(first.get("force_objective", "force objective"))
     ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def best_against_evaluations(path) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(evaluations, best so far, maximize) of the primary objective from a run file of either
+    algorithm: every archive row is a pattern solved, in order; a gradient run's ``id`` is its
+    evaluation count at that solve (adjoints included), AFPO's row r was evaluation r + 1."""
+    import h5py
+
+    with h5py.File(path, "r") as h5:
+        maximize = json.loads(h5.attrs["maximize"])
+        col = 0   # the primary objective: the first one (granforce.evo.run._Problem.primary)
+        obj = h5["archive/objectives"][:, col]
+        ok = h5["archive/converged"][:] & np.isfinite(obj)
+        gradient = str(h5.attrs.get("algorithm", "afpo")) == "gradient"
+        evals = h5["archive/id"][:] if gradient else np.arange(1, obj.size + 1)
+        total = int(h5["curves/evaluations"][-1]) if h5["curves/evaluations"].shape[0] else int(evals[-1])
+    big = maximize[col]
+    v = np.where(ok, obj, -np.inf if big else np.inf)
+    best = np.maximum.accumulate(v) if big else np.minimum.accumulate(v)
+    # the curve runs to the run's last evaluation, which may be an adjoint after the last solve
+    return np.append(evals, total), np.append(best, best[-1]), bool(big)
+
+
+def evaluations_figure(path, panels: list) -> None:
+    """Best so far against evaluations, AFPO beside the gradient design: one panel an objective,
+    each ``panel`` a dict of ``title``, ``optimum`` (certified, or None) and ``runs``:
+    {algorithm: [(evaluations, best), ...] one a seed}. Thin lines: the seeds; thick: their median."""
+    plt = _plt()
+    colors = {"afpo": "#d62728", "gradient": "#08519c"}
+    cols = min(len(panels), 2)
+    rows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 3.6 * rows), squeeze=False)
+    for ax, panel in zip(axes.ravel(), panels):
+        top = max(int(e[-1]) for runs in panel["runs"].values() for e, _ in runs)
+        grid = np.unique(np.geomspace(1, top, 400).astype(int))
+        for algorithm, runs in panel["runs"].items():
+            on_grid = []
+            for e, b in runs:
+                ax.step(e, b, where="post", color=colors.get(algorithm, "gray"), lw=0.6, alpha=0.45)
+                at = np.searchsorted(e, grid, side="right") - 1
+                on_grid.append(np.where(at >= 0, b[np.clip(at, 0, None)], np.nan))
+            ax.step(grid, np.nanmedian(np.array(on_grid, float), axis=0), where="post", lw=2,
+                    color=colors.get(algorithm, "gray"), label=f"{algorithm} (median of {len(runs)} seeds)")
+        if panel.get("optimum") is not None:
+            ax.axhline(panel["optimum"], color="k", ls=":", lw=1, label="certified optimum")
+        ax.set_xscale("log")
+        ax.set_xlabel("evaluations (solves; gradient: and adjoints)")
+        ax.set_ylabel(panel.get("ylabel", "best so far"))
+        ax.set_title(panel["title"], fontsize=9)
+        ax.legend(fontsize=7, loc="best")
+    for ax in axes.ravel()[len(panels):]:
+        ax.set_visible(False)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)

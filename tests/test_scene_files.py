@@ -333,5 +333,27 @@ def test_lammps_reads_the_data_file(tmp_path, capsys):
         np.testing.assert_array_equal(np.asarray(lmp.numpy.extract_atom("radius"))[:23], 0.5)
         types = np.asarray(lmp.numpy.extract_atom("type"))[:23][order]
         assert "".join(str(t - 1) for t in types) == C_STAR
+        # LAMMPS's own Hertz law on the file (k_eff = k_i k_j / (k_i + k_j) per type pair) gives
+        # the contact forces computed here from the solved positions
+        law = "0 damping velocity tangential linear_nohistory 0 0"
+        lmp.commands_string(f"pair_style granular\npair_coeff 1 1 hertz 0.5 {law}\npair_coeff 1 2 hertz 0.75 {law}\n"
+                            f"pair_coeff 2 2 hertz 1.5 {law}\ncomm_modify vel yes\nneighbor 0.3 bin\n"
+                            "compute pl all pair/local dist force\ncompute pp all property/local patom1 patom2\n"
+                            "run 0")
+        from lammps import LMP_STYLE_LOCAL, LMP_TYPE_ARRAY
+
+        dist_force = np.asarray(lmp.numpy.extract_compute("pl", LMP_STYLE_LOCAL, LMP_TYPE_ARRAY))
+        atoms = np.asarray(lmp.numpy.extract_compute("pp", LMP_STYLE_LOCAL, LMP_TYPE_ARRAY)).astype(int) - 1
+        k = np.where(np.array([int(b) for b in C_STAR]) == 1, 3.0, 1.0)
+        want = {(i, j): f for i, j, f in hertz_contacts(q, paper_scene().radius, k, 5.0) if j >= 0}
+        got = {}
+        for (i, j), (dist, f) in zip(atoms, dist_force):
+            i, j = min(i, j), max(i, j)
+            assert dist == pytest.approx(np.hypot(*(q[2 * j:2 * j + 2] - q[2 * i:2 * i + 2])), abs=1e-14)
+            if f != 0.0:
+                got[(i, j)] = f
+        assert set(got) == set(want)
+        for key, f in want.items():
+            assert got[key] == pytest.approx(f, rel=1e-12), key
     finally:
         lmp.close()

@@ -37,6 +37,7 @@ PHI_GUESS = 0.84     # packing fraction that sets the default width (a roughly s
 LOAD_PER_WIDTH = 0.002   # default top load per unit width (issue 24's lattices: 0.002 L)
 SETTLE_TOL = 1e-6
 TOL = 1e-8
+PITCH = 1.02        # the placing grid's pitch, in largest diameters
 
 
 @dataclass(frozen=True)
@@ -82,19 +83,21 @@ def default_width(d: np.ndarray) -> float:
 
 
 def check_width(n: int, seed: int, polydispersity: float | None, width: float | None) -> float:
-    """The packing's width (default_width where None); refuses one narrower than two of the
-    largest disks, before any work."""
+    """The packing's width (default_width where None, at least the placing grid's pitch); refuses
+    one narrower than the pitch, 1.02 times the largest diameter, before any work."""
     d = diameters(n, np.random.default_rng(seed), polydispersity)   # pack's own first draw
+    pitch = PITCH * float(d.max())
     if width is None:
-        return default_width(d)
-    if width < 2.0 * float(d.max()):
-        raise UserError(f"--width {width:g}: narrower than two of the largest disks ({2 * float(d.max()):.4g} D)")
+        return max(default_width(d), round(pitch + 5e-4, 3))
+    if width < pitch:
+        raise UserError(f"--width {width:g}: narrower than the largest disk with room to place it "
+                        f"({PITCH:g} x {float(d.max()):.4g} D = {pitch:.4g} D)")
     return float(width)
 
 
 def _place(d: np.ndarray, width: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     n = d.size
-    pitch = 1.02 * float(d.max())
+    pitch = PITCH * float(d.max())
     cols = max(1, int(width // pitch))
     cell = width / cols
     rows = -(-n // cols)

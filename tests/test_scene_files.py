@@ -223,7 +223,7 @@ def test_pack_polydisperse_and_its_bad_options(tmp_path, capsys):
     r = np.array([float(ln.split(",")[2]) for ln in p.read_text().splitlines()[4:]])
     assert r.size == 40 and 0.03 < np.std(2 * r) < 0.2
     assert cli_error(capsys, ["pack", str(tmp_path / "q.csv"), "--n", "40", "--seed", "1", "--width", "1"]) == (
-        "--width 1: narrower than two of the largest disks (2.333 D)")
+        "--width 1: narrower than the largest disk with room to place it (1.02 x 1.167 D = 1.19 D)")
     assert cli_error(capsys, ["pack", str(tmp_path / "q.csv"), "--n", "40", "--seed", "1",
                               "--polydispersity", "0.3"]).startswith("--polydispersity 0.3: expected")
     assert not (tmp_path / "q.csv").exists()

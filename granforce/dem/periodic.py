@@ -7,6 +7,11 @@ wall energy 0.5 k_i (1 - g/R)^2, R = D/2, g the distance to the wall), k_ij by t
 pair-stiffness rule; the geometry (minimum image, wall gaps) is :mod:`granforce.dem.boundary`'s.
 The candidate list holds the pairs within 1.2 D; callers rebuild it once any disk has moved
 more than half the skin since it was built, so it never misses a contact.
+
+Every minimum image here multiplies by 1/lx, where the list and the Hessian once divided by lx.
+The two roundings differ only within an ulp of half a period, and a pair that far apart is
+neither listed nor in contact, nor a move that long within the skin, as long as lx > 2.4 D
+(true of every lattice of 3 columns or more below a compression of about 0.5): no result moves.
 """
 from __future__ import annotations
 

@@ -188,6 +188,11 @@ router: ## the router's exact front: two load cases with point loads, all 2^23 p
 	$(GF) enumerate configs/router.yaml --out runs/enumerate_router.h5 --overwrite $(call resume_if_killed,runs/enumerate_router.h5) --max-minutes 120 --json > runs/enumerate_router.json
 	$(STAMP) runs/enumerate_router.json
 
+.PHONY: gradient-compare
+gradient-compare: install ## docs/design.md "Gradient design": --algorithm gradient against AFPO at equal evaluations, seeds 1-5, on the paper's scene (and AFPO at the paper's budgets) and a 410-disk lattice (about 30 min on one core; run files kept in runs/gradient_compare/, a rerun reads them)
+	mkdir -p runs
+	$(PY) benchmarks/gradient_compare.py --out runs/gradient_compare --figure docs/img/gradient_compare.png --large --paper-budget
+
 THERMAL_RUNS = runs/thermal
 ALL_STIFF = 11111111111111111111111
 thermal: ## the heat model (docs/thermal.md): C* held, ESI S1 at three powers, Case III's switch, a fit of a log (about 40 s)

@@ -244,3 +244,17 @@ def test_the_other_algorithms_file_is_not_resumed(tmp_path, capsys):
                    "--out", str(gpath)])
     _refused(capsys, ["evolve", str(FEAS), "--seed", "1", "--out", str(gpath), "--resume"], "--algorithm gradient")
     assert path.read_bytes() == before
+
+
+def test_a_singular_hessian_leaves_the_moves_unranked_and_the_design_going(monkeypatch):
+    """A state whose Hessian SuperLU calls exactly singular has no first-order model; the design
+    then tries that pattern's moves in a seeded random order instead of stopping."""
+    import granforce.evo.gradient as gradient
+
+    def singular(*a, **kw):
+        raise RuntimeError("Factor is exactly singular")
+
+    monkeypatch.setattr(gradient, "_linear_model", singular)
+    s = _design(FEAS, 1, 40)
+    assert s.evaluations >= 39 and s.extra["adjoints"] >= 1
+    assert s.best["objectives"]["O0"] <= CERT["O0"]["value"] + 1e-12

@@ -13,13 +13,15 @@ from granforce.evo.run import design_text
 from granforce.evo.seeds import SeedJob, dask_address, evolve_seeds, parse_seeds, seed_path
 
 
-def progress_bar(unit: str = "gen"):
+def progress_bar(unit: str = "gen", second: str = "mean"):
+    """``second`` names the other value shown beside the best: AFPO's population mean, the
+    gradient design's current pattern."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     return Progress(
         TextColumn("{task.description}"), BarColumn(),
         TextColumn(unit + " {task.completed:.0f}/{task.total:.0f}"),
-        TextColumn("best {task.fields[best]}"), TextColumn("mean {task.fields[mean]}"),
+        TextColumn("best {task.fields[best]}"), TextColumn(second + " {task.fields[mean]}"),
         TextColumn("{task.fields[rate]} evals/s"), TimeElapsedColumn(),
         console=err_console, transient=False,
     )

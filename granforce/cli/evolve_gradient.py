@@ -47,7 +47,7 @@ def gradient_cmd(cfg, text, config, seed, seeds, out, overwrite, resume, jobs, t
             check_new_output(p, overwrite)
     from granforce.evo.gradient_run import design
 
-    bar = None if json_out else progress_bar("eval")
+    bar = None if json_out else progress_bar("eval", "current")
     results = []
     try:
         if bar is not None:

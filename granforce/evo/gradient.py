@@ -53,7 +53,20 @@ class LinearModel:
 
 def linear_model(spec, scene, k: np.ndarray, q: np.ndarray) -> LinearModel | None:
     """The first-order model of ``spec`` at state q (moduli k), or None where the adjoint has no
-    derivative to give (a particle that lost its wall contact, a count objective)."""
+    derivative to give (a particle that lost its wall contact, a count objective, a Hessian
+    that is singular at q)."""
+    try:
+        return _linear_model(spec, scene, k, q)
+    except RuntimeError as exc:
+        # SuperLU's "exactly singular": a disk held by fewer contacts than it has directions
+        # (one with two opposite contacts, frictionless, can slide sideways at no cost) has no
+        # unique response, so no first-order model; the moves of this pattern go in random order
+        if "singular" not in str(exc):
+            raise
+        return None
+
+
+def _linear_model(spec, scene, k: np.ndarray, q: np.ndarray) -> LinearModel | None:
     from granforce.dem import adjoint as adj
 
     if spec.kind == "force" or (spec.kind == "contact" and spec.measure == "sum"):

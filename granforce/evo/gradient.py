@@ -58,9 +58,9 @@ def linear_model(spec, scene, k: np.ndarray, q: np.ndarray) -> LinearModel | Non
     try:
         return _linear_model(spec, scene, k, q)
     except RuntimeError as exc:
-        # SuperLU's "exactly singular": a disk held by fewer contacts than it has directions
-        # (one with two opposite contacts, frictionless, can slide sideways at no cost) has no
-        # unique response, so no first-order model; the moves of this pattern go in random order
+        # SuperLU's "exactly singular": a disk held by a single frictionless contact can move
+        # across it at no cost (granforce.dem.adjoint pins only disks with none), so the state
+        # has no unique response and no first-order model; this pattern's moves go in random order
         if "singular" not in str(exc):
             raise
         return None

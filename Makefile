@@ -16,7 +16,7 @@ PY := $(VENV)/bin/python
 INSTALLED := $(VENV)/.installed
 endif
 GF = $(PY) -m granforce
-EXTRAS = .[test,dask,video,lammps]
+EXTRAS = .[test,dask,video,lammps,cholmod]
 # NUMBA_CACHE_DIR is left to the user: the Makefile, the tests and the installed command share
 # one kernel cache (granforce/__init__.py: ~/.cache/granforce/numba by default)
 
@@ -27,7 +27,7 @@ EXTRAS = .[test,dask,video,lammps]
 help:
 	@grep -E '^[a-zA-Z0-9 %-]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/; s/: fig-%//'
 
-install: $(INSTALLED) ## install granforce with its test, dask, video and lammps extras (editable) into ./.venv or the active venv
+install: $(INSTALLED) ## install granforce with its test, dask, video, lammps and cholmod extras (editable) into ./.venv or the active venv
 
 $(VENV)/bin/python:
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 10))' 2>/dev/null || { echo "make: granforce needs Python >= 3.10, and '$(PYTHON)' is $$($(PYTHON) --version 2>&1 || echo missing); pass PYTHON=python3.X" >&2; exit 1; }

@@ -1,7 +1,7 @@
 """Cost against size (issue 24, section 1): granforce's relaxers on lattices of 23 to 1,007 disks
-(4,001 with --big), beside LAMMPS's md of the same scenes in the same run where LAMMPS is installed.
+(4,001 with --big, 15,939 with --huge: the default alone), beside LAMMPS's md of the same scenes in the same run where LAMMPS is installed.
 
-Usage: python benchmarks/scale.py [--big] [--patterns P] [--seed S] [--json FILE]
+Usage: python benchmarks/scale.py [--big] [--huge] [--patterns P] [--seed S] [--json FILE]
 
 The scene is the issue's: rows L, L-1, L, ... (R rows, long rows first and last), a top-wall load
 of 0.002 L, seeded random patterns (numpy default_rng(S + N)), tol 1e-8 F_i. Each solve is one
@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")   # before LAMMPS's OpenMP runtime is loaded
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # and CHOLMOD's BLAS (granforce.dem.sparse_ldl)
 
 import numba
 import numpy as np
@@ -49,8 +50,12 @@ MAX_STEPS = 2_000_000
 # a default run stays within about 5 minutes on two shared cores: md is 5x the default's cost
 # and LAMMPS's md 10x granforce's.
 SIZES = [(5, 5, 20, 20, 5), (10, 11, 10, 10, 3), (20, 21, 6, 6, 2), (31, 33, 4, 3, 1)]
-BIG = (64, 63, 2, 1, 0)   # LAMMPS's md of 4,001 disks did not end in 600 s (the issue's table)
+BIG = (64, 63, 4, 2, 0)   # LAMMPS's md of 4,001 disks did not end in 600 s (the issue's table)
+# 15,939 disks: the default only. FIRE's and md's step counts grow like N^1.15 (a few minutes a
+# solve here) and the band's Newton as N^2: none of them is a reference at this size.
+HUGE = (127, 126, 3, 0, 0)
 METHODS = ("newton", "fire", "md", "static")
+HUGE_METHODS = ("newton",)
 
 
 def scene_for(L: int, R: int):
@@ -91,14 +96,14 @@ def _max_abs(a, b) -> float:
     return float(np.max(d)) if np.all(np.isfinite(d)) else math.inf
 
 
-def measure(L, R, n_pat, n_md, n_lmp, seed, lammps_ok) -> dict:
+def measure(L, R, n_pat, n_md, n_lmp, seed, lammps_ok, methods=METHODS) -> dict:
     scene = scene_for(L, R)
     n = scene.n
     rng = np.random.default_rng(seed + n)
     patterns = ["".join(map(str, row)) for row in rng.integers(0, 2, size=(n_pat, n))]
     entry = {"N": n, "rows": [L, R], "load": scene.load, "patterns": n_pat, "methods": {}}
     results = {}
-    for method in METHODS:
+    for method in methods:
         todo = patterns[:n_md] if method == "md" else patterns
         cpu, rows = [], []
         for p in todo:
@@ -114,8 +119,8 @@ def measure(L, R, n_pat, n_md, n_lmp, seed, lammps_ok) -> dict:
             "decided_by_md": int(sum(bool(r.decided_by_md[0]) for r in rows)),
             "rearranged": int(sum(bool(r.rearranged[0]) for r in rows)),
             "median_iterations": statistics.median(float(r.iterations[0]) for r in rows)}
-    md = [r.forces[0] for r in results["md"]]
-    for method in ("newton", "fire", "static"):
+    md = [r.forces[0] for r in results.get("md", [])]
+    for method in [m for m in ("newton", "fire", "static") if m in methods]:
         diffs = [_max_abs(results[method][i].forces[0], md[i]) for i in range(len(md))]
         doubts = [bool(results[method][i].doubt[0]) for i in range(len(md))]
         same = [d <= SAME for d in diffs]
@@ -124,6 +129,8 @@ def measure(L, R, n_pat, n_md, n_lmp, seed, lammps_ok) -> dict:
             # the issue's aim: no doubt where md agrees
             "doubt_where_md_agrees": int(sum(s and d for s, d in zip(same, doubts))),
             "doubt_where_md_differs": int(sum((not s) and d for s, d in zip(same, doubts)))}
+    for method in METHODS:
+        entry["methods"].setdefault(method, None)
     if lammps_ok is not True:
         entry["lammps_md"] = lammps_ok
     elif n_lmp == 0:
@@ -153,9 +160,25 @@ LAMMPS_FIRE_NOTE = ("not timed: tests/lammps_dem.py's walls are fix wall/gran an
                     "which stops at step 1); FIRE would need another wall model")
 
 
+# the issue's targets: median CPU seconds of one default solve, one core, 1e-8 F_i
+TARGETS = {1007: 0.05, 4001: 0.3, 15939: 2.0}
+TARGET_GROWTH = 1.5   # exponent from 1,007 to 16,000 disks
+
+
+def targets(entries) -> dict:
+    t = {e["N"]: e["methods"]["newton"]["median_cpu_s"] for e in entries}
+    out = {f"{n:,}": {"target_s": lim, "median_s": t.get(n), "met": t[n] <= lim if n in t else None}
+           for n, lim in TARGETS.items()}
+    if 1007 in t and 15939 in t:
+        g = math.log(t[15939] / t[1007]) / math.log(15939 / 1007)
+        out["growth 1,007-15,939"] = {"target": TARGET_GROWTH, "exponent": g, "met": g <= TARGET_GROWTH}
+    return out
+
+
 def growth(entries, method) -> dict:
     out = {}
-    pts = [(e["N"], e["methods"][method]["median_cpu_s"]) for e in entries if e["N"] >= 105]
+    pts = [(e["N"], e["methods"][method]["median_cpu_s"]) for e in entries
+           if e["N"] >= 105 and e["methods"][method] is not None]
     for (n0, t0), (n1, t1) in zip(pts, pts[1:]):
         out[f"{n0}-{n1}"] = math.log(t1 / t0) / math.log(n1 / n0)
     if len(pts) > 2:
@@ -165,7 +188,7 @@ def growth(entries, method) -> dict:
 
 def _t(s) -> str:
     if s is None:
-        return "-"
+        return "not run"
     return f"{s * 1e3:.3g} ms" if s < 1 else f"{s:.3g} s"
 
 
@@ -176,9 +199,10 @@ def tables(out) -> str:
         m = e["methods"]
         lmp = e["lammps_md"]
         lmp_s = f"{_t(lmp['median_cpu_s'])} ({lmp['n']})" if isinstance(lmp, dict) else "not run"
-        lines.append(f"| {e['N']:,} | {_t(m['newton']['median_cpu_s'])} | {_t(m['fire']['median_cpu_s'])} "
-                     f"| {_t(m['md']['median_cpu_s'])} ({m['md']['n']}) | {lmp_s} | not timed "
-                     f"| {_t(m['static']['median_cpu_s'])} |")
+        cpu = {k: (v["median_cpu_s"] if v else None) for k, v in m.items()}
+        md_n = f" ({m['md']['n']})" if m["md"] else ""
+        lines.append(f"| {e['N']:,} | {_t(cpu['newton'])} | {_t(cpu['fire'])} "
+                     f"| {_t(cpu['md'])}{md_n} | {lmp_s} | not timed | {_t(cpu['static'])} |")
     lines += ["", "| N | patterns | default converged | default `doubt` | md sample | default = md (<= 1e-6 F_i) "
               "| doubt where md agrees | max \\|default - md\\| | FIRE = md | static = md "
               "| LAMMPS md vs granforce md | LAMMPS / granforce md CPU |",
@@ -187,6 +211,10 @@ def tables(out) -> str:
         m = e["methods"]
         d, v = m["newton"], m["newton"]["vs_md"]
         lmp = e["lammps_md"]
+        if not v["sample"]:
+            lines.append(f"| {e['N']:,} | {e['patterns']} | {d['converged']} | {d['doubt']} | 0 | - | - | - | - | - "
+                         "| - | - |")
+            continue
         agree = f"{lmp['max_abs_diff_vs_granforce_md']:.1e}" if isinstance(lmp, dict) else "-"
         ratio = f"{lmp['median_cpu_over_granforce_md']:.1f}x" if isinstance(lmp, dict) else "-"
         lines.append(f"| {e['N']:,} | {e['patterns']} | {d['converged']} | {d['doubt']} | {v['sample']} "
@@ -199,14 +227,16 @@ def tables(out) -> str:
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--big", action="store_true", help="add 4,001 disks (several minutes more)")
+    ap.add_argument("--huge", action="store_true", help="add 15,939 disks, the default only (a minute more)")
     ap.add_argument("--patterns", type=int, default=None, help="patterns per size (default: per size)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path, default=None, help="also write the JSON object here")
     a = ap.parse_args(argv)
     numba.set_num_threads(1)
-    sizes = SIZES + ([BIG] if a.big else [])
+    sizes = SIZES + ([BIG] if a.big else []) + ([HUGE] if a.huge else [])
     if a.patterns is not None:
         sizes = [(L, R, a.patterns, min(md, a.patterns), min(lm, a.patterns)) for L, R, _, md, lm in sizes]
+    methods = [HUGE_METHODS if (L, R) == HUGE[:2] else METHODS for L, R, *_ in sizes]
     try:
         from tests.lammps_dem import import_lammps
 
@@ -222,10 +252,11 @@ def main(argv=None) -> dict:
     out = {"tol": TOL, "same_state_within": SAME, "seed": a.seed, "cpu": "time.process_time, one thread",
            "machine": f"{os.cpu_count()} cores, shared", "lammps": "tests/lammps_dem.py, mu = 0" if lammps_ok is True
            else lammps_ok, "sizes": []}
-    for L, R, n_pat, n_md, n_lmp in sizes:
-        out["sizes"].append(measure(L, R, n_pat, n_md, n_lmp, a.seed, lammps_ok))
+    for (L, R, n_pat, n_md, n_lmp), ms in zip(sizes, methods):
+        out["sizes"].append(measure(L, R, n_pat, n_md, n_lmp, a.seed, lammps_ok, ms))
         print(f"# N = {out['sizes'][-1]['N']} done, {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
     out["growth_exponent"] = {m: growth(out["sizes"], m) for m in METHODS}
+    out["targets"] = targets(out["sizes"])
     out["wall_s"] = time.perf_counter() - t0
     text = json.dumps(out, indent=1)
     if a.json:
@@ -233,6 +264,12 @@ def main(argv=None) -> dict:
     print(text)
     print()
     print(tables(out))
+    print()
+    for name, t in out["targets"].items():
+        if "exponent" in t:
+            print(f"target: {name} N^{t['exponent']:.2f} (at most N^{t['target']}): {'met' if t['met'] else 'NOT met'}")
+        elif t["median_s"] is not None:
+            print(f"target: {name} disks {_t(t['median_s'])} (at most {_t(t['target_s'])}): {'met' if t['met'] else 'NOT met'}")
     return out
 
 

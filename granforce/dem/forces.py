@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from granforce.dem.boundary import pair_separation
-from granforce.dem.jit import kernel
+from granforce.dem.jit import inlined_kernel, kernel
 from granforce.dem.laws.normal import (hertz_energy, hertz_force, hertz_pair_constant, hertz_pair_lateral,
                                        hertz_pair_stiffness, hertz_wall_constant, hertz_wall_stiffness)
 
@@ -108,6 +108,33 @@ def max_abs(f, pinned_dof):
     return m
 
 
+@inlined_kernel
+def hertz_pair_terms(c, d, r, dx, dy):
+    """A touching pair's (energy, fx, fy, kxx, kyy, kxy): its energy, the force on the second
+    disk along (dx, dy), and its 2x2 stiffness block, for the band and the sparse Hessian alike
+    (granforce.dem.sparse_hessian) in one order of operations."""
+    sd = np.sqrt(d)
+    fm = hertz_force(c, d)
+    fx = fm * dx / r
+    fy = fm * dy / r
+    kn = hertz_pair_stiffness(c, sd)
+    kt = hertz_pair_lateral(c, d, sd, r)   # a compressed contact softens sideways
+    nx = dx / r
+    ny = dy / r
+    kxx = kn * nx * nx + kt * (1.0 - nx * nx)
+    kyy = kn * ny * ny + kt * (1.0 - ny * ny)
+    kxy = (kn - kt) * nx * ny
+    return hertz_energy(fm, d), fx, fy, kxx, kyy, kxy
+
+
+@inlined_kernel
+def hertz_wall_terms(kw, ki, sri, d):
+    """A disk-wall contact's (force, energy, stiffness) at overlap d > 0."""
+    sd = np.sqrt(d)
+    fm = hertz_force(kw, d)
+    return fm, hertz_energy(fm, d), hertz_wall_stiffness(ki, sri, sd)
+
+
 @kernel
 def forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, fext, f, band):
     """``forces_energy`` and the Hessian of the energy in one pass over the contacts, which
@@ -130,23 +157,12 @@ def forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, f
         dx, dy, r2, s = pair_separation(q, radius, i, j)
         if r2 < s * s:
             r = np.sqrt(r2)
-            d = s - r
-            sd = np.sqrt(d)
-            fm = hertz_force(cpair[c], d)
-            energy += hertz_energy(fm, d)
-            fx = fm * dx / r
-            fy = fm * dy / r
+            e, fx, fy, kxx, kyy, kxy = hertz_pair_terms(cpair[c], s - r, r, dx, dy)
+            energy += e
             f[2 * i] -= fx
             f[2 * i + 1] -= fy
             f[2 * j] += fx
             f[2 * j + 1] += fy
-            kn = hertz_pair_stiffness(cpair[c], sd)
-            kt = hertz_pair_lateral(cpair[c], d, sd, r)
-            nx = dx / r
-            ny = dy / r
-            kxx = kn * nx * nx + kt * (1.0 - nx * nx)
-            kyy = kn * ny * ny + kt * (1.0 - ny * ny)
-            kxy = (kn - kt) * nx * ny
             lo = min(i, j)
             hi = max(i, j)
             # diagonal blocks
@@ -173,33 +189,28 @@ def forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, f
         y = q[2 * i + 1]
         d = ri - x
         if d > 0.0:
-            sd = np.sqrt(d)
-            fm = hertz_force(kw, d)
+            fm, e, st = hertz_wall_terms(kw, k[i], sri, d)
             f[2 * i] += fm
-            energy += hertz_energy(fm, d)
-            band[2 * i, 0] += hertz_wall_stiffness(k[i], sri, sd)
+            energy += e
+            band[2 * i, 0] += st
         d = x + ri - width
         if d > 0.0:
-            sd = np.sqrt(d)
-            fm = hertz_force(kw, d)
+            fm, e, st = hertz_wall_terms(kw, k[i], sri, d)
             f[2 * i] -= fm
-            energy += hertz_energy(fm, d)
-            band[2 * i, 0] += hertz_wall_stiffness(k[i], sri, sd)
+            energy += e
+            band[2 * i, 0] += st
         d = ri - y
         if d > 0.0:
-            sd = np.sqrt(d)
-            fm = hertz_force(kw, d)
+            fm, e, st = hertz_wall_terms(kw, k[i], sri, d)
             f[2 * i + 1] += fm
-            energy += hertz_energy(fm, d)
-            band[2 * i + 1, 0] += hertz_wall_stiffness(k[i], sri, sd)
+            energy += e
+            band[2 * i + 1, 0] += st
         d = y + ri - wall
         if d > 0.0:
-            sd = np.sqrt(d)
-            fm = hertz_force(kw, d)
+            fm, e, st = hertz_wall_terms(kw, k[i], sri, d)
             f[2 * i + 1] -= fm
             f[2 * n] += fm
-            energy += hertz_energy(fm, d)
-            st = hertz_wall_stiffness(k[i], sri, sd)
+            energy += e
             off = 2 * n - (2 * i + 1)
             if off >= nb:
                 need = max(need, off + 1)

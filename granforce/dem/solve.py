@@ -7,6 +7,7 @@ import numba
 import numpy as np
 
 from granforce.dem.batch import solve_batch
+from granforce.dem.large import LARGE_FROM, solve_large
 from granforce.dem.md import md_timestep
 from granforce.dem.protocol import (
     MOVE_LIMIT, SWITCH_TOL, I_BYMD, I_DOUBT, I_ITERS, I_MULTI, I_RESID, I_STABLE, I_STATUS, METHODS, N_INFO,
@@ -125,7 +126,11 @@ def solve_stiffness(scene: Scene, kmat, settings: SolverSettings | None = None, 
     forces = np.zeros((rows, scene.n_bottom))
     alt = np.zeros((rows, scene.n_bottom))
     info = np.zeros((rows, N_INFO))
-    if rows:
+    if rows and settings.method == "newton" and scene.n >= LARGE_FROM:
+        note_if_compiling()
+        for r in range(rows):
+            q[r], forces[r], alt[r], info[r] = solve_large(scene, kmat[r], settings, md_timestep(k_top))
+    elif rows:
         note_if_compiling()
         solve_batch(
             METHODS[settings.method], scene.q0, scene.mass, kmat, scene.radius, scene.active, scene.width,

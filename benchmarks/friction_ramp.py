@@ -7,6 +7,12 @@ Usage: python benchmarks/friction_ramp.py [REPEATS]   (default 3)
 Prints one JSON object: per packing and mu, the slope, the first rearranged load, the top wall's
 travel from 4 to 10 N in mm (the config's units), md steps and the median seconds of one ramp.
 
+Each ramp is also run with ``ramp_solver: quasistatic`` (granforce.dem.qs_ramp: every step after
+the first one static increment, md where it does not converge), and each entry gains
+"quasistatic": its slope, first rearranged load, the steps the increment gave, its largest
+|F_o,p / F_i| difference from md's ramp over the steps both converged, its median CPU seconds, and
+"md_cpu_over_quasistatic" and "lammps_cpu_over_quasistatic".
+
 Where LAMMPS is installed (pip install 'granforce[lammps]'), each ramp is also run once by
 LAMMPS's model of the same scene (tests/lammps_dem.py), and each entry gains "lammps": its
 slope, first rearranged load, md steps, the CPU seconds of its runs and of the whole call (the
@@ -48,6 +54,8 @@ def main(repeats: int = 3) -> dict:
     out = {"loads": [float(loads[0]), float(loads[-1]), len(loads)], "ramp_steps": cfg.scene.ramp_steps,
            "tol": cfg.solver.tol, "packings": []}
     frictional_ramp(scene, packings[0]["genome"].strip(), Friction(), loads[:2], 10, cfg.solver.tol)   # compile
+    frictional_ramp(scene, packings[0]["genome"].strip(), Friction(), loads[:3], 10, cfg.solver.tol,
+                    solver="quasistatic")
     try:
         from tests.lammps_dem import import_lammps, lammps_ramp
 
@@ -77,6 +85,20 @@ def main(repeats: int = 3) -> dict:
                 "slope_0.08_0.2": ramp.slope(2, 0.08, 0.2), "at_0.01": float(ramp.forces[1, 2]),
                 "top_travel_4_10N_mm": travel, "md_steps": int(ramp.steps.sum()),
                 "median_s": statistics.median(times), "median_cpu_s": statistics.median(cpu)})
+            q_cpu = []
+            for _ in range(repeats):
+                c = time.process_time()
+                quasi = frictional_ramp(scene, genome, friction, loads, cfg.scene.ramp_steps, cfg.solver.tol,
+                                        cfg.solver.max_steps, solver="quasistatic")
+                q_cpu.append(time.process_time() - c)
+            both = ramp.converged & quasi.converged
+            out["packings"][-1]["quasistatic"] = {
+                "converged": int(quasi.converged.sum()), "first_rearranged": quasi.first_rearranged,
+                "slope_0.08_0.2": quasi.slope(2, 0.08, 0.2), "steps_by_increment": int(quasi.quasistatic.sum()),
+                "md_steps": int(quasi.steps.sum()),
+                "max_force_gap_to_md": float(abs(ramp.forces[both] - quasi.forces[both]).max()) if both.any() else None,
+                "median_cpu_s": statistics.median(q_cpu)}
+            out["packings"][-1]["md_cpu_over_quasistatic"] = statistics.median(cpu) / statistics.median(q_cpu)
             if lammps_missing is None:
                 c = time.process_time()
                 theirs = lammps_ramp(scene, genome, friction, loads, cfg.scene.ramp_steps, cfg.solver.tol,
@@ -89,6 +111,11 @@ def main(repeats: int = 3) -> dict:
                     "max_force_gap": float(abs(ramp.forces[both] - theirs.forces[both]).max()) if both.any() else None,
                     "cpu_s": theirs.seconds, "call_cpu_s": whole}
                 out["packings"][-1]["lammps_cpu_over_granforce"] = theirs.seconds / statistics.median(cpu)
+                out["packings"][-1]["lammps_cpu_over_quasistatic"] = theirs.seconds / statistics.median(q_cpu)
+                out["packings"][-1]["quasistatic"]["max_force_gap_to_lammps"] = (
+                    float(abs(quasi.forces[theirs.converged & quasi.converged]
+                              - theirs.forces[theirs.converged & quasi.converged]).max())
+                    if (theirs.converged & quasi.converged).any() else None)
     return out
 
 

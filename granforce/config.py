@@ -105,6 +105,8 @@ class SceneConfig(_Strict):
     # friction (docs/solver.md): with no section the frictionless kernels run, unchanged
     friction: Optional[FrictionConfig] = None
     ramp_steps: int = Field(1000, ge=1, le=10_000_000)
+    # the ramp's solver (docs/config.md): md every step, or a static increment per step
+    ramp_solver: Literal["md", "quasistatic"] = "md"
     # polydispersity ensembles (a friction scene): each pattern over `size` seeded draws
     ensemble: Optional[EnsembleConfig] = None
     # a scene from a file of disks (docs/scenes.md): its path, relative to the config file, and
@@ -120,7 +122,8 @@ class SceneConfig(_Strict):
                 raise ValueError("width sets the side walls of a scene from a file of disks; it needs scene.disks")
             return self
         lattice_keys = [k for k in ("rows", "vacancies", "polydispersity", "seed", "lattice", "boundary", "contact",
-                                    "pair_stiffness", "compression", "friction", "ensemble", "ramp_steps")
+                                    "pair_stiffness", "compression", "friction", "ensemble", "ramp_steps",
+                                    "ramp_solver")
                         if k in self.model_fields_set]
         if lattice_keys:
             raise ValueError(f"scene.disks gives the disks; scene.{lattice_keys[0]} belongs to the lattice scenes "
@@ -219,6 +222,8 @@ class SceneConfig(_Strict):
             raise ValueError("ensemble needs scene.friction (its draws are ramps; docs/config.md)")
         if self.ensemble is not None and not self.polydispersity > 0:
             raise ValueError("ensemble needs polydispersity > 0: every draw of a monodisperse packing is the same")
+        if "ramp_solver" in self.model_fields_set and self.friction is None:
+            raise ValueError("ramp_solver picks the frictional ramp's solver; it needs scene.friction")
         if "ramp_steps" in self.model_fields_set and self.friction is None:
             raise ValueError("ramp_steps sets the frictional ramp; it needs scene.friction (a frictionless sweep "
                              "is quasi-static, docs/solver.md)")

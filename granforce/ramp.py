@@ -9,6 +9,7 @@ is a state of the whole history, not a solve of its own.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,11 @@ from granforce.dem.status import CONVERGED, REASONS
 RAMP_STEPS = 1000
 RAMP_TOL = 1e-8
 RAMP_MAX_STEPS = 2_000_000
+RAMP_SOLVERS = ("md", "quasistatic")
+# the quasi-static step's tries, in load substeps per step, before md takes the step
+QS_SUBSTEPS = (1, 4, 16)
+QS_SWITCH_ON_TOL = 1e-2
+QS_PREDICT = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,6 +51,10 @@ class Ramp:
     sliding: np.ndarray      # (s,) contacts at the Coulomb limit (|F_t| >= (1 - 1e-9) mu F_n)
     q: np.ndarray            # (s, 2n+1) each step's state
     buckled: np.ndarray      # (s,) the relaxed state was a saddle and was nudged off it
+    # ramp_solver quasistatic: (s,) the step's state is the static increment's (False: md's, the
+    # first load's switch-on and every step the increment did not converge on); None under md
+    quasistatic: np.ndarray | None = None
+    iterations: np.ndarray | None = None   # (s,) Newton iterations of the increment (quasistatic)
 
     def reason(self, step: int) -> str:
         return REASONS.get(int(self.status[step]), f"status {int(self.status[step])}")
@@ -82,13 +92,18 @@ def _sliding(scene: Scene, k: np.ndarray, friction: Friction, state) -> int:
                                 friction.mindlin))
 
 
-def _mirror_symmetric(scene: Scene, q: np.ndarray) -> bool:
+@functools.lru_cache(maxsize=64)
+def _mirror_permutation(rows: tuple) -> np.ndarray:
     from granforce.genome import mirror_permutation
 
+    return mirror_permutation(rows)
+
+
+def _mirror_symmetric(scene: Scene, q: np.ndarray) -> bool:
     if scene.has_points or not np.all(scene.radius == scene.radius[0]):
         return False
     n = scene.n
-    p = mirror_permutation(scene.rows)
+    p = _mirror_permutation(tuple(scene.rows))
     x, y = q[0:2 * n:2], q[1:2 * n:2]
     return bool(np.all(scene.active == scene.active[p])
                 and np.abs(x - (scene.width - x[p]))[scene.active].max() < 1e-9
@@ -126,9 +141,21 @@ def _nudge(scene: Scene, state, rng) -> None:
 
 
 def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_steps: int = RAMP_STEPS,
-                    tol: float = RAMP_TOL, max_steps: int = RAMP_MAX_STEPS, progress=None) -> Ramp:
-    """The protocol above at ``loads`` (increasing or not: an unloading is a ramp down)."""
+                    tol: float = RAMP_TOL, max_steps: int = RAMP_MAX_STEPS, progress=None,
+                    solver: str = "md") -> Ramp:
+    """The protocol above at ``loads`` (increasing or not: an unloading is a ramp down).
+
+    ``solver`` "md" runs every step with md; "quasistatic" runs every step after the first as
+    one static increment from the state before (granforce.dem.qs_ramp), history carried, and
+    falls back to md's ramp for a step where the increment does not converge (in 1, 4 or 16
+    load substeps): the step's ``quasistatic`` is then False and its state is md's."""
     from granforce.genome import parse_genome
+
+    if solver not in RAMP_SOLVERS:
+        raise ValueError(f"ramp solver {solver!r}: choose one of {', '.join(RAMP_SOLVERS)}")
+    quasi = solver == "quasistatic"
+    if quasi:
+        from granforce.dem.qs_ramp import qs_step, store
 
     require(scene, "granforce.dem.frictional_md", friction)
     loads = np.asarray(loads, dtype=float).reshape(-1)
@@ -141,14 +168,59 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
                residual=np.full(s, np.nan), steps=np.zeros(s, np.int64), rearranged=np.zeros(s, bool),
                top=np.full(s, np.nan), sliding=np.zeros(s, np.int64), q=np.full((s, scene.n_dof), np.nan),
                buckled=np.zeros(s, bool))
+    if quasi:
+        out["quasistatic"] = np.zeros(s, bool)
+        out["iterations"] = np.zeros(s, np.int64)
     rng = np.random.default_rng(0)   # the nudges off a saddle, seeded: the same ramp every run
     state = start_state(scene, k, friction, loads[0])
+    predictor, prev_load = None, None   # the last increment and the load it started from
     for step, load in enumerate(loads):
         f_in = scene.with_load(load).f_in
         # as the frictionless relaxers: no tolerance below what double precision resolves
         tol_abs = max(tol * f_in, roundoff_floor(f_in, k, scene.radius, scene.n_bottom, scene.width, scene.q0[-1]))
-        status, used, res = advance(scene, k, friction, state, load, 0 if step == 0 else ramp_steps, dt, tol_abs,
-                                    max_steps)
+        done = False
+        if quasi and step > 0:
+            iters = 0
+            for substeps in QS_SUBSTEPS:
+                guess = None
+                if QS_PREDICT and predictor is not None and prev_load is not None:
+                    guess = predictor * ((load - state.load) / (state.load - prev_load))
+                status, it, res, _, z, xi, xiw = qs_step(scene, k, friction, state, load, tol_abs, substeps,
+                                                         guess=guess)
+                iters += it
+                if status == CONVERGED:
+                    z_start = np.empty_like(z)
+                    n = scene.n
+                    z_start[0:3 * n:3] = state.q[0:2 * n:2]
+                    z_start[1:3 * n:3] = state.q[1:2 * n:2]
+                    z_start[2:3 * n:3] = 0.0
+                    z_start[3 * n] = state.q[2 * n]
+                    predictor = z - z_start
+                    prev_load = state.load
+                    state.fext[-1] = -float(load)
+                    store(scene, k, friction, state, z, xi, xiw)
+                    used, done = 0, True
+                    out["quasistatic"][step] = True
+                    break
+            out["iterations"][step] = iters
+        if quasi and step == 0 and QS_SWITCH_ON_TOL * f_in > tol_abs:
+            # the switch-on is md's (a dynamic start from the touching lattice, whose slips an
+            # increment does not see): md until its residual is QS_SWITCH_ON_TOL F_i, then the
+            # increment from there at the same load finishes the relaxation
+            status, used, res = advance(scene, k, friction, state, load, 0, dt, QS_SWITCH_ON_TOL * f_in, max_steps)
+            if status == CONVERGED:
+                status, it, res, _, z, xi, xiw = qs_step(scene, k, friction, state, load, tol_abs)
+                out["iterations"][step] = it
+                if status == CONVERGED:
+                    store(scene, k, friction, state, z, xi, xiw)
+                    done = True
+            if not done:
+                status, more, res = advance(scene, k, friction, state, load, 0, dt, tol_abs, max_steps)
+                used, done = used + more, True
+        if not done:
+            status, used, res = advance(scene, k, friction, state, load, 0 if step == 0 else ramp_steps, dt,
+                                        tol_abs, max_steps)
+            predictor = None
         out["status"][step] = status
         out["steps"][step] = used
         out["residual"][step] = res / f_in
@@ -156,6 +228,7 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
             # md keeps an exact mirror symmetry and can sit on a saddle; a real packing falls
             # to one side: nudge it (seeded) and relax, as the frictionless sweep does
             _nudge(scene, state, rng)
+            predictor = None
             status, more, res = advance(scene, k, friction, state, load, 0, dt, tol_abs, max_steps)
             used += more
             out["buckled"][step] = True

@@ -35,7 +35,7 @@ def simulate_ramp(config, cfg, text: str, rows: np.ndarray, out, plot, json_out:
 
     try:
         ramp = frictional_ramp(scene, genome, friction, loads, cfg.scene.ramp_steps, cfg.solver.tol,
-                               cfg.solver.max_steps, progress)
+                               cfg.solver.max_steps, progress, solver=cfg.scene.ramp_solver)
     except KeyboardInterrupt:
         from granforce.errors import Interrupted
 
@@ -75,7 +75,11 @@ def _report(ramp, cfg, json_out: bool, wall: float) -> None:
         "sliding": ramp.sliding.tolist(),
         "md_steps": int(ramp.steps.sum()),
         "seconds": wall,
+        "ramp_solver": cfg.scene.ramp_solver,
     }
+    if ramp.quasistatic is not None:
+        # which steps the static increment gave; md took the others (the switch-on and fallbacks)
+        payload["quasistatic"] = ramp.quasistatic.tolist()
     if broken.size:
         payload["not_converged"] = {"step": int(broken[0]), "load": float(ramp.loads[broken[0]]),
                                     "reason": ramp.reason(int(broken[0]))}
@@ -102,7 +106,10 @@ def _report(ramp, cfg, json_out: bool, wall: float) -> None:
     first = ramp.first_rearranged
     out_console.print(f"{payload['n_converged']}/{payload['n']} steps converged to {cfg.solver.tol:g} F_i; "
                       + (f"first rearranged at F_i = {first:g}" if first is not None else "no rearrangement")
-                      + f"; {payload['md_steps']:,} md steps in {wall:.2f} s")
+                      + f"; {payload['md_steps']:,} md steps"
+                      + (f" ({int(ramp.quasistatic.sum())} steps by the quasi-static increment)"
+                         if ramp.quasistatic is not None else "")
+                      + f" in {wall:.2f} s")
     if broken.size:
         out_console.print(f"step {broken[0] + 1} (F_i = {ramp.loads[broken[0]]:g}) did not converge: "
                           f"{ramp.reason(int(broken[0]))}, residual {ramp.residual[broken[0]]:.3g} F_i; "

@@ -135,6 +135,57 @@ def hertz_wall_terms(kw, ki, sri, d):
     return fm, hertz_energy(fm, d), hertz_wall_stiffness(ki, sri, sd)
 
 
+@inlined_kernel
+def pair_contact(q, radius, c_pair, i, j, f):
+    """Adds a listed pair's force to f where it touches; (touching, energy, kxx, kyy, kxy), its
+    stiffness block for the band or the sparse Hessian (granforce.dem.sparse_hessian) to store."""
+    dx, dy, r2, s = pair_separation(q, radius, i, j)
+    if r2 < s * s:
+        r = np.sqrt(r2)
+        e, fx, fy, kxx, kyy, kxy = hertz_pair_terms(c_pair, s - r, r, dx, dy)
+        f[2 * i] -= fx
+        f[2 * i + 1] -= fy
+        f[2 * j] += fx
+        f[2 * j + 1] += fy
+        return True, e, kxx, kyy, kxy
+    return False, 0.0, 0.0, 0.0, 0.0
+
+
+@inlined_kernel
+def wall_contacts(q, ki, ri, i, width, f, energy):
+    """Adds disk i's wall forces to f (the top wall's reaction to its dof) and their energies to
+    ``energy``, in the walls' order; (energy, left, right, floor, top): each wall's stiffness, 0
+    where it does not touch. Every sum is taken in the order it always was, so the bits are."""
+    n = (q.size - 1) // 2
+    kw = hertz_wall_constant(ki, ri)
+    sri = np.sqrt(ri)
+    x = q[2 * i]
+    y = q[2 * i + 1]
+    s_left = s_right = s_floor = s_top = 0.0
+    d = ri - x
+    if d > 0.0:
+        fm, e, s_left = hertz_wall_terms(kw, ki, sri, d)
+        f[2 * i] += fm
+        energy += e
+    d = x + ri - width
+    if d > 0.0:
+        fm, e, s_right = hertz_wall_terms(kw, ki, sri, d)
+        f[2 * i] -= fm
+        energy += e
+    d = ri - y
+    if d > 0.0:
+        fm, e, s_floor = hertz_wall_terms(kw, ki, sri, d)
+        f[2 * i + 1] += fm
+        energy += e
+    d = y + ri - q[2 * n]
+    if d > 0.0:
+        fm, e, s_top = hertz_wall_terms(kw, ki, sri, d)
+        f[2 * i + 1] -= fm
+        f[2 * n] += fm
+        energy += e
+    return energy, s_left, s_right, s_floor, s_top
+
+
 @kernel
 def forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, fext, f, band):
     """``forces_energy`` and the Hessian of the energy in one pass over the contacts, which
@@ -150,19 +201,12 @@ def forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, f
     for a in range(band.shape[0]):
         for b in range(nb):
             band[a, b] = 0.0
-    wall = q[2 * n]
     for c in range(npairs):
         i = pairs[c, 0]
         j = pairs[c, 1]
-        dx, dy, r2, s = pair_separation(q, radius, i, j)
-        if r2 < s * s:
-            r = np.sqrt(r2)
-            e, fx, fy, kxx, kyy, kxy = hertz_pair_terms(cpair[c], s - r, r, dx, dy)
+        touching, e, kxx, kyy, kxy = pair_contact(q, radius, cpair[c], i, j, f)
+        if touching:
             energy += e
-            f[2 * i] -= fx
-            f[2 * i + 1] -= fy
-            f[2 * j] += fx
-            f[2 * j + 1] += fy
             lo = min(i, j)
             hi = max(i, j)
             # diagonal blocks
@@ -182,42 +226,21 @@ def forces_energy_stiffness(q, k, radius, active, pairs, cpair, npairs, width, f
     for i in range(n):
         if not active[i]:
             continue
-        ri = radius[i]
-        kw = hertz_wall_constant(k[i], ri)
-        sri = np.sqrt(ri)
-        x = q[2 * i]
-        y = q[2 * i + 1]
-        d = ri - x
-        if d > 0.0:
-            fm, e, st = hertz_wall_terms(kw, k[i], sri, d)
-            f[2 * i] += fm
-            energy += e
-            band[2 * i, 0] += st
-        d = x + ri - width
-        if d > 0.0:
-            fm, e, st = hertz_wall_terms(kw, k[i], sri, d)
-            f[2 * i] -= fm
-            energy += e
-            band[2 * i, 0] += st
-        d = ri - y
-        if d > 0.0:
-            fm, e, st = hertz_wall_terms(kw, k[i], sri, d)
-            f[2 * i + 1] += fm
-            energy += e
-            band[2 * i + 1, 0] += st
-        d = y + ri - wall
-        if d > 0.0:
-            fm, e, st = hertz_wall_terms(kw, k[i], sri, d)
-            f[2 * i + 1] -= fm
-            f[2 * n] += fm
-            energy += e
+        energy, s_left, s_right, s_floor, s_top = wall_contacts(q, k[i], radius[i], i, width, f, energy)
+        if s_left > 0.0:
+            band[2 * i, 0] += s_left
+        if s_right > 0.0:
+            band[2 * i, 0] += s_right
+        if s_floor > 0.0:
+            band[2 * i + 1, 0] += s_floor
+        if s_top > 0.0:
             off = 2 * n - (2 * i + 1)
             if off >= nb:
                 need = max(need, off + 1)
                 continue
-            band[2 * i + 1, 0] += st
-            band[2 * n, 0] += st
-            band[2 * i + 1, off] -= st
+            band[2 * i + 1, 0] += s_top
+            band[2 * n, 0] += s_top
+            band[2 * i + 1, off] -= s_top
     return energy, need
 
 

@@ -19,10 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from granforce.dem.boundary import pair_separation
-from granforce.dem.forces import external_forces, hertz_pair_terms, hertz_wall_terms
+from granforce.dem.forces import external_forces, pair_contact, wall_contacts
 from granforce.dem.jit import kernel
-from granforce.dem.laws.normal import hertz_wall_constant
 
 # a particle whose top is within this many of its radii of the top wall at list time is given
 # a wall entry; one that touches without it asks for a new pattern (NEED_PATTERN)
@@ -95,24 +93,17 @@ def hessian_pattern(q, radius, active, pairs, npairs: int) -> HessianPattern:
 def forces_energy_hessian(q, k, radius, active, pairs, cpair, npairs, width, fext, wall_entry, slot, f, data):
     """Forces, energy and Hessian values in the pattern's data array; returns (energy, ok):
     ok is False when a particle without a wall entry touches the top wall. Each contact's terms
-    are forces.forces_energy_stiffness's (forces.hertz_pair_terms, hertz_wall_terms)."""
+    are forces.forces_energy_stiffness's (forces.pair_contact, wall_contacts)."""
     n = radius.size
     energy = external_forces(q, fext, f)
     for e in range(data.size):
         data[e] = 0.0
-    wall = q[2 * n]
     for c in range(npairs):
         i = pairs[c, 0]
         j = pairs[c, 1]
-        dx, dy, r2, s = pair_separation(q, radius, i, j)
-        if r2 < s * s:
-            r = np.sqrt(r2)
-            en, fx, fy, kxx, kyy, kxy = hertz_pair_terms(cpair[c], s - r, r, dx, dy)
+        touching, en, kxx, kyy, kxy = pair_contact(q, radius, cpair[c], i, j, f)
+        if touching:
             energy += en
-            f[2 * i] -= fx
-            f[2 * i + 1] -= fy
-            f[2 * j] += fx
-            f[2 * j + 1] += fy
             data[slot[3 * i]] += kxx
             data[slot[3 * i + 1]] += kxy
             data[slot[3 * i + 2]] += kyy
@@ -128,41 +119,16 @@ def forces_energy_hessian(q, k, radius, active, pairs, cpair, npairs, width, fex
     for i in range(n):
         if not active[i]:
             continue
-        ri = radius[i]
-        kw = hertz_wall_constant(k[i], ri)
-        sri = np.sqrt(ri)
-        x = q[2 * i]
-        y = q[2 * i + 1]
-        d = ri - x
-        if d > 0.0:
-            fm, en, st = hertz_wall_terms(kw, k[i], sri, d)
-            f[2 * i] += fm
-            energy += en
-            data[slot[3 * i]] += st
-        d = x + ri - width
-        if d > 0.0:
-            fm, en, st = hertz_wall_terms(kw, k[i], sri, d)
-            f[2 * i] -= fm
-            energy += en
-            data[slot[3 * i]] += st
-        d = ri - y
-        if d > 0.0:
-            fm, en, st = hertz_wall_terms(kw, k[i], sri, d)
-            f[2 * i + 1] += fm
-            energy += en
-            data[slot[3 * i + 2]] += st
-        d = y + ri - wall
-        if d > 0.0:
-            fm, en, st = hertz_wall_terms(kw, k[i], sri, d)
-            f[2 * i + 1] -= fm
-            f[2 * n] += fm
-            energy += en
+        energy, s_left, s_right, s_floor, s_top = wall_contacts(q, k[i], radius[i], i, width, f, energy)
+        data[slot[3 * i]] += s_left + s_right
+        data[slot[3 * i + 2]] += s_floor
+        if s_top > 0.0:
             if wall_entry[i] < 0:
                 ok = False
                 continue
-            data[slot[3 * i + 2]] += st
-            data[slot[data.size - 1]] += st
-            data[slot[wall_entry[i]]] -= st
+            data[slot[3 * i + 2]] += s_top
+            data[slot[data.size - 1]] += s_top
+            data[slot[wall_entry[i]]] -= s_top
     return energy, ok
 
 

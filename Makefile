@@ -193,6 +193,11 @@ gradient-compare: install ## docs/design.md "Gradient design": --algorithm gradi
 	mkdir -p runs
 	$(PY) benchmarks/gradient_compare.py --out runs/gradient_compare --figure docs/img/gradient_compare.png --large --paper-budget
 
+.PHONY: gradient-success
+gradient-success: install ## docs/design.md "Gradient design": the success table in the manner of Rocks et al., 50 random (press, target) pairs of the 105-disk lattice, gradient and AFPO at 100 evaluations (about 20 min on one core)
+	mkdir -p runs
+	$(PY) benchmarks/gradient_success.py --sizes 105 --pairs 50 --budget 100 --out runs/gradient_success.json
+
 THERMAL_RUNS = runs/thermal
 ALL_STIFF = 11111111111111111111111
 thermal: ## the heat model (docs/thermal.md): C* held, ESI S1 at three powers, Case III's switch, a fit of a log (about 40 s)

@@ -27,8 +27,11 @@ RAMP_STEPS = 1000
 RAMP_TOL = 1e-8
 RAMP_MAX_STEPS = 2_000_000
 RAMP_SOLVERS = ("md", "quasistatic")
-# the quasi-static step's tries, in load substeps per step, before md takes the step
-QS_SUBSTEPS = (1, 4, 16)
+# the quasi-static step's tries before md takes the step: (load substeps, the sliding contacts'
+# tangent in Newton's matrix in k_t; granforce.dem.qs_kernel). The first is the fastest where it
+# converges; a stiffer tangent converges more slowly but does not cycle where a disk's every
+# contact slides
+QS_TRIES = ((1, 1e-3), (1, 1e-2), (4, 1e-2), (16, 1e-2))
 QS_SWITCH_ON_TOL = 1e-2
 QS_PREDICT = True
 
@@ -147,8 +150,8 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
 
     ``solver`` "md" runs every step with md; "quasistatic" runs every step after the first as
     one static increment from the state before (granforce.dem.qs_ramp), history carried, and
-    falls back to md's ramp for a step where the increment does not converge (in 1, 4 or 16
-    load substeps): the step's ``quasistatic`` is then False and its state is md's."""
+    falls back to md's ramp for a step where the increment does not converge (QS_TRIES: 1, 4
+    or 16 load substeps): the step's ``quasistatic`` is then False and its state is md's."""
     from granforce.genome import parse_genome
 
     if solver not in RAMP_SOLVERS:
@@ -181,12 +184,15 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
         done = False
         if quasi and step > 0:
             iters = 0
-            for substeps in QS_SUBSTEPS:
+            for attempt, (substeps, soft) in enumerate(QS_TRIES):
                 guess = None
-                if QS_PREDICT and predictor is not None and prev_load is not None:
+                if (QS_PREDICT and attempt == 0 and predictor is not None and prev_load is not None
+                        and state.load != prev_load):
+                    # the last increment scaled to this one (the loads are evenly spaced, so the
+                    # increments are nearly alike): Newton starts close; retries start from zero
                     guess = predictor * ((load - state.load) / (state.load - prev_load))
                 status, it, res, _, z, xi, xiw = qs_step(scene, k, friction, state, load, tol_abs, substeps,
-                                                         guess=guess)
+                                                         soft=soft, guess=guess)
                 iters += it
                 if status == CONVERGED:
                     z_start = np.empty_like(z)

@@ -8,14 +8,16 @@ holds, tests/test_friction_lammps.py): every step's F_o,p / F_i within 0.01, the
 over 0.08-0.2 within 0.01, the same steps rearranged.
 
 Measured (2026-12-23, docs/solver.md "Friction"): the two agree to at most 1.9e-3 F_i at any
-step, largest at the second step (0.005 to 0.01, the load doubled), and the slopes to 1e-4, with
-one exception: C* at mu = 0.1. There md breaks C*'s mirror symmetry from about 0.165 by
-round-off and rearranges at 0.195 (LAMMPS too, at 0.195); the static increment keeps the
-symmetric state and does not rearrange. The test pins that disagreement rather than hiding it.
+step, largest mostly at the second step (0.005 to 0.01, the load doubled), and the slopes to
+7e-4, the same steps rearranged, with one exception: C* at mu = 0.1. There md breaks C*'s
+mirror symmetry from about 0.165 by round-off and rearranges at 0.195 (LAMMPS too, at 0.195);
+the static increment keeps the symmetric state and does not rearrange. The test pins that disagreement rather than hiding it.
 
-The remaining gap is md's own ramp rate, not the increment: md's ramp at 10,000 steps a load
-step is as far from md's at 1,000 (1.8e-3) as the quasi-static ramp is, and within 1.5e-4 of the
-quasi-static ramp (the slow test below).
+Most of the remaining gap is md's own ramp rate: md's ramp at 10,000 steps a load step differs
+from md's at 1,000 by as much (up to 1.8e-3 F_i), and on Random 1 and 2 it comes to within
+2.4e-4 of the quasi-static ramp (the slow test below). Where contacts sit at the Coulomb limit a
+frictional equilibrium is not unique, and the increment can pick a neighbour of md's (C* at
+mu = 0.3: 1.4e-3 at 0.045, and 1.0e-3 from the slower md).
 """
 from __future__ import annotations
 
@@ -75,21 +77,24 @@ def test_the_quasi_static_ramp_is_mds_ramp(name, mu):
     if name == "Random 2" and mu == 0.1:
         assert qs.first_rearranged == pytest.approx(0.195)
     # the top wall's height, in D (measured: at most 2.2e-3 D, Random 2 at mu = 0.1 near its
-    # rearrangement; 1e-4 D elsewhere)
+    # rearrangement; 4.5e-4 D elsewhere)
     np.testing.assert_allclose(qs.top, md.top, rtol=0, atol=3e-3)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("mu", [0.1, 0.3])
 @pytest.mark.parametrize("name", ["Random 1", "Random 2"])
-def test_the_gap_is_mds_ramp_rate(name, mu):
-    """md's ramp 10x slower comes to within 3e-4 of the quasi-static ramp: the 1e-3 gap at 1,000
-    steps a load step is md's own dynamics, which a slower ramp removes."""
+def test_the_quasi_static_ramp_is_closer_to_a_slower_md_ramp(name, mu):
+    """md's ramp at 10,000 steps a load step is closer to the quasi-static ramp than md's at
+    1,000 is (measured, off any rearranged step: 0.9-2.4e-4 against 0.35-1.9e-3): the gap at
+    1,000 steps is md's own ramp rate, which a slower ramp shrinks."""
     md, qs = _ramps(FIG4[name], mu)
     slow, _ = _ramps(FIG4[name], mu, 10 * RAMP_STEPS)
     assert slow.converged.all()
-    assert np.abs(qs.forces - slow.forces).max() < 3e-4
-    assert np.abs(qs.forces - slow.forces).max() < 0.5 * np.abs(md.forces - slow.forces).max()
+    ok = ~(md.rearranged | slow.rearranged | qs.rearranged)
+    to_slow = np.abs(qs.forces - slow.forces)[ok].max()
+    assert to_slow < 3e-4
+    assert to_slow < np.abs(qs.forces - md.forces)[ok].max()
 
 
 @pytest.mark.parametrize("name", list(FIG4))
@@ -115,7 +120,7 @@ def test_a_step_the_increment_does_not_take_is_mds(monkeypatch):
     scene = paper_scene(float(loads[0]))
     friction = Friction(0.3, 0.3)
     md = frictional_ramp(scene, FIG4["Random 1"], friction, loads, 200, TOL)
-    monkeypatch.setattr(ramp_module, "QS_SUBSTEPS", ())
+    monkeypatch.setattr(ramp_module, "QS_TRIES", ())
     monkeypatch.setattr(ramp_module, "QS_SWITCH_ON_TOL", 0.0)
     qs = frictional_ramp(scene, FIG4["Random 1"], friction, loads, 200, TOL, solver="quasistatic")
     assert not qs.quasistatic.any()

@@ -193,6 +193,11 @@ gradient-compare: install ## docs/design.md "Gradient design": --algorithm gradi
 	mkdir -p runs
 	$(PY) benchmarks/gradient_compare.py --out runs/gradient_compare --figure docs/img/gradient_compare.png --large --paper-budget
 
+.PHONY: gradient-success
+gradient-success: install ## docs/design.md "Gradient design": the success table in the manner of Rocks et al., 50 random (press, target) pairs of the 105-disk lattice, gradient and AFPO at 100 evaluations (about 20 min on one core)
+	mkdir -p runs
+	$(PY) benchmarks/gradient_success.py --sizes 105 --pairs 50 --budget 100 --out runs/gradient_success.json
+
 .PHONY: design-scale
 design-scale: install ## docs/design.md "Gradient design at scale": gradient against AFPO at B = 400 on a 410-disk lattice (shield, router; seeds 1-3) and the success table of random (source, target) pairs at 105, 410 and 1,007 disks (about 45 min on one core; run files kept in runs/design_scale/)
 	mkdir -p runs

@@ -46,7 +46,7 @@ def config_error(tmp_path, text: str | bytes) -> str:
     ("load_cases: [{name: a, points: {19: 5}}]\n", "key 'load_cases.0.points.19': expected two numbers [fx, fy], got 5"),
     ("switch: {weights: [1]}\n", "key 'switch.weights': expected two numbers [w_flips, w_force], got [1]"),
     ("scene: [1]\n", "key 'scene': expected a mapping with keys rows, k_ratio, load, units, polydispersity, seed, "
-                     "top_wall_mass, vacancies, lattice, boundary, contact, pair_stiffness, compression, friction, ramp_steps, ensemble, disks, width, got [1]"),
+                     "top_wall_mass, vacancies, lattice, boundary, contact, pair_stiffness, compression, friction, ramp_steps, ramp_solver, ensemble, disks, width, got [1]"),
 ])
 def test_a_bad_value_is_refused_in_the_projects_words(tmp_path, text, message):
     assert config_error(tmp_path, text) == message

@@ -189,12 +189,12 @@ router: ## the router's exact front: two load cases with point loads, all 2^23 p
 	$(STAMP) runs/enumerate_router.json
 
 .PHONY: gradient-compare
-gradient-compare: install ## docs/design.md "Gradient design": --algorithm gradient against AFPO at equal evaluations, seeds 1-5, on the paper's scene (and AFPO at the paper's budgets) and a 410-disk lattice (about 30 min on one core; run files kept in runs/gradient_compare/, a rerun reads them)
+gradient-compare: install ## docs/design.md "Gradient design": --algorithm gradient against AFPO at equal evaluations, seeds 1-5, on the paper's scene (and AFPO at the paper's budgets) and a 410-disk lattice (about 15 min; run files kept in runs/gradient_compare/, a rerun reads them)
 	mkdir -p runs
 	$(PY) benchmarks/gradient_compare.py --out runs/gradient_compare --figure docs/img/gradient_compare.png --large --paper-budget
 
 .PHONY: gradient-success
-gradient-success: install ## docs/design.md "Gradient design": the success table in the manner of Rocks et al., 50 random (press, target) pairs of the 105-disk lattice, gradient and AFPO at 100 evaluations (about 20 min on one core)
+gradient-success: install ## docs/design.md "Gradient design": the success table in the manner of Rocks et al., 50 random (press, target) pairs of the 105-disk lattice, gradient and AFPO at 100 evaluations (about 10 min)
 	mkdir -p runs
 	$(PY) benchmarks/gradient_success.py --sizes 105 --pairs 50 --budget 100 --out runs/gradient_success.json
 

@@ -22,7 +22,7 @@ Usage: python benchmarks/gradient_compare.py [--out runs/gradient_compare] [--bu
 
 ``--paper-budget`` also runs AFPO at each config's own P x G (the paper's: 50 x 250 for O0,
 100 x 500 for the others) and reports the evaluations it needs for the certified optimum.
-``make gradient-compare`` runs it all (about 30 minutes on one core of the shared machine)."""
+``make gradient-compare`` runs it all (about 15 minutes on the shared machine)."""
 from __future__ import annotations
 
 import argparse

@@ -191,12 +191,20 @@ class Sensitivity:
 
 
 def hessian(scene, k: np.ndarray, q: np.ndarray):
-    """The energy's Hessian at q with moduli k, sparse (scipy CSR)."""
+    """The energy's Hessian at q with moduli k, sparse (scipy CSR), from the large packings'
+    sparse kernel (granforce.dem.sparse_hessian): O(N), where a dense matrix of 4,001 disks
+    would be half a gigabyte. Its values are the band's (tests/test_sparse_newton.py)."""
     from scipy import sparse
 
-    from granforce.dem.stability import dense_hessian_k
+    from granforce.dem.large import _Packing
 
-    return sparse.csr_matrix(dense_hessian_k(scene, k, q))
+    pk = _Packing(scene, np.ascontiguousarray(k, dtype=float))
+    q = np.ascontiguousarray(q, dtype=float)
+    if not pk.rebuild(q):
+        raise ValueError("the state's candidate list overflowed: disks far inside each other")
+    pk.evaluate(q, np.zeros(scene.n_dof))
+    upper = pk.pattern.matrix(pk.data)
+    return (upper + sparse.triu(upper, 1).T).tocsr()
 
 
 def sensitivity(scene, k: np.ndarray, q: np.ndarray, spec) -> Sensitivity:
@@ -218,7 +226,14 @@ def sensitivity(scene, k: np.ndarray, q: np.ndarray, spec) -> Sensitivity:
         free[[2 * p, 2 * p + 1]] = False
     h = hessian(scene, k, q)[free][:, free].tocsc()
     lam = np.zeros(n_dof)
-    lam[free] = splu(h).solve(grad.dq[free])
+    try:
+        lam[free] = splu(h).solve(grad.dq[free])
+    except RuntimeError:   # SuperLU: exactly singular
+        # a disk held by a single frictionless contact turns freely about it: the state has a
+        # zero mode, and a derivative of it along that mode has no first-order value
+        return Sensitivity(grad.value, np.full(n, np.nan), {},
+                           "the Hessian is singular at this state (a disk free to move along a zero mode, "
+                           "for example one held by a single contact): no first-order derivative", [])
     dk = grad.dk + lam @ force_derivatives(sc, n_dof, n)
     reasons = {}
     for p in rattlers:

@@ -25,12 +25,13 @@ wall's load F_i itself (router.yaml's proportion), or F_i / 4, rearranges the 41
 md decides and a solve takes 6-15 s instead of 30-50 ms (measured here, 2026-12-23).
 
 Usage: python benchmarks/design_scale.py [--parts compare,success] [--out runs/design_scale]
-       [--seeds 1-3] [--budget 400] [--population 20] [--figure PNG] [--sizes 105,410,1007] [--pairs 20]
+       [--seeds 1-5] [--budget 400] [--population 20] [--figure PNG] [--sizes 105,410,1007] [--pairs 20]
        [--success-budget 100] [--afpo] [--ratio 0.5] [--pair-seed 24] [--press 0.002]
 
-Time on the shared, loaded 2-core machine (one process): compare at B = 400, seeds 1-3, about
-10 minutes; success at 100 evaluations, gradient and AFPO, about 8 s a pair at 105 disks, 30 s
-at 410, 60 s at 1,007. ``make design-scale`` runs the defaults."""
+Time on the shared, loaded 2-core machine (one process, 2026-12-23): compare at B = 400, seeds
+1-5, 13 minutes (40-50 s a shield run, 25-30 s a router run); success at 100 evaluations,
+gradient and AFPO, 3 s a pair at 105 disks, 14 s at 410, 83 s at 1,007. ``make design-scale``
+(50 pairs at 105 and 410, 20 at 1,007): about an hour."""
 from __future__ import annotations
 
 import argparse
@@ -176,7 +177,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--parts", default="compare,success")
     ap.add_argument("--out", type=Path, default=ROOT / "runs/design_scale")
-    ap.add_argument("--seeds", default="1-3")
+    ap.add_argument("--seeds", default="1-5")
     ap.add_argument("--budget", type=int, default=400)
     ap.add_argument("--population", type=int, default=20)
     ap.add_argument("--press", type=float, default=0.002)

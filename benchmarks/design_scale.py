@@ -30,8 +30,9 @@ Usage: python benchmarks/design_scale.py [--parts compare,success] [--out runs/d
 
 Time on the shared, loaded 2-core machine (one process, 2026-12-23): compare at B = 400, seeds
 1-5, 13 minutes (40-50 s a shield run, 25-30 s a router run); success at 100 evaluations,
-gradient and AFPO, 3 s a pair at 105 disks, 14 s at 410, 83 s at 1,007. ``make design-scale``
-(50 pairs at 105 and 410, 20 at 1,007): about an hour."""
+gradient and AFPO, 3 s a pair at 105 disks, 14 s at 410, 21 s at 1,007 (83 s before c67e3f5,
+whose sparse Hessian for the adjoint gives the same pairs bit for bit). ``make design-scale``
+(50 pairs at 105 and 410, 20 at 1,007): about 35 minutes."""
 from __future__ import annotations
 
 import argparse

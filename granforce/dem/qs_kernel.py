@@ -28,9 +28,25 @@ from __future__ import annotations
 import numpy as np
 
 from granforce.dem.friction import tangential_stiffness
-from granforce.dem.jit import kernel
+from granforce.dem.jit import inlined_kernel, kernel
 
 KINK = 1e-9
+
+
+@inlined_kernel
+def return_map(x, kt, cap, mu, dfn, soft, d, mindlin):
+    """A spring stretched to x against its Coulomb cap: (the spring kept, the tangential force,
+    d force / d overlap, d force / d slip, 1 if it slides else 0). At the cap to round-off the
+    sliding tangent is taken, as if just past it; ``soft`` is what of k_t a sliding contact keeps
+    in Newton's matrix."""
+    ft = -kt * x
+    if ft > cap or ft < -cap:
+        sg = 1.0 if x > 0.0 else -1.0
+        return sg * cap / kt, -sg * cap, -sg * mu * dfn, -soft * kt, 1
+    if abs(ft) >= (1.0 - KINK) * cap:
+        sg = 1.0 if x > 0.0 else -1.0
+        return x, ft, -sg * mu * dfn, -soft * kt, 0
+    return x, ft, (-kt * x / (2.0 * d) if mindlin else 0.0), -kt, 0
 
 
 @kernel
@@ -86,25 +102,8 @@ def assemble(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio, mindl
                 slip = -(wx * tx + wy * ty) + z[3 * i + 2] + z[3 * j + 2]
                 kt = tangential_stiffness(kt_ratio, k_eff, r_eff, d, mindlin)
                 x = xi0[i, j] + slip
-                ft = -kt * x
-                cap = mu * fn
-                if ft > cap or ft < -cap:
-                    sg = 1.0 if x > 0.0 else -1.0
-                    ft = -sg * cap
-                    xi[i, j] = sg * cap / kt
-                    dft_dd = -sg * mu * dfn
-                    dft_ds = -soft * kt
-                    sliding += 1
-                elif abs(ft) >= (1.0 - KINK) * cap:
-                    # at the limit to round-off: the sliding tangent, as if just past it
-                    xi[i, j] = x
-                    sg = 1.0 if x > 0.0 else -1.0
-                    dft_dd = -sg * mu * dfn
-                    dft_ds = -soft * kt
-                else:
-                    xi[i, j] = x
-                    dft_dd = -kt * x / (2.0 * d) if mindlin else 0.0
-                    dft_ds = -kt
+                xi[i, j], ft, dft_dd, dft_ds, slides = return_map(x, kt, mu * fn, mu, dfn, soft, d, mindlin)
+                sliding += slides
                 # d slip / d u (u = p_j - p_i): -t, and t turns with n
                 g = 1.0 - (wx * nx + wy * ny) / rr
                 dsx = -tx * g
@@ -201,24 +200,9 @@ def assemble(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio, mindl
                 slip = (x - z0[3 * i]) * tx + (y - z0[3 * i + 1]) * ty + z[3 * i + 2]
                 kt = tangential_stiffness(kt_ratio, k[i], ri, d, mindlin)
                 xt = xiw0[i, w] + slip
-                ft = -kt * xt
-                cap = mu_wall * fn
-                if ft > cap or ft < -cap:
-                    sg = 1.0 if xt > 0.0 else -1.0
-                    ft = -sg * cap
-                    xiw[i, w] = sg * cap / kt
-                    dft_dd = -sg * mu_wall * dfn
-                    dft_ds = -soft * kt
-                    sliding += 1
-                elif abs(ft) >= (1.0 - KINK) * cap:
-                    xiw[i, w] = xt
-                    sg = 1.0 if xt > 0.0 else -1.0
-                    dft_dd = -sg * mu_wall * dfn
-                    dft_ds = -soft * kt
-                else:
-                    xiw[i, w] = xt
-                    dft_dd = -kt * xt / (2.0 * d) if mindlin else 0.0
-                    dft_ds = -kt
+                xiw[i, w], ft, dft_dd, dft_ds, slides = return_map(xt, kt, mu_wall * fn, mu_wall, dfn, soft, d,
+                                                                   mindlin)
+                sliding += slides
                 r[3 * i + 2] += ft
             r[3 * i] += -fn * nx + ft * tx
             r[3 * i + 1] += -fn * ny + ft * ty

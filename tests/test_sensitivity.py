@@ -110,3 +110,27 @@ def test_the_command_reports_reasons_where_there_is_no_number(tmp_path, capsys):
     assert p["reason"] == "a count does not change with a modulus until a particle flips"
     assert run(["sensitivity", "configs/feasibility.yaml", "--genome", "C*", "--objective", "O9"]) == 2
     assert capsys.readouterr().err == "granforce: error: --objective 'O9': configs/feasibility.yaml has objectives O0\n"
+
+
+def test_a_singular_hessian_is_a_reason_not_a_crash(scene, monkeypatch):
+    """A state with a zero mode (found by the gradient design: a disk held by a single contact
+    under a point press) has no first-order derivative. SuperLU calls such a matrix exactly
+    singular; the answer is every dk NaN with the reason, as for any other state without one.
+    The zero mode is made here by zeroing one particle's rows and columns of C*'s Hessian."""
+    import granforce.dem.adjoint as adjoint
+
+    k, q = _state(scene, C_STAR)
+    real = adjoint.hessian
+
+    def with_zero_mode(scene_, k_, q_):
+        h = real(scene_, k_, q_).tolil()
+        h[4, :] = 0.0
+        h[:, 4] = 0.0
+        return h.tocsr()
+
+    spec = paper_objectives()[0]
+    assert np.isfinite(sensitivity(scene, k, q, spec).dk).all()
+    monkeypatch.setattr(adjoint, "hessian", with_zero_mode)
+    s = sensitivity(scene, k, q, spec)
+    assert np.isnan(s.dk).all() and s.value == pytest.approx(0.4753476990, abs=2e-8)
+    assert s.reason.startswith("the Hessian is singular at this state")

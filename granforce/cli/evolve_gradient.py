@@ -3,9 +3,8 @@ evaluations, the summary table or JSON (granforce.evo.gradient_run does the work
 from __future__ import annotations
 
 import shlex
-from pathlib import Path
 
-from granforce.cli.common import check_new_output, emit_json, err_console
+from granforce.cli.common import check_new_output, emit_json
 from granforce.errors import Interrupted, UserError
 
 

@@ -201,7 +201,6 @@ def _bottom(q, k, scene) -> np.ndarray:
 
 def solve_large(scene, k, settings, md_dt: float):
     """One genome's (q, forces, alt_forces, info), the layout of protocol.solve_one's."""
-    n_dof = scene.n_dof
     info = np.zeros(N_INFO)
     alt = np.full(scene.n_bottom, np.nan)
     f_in = scene.f_in

@@ -27,8 +27,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from granforce.dem.boundary import wall_overlap
 from granforce.dem.friction import tangential_stiffness
 from granforce.dem.jit import inlined_kernel, kernel
+from granforce.dem.laws.normal import (hertz_force, hertz_pair_constant, hertz_pair_stiffness, hertz_wall_constant,
+                                       hertz_wall_stiffness, reduced_radius, series)
 
 KINK = 1e-9
 
@@ -84,12 +87,12 @@ def assemble(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio, mindl
             ny = uy / rr
             tx = -ny
             ty = nx
-            k_eff = k[i] * k[j] / (k[i] + k[j])
-            r_eff = ri * rj / s
-            c = k_eff * np.sqrt(r_eff)
+            k_eff = series(k[i], k[j])
+            r_eff = reduced_radius(ri, rj)
+            c = hertz_pair_constant(k[i], k[j], ri, rj)
             sd = np.sqrt(d)
-            fn = c * d * sd
-            dfn = 1.5 * c * sd
+            fn = hertz_force(c, d)
+            dfn = hertz_pair_stiffness(c, sd)
             ft = 0.0
             dft_dd = 0.0
             dft_ds = 0.0
@@ -163,7 +166,6 @@ def assemble(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio, mindl
                     jac[row, 3 * i + 2] += lev * dft_ds
                     jac[row, 3 * j + 2] += lev * dft_ds
     wall = z[3 * n]
-    wall0 = z0[3 * n]
     for i in range(n):
         if not active[i]:
             continue
@@ -171,27 +173,16 @@ def assemble(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio, mindl
         x = z[3 * i]
         y = z[3 * i + 1]
         for w in range(4):
-            if w == 0:
-                d = ri - x
-                nx, ny = -1.0, 0.0
-            elif w == 1:
-                d = x + ri - width
-                nx, ny = 1.0, 0.0
-            elif w == 2:
-                d = ri - y
-                nx, ny = 0.0, -1.0
-            else:
-                d = y + ri - wall
-                nx, ny = 0.0, 1.0
+            d, nx, ny = wall_overlap(w, ri, x, y, width, wall)
             if d <= 0.0:
                 xiw[i, w] = 0.0
                 continue
             tx = -ny
             ty = nx
-            c = k[i] * np.sqrt(ri)
+            c = hertz_wall_constant(k[i], ri)
             sd = np.sqrt(d)
-            fn = c * d * sd
-            dfn = 1.5 * c * sd
+            fn = hertz_force(c, d)
+            dfn = hertz_wall_stiffness(k[i], np.sqrt(ri), sd)
             ft = 0.0
             dft_dd = 0.0
             dft_ds = 0.0

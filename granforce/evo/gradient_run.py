@@ -67,7 +67,7 @@ def design(cfg, config_text: str, seed: int, out_path=None, evaluations: Optiona
            threads: Optional[int] = None) -> EvolveSummary:
     """Run a gradient design to its budget of evaluations; with ``out_path`` the run file is
     written step by step, and ``resume`` continues it (a larger ``evaluations`` extends it)."""
-    from granforce.io.run_h5 import GenerationRecord, RunFile
+    from granforce.io.run_h5 import RunFile
 
     prob = gradient_problem(cfg, threads)
     rng = np.random.default_rng(seed)

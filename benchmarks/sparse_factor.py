@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from granforce.dem.contacts import band_width  # noqa: E402
-from granforce.dem.large import _Packing  # noqa: E402
+from granforce.dem.large import Packing  # noqa: E402
 from granforce.dem.linalg import band_cholesky  # noqa: E402
 from granforce.dem.protocol import precompressed  # noqa: E402
 from granforce.dem.sparse_hessian import diagonal, shift_diagonal  # noqa: E402
@@ -55,7 +55,7 @@ def measure(L: int, R: int, repeat: int) -> dict:
     scene = scene_for(L, R)
     k = scene.stiffness(np.random.default_rng(scene.n).integers(0, 2, scene.n).astype(np.uint8)).astype(float)
     q = precompressed(scene.q0, scene.radius, k, scene.f_in, scene.width, scene.n_bottom, 1.0)
-    pk = _Packing(scene, k)
+    pk = Packing(scene, k)
     pk.rebuild(q)
     pk.evaluate(q, np.zeros(scene.n_dof))
     data = pk.data.copy()

@@ -10,14 +10,14 @@ import pytest
 import scipy.optimize as so
 
 import granforce
-from granforce.dem.large import LARGE_FROM, _Packing, stability
+from granforce.dem.large import LARGE_FROM, Packing, stability
 from granforce.dem.protocol import precompressed
 from granforce.dem.scene import Scene, lattice_scene
 from granforce.dem.sparse_ldl import backend as sparse_backend
 from granforce.dem.stability import net_forces
 
 
-def _dense(pk: _Packing) -> np.ndarray:
+def _dense(pk: Packing) -> np.ndarray:
     upper = pk.pattern.matrix(pk.data).toarray()
     return upper + np.triu(upper, 1).T
 
@@ -42,7 +42,7 @@ def test_sparse_hessian_is_the_derivative_of_the_forces():
     # off the lattice's exact touches, where the Hertz stiffness sqrt(d) has no derivative for
     # the differences to take: every contact then has |d| far above their step
     q[:-1] += np.random.default_rng(4).normal(scale=2e-3, size=q.size - 1)
-    pk = _Packing(scene, k)
+    pk = Packing(scene, k)
     assert pk.rebuild(q)
     f = np.zeros(scene.n_dof)
     pk.evaluate(q, f)
@@ -82,7 +82,7 @@ def test_stability_refuses_the_readme_saddle(scene, backend):
     saddle = sol.x
     assert np.linalg.eigvalsh(fd_sym(scene, g, saddle))[0] < 0
     for q, expected in ((q_published, True), (other, True), (saddle, False)):
-        assert stability(q.copy(), _Packing(scene, k)) is expected
+        assert stability(q.copy(), Packing(scene, k)) is expected
 
 
 def test_both_backends_reach_the_same_state(monkeypatch):

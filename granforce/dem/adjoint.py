@@ -196,9 +196,9 @@ def hessian(scene, k: np.ndarray, q: np.ndarray):
     would be half a gigabyte. Its values are the band's (tests/test_sparse_newton.py)."""
     from scipy import sparse
 
-    from granforce.dem.large import _Packing
+    from granforce.dem.large import Packing
 
-    pk = _Packing(scene, np.ascontiguousarray(k, dtype=float))
+    pk = Packing(scene, np.ascontiguousarray(k, dtype=float))
     q = np.ascontiguousarray(q, dtype=float)
     if not pk.rebuild(q):
         raise ValueError("the state's candidate list overflowed: disks far inside each other")

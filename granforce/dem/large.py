@@ -54,7 +54,7 @@ def max_step(q0) -> float:
     return MAX_STEP * max(1.0, float(q0[-1]) / PAPER_HEIGHT)
 
 
-class _Packing:
+class Packing:
     """One genome's scene arrays, candidate list and Hessian pattern, rebuilt together."""
 
     def __init__(self, scene, k):
@@ -111,7 +111,7 @@ class _Packing:
         return pinned, d
 
 
-def newton(q, pk: _Packing, tol_abs: float, max_iter: int, cap: float = MAX_STEP):
+def newton(q, pk: Packing, tol_abs: float, max_iter: int, cap: float = MAX_STEP):
     """Newton in place on q (newton.newton_relax's iteration); (status, iterations, residual)."""
     m = q.size
     f = np.zeros(m)
@@ -173,7 +173,7 @@ def newton(q, pk: _Packing, tol_abs: float, max_iter: int, cap: float = MAX_STEP
     return (CONVERGED if res <= tol_abs else MAX_STEPS), max_iter, res
 
 
-def stability(q, pk: _Packing) -> bool:
+def stability(q, pk: Packing) -> bool:
     """The Hessian at a converged state positive definite, free particles and rattlers pinned
     (newton.stiffness_check's test)."""
     f = np.zeros(q.size)
@@ -208,7 +208,7 @@ def solve_large(scene, k, settings, md_dt: float):
     tol_abs = max(settings.tol * f_in, floor)
     md_tol = max(tol_abs, 4.0 * floor)
     q = precompressed(scene.q0, scene.radius, k, f_in, scene.width, scene.n_bottom, 1.0)
-    pk = _Packing(scene, k)
+    pk = Packing(scene, k)
     status, iters, res = newton(q, pk, tol_abs, settings.max_newton, max_step(scene.q0))
     stable = status == CONVERGED and stability(q, pk)
     if status == CONVERGED and not stable:
@@ -260,7 +260,7 @@ def _md_decides(scene, k, dt, md_tol, tol_abs, settings):
                                       dt, md_tol, settings.max_steps, pairs, cpair, ref, f)
     if st_m not in (CONVERGED, MAX_STEPS):
         return None
-    pk = _Packing(scene, k)
+    pk = Packing(scene, k)
     st, it, res = newton(q, pk, tol_abs, settings.max_newton)
     if st != CONVERGED or not stability(q, pk):
         return None

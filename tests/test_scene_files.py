@@ -357,3 +357,53 @@ def test_lammps_reads_the_data_file(tmp_path, capsys):
             assert got[key] == pytest.approx(f, rel=1e-12), key
     finally:
         lmp.close()
+
+
+@pytest.fixture(scope="module")
+def pack_scene(tmp_path_factory):
+    """A 150-disk ``pack`` file (large enough for the sparse default) as a scene at its own load."""
+    from granforce.config import parse_config, scene_from_config
+    from granforce.pack import pack, write_packing
+
+    path = tmp_path_factory.mktemp("pack") / "p150.csv"
+    p = pack(150, 3)
+    write_packing(path, p, 3, None)
+    return scene_from_config(parse_config(f"scene:\n  disks: {path}\n  load: {p.load!r}\n", str(path)))
+
+
+def test_a_pack_files_own_pattern_solves_to_the_files_state(pack_scene):
+    """pack jammed the file all soft with FIRE under the same load: its floor forces are an
+    equilibrium's, reached by another solver from another start (the default starts from the
+    file's state, as md does, and md decides on a file's scene)."""
+    from granforce.dem.forces import bottom_forces
+    from granforce.dem.solve import SolverSettings, solve
+
+    sc = pack_scene
+    assert sc.with_load(2 * sc.load).loaded_start and sc.with_loads(sc.load, {0: (0.0, -1e-3)}).loaded_start
+    r = solve(sc, "0" * sc.n, SolverSettings(tol=1e-9))
+    assert r.converged[0] and not r.doubt[0] and not r.multistable[0]
+    files = np.zeros(sc.n_bottom)
+    k = np.ones(sc.n)
+    bottom_forces(sc.q0, k, sc.radius, sc.active, sc.bottom.astype(np.int64), files)
+    assert np.abs(r.forces[0] - files / sc.f_in).max() < 1e-6
+    # the static Newton alone (no md) gets there from the file's state too
+    alone = solve(sc, "0" * sc.n, SolverSettings(tol=1e-9, probe=False))
+    assert alone.converged[0]
+    assert np.abs(alone.forces[0] - files / sc.f_in).max() < 1e-6
+
+
+def test_on_a_pack_file_the_default_is_mds_state(pack_scene):
+    """md (``method: md``, the protocol alone) from the file's state against the default, on
+    patterns a few flips and half the disks away from the file's own."""
+    from granforce.dem.solve import SolverSettings, solve
+
+    sc = pack_scene
+    rng = np.random.default_rng(5)
+    genomes = np.zeros((3, sc.n), np.uint8)
+    genomes[0, rng.choice(sc.n, 3, replace=False)] = 1
+    genomes[1, rng.choice(sc.n, 15, replace=False)] = 1
+    genomes[2, rng.choice(sc.n, sc.n // 2, replace=False)] = 1
+    default = solve(sc, genomes, SolverSettings(tol=1e-9))
+    md = solve(sc, genomes, SolverSettings(method="md", tol=1e-9))
+    assert default.converged.all() and md.converged.all()
+    assert np.abs(default.forces - md.forces).max() < 1e-6

@@ -180,7 +180,7 @@ def disk_scene(disks: DiskFile, width: float, k_ratio: float = 3.0, load: float 
     if disks.stiffness is not None and np.any(disks.stiffness != 1.0):
         modulus = disks.stiffness[order].astype(np.float64)
     return Scene((n,), r.astype(np.float64), q0, mass, np.ones(n, dtype=np.bool_), float(width), float(k_ratio),
-                 float(load), np.arange(nb), modulus=modulus)
+                 float(load), np.arange(nb), modulus=modulus, loaded_start=True)
 
 
 def format_number(v: float) -> str:

@@ -10,7 +10,8 @@ at 4,001 disks it took 81 s. Here instead (``LARGE_FROM`` disks and more):
 2. the state's stability by the same factorisation (a saddle is not an equilibrium);
 3. md from the touching lattice (protocol.md_decides, polished by this Newton) where ``probe``
    and the state gives a reason to doubt it: a saddle, a failed Newton, or a contact network
-   that is no longer the touching lattice's. Where md ends elsewhere, its state is reported,
+   that is no longer the touching lattice's; on a disk file's scene (Newton from the file's
+   state, md's start too) md decides every solve. Where md ends elsewhere, its state is reported,
    ``doubt`` and ``decided_by_md`` are set, and a stable static state becomes the other
    (``multistable``).
 
@@ -199,6 +200,17 @@ def _bottom(q, k, scene) -> np.ndarray:
     return out / scene.f_in
 
 
+def static_start(scene, k, f_in) -> np.ndarray:
+    """Newton's start: the touching lattice compressed uniformly to carry the load, or, where the
+    scene starts from a state solved under load (a disk file's), that state itself, md's start.
+    Compressing a file's state once more put it past its equilibrium: on a 1,000-disk ``pack``
+    file Newton failed in 60 iterations for every pattern, the file's own included, and md's
+    state was reported with no static state beside it (benchmarks/pack_scene.py)."""
+    if scene.loaded_start:
+        return scene.q0.copy()
+    return precompressed(scene.q0, scene.radius, k, f_in, scene.width, scene.n_bottom, 1.0)
+
+
 def solve_large(scene, k, settings, md_dt: float):
     """One genome's (q, forces, alt_forces, info), the layout of protocol.solve_one's."""
     info = np.zeros(N_INFO)
@@ -207,7 +219,7 @@ def solve_large(scene, k, settings, md_dt: float):
     floor = roundoff_floor(f_in, k, scene.radius, scene.n_bottom, scene.width, scene.q0[-1])
     tol_abs = max(settings.tol * f_in, floor)
     md_tol = max(tol_abs, 4.0 * floor)
-    q = precompressed(scene.q0, scene.radius, k, f_in, scene.width, scene.n_bottom, 1.0)
+    q = static_start(scene, k, f_in)
     pk = Packing(scene, k)
     status, iters, res = newton(q, pk, tol_abs, settings.max_newton, max_step(scene.q0))
     stable = status == CONVERGED and stability(q, pk)
@@ -220,8 +232,11 @@ def solve_large(scene, k, settings, md_dt: float):
     # touching lattice's. There the order in which contacts opened and formed along the way, and
     # the inertia of the disks that moved, can decide the state: the unit-drag flow from the
     # touching lattice agreed with the static Newton on 105-disk rearranged states that md left
-    # 0.04-0.09 F_i away (load 0.03 L), so it is no check of that.
-    if settings.probe and (failed or status == SADDLE or rearranged(scene, q)[0]):
+    # 0.04-0.09 F_i away (load 0.03 L), so it is no check of that. On a disk file's scene md
+    # always decides: there a stable static state in the file's network was not md's in 2 of 18
+    # patterns of a 1,000-disk pack file (by 1e-3 and 3e-2 F_i), and nothing in the state (new or
+    # lost contacts, the largest move) told those two from the rest (benchmarks/pack_scene.py)
+    if settings.probe and (failed or status == SADDLE or scene.loaded_start or rearranged(scene, q)[0]):
         decided = _md_decides(scene, k, md_dt, md_tol, tol_abs, settings)
         if decided is not None:
             qm, res_m, it_m = decided

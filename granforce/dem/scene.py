@@ -5,7 +5,7 @@ forces in units of k_soft D^2, y up (a press is a negative fy).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Mapping, Sequence, Union
 
 import numpy as np
@@ -41,6 +41,9 @@ class Scene:
     # (n,) each particle's soft modulus in units of k_soft (a disk file's stiffness column,
     # granforce.dem.disks); None: every particle's is 1, the lattice's
     modulus: np.ndarray = field(default=None)
+    # the start q0 is a state solved under load (a disk file's, as ``pack`` writes), not a
+    # touching one: the static solvers start from it as md does (granforce.dem.large)
+    loaded_start: bool = False
 
     def __post_init__(self):
         points = np.zeros((self.n, 2)) if self.points is None else np.array(self.points, dtype=np.float64)
@@ -98,15 +101,14 @@ class Scene:
         compare arrays elementwise)."""
         arrays = ("radius", "q0", "mass", "active", "bottom", "points")
         return (tuple(self.rows) == tuple(other.rows) and self.width == other.width and self.k_ratio == other.k_ratio
-                and self.load == other.load
+                and self.load == other.load and self.loaded_start == other.loaded_start
                 and all(np.array_equal(getattr(self, a), getattr(other, a)) for a in arrays)
                 and (self.modulus is None) == (other.modulus is None)
                 and (self.modulus is None or np.array_equal(self.modulus, other.modulus)))
 
     def with_load(self, load: float) -> "Scene":
         """The same scene, point loads included, under another top-wall load."""
-        return Scene(self.rows, self.radius, self.q0, self.mass, self.active, self.width, self.k_ratio, float(load),
-                     self.bottom, self.points, self.modulus)
+        return replace(self, load=float(load))
 
     def with_loads(self, top: float, points: Union[Mapping[int, Sequence[float]], np.ndarray, None] = None) -> "Scene":
         """The same scene under top-wall load ``top`` and point loads ``points``: a mapping
@@ -136,8 +138,7 @@ class Scene:
         top = float(top)
         if not (np.isfinite(top) and top > 0.0):
             raise ValueError(f"top-wall load {top!r} must be a positive number")
-        scene = Scene(self.rows, self.radius, self.q0, self.mass, self.active, self.width, self.k_ratio, top,
-                      self.bottom, arr, self.modulus)
+        scene = replace(self, load=top, points=arr)
         if not scene.f_in > 0.0:
             raise ValueError(f"F_i = top - sum(fy) = {scene.f_in!r} must be positive (top {top!r})")
         return scene

@@ -120,6 +120,19 @@ def test_rearranged_large_states_are_md_s():
     assert (np.abs(default.alt_forces[other] - default.forces[other]).max(axis=1) > 1e-6).all()
 
 
+
+def test_one_thread_and_two_give_the_same_bits():
+    """The large path solves a genome a thread; the genomes are independent, so the thread
+    count may change nothing, md-decided solves included (0.03 L rearranges every state)."""
+    scene = lattice_scene(rows=tuple(10 if r % 2 == 0 else 9 for r in range(11)), load=0.3)
+    rng = np.random.default_rng(4)
+    genomes = ["".join(rng.choice(["0", "1"], scene.n)) for _ in range(4)]
+    one, two = (granforce.solve(scene, genomes, granforce.SolverSettings(tol=1e-8, threads=t)) for t in (1, 2))
+    assert one.doubt.any() or (one.iterations > 60).any()   # md ran somewhere
+    for name in ("q", "forces", "alt_forces", "status", "residual", "iterations", "doubt", "multistable"):
+        assert np.array_equal(getattr(one, name), getattr(two, name), equal_nan=True), name
+
+
 @pytest.mark.slow
 def test_the_1007_disk_default_is_md_s_state():
     """1,007 disks (410 are tests/test_large_packings.py's): converged, stable, not doubted,

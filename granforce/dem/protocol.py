@@ -35,7 +35,7 @@ from granforce.dem.forces import bottom_forces, forces_energy, pair_constants
 from granforce.dem.md import DRAG, md_relax
 from granforce.dem.fire import fire_relax, fire_state
 from granforce.dem.flow import FIRST_STEP, GROWTH, gradient_flow
-from granforce.dem.jit import kernel
+from granforce.dem.jit import kernel, nogil_kernel
 from granforce.dem.lane_fire import LANE_FALLBACK
 from granforce.dem.newton import SOFT_MODE, newton_relax, stiffness_check
 from granforce.dem.status import CAPACITY, CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, SADDLE
@@ -211,7 +211,7 @@ CREEP_FIRST_STEP = 0.2
 CREEP_GROWTH = 1.1
 
 
-@kernel
+@nogil_kernel   # the large path runs it from Python threads, one genome each (granforce.dem.solve)
 def md_decides(q, mass, k, radius, active, width, fext, f_in, dt, md_tol, max_steps, pairs, cpair, ref, f):
     """md's state from the touching lattice, in place on q: (status, steps, residual, npairs).
     Where the creep limit does not converge, md runs to the end instead."""

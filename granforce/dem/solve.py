@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from granforce.dem.batch import solve_batch
+from granforce.dem.batch import _pool, solve_batch
 from granforce.dem.large import LARGE_FROM, solve_large
 from granforce.dem.md import md_timestep
 from granforce.dem.protocol import (
@@ -128,8 +128,21 @@ def solve_stiffness(scene: Scene, kmat, settings: SolverSettings | None = None, 
     info = np.zeros((rows, N_INFO))
     if rows and settings.method == "newton" and scene.n >= LARGE_FROM:
         note_if_compiling()
-        for r in range(rows):
-            q[r], forces[r], alt[r], info[r] = solve_large(scene, kmat[r], settings, md_timestep(k_top))
+        dt = md_timestep(k_top)
+
+        def one(r):
+            q[r], forces[r], alt[r], info[r] = solve_large(scene, kmat[r], settings, dt)
+
+        # a genome a thread: md, where it decides, releases the GIL (the glue of the sparse
+        # Newton does not, but it is the small part of a solve md decides), and the genomes are
+        # independent, so every thread count gives the same bits
+        threads = min(rows, numba.get_num_threads())
+        if threads <= 1:
+            for r in range(rows):
+                one(r)
+        else:
+            for _ in _pool(threads).map(one, range(rows)):
+                pass
     elif rows:
         note_if_compiling()
         solve_batch(

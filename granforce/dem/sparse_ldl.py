@@ -21,21 +21,28 @@ give the same states to round-off (tests/test_sparse_newton.py).
 from __future__ import annotations
 
 import os
+import threading
 
 import numpy as np
 
 from granforce.dem.sparse_hessian import HessianPattern, shift_diagonal
 
 
+_IMPORT = threading.Lock()
+
+
 def _cholmod():
     if os.environ.get("GRANFORCE_SPARSE", "") == "qdldl":
         return None
-    try:
-        import cvxopt
-        import cvxopt.cholmod
-    except ImportError:
-        return None
-    cvxopt.cholmod.options["supernodal"] = 2
+    # the large path's threads (granforce.dem.solve) reach here together: two first imports of
+    # cvxopt.cholmod side by side fail as a circular import
+    with _IMPORT:
+        try:
+            import cvxopt
+            import cvxopt.cholmod
+        except ImportError:
+            return None
+        cvxopt.cholmod.options["supernodal"] = 2
     return cvxopt
 
 
@@ -69,10 +76,12 @@ class _QDLDL:
     def __init__(self, pattern):
         self.pattern = pattern
         self._solver = None
+        with _IMPORT:
+            import qdldl
+        self._qdldl = qdldl
 
     def factor(self, data, pivot_floor, check) -> bool:
-        import qdldl
-
+        qdldl = self._qdldl
         matrix = self.pattern.matrix(data)
         try:
             if self._solver is None:

@@ -87,6 +87,38 @@ def test_410_disks_adjoint_against_finite_differences():
             assert s.dk[p] == pytest.approx(fd, rel=1e-5), (spec.name, p + 1)
 
 
+def test_a_disk_held_by_a_single_contact_is_pinned_not_a_singular_hessian(tmp_path):
+    """pack --n 150 --seed 6 jams with one disk (128, 0-based) touching a single neighbour. That
+    contact carries no force in equilibrium, but the disk turns about it at no cost: a zero mode
+    that made every derivative NaN (and the gradient design move at random on pack scenes). The
+    disk is pinned like a rattler: its own dk is NaN with the reason, every other one agrees with
+    central differences."""
+    from granforce.config import parse_config, scene_from_config
+    from granforce.pack import pack, write_packing
+
+    path = tmp_path / "p150.csv"
+    p = pack(150, 6)
+    write_packing(path, p, 6, None)
+    scene = scene_from_config(parse_config(f"scene:\n  disks: {path}\n  load: {p.load!r}\n", str(path)))
+    r = granforce.solve(scene, "0" * scene.n, SolverSettings(tol=1e-12))
+    assert r.converged[0]
+    k, q = np.ones(scene.n), r.q[0]
+    sc = state_contacts(scene, k, q)
+    held = np.flatnonzero(np.bincount(np.r_[sc.i, sc.j[sc.j >= 0]], minlength=scene.n) == 1)
+    assert held.tolist() == [128]
+    near = replace(scene, q0=q.copy())
+    rng = np.random.default_rng(2)
+    for spec in (ObjectiveSpec("S_centre", "contact", (75,), maximize=False, measure="sum"),
+                 ObjectiveSpec("F_5", "force", (4,))):
+        s = sensitivity(scene, k, q, spec)
+        assert not s.reason and np.isnan(s.dk[128]) and "single contact" in s.reasons[128]
+        assert np.isfinite(np.delete(s.dk, 128)).all()
+        neighbour = int(sc.j[sc.i == 128][0] if (sc.i == 128).any() else sc.i[sc.j == 128][0])
+        for p_ in np.r_[neighbour, rng.choice(np.delete(np.arange(scene.n), 128), 8, replace=False)]:
+            fd = _finite_difference(near, spec, k, p_, replace(NEAR, tol=1e-12))
+            assert s.dk[p_] == pytest.approx(fd, rel=1e-5, abs=1e-9), (spec.name, p_ + 1)
+
+
 def test_the_command_reports_reasons_where_there_is_no_number(tmp_path, capsys):
     from granforce.cli.app import main
 

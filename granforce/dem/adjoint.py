@@ -207,20 +207,50 @@ def hessian(scene, k: np.ndarray, q: np.ndarray):
     return (upper + sparse.triu(upper, 1).T).tocsr()
 
 
+def forceless(scene, sc: StateContacts) -> tuple[np.ndarray, np.ndarray]:
+    """(rattlers, single): the active particles with no contact, and those with one contact and
+    no point load on them. A single contact carries no force in equilibrium (nothing balances
+    it), but the disk can turn about it at no cost: a zero mode that makes the Hessian singular
+    (one such disk in a 1,000-disk pack file made every state's derivative NaN)."""
+    n = scene.n
+    count = np.zeros(n, np.int64)
+    np.add.at(count, sc.i, 1)
+    np.add.at(count, sc.j[sc.j >= 0], 1)
+    pressed = np.any(np.asarray(scene.points) != 0.0, axis=1)
+    rattlers = np.flatnonzero(scene.active & (count == 0))
+    single = np.flatnonzero(scene.active & (count == 1) & ~pressed)
+    return rattlers, single
+
+
+def carrying(scene, k: np.ndarray, q: np.ndarray):
+    """(scene, contacts, rattlers, single) for the adjoint: where disks are held by a single
+    contact, the scene without them. Their contact's force is zero in the exact equilibrium and
+    round-off in the solved one, and so is its Hertz stiffness (sqrt of the overlap): kept, a
+    pinned disk would hold its neighbour by that spring, 3e-4 off the finite differences on a
+    150-disk pack file; dropped, the neighbour moves as the re-solved states' does."""
+    from dataclasses import replace
+
+    sc = state_contacts(scene, k, q)
+    rattlers, single = forceless(scene, sc)
+    if single.size:
+        active = scene.active.copy()
+        active[single] = False
+        scene = replace(scene, active=active)
+        sc = state_contacts(scene, k, q)
+    return scene, sc, rattlers, single
+
+
 def sensitivity(scene, k: np.ndarray, q: np.ndarray, spec) -> Sensitivity:
     """dO/dk_p of a converged state q with moduli k (units of k_soft) for objective ``spec``."""
     from scipy.sparse.linalg import splu
 
     n, n_dof = scene.n, scene.n_dof
-    sc = state_contacts(scene, k, q)
+    vacancies = np.flatnonzero(~scene.active)
     f_in = float(getattr(scene, "f_in", scene.load))
+    scene, sc, rattlers, single = carrying(scene, k, q)
     grad = quantity_gradient(spec, scene, sc, f_in)
     if grad.dq is None:
         return Sensitivity(grad.value, np.full(n, np.nan), {}, grad.reason, [])
-    touched = np.zeros(n, bool)
-    touched[sc.i] = True
-    touched[sc.j[sc.j >= 0]] = True
-    rattlers = np.flatnonzero(scene.active & ~touched)
     free = np.ones(n_dof, bool)
     for p in np.r_[rattlers, np.flatnonzero(~scene.active)].astype(int):
         free[[2 * p, 2 * p + 1]] = False
@@ -239,7 +269,10 @@ def sensitivity(scene, k: np.ndarray, q: np.ndarray, spec) -> Sensitivity:
     for p in rattlers:
         dk[p] = np.nan
         reasons[int(p)] = "a rattler: it carries no force, so its modulus enters nothing"
-    for p in np.flatnonzero(~scene.active):
+    for p in single:
+        dk[p] = np.nan
+        reasons[int(p)] = "held by a single contact, which carries no force in equilibrium: its modulus enters nothing"
+    for p in vacancies:
         dk[p] = np.nan
         reasons[int(p)] = "a vacancy"
     opening = sc.overlap < OPENING * scene.radius[sc.i]

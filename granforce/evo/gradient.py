@@ -77,8 +77,8 @@ def _linear_model(spec, scene, k: np.ndarray, q: np.ndarray) -> LinearModel | No
     if spec.kind != "contact":
         return None
     n, n_dof = scene.n, scene.n_dof
-    sc = adj.state_contacts(scene, k, q)
     f_in = float(getattr(scene, "f_in", scene.load))
+    scene, sc, _, _ = adj.carrying(scene, k, q)
     rows = np.flatnonzero(np.isin(sc.i, spec.particles) | np.isin(sc.j, spec.particles))
     if rows.size == 0:
         return None
@@ -92,17 +92,16 @@ def _linear_model(spec, scene, k: np.ndarray, q: np.ndarray) -> LinearModel | No
 
 def _adjoint_solve(scene, k, q, sc, rhs: np.ndarray) -> np.ndarray:
     """H lambda = rhs (n_dof, m), one factorisation for every column; rattlers and vacancies
-    pinned as granforce.dem.adjoint.sensitivity pins them."""
+    pinned as granforce.dem.adjoint.sensitivity pins them (``scene`` and ``sc`` those of
+    granforce.dem.adjoint.carrying: disks held by a single contact are vacancies there)."""
     from scipy.sparse.linalg import splu
 
-    from granforce.dem.adjoint import hessian
+    from granforce.dem.adjoint import forceless, hessian
 
-    n, n_dof = scene.n, scene.n_dof
-    touched = np.zeros(n, bool)
-    touched[sc.i] = True
-    touched[sc.j[sc.j >= 0]] = True
+    n_dof = scene.n_dof
+    rattlers, _ = forceless(scene, sc)
     free = np.ones(n_dof, bool)
-    for p in np.flatnonzero(~(scene.active & touched)):
+    for p in np.r_[rattlers, np.flatnonzero(~scene.active)].astype(int):
         free[[2 * p, 2 * p + 1]] = False
     h = hessian(scene, k, q)[free][:, free].tocsc()
     lam = np.zeros((n_dof, rhs.shape[1]))

@@ -20,19 +20,28 @@ the gradient design (and, with --afpo, AFPO at P = 10 for SUCCESS_BUDGET // 10 g
 seed i + 1. Each pair's row is appended to OUT/success_N.jsonl at once; a rerun skips the pairs
 there.
 
+``pack``: ``compare``'s two cases on a disordered packing, ``pack --n PACK_N --seed 1`` (written
+once to OUT/pack/) at the load it was jammed under: a shield of the disk nearest the packing's
+middle, and a router from a press on the top layer's leftmost disk to the floor force under the
+rightmost bottom disk. Budget PACK_BUDGET, seeds PACK_SEEDS, AFPO at P = 10; both start from
+random patterns, as on the lattice. On a file's scene md decides every solve (docs/scenes.md,
+"Solvers"): 1-3 s a solve near the file's all-soft pattern, 5-8 s for a random one.
+
 The press: PRESS = 0.002 (one top disk's share of the wall's load). A press as large as the
 wall's load F_i itself (router.yaml's proportion), or F_i / 4, rearranges the 410-disk lattice:
 md decides and a solve takes 6-15 s instead of 30-50 ms (measured here, 2026-12-23).
 
-Usage: python benchmarks/design_scale.py [--parts compare,success] [--out runs/design_scale]
+Usage: python benchmarks/design_scale.py [--parts compare,success,pack] [--out runs/design_scale]
        [--seeds 1-5] [--budget 400] [--population 20] [--figure PNG] [--sizes 105,410,1007] [--pairs 20]
        [--success-budget 100] [--afpo] [--ratio 0.5] [--pair-seed 24] [--press 0.002]
+       [--pack-n 1000] [--pack-seeds 1] [--pack-budget 100] [--pack-figure PNG]
 
 Time on the shared, loaded 2-core machine (one process, 2026-12-23): compare at B = 400, seeds
 1-5, 13 minutes (40-50 s a shield run, 25-30 s a router run); success at 100 evaluations,
 gradient and AFPO, 3 s a pair at 105 disks, 14 s at 410, 21 s at 1,007 (83 s before c67e3f5,
-whose sparse Hessian for the adjoint gives the same pairs bit for bit). ``make design-scale``
-(50 pairs at 105 and 410, 20 at 1,007): about 35 minutes."""
+whose sparse Hessian for the adjoint gives the same pairs bit for bit; 23 s for pairs 21-50).
+pack at B = 100: 10-14 minutes a run (two processes side by side). ``make design-scale``
+(50 pairs at each size, pack seeds 1-3): about 4 hours."""
 from __future__ import annotations
 
 import argparse
@@ -70,43 +79,90 @@ def scene_text(rows: list, load: float) -> str:
     return f"scene:\n  rows: {rows}\n  k_ratio: 3.0\n  load: {load}\n"
 
 
+def shield_and_router(scene: str, load: float, centre: int, source: int, target: int, press: float,
+                      tag: str) -> dict:
+    """The two cases on a scene's text: the shield of ``centre`` (its largest contact force,
+    minimised) and the router from a press on ``source`` to the floor force under ``target``."""
+    return {
+        f"S{centre}_{tag}": scene + f"objectives:\n  - {{name: S{centre}, kind: contact, particles: [{centre}], "
+                                    "measure: max, sense: min}\n",
+        f"F{target}_{tag}": scene + f"load_cases:\n  - {{name: press, top: {load!r}, points: {{{source}: [0, {-press}]}}}}\n"
+                                    f"objectives:\n  - {{name: F{target}, kind: force, particles: [{target}], "
+                                    "case: press, sense: max}\n",
+    }
+
+
 def compare_configs(press: float) -> dict:
     rows, load = lattice(410)
     R = len(rows)
     centre = sum(rows[: R // 2]) + rows[R // 2] // 2 + 1        # 206, the middle row's middle disk
     source = sum(rows) - rows[-1] + 1                              # 391, the top row's left end
     target = rows[0]                                               # 20, the bottom row's right end
-    scene = scene_text(rows, load)
-    return {
-        f"S{centre}_410": scene + f"objectives:\n  - {{name: S{centre}, kind: contact, particles: [{centre}], "
-                                  "measure: max, sense: min}\n",
-        f"F{target}_410": scene + f"load_cases:\n  - {{name: press, top: {load}, points: {{{source}: [0, {-press}]}}}}\n"
-                                  f"objectives:\n  - {{name: F{target}, kind: force, particles: [{target}], "
-                                  "case: press, sense: max}\n",
-    }
+    return shield_and_router(scene_text(rows, load), load, centre, source, target, press, "410")
+
+
+def run_cases(cases: dict, out: Path, seeds, budget: int, population: int, label: str, figure: Path,
+              only: str = "") -> list[str]:
+    """Every case of ``cases`` (only those named in ``only``, by objective, where given) by AFPO
+    and the gradient design, seeds ``seeds``: the table, OUT/compare.json and .md, the figure."""
+    table, panels, payload = list(HEADER), [], {}
+    for name, text in cases.items():
+        objective = name.split("_")[0]
+        if only and objective not in only.split(","):
+            continue
+        path = out / f"{name}.yaml"
+        path.write_text(text)
+        t0 = time.perf_counter()
+        res = run_case(name, text, path, out, seeds, budget, population)
+        secs = time.perf_counter() - t0
+        table += summarise(name, res, None)
+        panels.append({"title": f"{objective} ({label}): B = {budget:,}, AFPO P = {population}",
+                       "optimum": None, "runs": res["curves"], "ylabel": objective})
+        payload[name] = {"config": str(path), "rows": res["rows"], "seconds": secs}
+        print("\n".join(table[-2:]), f"({secs:.0f} s)", flush=True)
+    (out / "compare.json").write_text(json.dumps({"budget": budget, "population": population, "seeds": seeds,
+                                                  "cases": payload}, indent=1))
+    (out / "compare.md").write_text("\n".join(table) + "\n")
+    evaluations_figure(figure, panels)
+    return table
 
 
 def compare(args) -> list[str]:
     out = args.out / "compare"
     out.mkdir(parents=True, exist_ok=True)
-    seeds = parse_seeds(args.seeds)
-    table, panels, payload = list(HEADER), [], {}
-    for name, text in compare_configs(args.press).items():
-        path = out / f"{name}.yaml"
-        path.write_text(text)
-        t0 = time.perf_counter()
-        res = run_case(name, text, path, out, seeds, args.budget, args.population)
-        secs = time.perf_counter() - t0
-        table += summarise(name, res, None)
-        panels.append({"title": f"{name.split('_')[0]} (410 disks): B = {args.budget:,}, AFPO P = {args.population}",
-                       "optimum": None, "runs": res["curves"], "ylabel": name.split("_")[0]})
-        payload[name] = {"config": str(path), "rows": res["rows"], "seconds": secs}
-        print("\n".join(table[-2:]), f"({secs:.0f} s)", flush=True)
-    (out / "compare.json").write_text(json.dumps({"budget": args.budget, "population": args.population,
-                                                  "seeds": seeds, "cases": payload}, indent=1))
-    (out / "compare.md").write_text("\n".join(table) + "\n")
-    evaluations_figure(args.figure or out / "design_scale_410.png", panels)
-    return table
+    return run_cases(compare_configs(args.press), out, parse_seeds(args.seeds), args.budget, args.population,
+                     "410 disks", args.figure or out / "design_scale_410.png")
+
+
+def pack_configs(out: Path, n: int, seed: int, press: float) -> dict:
+    """The shield and the router of ``compare`` on a ``pack --n N --seed S`` file (written once to
+    OUT) at the load it was jammed under: the disk nearest the packing's middle, and a press on
+    the top layer's leftmost disk with the floor force under the rightmost bottom disk maximised."""
+    from granforce.config import scene_from_config
+    from granforce.pack import pack, write_packing
+
+    path = (out / f"pack{n}_s{seed}.csv").resolve()
+    if not path.exists():
+        write_packing(path, pack(n, seed), seed, None)
+    note = next(line for line in path.read_text().splitlines() if "jammed under the top load" in line)
+    load = float(note.split("top load ")[1].split()[0])
+    base = f"scene:\n  disks: {path}\n  load: {load!r}\n"
+    scene = scene_from_config(parse_config(base, str(path)))
+    x, y = scene.q0[0:2 * scene.n:2], scene.q0[1:2 * scene.n:2]
+    centre = int(np.argmin((x - scene.width / 2) ** 2 + (y - y.max() / 2) ** 2)) + 1
+    top = np.flatnonzero(y + scene.radius > (y + scene.radius).max() - 1.0)
+    source = int(top[np.argmin(x[top])]) + 1
+    target = scene.n_bottom                        # the bottom disks come first, left to right
+    return shield_and_router(base, load, centre, source, target, press, f"pack{n}")
+
+
+def pack_compare(args) -> list[str]:
+    """``compare`` on the pack scene: gradient against AFPO (P = 10) at PACK_BUDGET evaluations."""
+    out = args.out / "pack"
+    out.mkdir(parents=True, exist_ok=True)
+    return run_cases(pack_configs(out, args.pack_n, 1, args.press), out, parse_seeds(args.pack_seeds),
+                     args.pack_budget, 10, f"pack, {args.pack_n} disks", args.pack_figure or out / "design_pack.png",
+                     args.pack_cases)
 
 
 def pairs(rows: list, count: int, rng) -> list:
@@ -189,12 +245,18 @@ def main(argv=None) -> int:
     ap.add_argument("--afpo", action="store_true")
     ap.add_argument("--ratio", type=float, default=0.5)
     ap.add_argument("--pair-seed", type=int, default=24)
+    ap.add_argument("--pack-n", type=int, default=1000)
+    ap.add_argument("--pack-seeds", default="1")
+    ap.add_argument("--pack-budget", type=int, default=100)
+    ap.add_argument("--pack-figure", type=Path, default=None, help="default OUT/pack/design_pack.png")
+    ap.add_argument("--pack-cases", default="", help="only these cases, by objective name (S495,F28)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     parts = args.parts.split(",")
     table = compare(args) if "compare" in parts else []
     lines = success(args) if "success" in parts else []
-    print("\n".join(table + [""] + lines))
+    packed = pack_compare(args) if "pack" in parts else []
+    print("\n".join(table + [""] + lines + [""] + packed))
     return 0
 
 

@@ -2,7 +2,7 @@
 "Solvers").
 
 Usage: python benchmarks/pack_scene.py [--n 1000] [--seed 1] [--patterns 3] [--flips 1,3,10,30,100,500]
-                                       [--before] [--json FILE]
+                                       [--before] [--batch B] [--json FILE]
 
 Makes ``granforce pack --n N --seed S`` in a temporary folder and solves it at the file's own
 load: the pattern the file was jammed with (all soft), and PATTERNS seeded patterns
@@ -16,7 +16,10 @@ load: the pattern the file was jammed with (all soft), and PATTERNS seeded patte
   one (``doubt``, the static state kept as ``alt_forces``), the largest |difference| / F_i over
   the bottom disks;
 - with --before, the default as it was before the scene's start was its file's state (Newton
-  from the uniformly re-compressed file, then md wherever that failed), for the ratio.
+  from the uniformly re-compressed file, then md wherever that failed), for the ratio;
+- with --batch B, the wall time of one call on B patterns of half the disks stiff with one
+  thread and with two (the large path solves a genome a thread), and whether both give the
+  same bits.
 
 Prints one JSON object and a markdown table. The machine is shared: quote ratios from one run.
 """
@@ -78,6 +81,22 @@ def static_alone(scene, k, settings):
     return bool(stable), time.process_time() - t
 
 
+def batch_threads(scene, count: int, seed: int) -> dict:
+    """Wall time of one solve call on ``count`` patterns, one thread and two (a genome a thread),
+    alternated twice, the better of each; and whether the two gave the same bits."""
+    rng = np.random.default_rng(seed + 100)
+    genomes = (rng.random((count, scene.n)) < 0.5).astype(np.uint8)
+    wall, results = {1: [], 2: []}, {}
+    for threads in (1, 2, 1, 2):
+        t = time.perf_counter()
+        results[threads] = solve(scene, genomes, SolverSettings(tol=TOL, threads=threads))
+        wall[threads].append(time.perf_counter() - t)
+    numba.set_num_threads(1)
+    same = all(np.array_equal(getattr(results[1], f), getattr(results[2], f), equal_nan=True)
+               for f in ("q", "forces", "alt_forces", "status", "residual", "iterations"))
+    return {"count": count, "wall": {t: min(w) for t, w in wall.items()}, "same_bits": bool(same)}
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1000)
@@ -86,6 +105,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--flips", default="1,3,10,30,100,500")
     ap.add_argument("--before", action="store_true")
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--batch", type=int, default=0,
+                    help="also time a batch of this many patterns of half the disks stiff, threads 1 and 2")
     args = ap.parse_args(argv)
     numba.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
@@ -130,6 +151,12 @@ def main(argv=None) -> dict:
             cells.append(f"{statistics.median(r['before_cpu'] for r in sel):.3g} s")
         table.append("| " + " | ".join(cells) + " |")
     out = {"n": scene.n, "seed": args.seed, "load": p.load, "tol": TOL, "rows": rows, "table": table}
+    if args.batch:
+        out["batch"] = batch_threads(scene, args.batch, args.seed)
+        table.append(f"\nA batch of {args.batch} patterns (half the disks stiff) in one call: "
+                     f"{out['batch']['wall'][1]:.1f} s wall on one thread, {out['batch']['wall'][2]:.1f} s on two "
+                     f"({out['batch']['wall'][1] / out['batch']['wall'][2]:.2f}x), the same bits: "
+                     f"{out['batch']['same_bits']}")
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
     print("\n".join(table))

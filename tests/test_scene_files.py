@@ -289,13 +289,47 @@ def test_export_vtk_reads_back_with_the_solved_contacts(tmp_path, capsys):
     assert np.all(np.where(code == 1, on[:, 0] == 0, True)) and np.all(np.where(code == 3, on[:, 1] == 0, True))
 
 
-def test_export_refuses_a_vtp_name_an_existing_file_and_no_output(tmp_path, capsys):
+def test_export_vtp_is_the_same_state_as_the_vtu(tmp_path, capsys):
+    """The .vtp (PolyData, granforce's own writer) read with the standard library's XML parser
+    holds what meshio reads from the .vtu of the same export, bit for bit."""
+    import xml.etree.ElementTree as ET
+
+    meshio = pytest.importorskip("meshio")
     feas = str(ROOT / "configs" / "feasibility.yaml")
-    assert cli_error(capsys, ["export", feas, "--genome", "C*", "--vtk", str(tmp_path / "s.vtp")]) == (
-        f"{tmp_path / 's.vtp'}: --vtk writes a VTK unstructured grid, which ParaView opens as it does PolyData; "
-        "name it .vtu (XML) or .vtk (legacy)")
+    vtu, vtp = tmp_path / "s.vtu", tmp_path / "s.vtp"
+    assert run_cli(["export", feas, "--genome", C_STAR, "--vtk", str(vtu)]) == 0
+    assert run_cli(["export", feas, "--genome", C_STAR, "--vtk", str(vtp)]) == 0
+    capsys.readouterr()
+    mesh = meshio.read(vtu)
+    root = ET.parse(vtp).getroot()
+    assert root.get("type") == "PolyData"
+    piece = root.find("PolyData/Piece")
+
+    def array(node, name=None):
+        a = node.find("DataArray" if name is None else f"DataArray[@Name='{name}']")
+        return np.array(a.text.split(), dtype=float if a.get("type") == "Float64" else np.int64)
+
+    points = array(piece.find("Points")).reshape(-1, 3)
+    np.testing.assert_array_equal(points, mesh.points)
+    for name, values in mesh.point_data.items():
+        np.testing.assert_array_equal(array(piece.find("PointData"), name), values)
+    verts, lines = mesh.cells_dict["vertex"], mesh.cells_dict["line"]
+    assert int(piece.get("NumberOfVerts")) == len(verts) == 23 and int(piece.get("NumberOfLines")) == len(lines)
+    np.testing.assert_array_equal(array(piece.find("Verts"), "connectivity"), verts.ravel())
+    np.testing.assert_array_equal(array(piece.find("Lines"), "connectivity").reshape(-1, 2), lines)
+    np.testing.assert_array_equal(array(piece.find("Lines"), "offsets"), 2 * np.arange(1, len(lines) + 1))
+    for name in ("force", "wall"):
+        want = np.concatenate([mesh.cell_data_dict[name]["vertex"], mesh.cell_data_dict[name]["line"]])
+        np.testing.assert_array_equal(array(piece.find("CellData"), name), want)
+
+
+def test_export_refuses_an_unknown_vtk_name_an_existing_file_and_no_output(tmp_path, capsys):
+    feas = str(ROOT / "configs" / "feasibility.yaml")
+    assert cli_error(capsys, ["export", feas, "--genome", "C*", "--vtk", str(tmp_path / "s.vtx")]) == (
+        f"{tmp_path / 's.vtx'}: --vtk writes VTK PolyData (.vtp) or an unstructured grid (.vtu, or legacy .vtk); "
+        "name it so")
     assert cli_error(capsys, ["export", feas, "--genome", "C*"]) == (
-        "give --lammps FILE.data and/or --vtk FILE.vtu: export writes nothing else")
+        "give --lammps FILE.data and/or --vtk FILE.vtp: export writes nothing else")
     (tmp_path / "s.data").write_text("x")
     assert cli_error(capsys, ["export", feas, "--genome", "C*", "--lammps", str(tmp_path / "s.data")]) == (
         f"{tmp_path / 's.data'}: output file exists; pass --overwrite to replace it")

@@ -17,11 +17,11 @@ def export_cmd(
     config: Path = typer.Argument(..., help="YAML case definition (a lattice or a scene.disks file)."),
     genome: str = typer.Option(..., "--genome", help="The pattern (N bits, 1 = stiff) or a name: C*, C1*, ..."),
     lammps_out: Optional[Path] = typer.Option(None, "--lammps", help="LAMMPS data file (atom_style sphere, 2D)."),
-    vtk_out: Optional[Path] = typer.Option(None, "--vtk", help="VTK for ParaView: .vtu (XML) or .vtk (legacy)."),
+    vtk_out: Optional[Path] = typer.Option(None, "--vtk", help="VTK for ParaView: .vtp (XML PolyData), .vtu (XML unstructured grid) or .vtk (legacy)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing output files."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object instead of a summary."),
 ):
-    """Solve one pattern and export the scene and its state: --lammps FILE.data, --vtk FILE.vtu."""
+    """Solve one pattern and export the scene and its state: --lammps FILE.data, --vtk FILE.vtp."""
     from granforce.cli.simulate import resolve_genome_arg
     from granforce.config import case_scenes, load_config, solver_settings
     from granforce.dem.network import contact_list
@@ -29,7 +29,7 @@ def export_cmd(
     from granforce.io.export import vtk_format, write_lammps, write_vtk
 
     if lammps_out is None and vtk_out is None:
-        raise UserError("give --lammps FILE.data and/or --vtk FILE.vtu: export writes nothing else")
+        raise UserError("give --lammps FILE.data and/or --vtk FILE.vtp: export writes nothing else")
     cfg, _text = load_config(config)
     if cfg.scene.is_vibration:
         raise UserError(f"{config}: export takes the force scene (a lattice or scene.disks), not the vibration scene")

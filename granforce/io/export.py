@@ -5,7 +5,8 @@
   gives it granforce's mass 1 (read_data takes it per volume, in 2D too: mass = density 4/3 pi
   r^3, checked against LAMMPS's rmass), the box the side walls, the floor and the top wall's
   solved height;
-* VTK for ParaView, written by meshio as an XML unstructured grid (.vtu, or legacy .vtk): the
+* VTK for ParaView: XML PolyData (.vtp, written here: meshio writes no PolyData), or meshio's
+  XML unstructured grid (.vtu) or legacy file (.vtk), the same arrays in each: the
   disks as points (a vertex cell each) with ``radius``, ``stiffness`` (k / k_soft), ``force``
   (the sum of the magnitudes of the disk's contact forces / F_i) and ``particle`` (1..N), and
   every contact as a line with its normal ``force`` / F_i: between two disks' centres, or from
@@ -22,7 +23,7 @@ import numpy as np
 from granforce.dem.disks import format_number
 from granforce.errors import UserError
 
-VTK_FORMATS = {".vtu": "vtu", ".vtk": "vtk"}
+VTK_FORMATS = {".vtp": "vtp", ".vtu": "vtu", ".vtk": "vtk"}
 
 
 def _atomic(path: Path, write) -> None:
@@ -36,11 +37,11 @@ def _atomic(path: Path, write) -> None:
 
 
 def vtk_format(path: Path) -> str:
-    """meshio's format name for the suffix; refuses one it does not write."""
+    """The format of the suffix (vtp, or meshio's vtu and vtk); refuses another."""
     fmt = VTK_FORMATS.get(path.suffix.lower())
     if fmt is None:
-        raise UserError(f"{path}: --vtk writes a VTK unstructured grid, which ParaView opens as it does PolyData; "
-                        "name it .vtu (XML) or .vtk (legacy)")
+        raise UserError(f"{path}: --vtk writes VTK PolyData (.vtp) or an unstructured grid (.vtu, or legacy .vtk); "
+                        "name it so")
     return fmt
 
 
@@ -102,8 +103,53 @@ def vtk_mesh(scene, q: np.ndarray, k: np.ndarray, contacts, loads):
     return meshio.Mesh(points, [("vertex", verts), ("line", lines)], point_data=point_data, cell_data=cell_data)
 
 
+def _data_array(parent, values: np.ndarray, name: str | None = None, components: int = 1):
+    import xml.etree.ElementTree as ET
+
+    values = np.asarray(values)
+    kind = "Float64" if values.dtype.kind == "f" else "Int64"
+    attrs = {"type": kind, "format": "ascii"}
+    if name is not None:
+        attrs["Name"] = name
+    if components > 1:
+        attrs["NumberOfComponents"] = str(components)
+    node = ET.SubElement(parent, "DataArray", attrs)
+    node.text = " ".join(format_number(v) if kind == "Float64" else str(int(v)) for v in values.reshape(-1))
+
+
+def polydata(mesh) -> str:
+    """VTK's XML PolyData of the mesh of ``vtk_mesh``: its points, the vertex cells as Verts and
+    the lines as Lines (VTK orders a PolyData's cells verts then lines, as the mesh's blocks are),
+    point data as it is and each cell array the blocks' arrays end to end. ASCII, every float to
+    the bit (repr)."""
+    import xml.etree.ElementTree as ET
+
+    verts, lines = mesh.cells_dict["vertex"], mesh.cells_dict["line"]
+    root = ET.Element("VTKFile", {"type": "PolyData", "version": "0.1", "byte_order": "LittleEndian"})
+    piece = ET.SubElement(ET.SubElement(root, "PolyData"), "Piece", {
+        "NumberOfPoints": str(len(mesh.points)), "NumberOfVerts": str(len(verts)), "NumberOfLines": str(len(lines)),
+        "NumberOfStrips": "0", "NumberOfPolys": "0"})
+    point_data = ET.SubElement(piece, "PointData")
+    for name, values in mesh.point_data.items():
+        _data_array(point_data, values, name)
+    cell_data = ET.SubElement(piece, "CellData")
+    for name, blocks in mesh.cell_data.items():
+        _data_array(cell_data, np.concatenate([np.asarray(b) for b in blocks]), name)
+    _data_array(ET.SubElement(piece, "Points"), np.asarray(mesh.points, float), components=3)
+    for tag, cells in (("Verts", verts), ("Lines", lines)):
+        node = ET.SubElement(piece, tag)
+        _data_array(node, np.asarray(cells, np.int64), "connectivity")
+        _data_array(node, np.arange(1, len(cells) + 1, dtype=np.int64) * cells.shape[1], "offsets")
+    ET.indent(root)
+    return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
 def write_vtk(path: str | Path, scene, q, k, contacts, loads) -> None:
     path = Path(path)
     fmt = vtk_format(path)
     mesh = vtk_mesh(scene, q, k, contacts, loads)
-    _atomic(path, lambda p: mesh.write(p, file_format=fmt))
+    if fmt == "vtp":
+        text = polydata(mesh)
+        _atomic(path, lambda p: p.write_text(text))
+    else:
+        _atomic(path, lambda p: mesh.write(p, file_format=fmt))

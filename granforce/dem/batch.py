@@ -39,12 +39,12 @@ def solve_batch(method, q0, mass, kmat, radius, active, width, fext, f_in, botto
         for lo, hi in bounds:
             _solve_chunk(lo, hi, *args)
         return
-    for _ in _pool(threads).map(lambda b: _solve_chunk(b[0], b[1], *args), bounds):
+    for _ in thread_pool(threads).map(lambda b: _solve_chunk(b[0], b[1], *args), bounds):
         pass
 
 
 @lru_cache(maxsize=1)
-def _pool(threads: int) -> ThreadPoolExecutor:
+def thread_pool(threads: int) -> ThreadPoolExecutor:
     # one pool per process (per thread count), not one per batch: AFPO solves a batch a generation
     return ThreadPoolExecutor(threads, thread_name_prefix="granforce-solve")
 

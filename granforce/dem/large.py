@@ -233,9 +233,10 @@ def solve_large(scene, k, settings, md_dt: float):
     # the inertia of the disks that moved, can decide the state: the unit-drag flow from the
     # touching lattice agreed with the static Newton on 105-disk rearranged states that md left
     # 0.04-0.09 F_i away (load 0.03 L), so it is no check of that. On a disk file's scene md
-    # always decides: there a stable static state in the file's network was not md's in 2 of 18
-    # patterns of a 1,000-disk pack file (by 1e-3 and 3e-2 F_i), and nothing in the state (new or
-    # lost contacts, the largest move) told those two from the rest (benchmarks/pack_scene.py)
+    # always decides: there a stable static state in the file's network was not md's in 2 of the
+    # 14 patterns of a 1,000-disk pack file where both exist (by 1e-3 and 3e-2 F_i), and nothing
+    # in the state (new or lost contacts, the largest move) told those two from the rest
+    # (benchmarks/pack_scene.py)
     if settings.probe and (failed or status == SADDLE or scene.loaded_start or rearranged(scene, q)[0]):
         decided = _md_decides(scene, k, md_dt, md_tol, tol_abs, settings)
         if decided is not None:

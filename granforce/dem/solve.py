@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from granforce.dem.batch import _pool, solve_batch
+from granforce.dem.batch import solve_batch, thread_pool
 from granforce.dem.large import LARGE_FROM, solve_large
 from granforce.dem.md import md_timestep
 from granforce.dem.protocol import (
@@ -141,7 +141,7 @@ def solve_stiffness(scene: Scene, kmat, settings: SolverSettings | None = None, 
             for r in range(rows):
                 one(r)
         else:
-            for _ in _pool(threads).map(one, range(rows)):
+            for _ in thread_pool(threads).map(one, range(rows)):
                 pass
     elif rows:
         note_if_compiling()

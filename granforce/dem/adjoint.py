@@ -227,17 +227,22 @@ def carrying(scene, k: np.ndarray, q: np.ndarray):
     contact, the scene without them. Their contact's force is zero in the exact equilibrium and
     round-off in the solved one, and so is its Hertz stiffness (sqrt of the overlap): kept, a
     pinned disk would hold its neighbour by that spring, 3e-4 off the finite differences on a
-    150-disk pack file; dropped, the neighbour moves as the re-solved states' does."""
+    150-disk pack file; dropped, the neighbour moves as the re-solved states' does. Dropping one
+    can leave its neighbour with a single contact, which then carries no force either: repeated
+    until none is left."""
     from dataclasses import replace
 
     sc = state_contacts(scene, k, q)
     rattlers, single = forceless(scene, sc)
-    if single.size:
+    dropped = single
+    while single.size:
         active = scene.active.copy()
         active[single] = False
         scene = replace(scene, active=active)
         sc = state_contacts(scene, k, q)
-    return scene, sc, rattlers, single
+        rattlers, single = forceless(scene, sc)
+        dropped = np.r_[dropped, single]
+    return scene, sc, rattlers, dropped
 
 
 def sensitivity(scene, k: np.ndarray, q: np.ndarray, spec) -> Sensitivity:

@@ -16,7 +16,7 @@ import numpy as np
 
 from granforce.dem.friction import Friction
 from granforce.dem.core import require
-from granforce.dem.frictional_md import advance, sliding_contacts, start_state
+from granforce.dem.frictional_md import advance, inertia, sliding_contacts, start_state
 from granforce.dem.md import md_timestep
 from granforce.dem.protocol import roundoff_floor
 from granforce.dem.rearranged import rearranged
@@ -34,6 +34,14 @@ RAMP_SOLVERS = ("md", "quasistatic")
 QS_TRIES = ((1, 1e-3), (1, 1e-2), (4, 1e-2), (16, 1e-2))
 QS_SWITCH_ON_TOL = 1e-2
 QS_PREDICT = True
+# The saddle probe asks whether a nudged copy comes back, not how, so it is relaxed first at 4
+# md steps (md's step is a tenth of a stiff contact's period; the paper's scene at 0.2 F_i has
+# omega dt = 1.4 there, Verlet's limit is 2). An explicit step never damps a growing mode, so a
+# copy that comes back at 4 dt is not on a saddle; one that does not (a saddle, or a step past
+# the integrator's limit, which can settle far off: 6 dt does on a stable state) is decided at
+# md's step. PROBE_FAST_STEPS bounds the first try (it comes back in 60-400 steps).
+PROBE_DT_FACTOR = 4.0
+PROBE_FAST_STEPS = 20_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,14 +87,15 @@ class Ramp:
         return float(np.polyfit(x, y, 1)[0])
 
 
-def bottom_forces(scene: Scene, k: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Each bottom-row disk's normal force on the floor, over F_i (the solvers' own kernel)."""
+def bottom_forces(scene: Scene, k: np.ndarray, q: np.ndarray, f_in: float | None = None) -> np.ndarray:
+    """Each bottom-row disk's normal force on the floor, over F_i (``scene.f_in`` where not
+    given; the solvers' own kernel)."""
     from granforce.dem.forces import bottom_forces as floor_forces
 
     out = np.zeros(scene.n_bottom)
     floor_forces(np.ascontiguousarray(q, dtype=float), np.asarray(k, dtype=float), scene.radius, scene.active,
                  scene.bottom.astype(np.int64), out)
-    return out / scene.f_in
+    return out / (scene.f_in if f_in is None else f_in)
 
 
 def _sliding(scene: Scene, k: np.ndarray, friction: Friction, state) -> int:
@@ -102,38 +111,64 @@ def _mirror_permutation(rows: tuple) -> np.ndarray:
     return mirror_permutation(rows)
 
 
-def _mirror_symmetric(scene: Scene, q: np.ndarray) -> bool:
+def _mirror_of(scene: Scene) -> np.ndarray | None:
+    """The mirror's permutation of the disks where the scene itself is mirror-symmetric (no
+    point loads, one radius, vacancies mirrored), else None."""
     if scene.has_points or not np.all(scene.radius == scene.radius[0]):
+        return None
+    p = _mirror_permutation(tuple(scene.rows))
+    return p if np.all(scene.active == scene.active[p]) else None
+
+
+def _mirror_symmetric(scene: Scene, q: np.ndarray, mirror: np.ndarray | None) -> bool:
+    if mirror is None:
         return False
     n = scene.n
-    p = _mirror_permutation(tuple(scene.rows))
     x, y = q[0:2 * n:2], q[1:2 * n:2]
-    return bool(np.all(scene.active == scene.active[p])
-                and np.abs(x - (scene.width - x[p]))[scene.active].max() < 1e-9
-                and np.abs(y - y[p])[scene.active].max() < 1e-9)
+    return bool(np.abs(x - (scene.width - x[mirror]))[scene.active].max() < 1e-9
+                and np.abs(y - y[mirror])[scene.active].max() < 1e-9)
 
 
-def _on_a_saddle(scene, genome, friction, k, state, dt, tol_abs, max_steps) -> bool:
+def _on_a_saddle(scene, genome, friction, k, state, dt, tol_abs, max_steps, mirror, inertia_) -> bool:
     """Frictionless: the Hessian test of every solver. With friction there is no such test
     of a state with springs; a saddle of md's comes from a mirror symmetry that md keeps to
     the bit, so a symmetric state is probed: nudged on a copy and relaxed, it is a saddle
-    if it does not come back."""
-    from dataclasses import replace as copy_with
-
+    if it does not come back. The copy is relaxed at PROBE_DT_FACTOR md steps first; where it
+    does not come back there, md's own step decides."""
     if friction.mu == 0.0 and friction.mu_wall == 0.0:
         from granforce.dem.stability import is_stable
 
         return not is_stable(scene, genome, state.q)[0]
-    if not _mirror_symmetric(scene, state.q):
+    if not _mirror_symmetric(scene, state.q, mirror):
         return False
-    probe = copy_with(state, **{f: getattr(state, f).copy() for f in state.__dataclass_fields__})
-    _nudge(scene, probe, np.random.default_rng(1))
-    status, _, _ = advance(scene, k, friction, probe, state.load, 0, dt, tol_abs, max_steps)
-    return status == CONVERGED and float(np.abs(probe.q - state.q).max()) > 1e-4
+    if _probe(scene, k, friction, state, PROBE_DT_FACTOR * dt, tol_abs, PROBE_FAST_STEPS, inertia_) is False:
+        return False
+    return bool(_probe(scene, k, friction, state, dt, tol_abs, max_steps, inertia_))
 
 
-def _nudge(scene: Scene, state, rng) -> None:
-    noise = 1e-6 * rng.standard_normal(state.q.size)
+def _probe(scene, k, friction, state, dt, tol_abs, max_steps, inertia_) -> bool | None:
+    """Relax a nudged copy of ``state`` at step ``dt``: True if it settles more than 1e-4 D
+    away (a saddle), False if it comes back, None if it does not settle in ``max_steps``."""
+    probe = type(state)(*(getattr(state, f).copy() for f in state.__dataclass_fields__))
+    _nudge(scene, probe, _probe_noise(scene.n_dof))
+    status, _, _ = advance(scene, k, friction, probe, state.load, 0, dt, tol_abs, max_steps, inertia_=inertia_)
+    if status != CONVERGED:
+        return None
+    return float(np.abs(probe.q - state.q).max()) > 1e-4
+
+
+@functools.lru_cache(maxsize=16)
+def _probe_noise(size: int) -> np.ndarray:
+    # every probe gets the same seeded nudge, so that a state's verdict is a function of the state
+    noise = np.random.default_rng(1).standard_normal(size)
+    noise.flags.writeable = False
+    return noise
+
+
+def _nudge(scene: Scene, state, normal: np.ndarray) -> None:
+    """Move ``state`` by 1e-6 ``normal`` (standard normal draws, one per degree of freedom;
+    the top wall and vacancies stay) and put it at rest."""
+    noise = 1e-6 * normal
     noise[-1] = 0.0
     noise[:-1].reshape(-1, 2)[~scene.active] = 0.0
     state.q[:] += noise
@@ -175,10 +210,13 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
         out["quasistatic"] = np.zeros(s, bool)
         out["iterations"] = np.zeros(s, np.int64)
     rng = np.random.default_rng(0)   # the nudges off a saddle, seeded: the same ramp every run
+    down = float(scene.points[:, 1].sum())
+    rot = inertia(scene)
+    mirror = _mirror_of(scene)
     state = start_state(scene, k, friction, loads[0])
     predictor, prev_load = None, None   # the last increment and the load it started from
     for step, load in enumerate(loads):
-        f_in = scene.with_load(load).f_in
+        f_in = float(float(load) - down)   # scene.with_load(load).f_in, without a new scene a step
         # as the frictionless relaxers: no tolerance below what double precision resolves
         tol_abs = max(tol * f_in, roundoff_floor(f_in, k, scene.radius, scene.n_bottom, scene.width, scene.q0[-1]))
         done = False
@@ -204,7 +242,7 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
                     predictor = z - z_start
                     prev_load = state.load
                     state.fext[-1] = -float(load)
-                    store(scene, k, friction, state, z, xi, xiw)
+                    store(scene, k, friction, state, z, xi, xiw, rot)
                     used, done = 0, True
                     out["quasistatic"][step] = True
                     break
@@ -213,29 +251,31 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
             # the switch-on is md's (a dynamic start from the touching lattice, whose slips an
             # increment does not see): md until its residual is QS_SWITCH_ON_TOL F_i, then the
             # increment from there at the same load finishes the relaxation
-            status, used, res = advance(scene, k, friction, state, load, 0, dt, QS_SWITCH_ON_TOL * f_in, max_steps)
+            status, used, res = advance(scene, k, friction, state, load, 0, dt, QS_SWITCH_ON_TOL * f_in, max_steps,
+                                        inertia_=rot)
             if status == CONVERGED:
                 status, it, res, _, z, xi, xiw = qs_step(scene, k, friction, state, load, tol_abs)
                 out["iterations"][step] = it
                 if status == CONVERGED:
-                    store(scene, k, friction, state, z, xi, xiw)
+                    store(scene, k, friction, state, z, xi, xiw, rot)
                     done = True
             if not done:
-                status, more, res = advance(scene, k, friction, state, load, 0, dt, tol_abs, max_steps)
+                status, more, res = advance(scene, k, friction, state, load, 0, dt, tol_abs, max_steps, inertia_=rot)
                 used, done = used + more, True
         if not done:
             status, used, res = advance(scene, k, friction, state, load, 0 if step == 0 else ramp_steps, dt,
-                                        tol_abs, max_steps)
+                                        tol_abs, max_steps, inertia_=rot)
             predictor = None
         out["status"][step] = status
         out["steps"][step] = used
         out["residual"][step] = res / f_in
-        if status == CONVERGED and _on_a_saddle(scene, g, friction, k, state, dt, tol_abs, max_steps):
+        if status == CONVERGED and _on_a_saddle(scene, g, friction, k, state, dt, tol_abs, max_steps, mirror,
+                                                  rot):
             # md keeps an exact mirror symmetry and can sit on a saddle; a real packing falls
             # to one side: nudge it (seeded) and relax, as the frictionless sweep does
-            _nudge(scene, state, rng)
+            _nudge(scene, state, rng.standard_normal(state.q.size))
             predictor = None
-            status, more, res = advance(scene, k, friction, state, load, 0, dt, tol_abs, max_steps)
+            status, more, res = advance(scene, k, friction, state, load, 0, dt, tol_abs, max_steps, inertia_=rot)
             used += more
             out["buckled"][step] = True
             out["status"][step] = status
@@ -245,7 +285,7 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
             break
         out["converged"][step] = True
         out["q"][step] = state.q
-        out["forces"][step] = bottom_forces(scene.with_load(load), k, state.q)
+        out["forces"][step] = bottom_forces(scene, k, state.q, f_in)
         out["top"][step] = state.q[-1]
         out["sliding"][step] = _sliding(scene, k, friction, state)
         if progress is not None:

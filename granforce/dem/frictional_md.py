@@ -269,12 +269,16 @@ def start_state(scene, k: np.ndarray, friction: Friction, load: float) -> Fricti
 
 
 def advance(scene, k: np.ndarray, friction: Friction, state: FrictionalState, load: float, ramp_steps: int,
-            dt: float, tol_abs: float, max_steps: int, drag: float = DRAG) -> tuple[int, int, float]:
+            dt: float, tol_abs: float, max_steps: int, drag: float = DRAG,
+            inertia_: np.ndarray | None = None) -> tuple[int, int, float]:
     """One stage in place: the load raised linearly to ``load`` over ``ramp_steps`` md steps,
-    then relaxed to ``tol_abs``. Returns (status, steps, residual)."""
+    then relaxed to ``tol_abs``. Returns (status, steps, residual). ``inertia_``: the disks'
+    moments of inertia (``inertia(scene)``), where the caller has them."""
     f = np.empty_like(state.q)
     tau = np.empty(scene.n)
-    status, steps, res = _advance(state.q, state.v, state.a_old, state.w, state.alpha_old, scene.mass, inertia(scene),
+    if inertia_ is None:
+        inertia_ = inertia(scene)
+    status, steps, res = _advance(state.q, state.v, state.a_old, state.w, state.alpha_old, scene.mass, inertia_,
                                   k, scene.radius, scene.active, state.pairs, state.counts, state.ref, state.xi,
                                   state.xiw, scene.width, state.fext, friction.mu, friction.mu_wall, friction.kt_ratio,
                                   friction.mindlin, float(load), int(ramp_steps), float(dt), float(drag),

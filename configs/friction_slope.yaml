@@ -6,6 +6,9 @@ scene:
   units: {k_soft_MPa: 0.349, diameter_mm: 12.0}
   load: {start: 0.005, stop: 0.2, count: 40}
   ramp_steps: 1000
+  # the search's ramps are the quasi-static ones (about 20x md's speed; within 7e-4 of md's slope
+  # on the Fig. 4 packings); each seed's best is valued again by md's ramps (objectives_md)
+  ramp_solver: quasistatic
   friction: {mu: 0.3, mu_wall: 0.3, tangential: mindlin, kt_ratio: 1.0}
 solver:
   method: md

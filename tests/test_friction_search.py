@@ -100,6 +100,27 @@ def test_evolve_on_a_friction_scene(tmp_path, capsys):
     assert best["genome"] == genome
 
 
+def test_a_search_on_quasi_static_ramps_reports_mds_value_of_its_best(tmp_path, capsys):
+    cfg = _write(tmp_path, extra="  ramp_solver: quasistatic\n")
+    out = tmp_path / "run.h5"
+    assert run_cli(["evolve", str(cfg), "--seed", "2", "--population", "4", "--generations", "2", "--out", str(out),
+                    "--json"]) == 0
+    best = json.loads(capsys.readouterr().out)["best"]
+    cfg_obj, _ = load_config(cfg)
+    scene = ensemble_scenes(cfg_obj)[0]
+    ramps = {solver: frictional_ramp(scene, best["genome"], Friction(0.3, 0.3), cfg_obj.scene.loads(), 150, 1e-8,
+                                     solver=solver) for solver in ("quasistatic", "md")}
+    sel = ramps["md"].loads >= 0.04 - 1e-12
+    by_hand = {solver: _hand_slope(r.loads[sel], r.forces[sel, 2]) for solver, r in ramps.items()}
+    assert best["objectives"]["S3"] == pytest.approx(by_hand["quasistatic"], abs=1e-12)
+    assert best["objectives_md"]["S3"] == pytest.approx(by_hand["md"], abs=1e-12)
+    # the quasi-static ramp is md's to the accuracy tests/test_quasistatic_ramp.py holds
+    assert abs(best["objectives"]["S3"] - best["objectives_md"]["S3"]) < 0.01
+    with h5py.File(out) as h5:
+        assert float(h5["best/objectives_md"][0]) == best["objectives_md"]["S3"]
+        assert json.loads(h5.attrs["solver"])["ramp_solver"] == "quasistatic"
+
+
 @pytest.mark.parametrize("body,message", [
     ("scene: {load: 0.01}\nobjectives:\n  - {name: S, kind: slope, particles: [3], loads: [0.04, 0.1]}\n",
      "key 'objectives.0': a slope is measured along the frictional ramp; it needs scene.friction and a scene.load sweep"),

@@ -536,6 +536,9 @@ def _finish(prob: _Problem, algo: Afpo, writer, seed: int, G: int, counters: dic
         first_generation_of_best=first, **counters,
     )
     summary.evaluations_to_best = _evaluations_to_best(prob, algo, float(best_obj[prob.primary]))
+    md_values = prob.md_check(best_genome) if hasattr(prob, "md_check") else None
+    if md_values is not None:
+        summary.best["objectives_md"] = md_values
     if prob.bi_objective:
         ag, ao, aconv, _, _ = algo.cache.arrays()
         keep = aconv & prob.feasible(ao)
@@ -562,6 +565,8 @@ def _finish(prob: _Problem, algo: Afpo, writer, seed: int, G: int, counters: dic
         summary.reference = fronts["pareto_archive"]["reference"]
     if writer is not None and hasattr(prob, "best_record"):
         best = prob.best_record(best_genome, int(pop.ids[b]), first, best_obj)
+        if md_values is not None:
+            best["objectives_md"] = [np.nan if md_values[name] is None else md_values[name] for name in prob.names]
         writer.write_final(pop.genomes[front_mask], pop.objectives[front_mask], pop.ids[front_mask], best, fronts)
     elif writer is not None:
         from granforce.simulate import simulate_genomes

@@ -280,6 +280,8 @@ class RunFile:
         b.attrs["id"] = int(best["id"])
         b.attrs["first_generation"] = int(best["first_generation"])
         b.create_dataset("objectives", data=np.asarray(best["objectives"], float))
+        if "objectives_md" in best:   # a friction search on quasi-static ramps: md's values of its best
+            b.create_dataset("objectives_md", data=np.asarray(best["objectives_md"], float))
         if "stiffness" in best:  # a vibration design (granforce.vib.search)
             b.attrs["stiffness"] = json.dumps(list(best["stiffness"]))
             b.attrs["inputs"] = json.dumps(list(best["inputs"]))

@@ -128,9 +128,10 @@ friction: ## the friction issue's numbers: fig4-friction, fit-friction with and 
 	$(GF) compare --config configs/friction_ensemble_1pct.yaml --experiments $(EXP) --json > runs/friction/ensemble_1pct.json
 	$(GF) compare --config configs/friction_ensemble_2pct.yaml --experiments $(EXP) --json > runs/friction/ensemble_2pct.json
 
-friction-design: ## design under friction: AFPO seeds 1-3 of configs/friction_slope.yaml at the paper's budget on quasi-static ramps, then md's check of the bests (about 20 minutes)
+friction-design: ## design under friction: AFPO seeds 1-3 of configs/friction_slope.yaml at the paper's budget and of friction_slope_worst.yaml (2% polydispersity, worst of 20 draws), on quasi-static ramps, then md's check of the bests (about 30 minutes)
 	mkdir -p runs/friction
 	$(GF) evolve configs/friction_slope.yaml --seeds 1-3 --jobs 2 --out 'runs/friction/slope_{seed}.h5' --overwrite --json > runs/friction/evolve_slope.json
+	$(GF) evolve configs/friction_slope_worst.yaml --seeds 1-3 --jobs 2 --out 'runs/friction/worst_{seed}.h5' --overwrite --json > runs/friction/evolve_worst.json
 	$(PY) benchmarks/friction_design.py runs/friction > runs/friction/design_check.md
 
 fig-feasibility fig-case1 fig-case2: fig-%: ## Figs. 4B-D, 5B-D, 5F-H: AFPO seeds 1-3 and the random search

@@ -2,8 +2,10 @@
 docs/experiments.md, "Design under friction")
 
 Reads the run files of ``make friction-design`` (AFPO on configs/friction_slope.yaml, seeds 1-3
-at the paper's budget, on quasi-static ramps) and values, by md's ramps (the reference), C*, each
-seed's best and the TOP best distinct patterns of each seed's final population:
+at the paper's budget, and on configs/friction_slope_worst.yaml, the worst over 20 draws of 2%
+polydispersity at P = G = 20, both on quasi-static ramps) and values, by md's ramps (the
+reference), C*, each seed's best, and the TOP best distinct patterns of each slope seed's final
+population:
 - the slope of F_o,3 against F_i over 0.08-0.2 at mu = 0.3 (the search's objective);
 - its worst over 20 seeded draws of 1% and of 2% polydispersity (``over: worst``, the
   experiments' "< 2%"; configs/friction_ensemble_1pct.yaml's draws).
@@ -52,8 +54,14 @@ def problem(polydispersity: float | None):
 
 
 def candidates(runs: Path, top: int) -> list[tuple[str, str, float | None]]:
-    """(label, genome, the search's value) for C* and each seed's best and top patterns."""
+    """(label, genome, the search's value) for C*, each seed's best and the slope seeds' top
+    patterns (a worst-case run file that is not there is skipped)."""
     out = [("C*", C_STAR, None)]
+    for seed in SEEDS:
+        path = runs / f"worst_{seed}.h5"
+        if path.exists():
+            with h5py.File(path) as h5:
+                out.append((f"worst 2% seed {seed} best", h5["best"].attrs["genome"], float(h5["best/objectives"][0])))
     for seed in SEEDS:
         with h5py.File(runs / f"slope_{seed}.h5") as h5:
             best = h5["best"].attrs["genome"]

@@ -201,12 +201,12 @@ gradient-success: install ## docs/design.md "Gradient design": the success table
 	$(PY) benchmarks/gradient_success.py --sizes 105 --pairs 50 --budget 100 --out runs/gradient_success.json
 
 .PHONY: design-scale
-design-scale: install ## docs/design.md "Gradient design at scale": gradient against AFPO at B = 400 on a 410-disk lattice (shield, router; seeds 1-5) the success table of random (source, target) pairs at 105, 410 and 1,007 disks (50 each), gradient and AFPO at 100 evaluations, and the shield and router on a 1,000-disk pack scene at B = 100, seeds 1-3 (about 4 hours on one core, two and a half of them the pack scene's 12 runs; run files kept in runs/design_scale/, a rerun reads them)
+design-scale: install ## docs/design.md "Gradient design at scale": gradient against AFPO at B = 400 on a 410-disk lattice (shield, router; seeds 1-5) the success table of random (source, target) pairs at 105, 410 and 1,007 disks (50 each), gradient and AFPO at 100 evaluations, and the shield and router on a 1,000-disk pack scene at B = 100, seeds 1-5 (about 6 hours on one core, four and a half of them the pack scene's 20 runs; run files kept in runs/design_scale/, a rerun reads them)
 	mkdir -p runs
 	$(PY) benchmarks/design_scale.py --parts compare --seeds 1-5 --out runs/design_scale --figure docs/img/design_scale.png
 	$(PY) benchmarks/design_scale.py --parts success --out runs/design_scale --sizes 105,410 --pairs 50 --afpo
 	$(PY) benchmarks/design_scale.py --parts success --out runs/design_scale --sizes 1007 --pairs 50 --afpo
-	$(PY) benchmarks/design_scale.py --parts pack --out runs/design_scale --pack-seeds 1-3 --pack-budget 100 --pack-figure docs/img/design_pack.png
+	$(PY) benchmarks/design_scale.py --parts pack --out runs/design_scale --pack-seeds 1-5 --pack-budget 100 --pack-figure docs/img/design_pack.png
 
 THERMAL_RUNS = runs/thermal
 ALL_STIFF = 11111111111111111111111

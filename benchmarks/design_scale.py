@@ -40,8 +40,8 @@ Time on the shared, loaded 2-core machine (one process, 2026-12-23): compare at 
 1-5, 13 minutes (40-50 s a shield run, 25-30 s a router run); success at 100 evaluations,
 gradient and AFPO, 3 s a pair at 105 disks, 14 s at 410, 21 s at 1,007 (83 s before c67e3f5,
 whose sparse Hessian for the adjoint gives the same pairs bit for bit; 23 s for pairs 21-50).
-pack at B = 100: 10-14 minutes a run (two processes side by side). ``make design-scale``
-(50 pairs at each size, pack seeds 1-3): about 4 hours."""
+pack at B = 100: 10-17 minutes a run (two processes side by side, 20 runs for seeds 1-5).
+``make design-scale`` (50 pairs at each size, pack seeds 1-5): about 6 hours on one core."""
 from __future__ import annotations
 
 import argparse

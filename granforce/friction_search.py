@@ -2,9 +2,10 @@
 (granforce.evo.run), for objectives measured along the experiment's ramp.
 
 Each pattern is run through the config's ramp (granforce.ramp, by ``scene.ramp_solver``) on every
-draw of its ensemble (one scene without ``scene.ensemble``). Where the ramps are quasi-static the
-search's best is valued again by md's ramps, the reference, and both are reported. A ``slope`` objective is d F_o,p / d F_i over its
-``loads`` by least squares, the mean over its particles; over the draws its mean or its worst.
+draw of its ensemble (one scene without ``scene.ensemble``). Where the ramps are quasi-static,
+the search's best is valued again by md's ramps, the reference, and both are reported. A
+``slope`` objective is d F_o,p / d F_i over its ``loads`` by least squares, the mean over its
+particles; over the draws its mean or its worst.
 A pattern counts as not converged, and the search excludes it, where a draw's ramp did not
 converge up to the slope's range or rearranged inside it: a slope across a rearrangement is
 not the experiment's. Counts and flips are the pattern's, as everywhere.

@@ -121,6 +121,17 @@ def test_a_search_on_quasi_static_ramps_reports_mds_value_of_its_best(tmp_path, 
         assert json.loads(h5.attrs["solver"])["ramp_solver"] == "quasistatic"
 
 
+def test_a_random_search_on_quasi_static_ramps_reports_mds_value_of_its_best(tmp_path, capsys):
+    cfg = _write(tmp_path, extra="  ramp_solver: quasistatic\n")
+    assert run_cli(["random-search", str(cfg), "--n", "3", "--seed", "1", "--json"]) == 0
+    best = json.loads(capsys.readouterr().out)["best"]
+    cfg_obj, _ = load_config(cfg)
+    ramp = frictional_ramp(ensemble_scenes(cfg_obj)[0], best["genome"], Friction(0.3, 0.3), cfg_obj.scene.loads(), 150,
+                           1e-8)
+    sel = ramp.loads >= 0.04 - 1e-12
+    assert best["objectives_md"]["S3"] == pytest.approx(_hand_slope(ramp.loads[sel], ramp.forces[sel, 2]), abs=1e-12)
+
+
 @pytest.mark.parametrize("body,message", [
     ("scene: {load: 0.01}\nobjectives:\n  - {name: S, kind: slope, particles: [3], loads: [0.04, 0.1]}\n",
      "key 'objectives.0': a slope is measured along the frictional ramp; it needs scene.friction and a scene.load sweep"),

@@ -637,10 +637,14 @@ def random_search(cfg, config_text: str, seed: int, n: int, out_path=None, overw
                 # worth keeping, and a leftover file would only block the rerun
                 Path(out_path).unlink(missing_ok=True)
     names = prob.names
+    best = {**describe(prob, genomes[best_row]),
+            "objectives": {nm: float(obj[best_row, c]) for c, nm in enumerate(names)}}
+    md_values = prob.md_check(genomes[best_row]) if hasattr(prob, "md_check") else None
+    if md_values is not None:
+        best["objectives_md"] = md_values
     return RandomSearchSummary(
         path=None if out_path is None else Path(out_path), seed=seed, n=n, objective_names=list(names),
-        best={**describe(prob, genomes[best_row]),
-              "objectives": {nm: float(obj[best_row, c]) for c, nm in enumerate(names)}},
+        best=best,
         mean={nm: float(good[:, c].mean()) for c, nm in enumerate(names)},
         std={nm: float(good[:, c].std()) for c, nm in enumerate(names)},
         evaluations=cache.solves, cache_hits=cache.hits, not_converged=cache.failures,

@@ -103,8 +103,9 @@ def test_both_backends_reach_the_same_state(monkeypatch):
 def test_rearranged_large_states_are_md_s():
     """105 disks under 15 times the benchmark's load (0.03 L): every state rearranges, and the
     path decides where it ends. Newton from the pre-compressed lattice ends elsewhere than md
-    on some patterns (measured 2026-12-23: 3 of these 6), so md decides, and what is reported
-    is md's state to 1e-6 F_i; where the static state is another stable one, it is kept."""
+    on some patterns (measured 2026-12-23: 3 of these 6, doubted) and fails on others (2 more),
+    so md decides, and what is reported is md's state to 1e-6 F_i (decided_by_md on all five);
+    where the static state is another stable one, it is kept."""
     scene = lattice_scene(rows=tuple(10 if r % 2 == 0 else 9 for r in range(11)), load=0.3)
     assert scene.n >= LARGE_FROM
     rng = np.random.default_rng(1)
@@ -114,7 +115,8 @@ def test_rearranged_large_states_are_md_s():
     assert default.converged.all() and md.converged.all() and md.rearranged.all()
     assert np.abs(default.forces - md.forces).max() < 1e-6
     assert default.doubt.any()
-    assert (default.decided_by_md == default.doubt).all()
+    # a doubted state is md's; md's state is also reported where Newton failed, with no doubt
+    assert (default.decided_by_md >= default.doubt).all() and default.decided_by_md.sum() > default.doubt.sum()
     other = default.multistable
     assert np.isfinite(default.alt_forces[other]).all()
     assert (np.abs(default.alt_forces[other] - default.forces[other]).max(axis=1) > 1e-6).all()

@@ -13,7 +13,7 @@ at 4,001 disks it took 81 s. Here instead (``LARGE_FROM`` disks and more):
    that is no longer the touching lattice's; on a disk file's scene (Newton from the file's
    state, md's start too) md decides every solve. Where md ends elsewhere, its state is reported,
    ``doubt`` and ``decided_by_md`` are set, and a stable static state becomes the other
-   (``multistable``).
+   (``multistable``); where Newton failed, md's state is reported with ``decided_by_md`` alone.
 
 At 23 disks a unit-drag gradient flow is the second opinion on every state; here it cost 3-6
 times the solve (a 1,007-disk solve 35 ms, with the flow 180 ms) for an opinion that on every
@@ -245,12 +245,15 @@ def solve_large(scene, k, settings, md_dt: float):
             fm = _bottom(qm, k, scene)
             differs = failed or status == SADDLE or np.max(np.abs(fm - forces)) > DIFF_TOL
             if differs and not failed:
+                # a static state md does not reach: the default's own answer is in doubt
                 info[I_DOUBT] = 1.0
-                info[I_BYMD] = 1.0
                 if status == CONVERGED:     # a second stable state: the static Newton's
                     info[I_MULTI] = 1.0
                     alt = forces
             if differs:
+                # where the static Newton failed there is no other answer to doubt, but the
+                # reported state is still md's
+                info[I_BYMD] = 1.0
                 q, forces, res, status, stable = qm, fm, res_m, CONVERGED, True
     info[I_STATUS] = status
     info[I_RESID] = res / f_in

@@ -15,8 +15,7 @@ import numpy as np
 
 from granforce.errors import UserError
 from granforce.evo.gradient import GreedyAdjoint, evaluations_to_best, linear_model
-from granforce.evo.run import EvolveSummary, Progress, _problem, _settings_json, describe
-from granforce.genome import genome_to_str
+from granforce.evo.run import EvolveSummary, Progress, _problem, _settings_json, describe, write_resolved_best
 
 ALGORITHMS = ("afpo", "gradient")
 
@@ -231,12 +230,8 @@ def _finish(prob, algo: GreedyAdjoint, writer, seed: int, out_path, best_curve: 
     summary.extra = {"algorithm": "gradient", "budget": algo.budget, "adjoints": algo.adjoints,
                      "solves": algo.evaluations - algo.adjoints}
     if writer is not None:
-        from granforce.simulate import simulate_genomes
-
         writer.set_generations(algo.generation + 1)
-        sim = simulate_genomes(prob.scenes, algo.best[None, :], prob.settings, prob.specs, with_network=True)
-        best = {"genome": genome_to_str(algo.best), "id": _id(algo, algo.best), "first_generation": first,
-                "objectives": algo.best_obj, "forces": sim.result.forces[0], "q": sim.result.q[0],
-                "network": sim.network}
-        writer.write_final(algo.best[None, :], algo.best_obj[None, :], np.array([best["id"]]), best, None)
+        ident = _id(algo, algo.best)
+        write_resolved_best(writer, prob, algo.best, ident, first, algo.best_obj,
+                            (algo.best[None, :], algo.best_obj[None, :], np.array([ident])), None)
     return summary

@@ -569,13 +569,20 @@ def _finish(prob: _Problem, algo: Afpo, writer, seed: int, G: int, counters: dic
             best["objectives_md"] = [np.nan if md_values[name] is None else md_values[name] for name in prob.names]
         writer.write_final(pop.genomes[front_mask], pop.objectives[front_mask], pop.ids[front_mask], best, fronts)
     elif writer is not None:
-        from granforce.simulate import simulate_genomes
-
-        sim = simulate_genomes(prob.scenes, best_genome[None, :], prob.settings, prob.specs, with_network=True)
-        best = {"genome": genome_to_str(best_genome), "id": int(pop.ids[b]), "first_generation": first,
-                "objectives": best_obj, "forces": sim.result.forces[0], "q": sim.result.q[0], "network": sim.network}
-        writer.write_final(pop.genomes[front_mask], pop.objectives[front_mask], pop.ids[front_mask], best, fronts)
+        write_resolved_best(writer, prob, best_genome, int(pop.ids[b]), first, best_obj,
+                            (pop.genomes[front_mask], pop.objectives[front_mask], pop.ids[front_mask]), fronts)
     return summary
+
+
+def write_resolved_best(writer, prob, genome, ident: int, first: int, objectives, front, fronts) -> None:
+    """A run file's end: the best re-solved with its contact network (as ``granforce simulate``
+    writes it) beside the final front (genomes, objectives, ids)."""
+    from granforce.simulate import simulate_genomes
+
+    sim = simulate_genomes(prob.scenes, genome[None, :], prob.settings, prob.specs, with_network=True)
+    best = {"genome": genome_to_str(genome), "id": int(ident), "first_generation": int(first),
+            "objectives": objectives, "forces": sim.result.forces[0], "q": sim.result.q[0], "network": sim.network}
+    writer.write_final(*front, best, fronts)
 
 
 def random_search(cfg, config_text: str, seed: int, n: int, out_path=None, overwrite: bool = False,

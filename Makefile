@@ -102,7 +102,7 @@ timed-%:
 	echo "$* $$t $$(date +%s.%N)" >> $(STAGE_TIMES)
 
 # date, commit and digest of a certifying step's JSON (FILE.stamp.json), which runs/REPORT.md shows
-STAMP = $(PY) -m granforce.report stamp
+STAMP = $(PY) -m granforce.reproduce.report stamp
 
 report: ## rebuild runs/REPORT.md from the JSON files already in runs/
 	$(GF) report runs --out runs/REPORT.md --overwrite
@@ -152,7 +152,7 @@ fig-case3 fig-case4: fig-%: ## Figs. 6-7: bi-objective AFPO, TOPSIS picks and sw
 fig-shield: ## docs/design.md's shield, searched: AFPO seeds 1-3 of shield_power solving their own patterns, the figures (certified by make certify)
 	mkdir -p runs
 	$(GF) evolve configs/shield_power.yaml --seeds 1-3 --jobs 3 --out 'runs/shield_power_{seed}.h5' --overwrite --json > runs/evolve_shield_power.json
-	$(PY) -m granforce.design runs
+	$(PY) -m granforce.reproduce.designs runs
 
 fronts: ## the exact fronts of Cases III and IV from the stored table of make enumerate (part of make certify)
 	test -f runs/enumerate.h5 || $(MAKE) --no-print-directory enumerate
@@ -182,7 +182,7 @@ design-steps:
 	$(GF) enumerate configs/shield_damaged.yaml --forces runs/enumerate.h5 --json > runs/enumerate_shield_damaged.json
 	$(STAMP) runs/enumerate_shield.json runs/enumerate_shield_power.json runs/enumerate_shield_damaged.json
 	$(GF) evolve configs/shield_power.yaml --seeds 1-3 --jobs 3 --out 'runs/shield_power_{seed}.h5' --overwrite --forces runs/enumerate.h5 --json > runs/evolve_shield_power.json
-	$(PY) -m granforce.design runs
+	$(PY) -m granforce.reproduce.designs runs
 	$(GF) report runs --out runs/REPORT.md --overwrite
 
 router: ## the router's exact front: two load cases with point loads, all 2^23 patterns each (long; a rerun after a kill continues it)

@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 import granforce
-from granforce.enumerate import canonical_indices, genomes_of
+from granforce.design.exhaustive import canonical_indices, genomes_of
 from granforce.genome import genome_to_str
 
 DISTINCT = 1e-8  # bottom-force difference (over F_i) that makes two states different

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from granforce.photo import FitOptions, PhotoParams, SynthSpec, default_contacts, fit_image, synth_frames, synth_image
+from granforce.experiments.photo import FitOptions, PhotoParams, SynthSpec, default_contacts, fit_image, synth_frames, synth_image
 
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 20
 rng = np.random.default_rng(0)

@@ -1,7 +1,7 @@
 """What the contact report costs beside the solve (docs/design.md, "What a solved state reports").
 
 Solves N seeded random patterns of the paper's scene with the default solver, then computes
-their contact report (granforce.dem.network.particle_loads: every particle's largest and summed
+their contact report (granforce.dem.geometry.network.particle_loads: every particle's largest and summed
 contact force, every wall's force per particle) from the solved states, R times each, on one
 core. Prints the medians in us per genome and the report's share of the solve.
 Usage: python benchmarks/contact_report.py [N] [R] (default 2000 genomes, 5 repeats)."""
@@ -13,7 +13,7 @@ import numba
 import numpy as np
 
 import granforce
-from granforce.dem.network import particle_loads
+from granforce.dem.geometry.network import particle_loads
 
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 2000
 repeats = int(sys.argv[2]) if len(sys.argv) > 2 else 5

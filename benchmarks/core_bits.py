@@ -36,9 +36,9 @@ def _genomes() -> list[str]:
 
 def _force_scene(out: dict) -> None:
     import granforce
-    from granforce.dem.friction import Friction
-    from granforce.dem.network import contact_list
-    from granforce.ramp import frictional_ramp
+    from granforce.dem.laws.friction import Friction
+    from granforce.dem.geometry.network import contact_list
+    from granforce.dem.friction.ramp import frictional_ramp
 
     scene = granforce.paper_scene()
     genomes = _genomes()
@@ -58,7 +58,7 @@ def _force_scene(out: dict) -> None:
 
 
 def _vibration_scene(out: dict) -> None:
-    from granforce.vib import Drives, linear_gains, md_gains, static_state, stiffness_tenths, vib_scene
+    from granforce.vibration import Drives, linear_gains, md_gains, static_state, stiffness_tenths, vib_scene
 
     scene = vib_scene()
     with open(REFERENCE / "gecco2023" / "configs.csv") as fh:
@@ -89,7 +89,7 @@ def timing() -> None:
     import time
 
     import granforce
-    from granforce.vib import static_state, vib_scene
+    from granforce.vibration import static_state, vib_scene
 
     scene = granforce.paper_scene()
     genomes = _genomes()[:3000]

@@ -14,7 +14,7 @@ import numpy as np
 from distributed import LocalCluster
 
 import granforce
-from granforce.executor import DASK_CHUNK, DaskExecutor
+from granforce.design.executor import DASK_CHUNK, DaskExecutor
 
 
 def main():

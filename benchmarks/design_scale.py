@@ -8,7 +8,7 @@ top disk carries 0.002 of the wall's load):
 a shield of the central disk 206 (its largest contact force, minimised, as configs/shield.yaml)
 and a router: a point press PRESS on the top row's left end (disk 391), the floor force under
 the bottom row's right end (disk 20) maximised (configs/router.yaml's left case). Run files go
-to OUT/compare/ (a rerun reads them); the table and the figure (granforce.io.evo_figures, as
+to OUT/compare/ (a rerun reads them); the table and the figure (granforce.plots.evolution, as
 benchmarks/gradient_compare.py, whose run_case and summarise this reuses) are written there.
 
 ``success``: a success table in the manner of Rocks et al. (PNAS 2017). For each size, PAIRS
@@ -59,11 +59,11 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from gradient_compare import HEADER, run_case, summarise  # noqa: E402
 
 from granforce.config import parse_config  # noqa: E402
-from granforce.evo.gradient_run import design  # noqa: E402
-from granforce.evo.run import _problem, evolve  # noqa: E402
-from granforce.evo.seeds import parse_seeds  # noqa: E402
-from granforce.io.evo_figures import best_against_evaluations, evaluations_figure  # noqa: E402
-from granforce.simulate import simulate_genomes  # noqa: E402
+from granforce.pipeline.gradient_run import design  # noqa: E402
+from granforce.pipeline.evolve import _problem, evolve  # noqa: E402
+from granforce.pipeline.seeds import parse_seeds  # noqa: E402
+from granforce.plots.evolution import best_against_evaluations, evaluations_figure  # noqa: E402
+from granforce.design.evaluate import simulate_genomes  # noqa: E402
 
 LATTICES = {105: (10, 11), 410: (20, 21), 1007: (31, 33)}   # N: (L, rows), benchmarks/scale.py
 
@@ -139,7 +139,7 @@ def pack_configs(out: Path, n: int, seed: int, press: float) -> dict:
     OUT) at the load it was jammed under: the disk nearest the packing's middle, and a press on
     the top layer's leftmost disk with the floor force under the rightmost bottom disk maximised."""
     from granforce.config import scene_from_config
-    from granforce.pack import pack, write_packing
+    from granforce.dem.pack import pack, write_packing
 
     path = (out / f"pack{n}_s{seed}.csv").resolve()
     if not path.exists():

@@ -7,7 +7,7 @@ Usage: python benchmarks/friction_ramp.py [REPEATS]   (default 3)
 Prints one JSON object: per packing and mu, the slope, the first rearranged load, the top wall's
 travel from 4 to 10 N in mm (the config's units), md steps and the median seconds of one ramp.
 
-Each ramp is also run with ``ramp_solver: quasistatic`` (granforce.dem.qs_ramp: every step after
+Each ramp is also run with ``ramp_solver: quasistatic`` (granforce.dem.friction.qs_ramp: every step after
 the first one static increment, md where it does not converge), and each entry gains
 "quasistatic": its slope, first rearranged load, the steps the increment gave, its largest
 |F_o,p / F_i| difference from md's ramp over the steps both converged, its median CPU seconds, and
@@ -36,8 +36,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from granforce.config import load_config, scene_from_config  # noqa: E402
-from granforce.dem.friction import Friction  # noqa: E402
-from granforce.ramp import frictional_ramp  # noqa: E402
+from granforce.dem.laws.friction import Friction  # noqa: E402
+from granforce.dem.friction.ramp import frictional_ramp  # noqa: E402
 
 EXPERIMENTS = ROOT.parent / "shared" / "reference" / "experiments" / "fig4_configs.csv"
 

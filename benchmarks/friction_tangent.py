@@ -6,7 +6,7 @@ Usage: python benchmarks/friction_tangent.py [GENOME] [MU]   (default C* and 0.1
 
 Runs configs/friction_ramp.yaml's ramp with ``ramp_solver: quasistatic`` at MU (walls too) and,
 at every step the increment converged on, assembles its Jacobian at the result
-(granforce.dem.qs_kernel.assemble) twice: with every sliding contact on its sliding branch (no
+(granforce.dem.friction.qs_kernel.assemble) twice: with every sliding contact on its sliding branch (no
 tangential stiffness along its slip, the loading tangent) and with every contact sticking. K =
 -J, mass-weighted, is split into the mirror-symmetric and -antisymmetric subspaces (x, phi odd and
 y, the top wall even under the mirror; J commutes with it on a symmetric state). Prints, per
@@ -30,13 +30,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import granforce.dem.qs_ramp as qs_ramp  # noqa: E402
+import granforce.dem.friction.qs_ramp as qs_ramp  # noqa: E402
 from granforce.config import load_config, scene_from_config  # noqa: E402
-from granforce.dem.friction import Friction  # noqa: E402
-from granforce.dem.frictional_md import inertia  # noqa: E402
-from granforce.dem.qs_kernel import assemble  # noqa: E402
+from granforce.dem.laws.friction import Friction  # noqa: E402
+from granforce.dem.friction.md import inertia  # noqa: E402
+from granforce.dem.friction.qs_kernel import assemble  # noqa: E402
 from granforce.genome import mirror_permutation  # noqa: E402
-from granforce.ramp import frictional_ramp  # noqa: E402
+from granforce.dem.friction.ramp import frictional_ramp  # noqa: E402
 
 C_STAR = "00100011001010100110001"
 

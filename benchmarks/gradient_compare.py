@@ -3,7 +3,7 @@
 For each case and seed, AFPO runs with population P for B // P generations (its evaluations are
 the patterns it solves, at most B) and the gradient design with a budget of B evaluations (its
 solves and its adjoints). Both write their run files to OUT/; every number printed is read back
-from those files (granforce.io.evo_figures.best_against_evaluations), so a rerun of the same
+from those files (granforce.plots.evolution.best_against_evaluations), so a rerun of the same
 command gives the same numbers. Reported per case, over seeds:
 
 * the best value each reaches within B, and how many seeds reach the certified optimum;
@@ -36,13 +36,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from granforce.config import parse_config  # noqa: E402
-from granforce.evo.gradient_run import design  # noqa: E402
-from granforce.evo.run import evolve  # noqa: E402
-from granforce.evo.seeds import parse_seeds  # noqa: E402
-from granforce.io.evo_figures import best_against_evaluations, evaluations_figure  # noqa: E402
+from granforce.pipeline.gradient_run import design  # noqa: E402
+from granforce.pipeline.evolve import evolve  # noqa: E402
+from granforce.pipeline.seeds import parse_seeds  # noqa: E402
+from granforce.plots.evolution import best_against_evaluations, evaluations_figure  # noqa: E402
 
-CERT = json.loads((ROOT / "tests/data/certified_enumeration.json").read_text())["optima"]
-DESIGN = json.loads((ROOT / "tests/data/certified_design.json").read_text())
+CERT = json.loads((ROOT / "granforce/reproduce/data/certified_enumeration.json").read_text())["optima"]
+DESIGN = json.loads((ROOT / "granforce/reproduce/data/certified_design.json").read_text())
 PAPER = {"O0": ("feasibility", CERT["O0"]["value"]), "O1": ("case1", CERT["O1"]["value"]),
          "O2": ("case2", CERT["O2"]["value"]), "S12": ("shield", DESIGN["shield"]["S12"]["value"])}
 # the certified values carry the solver's round-off; a value within this of one is that optimum

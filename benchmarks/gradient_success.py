@@ -25,9 +25,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from granforce.config import parse_config  # noqa: E402
-from granforce.evo.gradient_run import design  # noqa: E402
-from granforce.evo.run import _problem, evolve  # noqa: E402
-from granforce.simulate import simulate_genomes  # noqa: E402
+from granforce.pipeline.gradient_run import design  # noqa: E402
+from granforce.pipeline.evolve import _problem, evolve  # noqa: E402
+from granforce.design.evaluate import simulate_genomes  # noqa: E402
 
 # (L, R) of the lattices: N = ceil(R / 2) L + floor(R / 2) (L - 1)
 LATTICES = {105: (10, 11), 410: (20, 21), 1007: (31, 33)}   # benchmarks/scale.py SIZES

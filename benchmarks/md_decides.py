@@ -2,7 +2,7 @@
 Usage: python benchmarks/md_decides.py [runs/enumerate.h5] (made by `make enumerate`).
 
 Both start from the touching lattice on all cores; md_decides hands md's late creep to
-implicit steps (granforce.dem.protocol). md runs to 20,000,000 steps (ten times the solver's
+implicit steps (granforce.dem.relax.protocol). md runs to 20,000,000 steps (ten times the solver's
 cap); where it is still creeping there, Newton finishes from md's last state. Prints the wall times,
 the largest force difference and how many patterns end in another state (a difference above
 the solver's 1e-6)."""
@@ -17,8 +17,8 @@ from numba import njit, prange
 
 import granforce
 from granforce.dem.forces import bottom_forces
-from granforce.dem.md import md_timestep
-from granforce.dem.protocol import _polish, md_decides
+from granforce.dem.relax.md import md_timestep
+from granforce.dem.relax.protocol import _polish, md_decides
 
 
 @njit(parallel=True, cache=True)

@@ -8,7 +8,7 @@ Makes ``granforce pack --n N --seed S`` in a temporary folder and solves it at t
 load: the pattern the file was jammed with (all soft), and PATTERNS seeded patterns
 (numpy default_rng(S)) with each number of stiff disks in FLIPS. For every pattern:
 
-- the static Newton alone from the file's state (granforce.dem.large.newton, then its
+- the static Newton alone from the file's state (granforce.dem.static.large.newton, then its
   stability): CPU time (one core) and whether it reached a stable state;
 - the default (``method: newton``): on a file's scene it is that Newton and md from the file's
   state, the paper's protocol, which decides (large._md_decides: md, then the Newton's polish
@@ -42,12 +42,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import granforce.dem.large as large  # noqa: E402
+import granforce.dem.static.large as large  # noqa: E402
 from granforce.config import parse_config, scene_from_config  # noqa: E402
-from granforce.dem.protocol import precompressed, roundoff_floor  # noqa: E402
+from granforce.dem.relax.protocol import precompressed, roundoff_floor  # noqa: E402
 from granforce.dem.solve import SolverSettings, solve  # noqa: E402
 from granforce.dem.status import CONVERGED  # noqa: E402
-from granforce.pack import pack, write_packing  # noqa: E402
+from granforce.dem.pack import pack, write_packing  # noqa: E402
 
 TOL = 1e-8
 
@@ -73,7 +73,7 @@ def static_alone(scene, k, settings):
     """(stable, CPU seconds): the default's static Newton alone, from the default's start."""
     t = time.process_time()
     q = large.static_start(scene, k, scene.f_in)
-    pk = large.Packing(scene, k)
+    pk = large.SparsePacking(scene, k)
     floor = roundoff_floor(scene.f_in, k, scene.radius, scene.n_bottom, scene.width, scene.q0[-1])
     status, _, _ = large.newton(q, pk, max(settings.tol * scene.f_in, floor), settings.max_newton,
                                 large.max_step(scene.q0))

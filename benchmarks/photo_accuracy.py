@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 
-from granforce.photo import FitOptions, PhotoParams, SynthSpec, default_contacts, fit_image, synth_image
+from granforce.experiments.photo import FitOptions, PhotoParams, SynthSpec, default_contacts, fit_image, synth_image
 
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 8
 x = default_contacts(5, 600)

@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")   # before LAMMPS's OpenMP runtime is loaded
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # and CHOLMOD's BLAS (granforce.dem.sparse_ldl)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # and CHOLMOD's BLAS (granforce.dem.linalg.sparse_ldl)
 
 import numba
 import numpy as np
@@ -38,8 +38,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import granforce  # noqa: E402
-from granforce.dem.friction import Friction  # noqa: E402
-from granforce.dem.protocol import roundoff_floor  # noqa: E402
+from granforce.dem.laws.friction import Friction  # noqa: E402
+from granforce.dem.relax.protocol import roundoff_floor  # noqa: E402
 from granforce.dem.scene import lattice_scene  # noqa: E402
 from granforce.genome import parse_genome  # noqa: E402
 

@@ -1,5 +1,5 @@
 """One factorisation of a packing's Hessian against its size: the band Cholesky in genome order
-(granforce.dem.linalg, the 23-disk path's), the numeric refactorisations of granforce.dem.
+(granforce.dem.linalg.banded, the 23-disk path's), the numeric refactorisations of granforce.dem.
 sparse_ldl's two backends with their orders kept (QDLDL, AMD; CHOLMOD's supernodal Cholesky
 through cvxopt, where installed), and scipy's splu (SuperLU, COLAMD).
 
@@ -30,12 +30,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from granforce.dem.contacts import band_width  # noqa: E402
-from granforce.dem.large import Packing  # noqa: E402
-from granforce.dem.linalg import band_cholesky  # noqa: E402
-from granforce.dem.protocol import precompressed  # noqa: E402
-from granforce.dem.sparse_hessian import diagonal, shift_diagonal  # noqa: E402
-from granforce.dem.sparse_ldl import _CHOLMOD, _QDLDL, _cholmod  # noqa: E402
+from granforce.dem.geometry.contacts import band_width  # noqa: E402
+from granforce.dem.static.large import SparsePacking  # noqa: E402
+from granforce.dem.linalg.banded import band_cholesky  # noqa: E402
+from granforce.dem.relax.protocol import precompressed  # noqa: E402
+from granforce.dem.linalg.sparse_hessian import diagonal, shift_diagonal  # noqa: E402
+from granforce.dem.linalg.sparse_ldl import _CHOLMOD, _QDLDL, _cholmod  # noqa: E402
 from scale import scene_for  # noqa: E402
 
 SIZES = [(20, 21), (31, 33), (64, 63)]
@@ -55,7 +55,7 @@ def measure(L: int, R: int, repeat: int) -> dict:
     scene = scene_for(L, R)
     k = scene.stiffness(np.random.default_rng(scene.n).integers(0, 2, scene.n).astype(np.uint8)).astype(float)
     q = precompressed(scene.q0, scene.radius, k, scene.f_in, scene.width, scene.n_bottom, 1.0)
-    pk = Packing(scene, k)
+    pk = SparsePacking(scene, k)
     pk.rebuild(q)
     pk.evaluate(q, np.zeros(scene.n_dof))
     data = pk.data.copy()

@@ -24,7 +24,7 @@ import numba
 import numpy as np
 
 import granforce
-from granforce.dem.protocol import SWITCH_TOL
+from granforce.dem.relax.protocol import SWITCH_TOL
 
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 1024
 repeats = int(sys.argv[2]) if len(sys.argv) > 2 else 5

@@ -10,8 +10,8 @@ import json
 import sys
 
 import granforce
-from granforce.named import resolve_named
-from granforce.switching import switching_plan
+from granforce.genome import resolve_named
+from granforce.design.switching import switching_plan
 from granforce.thermal import ThermalParams
 
 

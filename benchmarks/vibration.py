@@ -19,9 +19,9 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from granforce.vib import Drives, linear_gains, md_gains, static_state, stiffness_tenths, vib_scene
-from granforce.vib.evaluate import LinearEvaluator
-from granforce.vib.md import DT_RATIO
+from granforce.vibration import Drives, linear_gains, md_gains, static_state, stiffness_tenths, vib_scene
+from granforce.vibration.evaluate import LinearEvaluator
+from granforce.vibration.md import DT_RATIO
 
 numba.set_num_threads(1)
 args = [a for a in sys.argv[1:] if not a.startswith("--")]

@@ -21,9 +21,9 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from granforce.vib import Drives, linear_gains, md_gains, static_state, stiffness_tenths, vib_scene
-from granforce.vib.md import DT_RATIO, STEPS
-from granforce.vib.static import TOL
+from granforce.vibration import Drives, linear_gains, md_gains, static_state, stiffness_tenths, vib_scene
+from granforce.vibration.md import DT_RATIO, STEPS
+from granforce.vibration.static import TOL
 
 numba.set_num_threads(1)
 n_designs = int(sys.argv[1]) if len(sys.argv) > 1 else 1000

@@ -17,7 +17,7 @@ import h5py
 import numpy as np
 
 from granforce.config import load_config
-from granforce.vib.design import describe_row
+from granforce.vibration.design import describe_row
 
 config, runs = sys.argv[1], sys.argv[2:]
 cfg, _ = load_config(config)

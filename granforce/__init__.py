@@ -17,11 +17,11 @@ from pathlib import Path
 # read-only site-packages, so the cache goes to a user directory unless the caller chose one.
 # Numba keys a cached kernel on its own file only, so a kernel that calls an edited kernel in
 # another file would come back stale: one subdirectory per version of the kernel sources.
-# dem/laws/ is inlined into the kernels of dem/, so it counts as their source.
-_KERNEL_SOURCES = (sorted((Path(__file__).parent / "dem").glob("*.py"))
-                   + sorted((Path(__file__).parent / "dem" / "laws").glob("*.py"))
-                   + [Path(__file__).parent / "photo" / "model.py"]
-                   + sorted((Path(__file__).parent / "vib").glob("*.py")))
+# Every module under dem/ (its laws are inlined into its kernels) counts as their source.
+_PACKAGE = Path(__file__).parent
+_KERNEL_SOURCES = (sorted((_PACKAGE / "dem").rglob("*.py"))
+                   + [_PACKAGE / "experiments" / "photo" / "model.py"]
+                   + sorted((_PACKAGE / "vibration").glob("*.py")))
 
 
 def _kernel_cache_dir() -> str:
@@ -36,7 +36,7 @@ def _kernel_cache_dir() -> str:
         # plain Python modules beside the kernels do not invalidate them; an inlined law
         # (@inlined_kernel) does, as it is compiled into its callers
         if b"njit" in text or re.search(rb"^@\w*kernel\b", text, re.M):
-            digest.update(path.name.encode() + text)
+            digest.update(str(path.relative_to(_PACKAGE)).encode() + text)
     key = "kernels-" + digest.hexdigest()[:12]
     return str(base if base.name == key else base / key)
 

@@ -13,10 +13,8 @@ from granforce.errors import UserError
 
 def parse_genome(text: str | Sequence[int] | np.ndarray, n: int | None = None, *, what: str = "genome") -> np.ndarray:
     """Return a genome as a uint8 array of 0/1, checking its length and characters. A string
-    may also name one of the paper's packings (C*, C1*, C1*m, C2*; granforce.named)."""
+    may also name one of the paper's packings (C*, C1*, C1*m, C2*: NAMED_GENOMES)."""
     if isinstance(text, str):
-        from granforce.named import NAMED_GENOMES
-
         s = text.strip()
         s = NAMED_GENOMES.get(s, s)
         bad = sorted(set(s) - {"0", "1"})
@@ -67,3 +65,19 @@ def mirror_permutation(rows: Sequence[int]) -> np.ndarray:
 def flips(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Number of particles whose modulus differs (Hamming distance along the last axis)."""
     return np.count_nonzero(np.asarray(a) != np.asarray(b), axis=-1)
+
+
+# Named packings of the paper, in the reference genome convention. Source: ../shared/reference/
+# paper_optima.csv (C*, C1*, C2*, the optima of the authors' AFPO runs) and ../shared/reference/
+# README.md (C1*m, the mirror image of C1* that the authors' Case III started from).
+NAMED_GENOMES: dict[str, str] = {
+    "C*": "00100011001010100110001",
+    "C1*": "10101100101010011100101",
+    "C1*m": "10101100101010111010100",
+    "C2*": "01010111110101100101010",
+}
+
+
+def resolve_named(text: str) -> str | None:
+    """The bits of a named packing, or None when ``text`` is not a known name."""
+    return NAMED_GENOMES.get(text.strip())

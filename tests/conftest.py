@@ -11,6 +11,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = ROOT.parent / "shared" / "reference"
 DATA = Path(__file__).resolve().parent / "data"
+# the certified values granforce report reads at run time live in the package (granforce/reproduce/data/README.md)
+CERTIFIED = ROOT / "granforce" / "reproduce" / "data"
 
 # the kernel cache is the one the installed command uses (granforce/__init__.py), unless the
 # caller set NUMBA_CACHE_DIR: a test run after `make demo` compiles nothing again

@@ -17,7 +17,7 @@ from docs/solver.md's "Friction" and not from granforce's kernels:
   ``fix viscous/sphere`` B I on the spins (B = 0.5), ``fix enforce2d``, dt = granforce's
   md_timestep (pi / sqrt(k_max) / 10).
 
-The protocol is that of granforce.ramp.frictional_ramp: the first load switched on at t = 0 on
+The protocol is that of granforce.dem.friction.ramp.frictional_ramp: the first load switched on at t = 0 on
 the touching lattice at rest, each next one reached by raising the load linearly over
 ``ramp_steps`` steps and relaxing until every force (the top wall's included) and every
 torque / R is below tol F_i (fix halt, checked every ``check_every`` steps), or a step cap.
@@ -31,15 +31,15 @@ from pathlib import Path
 
 import numpy as np
 
-from granforce.dem.friction import Friction
-from granforce.dem.md import DRAG, md_timestep
-from granforce.dem.protocol import roundoff_floor
-from granforce.dem.rearranged import rearranged
+from granforce.dem.laws.friction import Friction
+from granforce.dem.relax.md import DRAG, md_timestep
+from granforce.dem.relax.protocol import roundoff_floor
+from granforce.dem.geometry.rearranged import rearranged
 from granforce.dem.scene import Scene
-from granforce.dem.stability import is_stable
+from granforce.dem.static.stability import is_stable
 from granforce.dem.status import CONVERGED, MAX_STEPS
 from granforce.genome import parse_genome
-from granforce.ramp import RAMP_MAX_STEPS, RAMP_STEPS, RAMP_TOL, Ramp
+from granforce.dem.friction.ramp import RAMP_MAX_STEPS, RAMP_STEPS, RAMP_TOL, Ramp
 
 _LAMMPS = None
 

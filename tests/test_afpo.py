@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from conftest import REFERENCE
-from granforce.evo.afpo import Afpo, GenomeCache, mutate, reduce_population
-from granforce.evo.pareto import dominance_matrix
+from granforce.search.afpo import Afpo, GenomeCache, mutate, reduce_population
+from granforce.search.pareto import dominance_matrix
 from granforce.genome import genome_to_str, parse_genome
-from granforce.named import NAMED_GENOMES
+from granforce.genome import NAMED_GENOMES
 
 TOL = 2e-8  # the published values carry up to ~1e-8 (reference README)
 
@@ -219,7 +219,7 @@ def test_reduced_budget_reaches_the_published_optimum(config, name, objective, P
     and 9 of seeds 1-10 (docs/afpo.md); seed 2, then seed 1, is tried."""
     from conftest import ROOT
     from granforce.config import load_config
-    from granforce.evo.run import evolve
+    from granforce.pipeline.evolve import evolve
 
     cfg, text = load_config(ROOT / config)
     target = paper_optimum(name)
@@ -241,8 +241,8 @@ def test_bi_objective_front_at_few_flips_is_exact(case, start_name, seed):
     (brute force)."""
     from conftest import ROOT
     from granforce.config import load_config, objective_specs, scene_from_config, solver_settings
-    from granforce.evo.run import evolve
-    from granforce.simulate import simulate_genomes
+    from granforce.pipeline.evolve import evolve
+    from granforce.design.evaluate import simulate_genomes
 
     cfg, text = load_config(ROOT / f"configs/{case}.yaml")
     s = evolve(cfg, text, seed, None, population=50, generations=60)
@@ -289,7 +289,7 @@ def test_paper_budget_ends_on_the_published_optimum(config, name, objective, see
     the published optimum for seeds 1-3 (C1* or its exactly tied mirror C1*m for O1)."""
     from conftest import ROOT
     from granforce.config import load_config
-    from granforce.evo.run import evolve
+    from granforce.pipeline.evolve import evolve
 
     cfg, text = load_config(ROOT / config)
     s = evolve(cfg, text, seed, None)
@@ -318,8 +318,8 @@ def test_paper_budget_bi_objective_front(case, seed):
     beats, at every flip count, the best of the authors' five final populations."""
     from conftest import ROOT
     from granforce.config import load_config
-    from granforce.evo.pareto import hypervolume_2d
-    from granforce.evo.run import evolve
+    from granforce.search.pareto import hypervolume_2d
+    from granforce.pipeline.evolve import evolve
 
     cfg, text = load_config(ROOT / f"configs/{case}.yaml")
     s = evolve(cfg, text, seed, None)
@@ -331,10 +331,10 @@ def test_paper_budget_bi_objective_front(case, seed):
         assert reach >= v - TOL, (k, reach, v)
     pub_hv = hypervolume_2d(list(pub), list(pub.values()), 24, 0.0)
     assert s.hypervolume_archive >= pub_hv - 1e-7
-    # against the exact front of the exhaustive enumeration (tests/data/certified_enumeration.json)
+    # against the exact front of the exhaustive enumeration (granforce/reproduce/data/certified_enumeration.json)
     import json
 
-    exact = json.loads((ROOT / "tests" / "data" / "certified_enumeration.json").read_text())[f"front_{case}"]["front"]
+    exact = json.loads((ROOT / "granforce" / "reproduce" / "data" / "certified_enumeration.json").read_text())[f"front_{case}"]["front"]
     exact_hv = hypervolume_2d([p["flips"] for p in exact], [p["value"] for p in exact], 24, 0.0)
     assert s.hypervolume_archive >= 0.999 * exact_hv
 
@@ -344,13 +344,13 @@ def test_paper_budget_bi_objective_front(case, seed):
 def _stop_asked(seconds_ago: float):
     import time
 
-    from granforce.evo.stop import listening
+    from granforce.search.stop import listening
 
     return listening(lambda: time.monotonic() - seconds_ago)
 
 
 def test_a_large_batch_is_evaluated_in_chunks_and_stops_between_them():
-    from granforce.evo.afpo import EVALUATE_CHUNK
+    from granforce.search.afpo import EVALUATE_CHUNK
 
     g = np.unpackbits(np.arange(3000, dtype=">u4").view(np.uint8).reshape(-1, 4), axis=1)[:, -23:]
     sizes = []

@@ -54,8 +54,8 @@ CREEPERS = ["00100110000010000110100", "00101111100011111010100", "0011101110110
 
 @pytest.mark.parametrize("genome", CREEPERS + [g[::-1] for g in CREEPERS])
 def test_md_decides_lands_where_md_run_to_the_end_lands(scene, genome):
-    from granforce.dem.md import md_timestep
-    from granforce.dem.protocol import md_decides
+    from granforce.dem.relax.md import md_timestep
+    from granforce.dem.relax.protocol import md_decides
 
     full = granforce.solve(scene, genome, granforce.SolverSettings(method="md", tol=1e-12))
     assert full.converged[0]
@@ -77,7 +77,7 @@ def test_a_probe_stopped_near_the_reported_state_would_have_ended_there(scene):
     # state it checks; run on to the end instead, it must land on that state whenever it was
     # stopped (the multi-equilibrium patterns, where it lands elsewhere, must not stop)
     from conftest import MULTI_EQUILIBRIUM
-    from granforce.dem.protocol import SAME_STATE, _polish, precompressed
+    from granforce.dem.relax.protocol import SAME_STATE, _polish, precompressed
     from granforce.dem.status import AT_REFERENCE, CONVERGED
 
     genomes = [g for _, _, g in MULTI_EQUILIBRIUM] + [c["genome"] for c in CASES]
@@ -116,7 +116,7 @@ def test_md_decides_follows_a_creep_longer_than_mds_step_cap(scene):
     full = granforce.solve(scene, genome, granforce.SolverSettings(method="md", tol=1e-12, max_steps=20_000_000))
     assert full.converged[0]
     from granforce.dem.forces import bottom_forces
-    from granforce.dem.protocol import _polish
+    from granforce.dem.relax.protocol import _polish
 
     k = scene.stiffness(granforce.parse_genome(genome, scene.n)[None, :])[0].astype(float)
     q = capped.q[0].copy()

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 import granforce
-from granforce.evo.objectives import evaluate, paper_objectives
+from granforce.design.objectives import evaluate, paper_objectives
 from granforce.genome import mirror_genome
-from granforce.named import NAMED_GENOMES
-from tests.conftest import DATA, REFERENCE
+from granforce.genome import NAMED_GENOMES
+from tests.conftest import CERTIFIED, DATA, REFERENCE
 
-CERT = json.loads((DATA / "certified_enumeration.json").read_text())
+CERT = json.loads((CERTIFIED / "certified_enumeration.json").read_text())
 SPECS = {s.name: s for s in paper_objectives()}
 ROWS = (5, 4, 5, 4, 5)
 

@@ -10,7 +10,7 @@ import pytest
 
 import granforce
 from conftest import DATA, REFERENCE, run_cli
-from granforce.compare import fit_slope, read_packings, read_summary
+from granforce.experiments.compare import fit_slope, read_packings, read_summary
 
 EXPERIMENTS = DATA / "experiments"
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 import pytest
 
 import granforce
-from granforce.dem.boundary import Boundary
+from granforce.dem.geometry.boundary import Boundary
 from granforce.dem.core import SPECIALISATIONS, kernel_module_name, kernels
-from granforce.dem.friction import Friction
+from granforce.dem.laws.friction import Friction
 from granforce.dem.laws import Laws
-from granforce.ramp import frictional_ramp
-from granforce.vib import static_state, vib_scene
+from granforce.dem.friction.ramp import frictional_ramp
+from granforce.vibration import static_state, vib_scene
 
 
 def test_each_scene_names_its_laws_and_boundary():
@@ -24,8 +24,8 @@ def test_the_laws_pick_the_kernels():
     force = granforce.paper_scene()
     assert kernels(force).__name__ == "granforce.dem.forces"
     # a zero mu is still the history spring's law: the frictional kernels, not the frictionless
-    assert kernels(force, Friction(mu=0.0, mu_wall=0.0)).__name__ == "granforce.dem.frictional_md"
-    assert kernels(vib_scene()).__name__ == "granforce.dem.periodic"
+    assert kernels(force, Friction(mu=0.0, mu_wall=0.0)).__name__ == "granforce.dem.friction.md"
+    assert kernels(vib_scene()).__name__ == "granforce.dem.periodic.kernels"
     assert all(kernel_module_name(Laws(n, rules[0], Friction() if f else None), Boundary(x, t)) == m
                for n, rules, f, x, t, m, _ in SPECIALISATIONS)
 
@@ -49,7 +49,7 @@ def test_bad_names_are_refused():
 
 
 def test_a_solver_refuses_another_scene():
-    with pytest.raises(ValueError, match="runs granforce.dem.periodic; .* need granforce.dem.forces"):
+    with pytest.raises(ValueError, match="runs granforce.dem.periodic.kernels; .* need granforce.dem.forces"):
         static_state(granforce.paper_scene(), None)
     with pytest.raises(ValueError, match="no kernels for harmonic contacts .*, with friction"):
         frictional_ramp(vib_scene(), "0" * 30, Friction(), [0.01])

@@ -11,7 +11,7 @@ import pytest
 distributed = pytest.importorskip("distributed", reason="the dask extra is not installed: pip install -e '.[dask]'")
 
 import granforce  # noqa: E402
-from granforce.executor import DaskExecutor  # noqa: E402
+from granforce.design.executor import DaskExecutor  # noqa: E402
 from tests.conftest import ROOT, run_cli  # noqa: E402
 
 

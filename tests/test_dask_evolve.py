@@ -136,8 +136,8 @@ class _Stop(Exception):
 def test_a_retry_continues_or_replaces_the_file_its_predecessor_left(local_small, tmp_path):
     """The task's own logic, in-process: what a re-run task does with the file in its way."""
     from granforce.config import parse_config
-    from granforce.evo.remote import evolve_seed
-    from granforce.evo.run import evolve
+    from granforce.pipeline.remote import evolve_seed
+    from granforce.pipeline.evolve import evolve
 
     local, local_runs = local_small
     text = FEAS.read_text()
@@ -181,8 +181,8 @@ LONG = dict(population=20, generations=120)
 
 def test_a_worker_killed_mid_run_loses_and_duplicates_no_seed(cluster, tmp_path):
     from granforce.config import load_config
-    from granforce.evo.remote import run_seeds
-    from granforce.evo.run import evolve
+    from granforce.pipeline.remote import run_seeds
+    from granforce.pipeline.evolve import evolve
 
     cfg, text = load_config(FEAS)
     for s in (3, 4):
@@ -221,7 +221,7 @@ def test_a_worker_killed_mid_run_loses_and_duplicates_no_seed(cluster, tmp_path)
 
 
 def test_a_cancelled_task_stops_and_leaves_a_resumable_file(cluster, tmp_path):
-    from granforce.evo.remote import evolve_seed
+    from granforce.pipeline.remote import evolve_seed
 
     path = tmp_path / "c.h5"
     text = FEAS.read_text()

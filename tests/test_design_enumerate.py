@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from granforce.config import case_scenes, objective_specs, parse_config, pattern_constraints, solver_settings
-from granforce.dem.network import particle_loads
+from granforce.dem.geometry.network import particle_loads
 from granforce.dem.solve import solve
-from granforce.enumerate import certify_optimum, columns_needed, enumerate_patterns, genomes_of, pareto_front
+from granforce.design.exhaustive import certify_optimum, columns_needed, enumerate_patterns, genomes_of, pareto_front
 from tests.conftest import run_cli
 
 SMALL = """

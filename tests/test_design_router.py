@@ -1,4 +1,4 @@
-"""The router's part of `python -m granforce.design` (docs/design.md): the most even design of
+"""The router's part of `python -m granforce.reproduce.designs` (docs/design.md): the most even design of
 an exact front, its figures and its REPORT row."""
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ FRONT = [("01001100111010001101110", 0.2645, 0.1195), ("10001100110010011111010"
 
 
 def test_most_even_design_and_figures(tmp_path):
-    from granforce.design import router
-    from granforce.report import build_report
+    from granforce.reproduce.designs import router
+    from granforce.reproduce.report import build_report
 
     front = [{"genome": g, "objectives": {"F5_left": a, "F1_right": b}} for g, a, b in FRONT]
     (tmp_path / "enumerate_router.json").write_text(json.dumps({"front": front}))

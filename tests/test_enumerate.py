@@ -8,10 +8,10 @@ import pytest
 
 import granforce
 from granforce.dem.scene import lattice_scene
-from granforce.enumerate import (
+from granforce.design.exhaustive import (
     canonical_indices, certify_optimum, enumerate_patterns, exact_front, genomes_of, index_of, mirror_indices,
 )
-from granforce.evo.objectives import ObjectiveSpec, evaluate
+from granforce.design.objectives import ObjectiveSpec, evaluate
 from granforce.genome import genome_to_str, mirror_genome
 from tests.conftest import run_cli
 

@@ -9,7 +9,7 @@ import h5py
 import numpy as np
 import pytest
 
-import granforce.enumerate as en
+import granforce.design.exhaustive as en
 from granforce.dem.scene import lattice_scene
 from granforce.io.enumerate_progress import EnumerationProgress, progress_path
 from tests.conftest import run_cli

@@ -19,7 +19,7 @@ import pytest
 
 from conftest import REFERENCE, ROOT, run_cli
 from granforce.genome import parse_genome
-from granforce.named import NAMED_GENOMES
+from granforce.genome import NAMED_GENOMES
 
 FEAS = str(ROOT / "configs/feasibility.yaml")
 CASE3 = str(ROOT / "configs/case3.yaml")
@@ -173,7 +173,7 @@ RUN = ["--seed", "2", "--population", "30", "--generations", "200"]
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
     from granforce.config import load_config
-    from granforce.evo.run import evolve
+    from granforce.pipeline.evolve import evolve
 
     path = tmp_path_factory.mktemp("full") / "full.h5"
     cfg, text = load_config(FEAS)
@@ -335,10 +335,10 @@ def test_bad_input(tmp_path, capsys):
 
 
 def test_a_run_too_large_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
-    import granforce.evo.run
+    import granforce.pipeline.evolve
 
     out = tmp_path / "big.h5"
-    monkeypatch.setattr(granforce.evo.run, "available_memory", lambda: 8e9)
+    monkeypatch.setattr(granforce.pipeline.evolve, "available_memory", lambda: 8e9)
     # 14 bytes a pair of the 2 x 10^8 tournament pool, 600 an archived genome (10^8 x 250 generations):
     # 14 * 4e16 + 600 * 2.5e10 = 5.60015e17 bytes
     assert run_cli(["evolve", FEAS, "--population", "100000000", "--out", str(out)]) == 2
@@ -346,7 +346,7 @@ def test_a_run_too_large_is_refused_before_any_work(tmp_path, capsys, monkeypatc
         "granforce: error: --population 100,000,000 would need about 560,015 TB of memory (Pareto tournaments "
         "of 200,000,000 genomes), more than the 8.0 GB available")
     # two at once need twice: 14 * 4e6 * 2 + 600 * 1000 * 250 * 2 = 0.41 GB
-    monkeypatch.setattr(granforce.evo.run, "available_memory", lambda: 0.3e9)
+    monkeypatch.setattr(granforce.pipeline.evolve, "available_memory", lambda: 0.3e9)
     assert run_cli(["evolve", FEAS, "--seeds", "1-2", "--jobs", "2", "--population", "1000",
                     "--out", str(tmp_path / "b_{seed}.h5")]) == 2
     assert capsys.readouterr().err.strip() == (

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from conftest import REFERENCE, ROOT, run_cli
-from granforce.named import NAMED_GENOMES
+from granforce.genome import NAMED_GENOMES
 
 FEAS = str(ROOT / "configs/feasibility.yaml")
 CLI = [sys.executable, "-c", "from granforce.cli.app import main; main()"]
@@ -227,7 +227,7 @@ def test_ctrl_c_stops_a_large_simulate_between_chunks(tmp_path, monkeypatch, cap
     chunks, and an interrupt during one stops the command after it, with one line."""
     import threading
 
-    import granforce.executor as executor
+    import granforce.design.executor as executor
 
     monkeypatch.setattr(executor, "LOCAL_CHUNK", 64)
     rng = np.random.default_rng(7)
@@ -254,8 +254,8 @@ def test_ctrl_c_stops_a_large_simulate_between_chunks(tmp_path, monkeypatch, cap
 
 
 def test_chunked_batches_are_the_one_batch_bit_for_bit(scene, monkeypatch):
-    import granforce.executor as executor
-    from granforce.simulate import simulate_genomes
+    import granforce.design.executor as executor
+    from granforce.design.evaluate import simulate_genomes
 
     genomes = np.random.default_rng(3).integers(0, 2, (300, 23)).astype(np.uint8)
     whole = simulate_genomes(scene, genomes)
@@ -378,14 +378,14 @@ def _captured_figure(monkeypatch, module):
         fig.canvas.draw()
         kept.append(fig)
 
-    monkeypatch.setattr(module, "_save", save)
+    monkeypatch.setattr(module, "save_figure", save)
     return kept
 
 
 def test_bench_plot_tolerance_labels_do_not_overlap(monkeypatch, tmp_path):
     """The README's table (Newton's 1e-10 and 1e-12 land on one spot, static beside them)."""
-    from granforce import bench
-    from granforce.io import figures
+    from granforce.dem import bench
+    from granforce.plots import packing as figures
 
     rows = [bench.BenchRow(m, tol, us, us, err, err, 2000, 0, 2000, 8) for m, tol, us, err in [
         ("newton", 1e-6, 150, 6e-7), ("newton", 1e-8, 153, 8.4e-9), ("newton", 1e-10, 154, 2.3e-11),
@@ -408,7 +408,7 @@ def test_bench_plot_tolerance_labels_do_not_overlap(monkeypatch, tmp_path):
 
 
 def test_bench_says_when_p95_is_one_chunk(scene):
-    from granforce.bench import run_bench
+    from granforce.dem.bench import run_bench
 
     report = run_bench(scene, n=20, ladder={"static": (1e-12,)}, scaling=False)
     assert report.rows[0].chunks == 1
@@ -442,7 +442,7 @@ def test_the_packing_figure_explains_its_marks(tmp_path, open_figures, capsys):
 
 
 def test_run_figures_one_seed_integer_generations_and_the_best_a_seed_reached(tmp_path, open_figures, capsys):
-    from granforce.io.evo_figures import curves_figure, histogram_figure
+    from granforce.plots.evolution import curves_figure, histogram_figure
     from granforce.io.run_h5 import read_run
 
     paths = []
@@ -478,7 +478,7 @@ def test_run_figures_one_seed_integer_generations_and_the_best_a_seed_reached(tm
 def test_switch_takes_the_search_budget_and_shows_its_progress(tmp_path, capsys):
     """The search of `switch` with --population/--generations is the evolve run of that budget."""
     from granforce.config import load_config
-    from granforce.evo.run import evolve
+    from granforce.pipeline.evolve import evolve
 
     case3 = ROOT / "configs/case3.yaml"
     out = tmp_path / "plan.h5"

@@ -53,7 +53,7 @@ def _same_run(solved, looked_up) -> None:
 
 def test_table_values_are_the_solvers(table):
     import granforce
-    from granforce.enumerate import canonical_indices, genomes_of
+    from granforce.design.exhaustive import canonical_indices, genomes_of
     from granforce.io.enumerate_h5 import read_forces
 
     d, _ = table
@@ -83,7 +83,7 @@ def test_a_contact_objective_reads_its_column(table, tmp_path):
     # be the solver's
     import granforce
     from granforce.config import load_config, objective_specs
-    from granforce.simulate import simulate_genomes
+    from granforce.design.evaluate import simulate_genomes
 
     d, _ = table
     cfg = tmp_path / "shield.yaml"
@@ -147,7 +147,7 @@ def test_a_vibration_search_refuses_a_table(table, capsys):
 
 def test_the_enumeration_bar_draws_before_its_total_is_known():
     # the first chunk of 2^23 patterns takes minutes, and the bar is drawn before it ends
-    from granforce.cli.enumerate import progress_bar
+    from granforce.cli.enumerate_patterns import progress_bar
 
     bar = progress_bar()
     task = bar.add_task("solve", total=None, count="")

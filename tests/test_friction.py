@@ -1,4 +1,4 @@
-"""Friction (granforce.dem.friction, frictional_md, granforce.ramp) against numbers from outside
+"""Friction (granforce.dem.laws.friction, frictional_md, granforce.dem.friction.ramp) against numbers from outside
 the code: the frictionless solvers and the published values at mu = 0, closed forms for a
 sheared contact (Mindlin stiffness, the Coulomb cap, the hysteresis loop's area) and for a disk
 on a floor under tilted gravity (rolling at 2/3 g sin(theta), or slipping), and the energy
@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 import granforce
-from granforce.dem.friction import Friction
-from granforce.dem.frictional_md import advance, contact_forces, inertia, start_state
-from granforce.dem.md import md_timestep
+from granforce.dem.laws.friction import Friction
+from granforce.dem.friction.md import advance, contact_forces, inertia, start_state
+from granforce.dem.relax.md import md_timestep
 from granforce.dem.scene import Scene, paper_scene
 from granforce.dem.status import CONVERGED, MAX_STEPS
-from granforce.evo.objectives import evaluate, paper_objectives
-from granforce.ramp import bottom_forces, frictional_ramp
+from granforce.design.objectives import evaluate, paper_objectives
+from granforce.dem.friction.ramp import bottom_forces, frictional_ramp
 from tests.conftest import MULTI_EQUILIBRIUM, read_published
 
 SPECS = {s.name: s for s in paper_objectives()}
@@ -48,7 +48,7 @@ def test_without_friction_the_published_multistable_patterns_reach_the_published
 
 
 def test_without_friction_the_ramp_is_the_quasi_static_sweep():
-    from granforce.simulate import sweep_load
+    from granforce.design.evaluate import sweep_load
 
     scene = paper_scene(0.005)
     loads = np.round(np.arange(1, 13) * 0.005, 10)   # up to 0.06, below C*'s rearrangement at 0.065-0.08
@@ -177,7 +177,7 @@ def test_a_disk_on_a_tilted_floor_rolls_at_two_thirds_g_sin_theta_or_slips(mu, r
 def _energy(scene, k, friction, state):
     """Kinetic, rotational, normal (2/5 F d), spring (k_t xi^2 / 2, linear springs) and load
     (-fext . q) energy of a state."""
-    from granforce.dem.friction import tangential_stiffness
+    from granforce.dem.laws.friction import tangential_stiffness
 
     n = scene.n
     q = state.q

@@ -10,10 +10,10 @@ import shutil
 import numpy as np
 import pytest
 
-from granforce.compare_friction import fit_friction, read_instron
+from granforce.experiments.compare_friction import fit_friction, read_instron
 from granforce.config import load_config, scene_from_config
-from granforce.dem.friction import Friction
-from granforce.ramp import frictional_ramp
+from granforce.dem.laws.friction import Friction
+from granforce.dem.friction.ramp import frictional_ramp
 from tests.conftest import REFERENCE, ROOT, run_cli
 
 EXPERIMENTS = REFERENCE / "experiments"
@@ -66,8 +66,8 @@ def test_compare_on_the_instron_ramp_matches_the_lab_and_lammps(tmp_path, capsys
 def test_one_ramp_serves_every_modulus_scale():
     """Moduli s k under s F: the displacements of k under F, up to md's drag time scale, which a
     quasi-static ramp hardly feels (the claim behind the modulus scale of compare and fit-friction)."""
-    from granforce.dem import frictional_md as fm
-    from granforce.dem.md import md_timestep
+    from granforce.dem.friction import md as fm
+    from granforce.dem.relax.md import md_timestep
     from granforce.dem.scene import paper_scene
 
     scene = paper_scene(0.02)

@@ -34,10 +34,10 @@ try:
 except ImportError as e:
     pytest.skip(f"LAMMPS is not available: {e}", allow_module_level=True)
 
-from granforce.dem.friction import Friction  # noqa: E402
+from granforce.dem.laws.friction import Friction  # noqa: E402
 from granforce.dem.scene import paper_scene  # noqa: E402
 from granforce.genome import mirror_genome  # noqa: E402
-from granforce.ramp import frictional_ramp  # noqa: E402
+from granforce.dem.friction.ramp import frictional_ramp  # noqa: E402
 
 LOADS = np.round(np.arange(1, 41) * 0.005, 10)   # configs/friction_ramp.yaml
 RAMP_STEPS = 1000

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from granforce.config import load_config
-from granforce.dem.friction import Friction
-from granforce.friction_search import ensemble_scenes, friction_problem
-from granforce.ramp import frictional_ramp
+from granforce.dem.laws.friction import Friction
+from granforce.design.problems.friction import ensemble_scenes, friction_problem
+from granforce.dem.friction.ramp import frictional_ramp
 from tests.conftest import run_cli
 
 RAMP = ("scene:\n  load: {start: 0.02, stop: 0.1, count: 5}\n  ramp_steps: 150\n"

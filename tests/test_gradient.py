@@ -1,4 +1,4 @@
-"""``evolve --algorithm gradient`` (granforce.evo.gradient): the certified optima of the paper's
+"""``evolve --algorithm gradient`` (granforce.design.gradient): the certified optima of the paper's
 scene reached on small budgets, constraints and bounds held (checked on the genomes and by an
 independent solve), evaluations counted by a counter of our own, a killed run resumed bitwise,
 and bad input refused before any file."""
@@ -11,16 +11,16 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import DATA, REFERENCE, ROOT, run_cli
+from conftest import CERTIFIED, DATA, REFERENCE, ROOT, run_cli
 from granforce.config import load_config
 
-CERT = json.loads((DATA / "certified_enumeration.json").read_text())["optima"]
-DESIGN = json.loads((DATA / "certified_design.json").read_text())
+CERT = json.loads((CERTIFIED / "certified_enumeration.json").read_text())["optima"]
+DESIGN = json.loads((CERTIFIED / "certified_design.json").read_text())
 FEAS = ROOT / "configs/feasibility.yaml"
 
 
 def _design(config, seed, evaluations, out=None, **kw):
-    from granforce.evo.gradient_run import design
+    from granforce.pipeline.gradient_run import design
 
     cfg, text = load_config(config)
     return design(cfg, text, seed, out, evaluations, **kw)
@@ -88,8 +88,8 @@ class _Counter:
     """Every pattern the solver is asked for, and every first-order model built."""
 
     def __init__(self, monkeypatch):
-        import granforce.evo.gradient as gradient
-        import granforce.simulate as simulate
+        import granforce.design.gradient as gradient
+        import granforce.design.evaluate as simulate
 
         self.rows, self.models, self.values = 0, 0, []
         real_sim, real_model = simulate.simulate_genomes, gradient.linear_model
@@ -118,7 +118,7 @@ def test_gradient_evaluations_are_the_solves_and_adjoints_made(monkeypatch):
 
 
 def test_afpo_evaluations_to_best_is_the_solve_that_first_found_the_best(monkeypatch):
-    from granforce.evo.run import evolve
+    from granforce.pipeline.evolve import evolve
 
     c = _Counter(monkeypatch)
     cfg, text = load_config(FEAS)
@@ -249,7 +249,7 @@ def test_the_other_algorithms_file_is_not_resumed(tmp_path, capsys):
 def test_a_singular_hessian_leaves_the_moves_unranked_and_the_design_going(monkeypatch):
     """A state whose Hessian SuperLU calls exactly singular has no first-order model; the design
     then tries that pattern's moves in a seeded random order instead of stopping."""
-    import granforce.evo.gradient as gradient
+    import granforce.design.gradient as gradient
 
     def singular(*a, **kw):
         raise RuntimeError("Factor is exactly singular")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import granforce
-from granforce.dem.contacts import contact_network, rattlers
+from granforce.dem.geometry.contacts import contact_network, rattlers
 from granforce.dem.scene import lattice_scene
 
 RNG = np.random.default_rng(7)

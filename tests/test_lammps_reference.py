@@ -54,9 +54,9 @@ except ImportError as e:
     pytest.skip(f"LAMMPS is not available: {e}", allow_module_level=True)
 
 import granforce  # noqa: E402
-from granforce.dem.friction import Friction  # noqa: E402
+from granforce.dem.laws.friction import Friction  # noqa: E402
 from granforce.dem.scene import paper_scene  # noqa: E402
-from granforce.evo.objectives import evaluate, paper_objectives  # noqa: E402
+from granforce.design.objectives import evaluate, paper_objectives  # noqa: E402
 
 LOAD = 0.01             # the paper's F_i / (k_soft D^2)
 TIGHT = 1e-12           # halt tolerance, F_i: the equilibrium

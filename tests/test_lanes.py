@@ -12,18 +12,18 @@ import numpy as np
 import pytest
 
 import granforce
-from granforce.dem.contacts import SKIN, band_width, build_pairs
-from granforce.dem.fire import fire_relax, fire_state
-from granforce.dem.flow import FIRST_STEP, GROWTH
+from granforce.dem.geometry.contacts import SKIN, band_width, build_pairs
+from granforce.dem.relax.fire import fire_relax, fire_state
+from granforce.dem.relax.flow import FIRST_STEP, GROWTH
 from granforce.dem.forces import forces_energy, forces_energy_stiffness, pair_constants
-from granforce.dem.lane_fire import FIRE_LANES, LANE_FALLBACK, MIN_BATCH, fire_lanes
-from granforce.dem.lane_flow import FLOW_LANES, flow_lanes
-from granforce.dem.lanes import (
+from granforce.dem.relax.lane_fire import FIRE_LANES, LANE_FALLBACK, MIN_BATCH, fire_lanes
+from granforce.dem.relax.lane_flow import FLOW_LANES, flow_lanes
+from granforce.dem.relax.lanes import (
     cholesky_lanes, forces_lanes, forces_stiffness_lanes, pair_constants_lanes, solve_lanes, wall_candidates,
 )
-from granforce.dem.linalg import band_cholesky, band_solve
-from granforce.dem.md import md_timestep
-from granforce.dem.protocol import _flow_start
+from granforce.dem.linalg.banded import band_cholesky, band_solve
+from granforce.dem.relax.md import md_timestep
+from granforce.dem.relax.protocol import _flow_start
 from tests.conftest import DATA, MULTI_EQUILIBRIUM
 
 HARD = [c["genome"] for c in json.loads((DATA / "fire_md_basins.json").read_text())["patterns"]]

@@ -12,7 +12,7 @@ import pytest
 
 from conftest import DATA, run_cli
 from granforce.errors import UserError
-from granforce.law import Trial, fit_trial, read_instron_csv, read_trials
+from granforce.experiments.instron import Trial, fit_trial, read_instron_csv, read_trials
 
 STIFFNESS = DATA / "experiments" / "particle_stiffness"
 TEMPS = [27, 35.8, 42.3, 52.6, 61.8, 66.5, 75.7]

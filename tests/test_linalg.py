@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 import granforce
-from granforce.dem.linalg import band_solve, factor
+from granforce.dem.linalg.banded import band_solve, factor
 from granforce.dem.scene import lattice_scene
-from granforce.dem.stability import dense_hessian, net_forces
+from granforce.dem.static.stability import dense_hessian, net_forces
 
 
 def _banded_spd(m: int, w: int, rng: np.random.Generator, shift: float) -> np.ndarray:

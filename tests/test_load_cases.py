@@ -10,7 +10,7 @@ import pytest
 
 import granforce
 from granforce.config import case_scenes, objective_specs, parse_config
-from granforce.dem.network import contact_list
+from granforce.dem.geometry.network import contact_list
 from granforce.genome import mirror_genome
 from tests.conftest import ROOT, run_cli
 
@@ -34,7 +34,7 @@ def test_mirrored_enumeration_is_the_mirror_scene_solved(monkeypatch):
     """Every pattern of a small scene solved directly (no mirror pairs): the mirror image of
     the table (pattern i read off pattern mirror(i), every column at the mirrored particle) is
     the table again, as the scene is its own mirror image."""
-    import granforce.enumerate as en
+    import granforce.design.exhaustive as en
 
     cfg = parse_config("scene: {rows: [3, 2, 3]}\nobjectives: [{name: a, kind: contact, particles: [1, 4]}]\n")
     scene = case_scenes(cfg)[0]
@@ -51,7 +51,7 @@ def test_mirrored_enumeration_is_the_mirror_scene_solved(monkeypatch):
 
 
 def test_router_config_builds_two_mirrored_cases():
-    from granforce.enumerate import mirror_cases, mirror_symmetric
+    from granforce.design.exhaustive import mirror_cases, mirror_symmetric
 
     cfg = parse_config(ROUTER.read_text())
     left, right = case_scenes(cfg)

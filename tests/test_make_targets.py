@@ -49,4 +49,4 @@ def test_certify_enumerates_then_reads_its_table():
     # every certificate the report shows is stamped with its date and commit
     for name in ("enumerate", "enumerate_case3", "enumerate_case4", "enumerate_shield", "enumerate_shield_power",
                  "enumerate_shield_damaged"):
-        assert re.search(rf"granforce\.report stamp .*runs/{name}\.json", text), name
+        assert re.search(rf"granforce\.reproduce\.report stamp .*runs/{name}\.json", text), name

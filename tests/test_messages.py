@@ -36,14 +36,14 @@ def test_a_cold_vibration_cache_is_said_once_and_a_warm_one_not(tmp_path, capsys
     import subprocess
     import sys
 
-    from granforce.vib.static import static_state  # noqa: F401  (the kernels, loaded below)
+    from granforce.vibration.static import static_state  # noqa: F401  (the kernels, loaded below)
 
     S1 = ("9.1 6.1 6.8 2.3 7.2 9.5 8.5 7.3 1.4 6.6 6.5 6.2 7.9 8.1 1.6 7.4 4.3 3.8 3.9 8.1 9.4 5.8 4.9 3.1 9.4 8.2 "
           "6.3 7.2 5.9 8.3")
     _ok(capsys, ["vibrate", str(ROOT / "configs/nand.yaml"), "--stiffness", S1, "--inputs", "29,16", "--omegas",
                  "10:10:1", "--json"])   # this session's cache now holds the linear kernels
     probe = ("from granforce.dem.compile_note import note_kernels; "
-             "from granforce.vib.static import static_kernel; from granforce.vib.linear import response_kernel; "
+             "from granforce.vibration.static import static_kernel; from granforce.vibration.linear import response_kernel; "
              "[note_kernels('the vibration kernels', 'about 30 s', (static_kernel, response_kernel)) for _ in '12']")
     warm = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True,
                           env=dict(os.environ))

@@ -1,13 +1,13 @@
 """The O(N) neighbour lists of large packings against every pair: the cell grid's candidate
-list (granforce.dem.contacts.build_pairs above CELL_LIST_FROM disks), the contact network's and
+list (granforce.dem.geometry.contacts.build_pairs above CELL_LIST_FROM disks), the contact network's and
 the rearrangement test's k-d trees, each the same, in the same order, as the all-pairs result."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from granforce.dem import contacts
-from granforce.dem import rearranged as rearr
+from granforce.dem.geometry import contacts
+from granforce.dem.geometry import rearranged as rearr
 from granforce.dem.scene import lattice_scene
 
 

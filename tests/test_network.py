@@ -1,14 +1,14 @@
-"""The contact report of a solved state (granforce.dem.network) against what it must obey:
+"""The contact report of a solved state (granforce.dem.geometry.network) against what it must obey:
 force balance on every particle, Newton's third law, the validated bottom-wall forces, and the
-independent brute-force network of granforce.dem.contacts."""
+independent brute-force network of granforce.dem.geometry.contacts."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
 import granforce
-from granforce.dem.contacts import contact_network
-from granforce.dem.network import WALL_CODES, contact_list, particle_loads, touching_wall
+from granforce.dem.geometry.contacts import contact_network
+from granforce.dem.geometry.network import WALL_CODES, contact_list, particle_loads, touching_wall
 
 
 @pytest.fixture(scope="module")

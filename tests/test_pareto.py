@@ -11,9 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import REFERENCE
-from granforce.evo.pareto import dominance_matrix, front_2d, hypervolume_2d, non_dominated, nondominated_sort
+from granforce.search.pareto import dominance_matrix, front_2d, hypervolume_2d, non_dominated, nondominated_sort
 from granforce.genome import flips, parse_genome
-from granforce.named import NAMED_GENOMES
+from granforce.genome import NAMED_GENOMES
 
 small_ints = st.integers(min_value=0, max_value=4)
 

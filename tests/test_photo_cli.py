@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
-from granforce.photo.images import read_metadata, write_image
-from granforce.photo.model import PhotoParams
-from granforce.photo.synth import SynthSpec, default_contacts, synth_image
+from granforce.experiments.photo.images import read_metadata, write_image
+from granforce.experiments.photo.model import PhotoParams
+from granforce.experiments.photo.synth import SynthSpec, default_contacts, synth_image
 
 FORCES_N = [0.5, 1.0, 2.35, 0.75, 0.4]        # C*-like: F_o,3 / F_i = 0.47 of F_i = 5 N
 CONTACTS_GUESS = "82,188,301,408,521"           # the true columns are 80, 190, ..., 520

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from granforce.photo.fit import FitOptions, fit_frames, fit_image
-from granforce.photo.model import PhotoParams
-from granforce.photo.synth import SynthSpec, default_contacts, synth_frames, synth_image
+from granforce.experiments.photo.fit import FitOptions, fit_frames, fit_image
+from granforce.experiments.photo.model import PhotoParams
+from granforce.experiments.photo.synth import SynthSpec, default_contacts, synth_frames, synth_image
 
 X = default_contacts(5, 600)  # 110 px apart in a 600 x 150 image
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from granforce.photo.model import PhotoParams, _model_jacobian_kernel, intensity, render, retardation, stress
+from granforce.experiments.photo.model import PhotoParams, model_jacobian_kernel, intensity, render, retardation, stress
 
 
 def _minima(profile: np.ndarray) -> list[float]:
@@ -122,7 +122,7 @@ def test_kernel_jacobian_matches_finite_differences_of_the_numpy_model():
     i0, bg, surf = 0.8, 0.05, 10.0
     model = np.empty(cols.size)
     J = np.empty((cols.size, 11))
-    _model_jacobian_kernel(cols, rows, f, phi, x, i0, bg, surf, True, True, True, model, J)
+    model_jacobian_kernel(cols, rows, f, phi, x, i0, bg, surf, True, True, True, model, J)
     np.testing.assert_allclose(model, intensity(cols, rows, PhotoParams(f, x, phi, i0, bg), surf), atol=1e-12)
     theta = np.concatenate([f, phi, x, [i0, bg]])
 

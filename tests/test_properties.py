@@ -5,7 +5,7 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 
 import granforce
-from granforce.dem.contacts import contact_network
+from granforce.dem.geometry.contacts import contact_network
 from granforce.genome import mirror_genome
 
 ROWS = (5, 4, 5, 4, 5)

@@ -1,4 +1,4 @@
-"""The quasi-static frictional ramp (``scene.ramp_solver: quasistatic``; granforce.dem.qs_ramp,
+"""The quasi-static frictional ramp (``scene.ramp_solver: quasistatic``; granforce.dem.friction.qs_ramp,
 qs_newton, qs_kernel) against md's ramp, the reference, and against the frictionless static
 solves at mu = 0.
 
@@ -27,9 +27,9 @@ import numpy as np
 import pytest
 
 import granforce
-from granforce.dem.friction import Friction
+from granforce.dem.laws.friction import Friction
 from granforce.dem.scene import paper_scene
-from granforce.ramp import frictional_ramp
+from granforce.dem.friction.ramp import frictional_ramp
 
 LOADS = np.round(np.arange(1, 41) * 0.005, 10)   # configs/friction_ramp.yaml
 RAMP_STEPS = 1000
@@ -99,7 +99,7 @@ def test_the_quasi_static_ramp_is_closer_to_a_slower_md_ramp(name, mu):
 
 @pytest.mark.parametrize("name", list(FIG4))
 def test_without_friction_the_quasi_static_ramp_is_the_static_sweep(name):
-    from granforce.simulate import sweep_load
+    from granforce.design.evaluate import sweep_load
 
     loads = LOADS[:12]   # up to 0.06, below every packing's frictionless rearrangement (C* 0.065-0.08)
     scene = paper_scene(float(loads[0]))
@@ -114,7 +114,7 @@ def test_without_friction_the_quasi_static_ramp_is_the_static_sweep(name):
 def test_a_step_the_increment_does_not_take_is_mds(monkeypatch):
     """With no increment tried, every step falls back to md: the ramp is md's, bit for bit,
     and every step says so; a step md does not converge carries its flag and residual."""
-    import granforce.ramp as ramp_module
+    import granforce.dem.friction.ramp as ramp_module
 
     loads = LOADS[:4]
     scene = paper_scene(float(loads[0]))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import granforce
-from granforce.evo.objectives import evaluate, paper_objectives
+from granforce.design.objectives import evaluate, paper_objectives
 from tests.conftest import MULTI_EQUILIBRIUM, read_published
 
 SPECS = {s.name: s for s in paper_objectives()}

@@ -6,8 +6,8 @@ import io
 import json
 import sys
 
-from granforce.report import build_report
-from tests.conftest import REFERENCE, run_cli
+from granforce.reproduce.report import build_report
+from tests.conftest import CERTIFIED, REFERENCE, run_cli
 
 
 def test_report_rows_from_a_compare_step(tmp_path):
@@ -26,11 +26,11 @@ def test_report_rows_from_a_compare_step(tmp_path):
 # ---- certified rows with and without a certificate in the runs folder (issue 22, section 1) ----
 import subprocess  # noqa: E402
 
-from granforce.report import report_rows, stamp  # noqa: E402
+from granforce.reproduce.report import report_rows, stamp  # noqa: E402
 from tests.conftest import DATA, ROOT  # noqa: E402
 
-STORED = json.loads((DATA / "certified_enumeration.json").read_text())
-STORED_DESIGN = json.loads((DATA / "certified_design.json").read_text())
+STORED = json.loads((CERTIFIED / "certified_enumeration.json").read_text())
+STORED_DESIGN = json.loads((CERTIFIED / "certified_design.json").read_text())
 CASES = (("feasibility", "O0"), ("case1", "O1"), ("case2", "O2"))
 
 
@@ -132,7 +132,7 @@ def test_with_a_certificate_the_rows_show_it_with_its_date_and_commit(tmp_path):
 
 def test_the_stamp_command_of_the_makefile(tmp_path):
     (tmp_path / "enumerate_case3.json").write_text(json.dumps({"front": []}))
-    done = subprocess.run([sys.executable, "-m", "granforce.report", "stamp", str(tmp_path / "enumerate_case3.json")],
+    done = subprocess.run([sys.executable, "-m", "granforce.reproduce.report", "stamp", str(tmp_path / "enumerate_case3.json")],
                           capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     st = json.loads((tmp_path / "enumerate_case3.stamp.json").read_text())
@@ -140,9 +140,9 @@ def test_the_stamp_command_of_the_makefile(tmp_path):
 
 
 def test_the_stored_design_certificates_are_the_solvers_values():
-    # tests/data/certified_design.json against docs/design.md's recorded digits and a fresh solve
+    # granforce/reproduce/data/certified_design.json against docs/design.md's recorded digits and a fresh solve
     from granforce.config import case_scenes, load_config, objective_specs, solver_settings
-    from granforce.simulate import simulate_genomes
+    from granforce.design.evaluate import simulate_genomes
 
     recorded = {"shield": 0.0740566290, "shield_damaged": 0.0781150165}
     for name, value in recorded.items():
@@ -155,7 +155,7 @@ def test_the_stored_design_certificates_are_the_solvers_values():
 
 
 def test_the_friction_rows_read_make_fig4_friction_s_file(tmp_path):
-    from granforce.report import report_rows
+    from granforce.reproduce.report import report_rows
 
     packings = [{"name": "best solution C*", "slope_mu": 0.461, "first_rearranged_N_mu": None,
                  "travel_exp_mm": [3.65, 3.15, 3.11], "travel_sim_mm": 5.76},

@@ -1,4 +1,4 @@
-"""The saddle probe of a frictional ramp (granforce.ramp._on_a_saddle): a mirror-symmetric state
+"""The saddle probe of a frictional ramp (granforce.dem.friction.ramp._on_a_saddle): a mirror-symmetric state
 is nudged on a copy and relaxed; it is a saddle if the copy settles more than 1e-4 D away.
 
 The probe relaxes the copy at PROBE_DT_FACTOR md steps first and at md's own step only where the
@@ -15,10 +15,10 @@ import functools
 import numpy as np
 import pytest
 
-import granforce.ramp as ramp_module
-from granforce.dem.friction import Friction
+import granforce.dem.friction.ramp as ramp_module
+from granforce.dem.laws.friction import Friction
 from granforce.dem.scene import paper_scene
-from granforce.ramp import frictional_ramp
+from granforce.dem.friction.ramp import frictional_ramp
 
 LOADS = np.round(np.arange(1, 41) * 0.005, 10)   # configs/friction_ramp.yaml
 C_STAR = "00100011001010100110001"

@@ -397,7 +397,7 @@ def test_lammps_reads_the_data_file(tmp_path, capsys):
 def pack_scene(tmp_path_factory):
     """A 150-disk ``pack`` file (large enough for the sparse default) as a scene at its own load."""
     from granforce.config import parse_config, scene_from_config
-    from granforce.pack import pack, write_packing
+    from granforce.dem.pack import pack, write_packing
 
     path = tmp_path_factory.mktemp("pack") / "p150.csv"
     p = pack(150, 3)

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import granforce
-from granforce.dem.adjoint import quantity_gradient, sensitivity, state_contacts
+from granforce.dem.static.adjoint import quantity_gradient, sensitivity, state_contacts
 from granforce.dem.scene import lattice_scene
 from granforce.dem.solve import SolverSettings, solve_stiffness
-from granforce.evo.objectives import ObjectiveSpec, paper_objectives
+from granforce.design.objectives import ObjectiveSpec, paper_objectives
 from granforce.genome import mirror_permutation
 
 C_STAR = "00100011001010100110001"
@@ -94,7 +94,7 @@ def test_a_disk_held_by_a_single_contact_is_pinned_not_a_singular_hessian(tmp_pa
     disk is pinned like a rattler: its own dk is NaN with the reason, every other one agrees with
     central differences."""
     from granforce.config import parse_config, scene_from_config
-    from granforce.pack import pack, write_packing
+    from granforce.dem.pack import pack, write_packing
 
     path = tmp_path / "p150.csv"
     p = pack(150, 6)
@@ -149,7 +149,7 @@ def test_a_singular_hessian_is_a_reason_not_a_crash(scene, monkeypatch):
     under a point press) has no first-order derivative. SuperLU calls such a matrix exactly
     singular; the answer is every dk NaN with the reason, as for any other state without one.
     The zero mode is made here by zeroing one particle's rows and columns of C*'s Hessian."""
-    import granforce.dem.adjoint as adjoint
+    import granforce.dem.static.adjoint as adjoint
 
     k, q = _state(scene, C_STAR)
     real = adjoint.hessian

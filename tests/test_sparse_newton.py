@@ -1,4 +1,4 @@
-"""The large packings' sparse Newton (granforce.dem.large): its Hessian against central
+"""The large packings' sparse Newton (granforce.dem.static.large): its Hessian against central
 differences of the forces, its stability test against the eigenvalues on the README's saddle,
 and its state against md's (the paper's protocol) on a 410-disk lattice."""
 from __future__ import annotations
@@ -10,14 +10,14 @@ import pytest
 import scipy.optimize as so
 
 import granforce
-from granforce.dem.large import LARGE_FROM, Packing, stability
-from granforce.dem.protocol import precompressed
+from granforce.dem.static.large import LARGE_FROM, SparsePacking, stability
+from granforce.dem.relax.protocol import precompressed
 from granforce.dem.scene import Scene, lattice_scene
-from granforce.dem.sparse_ldl import backend as sparse_backend
-from granforce.dem.stability import net_forces
+from granforce.dem.linalg.sparse_ldl import backend as sparse_backend
+from granforce.dem.static.stability import net_forces
 
 
-def _dense(pk: Packing) -> np.ndarray:
+def _dense(pk: SparsePacking) -> np.ndarray:
     upper = pk.pattern.matrix(pk.data).toarray()
     return upper + np.triu(upper, 1).T
 
@@ -42,7 +42,7 @@ def test_sparse_hessian_is_the_derivative_of_the_forces():
     # off the lattice's exact touches, where the Hertz stiffness sqrt(d) has no derivative for
     # the differences to take: every contact then has |d| far above their step
     q[:-1] += np.random.default_rng(4).normal(scale=2e-3, size=q.size - 1)
-    pk = Packing(scene, k)
+    pk = SparsePacking(scene, k)
     assert pk.rebuild(q)
     f = np.zeros(scene.n_dof)
     pk.evaluate(q, f)
@@ -82,7 +82,7 @@ def test_stability_refuses_the_readme_saddle(scene, backend):
     saddle = sol.x
     assert np.linalg.eigvalsh(fd_sym(scene, g, saddle))[0] < 0
     for q, expected in ((q_published, True), (other, True), (saddle, False)):
-        assert stability(q.copy(), Packing(scene, k)) is expected
+        assert stability(q.copy(), SparsePacking(scene, k)) is expected
 
 
 def test_both_backends_reach_the_same_state(monkeypatch):

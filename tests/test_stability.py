@@ -9,9 +9,9 @@ import scipy.optimize as so
 
 import granforce
 from granforce.dem.scene import Scene
-from granforce.dem.stability import dense_hessian, is_stable, net_forces
+from granforce.dem.static.stability import dense_hessian, is_stable, net_forces
 from granforce.dem.status import SADDLE
-from granforce.evo.objectives import evaluate, paper_objectives
+from granforce.design.objectives import evaluate, paper_objectives
 
 GENOME = "00101101011010010110110"
 O1 = paper_objectives()[1]
@@ -38,7 +38,7 @@ def states(scene):
     assert r.multistable[0]
     q_published = r.q[0]
     # the other stable state, from the probe's start (a uniformly pre-compressed lattice)
-    from granforce.dem.protocol import precompressed
+    from granforce.dem.relax.protocol import precompressed
 
     q_start = precompressed(scene.q0, scene.radius, scene.stiffness(g).astype(float), scene.load, scene.width, 5)
     other = granforce.solve(Scene(scene.rows, scene.radius, q_start, scene.mass, scene.active, scene.width,

@@ -265,7 +265,7 @@ def test_paper_runs(case, seed, tmp_path, capsys):
     """P = 100, G = 500 (issue 5): a front of at least 20 points, never below the authors' own
     final populations, and the TOPSIS picks of W = [1, 0] and [0, 1]."""
     from granforce.config import load_config
-    from granforce.evo.run import evolve
+    from granforce.pipeline.evolve import evolve
 
     cfg, text = load_config(ROOT / "configs" / f"{case}.yaml")
     out = tmp_path / f"{case}_s{seed}.h5"

@@ -34,8 +34,8 @@ def small_truth():
     """Every pattern's holding power by the LP on its own solved packing (inf: not holdable)."""
     from granforce.config import parse_config, scene_from_config, thermal_params
     from granforce.dem.solve import solve
-    from granforce.enumerate import genomes_of
-    from granforce.heat import network_of
+    from granforce.design.exhaustive import genomes_of
+    from granforce.design.heat import network_of
     from granforce.thermal import hold
 
     cfg = parse_config(SMALL)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from granforce.errors import UserError
-from granforce.mcdm import rank_front, topsis
+from granforce.search.topsis import rank_front, topsis
 from tests.conftest import DATA, REFERENCE, run_cli
 
 C1M = "10101100101010111010100"   # C1*m, the Case III start (../shared/reference/README.md)
@@ -266,7 +266,7 @@ PARETO_VALUES = [[0.1, 8], [0.2, 6], [0.35, 4], [0.6, 1]]
 def test_plot_of_a_front_without_flips(tmp_path, capsys, monkeypatch):
     # issue 22 item 16: --plot read only a flips front, and a front of any two objectives was
     # refused as holding no 'front_archive' although it ranks without --plot
-    from granforce.io import switch_figures
+    from granforce.plots import switching as switch_figures
 
     run = write_pareto_run(tmp_path / "two.h5", PARETO_GENOMES, ["shield", "power"], [False, False], PARETO_VALUES)
     drawn = []

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from conftest import REFERENCE
-from granforce.vib import Drives, linear_gains, md_gains, static_state, stiffness_tenths, vib_scene
-from granforce.vib.linear import band_ldlt, band_ldlt_solve, dense_hessian, dynamic_terms
-from granforce.vib.md import DT_RATIO
+from granforce.vibration import Drives, linear_gains, md_gains, static_state, stiffness_tenths, vib_scene
+from granforce.vibration.linear import band_ldlt, band_ldlt_solve, dense_hessian, dynamic_terms
+from granforce.vibration.md import DT_RATIO
 
 GECCO = REFERENCE / "gecco2023"
 CASES = ("g00", "g01", "g10", "g11")

@@ -11,9 +11,9 @@ import pytest
 
 from conftest import ROOT, run_cli
 from granforce.config import load_config
-from granforce.vib.design import DesignSpace
-from granforce.vib.gate import GateSpec, gate_error
-from granforce.vib.search import gate_problem
+from granforce.vibration.design import DesignSpace
+from granforce.vibration.gate import GateSpec, gate_error
+from granforce.design.problems.gate import gate_problem
 
 NAND = str(ROOT / "configs" / "nand.yaml")
 POLY = str(ROOT / "configs" / "poly.yaml")

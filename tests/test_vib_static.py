@@ -1,4 +1,4 @@
-"""The vibration scene and its static state (granforce.vib): geometry, equilibrium, the
+"""The vibration scene and its static state (granforce.vibration): geometry, equilibrium, the
 pinned translation, flags. Checked against an independent numpy implementation of the
 harmonic energy and the published designs of ../shared/reference/gecco2023."""
 from __future__ import annotations
@@ -11,8 +11,8 @@ import pytest
 from conftest import REFERENCE
 from granforce.dem import status as st
 from granforce.errors import UserError
-from granforce.vib import static_state, stiffness_tenths, vib_scene
-from granforce.vib.linear import dense_hessian
+from granforce.vibration import static_state, stiffness_tenths, vib_scene
+from granforce.vibration.linear import dense_hessian
 
 GECCO = REFERENCE / "gecco2023"
 
@@ -106,7 +106,7 @@ def test_hessian_matches_independent_finite_differences():
 
 
 def test_unconverged_state_carries_its_flag_and_residual():
-    from granforce.vib import Drives, linear_gains
+    from granforce.vibration import Drives, linear_gains
 
     scene = vib_scene()
     t = tenths_of(published_designs()["nand_s1"])

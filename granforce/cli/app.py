@@ -29,7 +29,7 @@ app = typer.Typer(
     rich_markup_mode=None,
 )
 
-# one module per command; each does `@app.command(...)` on import
+# one module per command, named as the command; each does `@app.command(...)` on import
 COMMAND_MODULES = [
     "simulate",
     "info",
@@ -68,8 +68,11 @@ def _root(
     """granforce: design reconfigurable granular metamaterials."""
 
 
+# where the module is not named as its command: a module `enumerate` would shadow the builtin
+MODULE_OF_COMMAND = {"enumerate": "enumerate_patterns"}
+
 for _name in COMMAND_MODULES:
-    importlib.import_module(f"granforce.cli.{_name}")
+    importlib.import_module(f"granforce.cli.{MODULE_OF_COMMAND.get(_name, _name)}")
 
 
 def fail(message: str, code: int = 2) -> None:
@@ -115,7 +118,7 @@ def _option_message(exc) -> str | None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    from granforce import invocation
+    from granforce.io import invocation
 
     invocation.ARGS = list(sys.argv[1:] if argv is None else argv)
     command = typer.main.get_command(app)

@@ -24,7 +24,7 @@ def bench_cmd(
     json_out: bool = typer.Option(False, "--json", help="Print the report as one JSON object."),
 ):
     """Time each relaxer over a ladder of tolerances on one core; error against the paper's md."""
-    from granforce.bench import run_bench
+    from granforce.dem.bench import run_bench
     from granforce.config import check_one_load, load_config, scene_from_config
 
     cfg, _ = load_config(config)
@@ -43,7 +43,7 @@ def bench_cmd(
     if out is not None:
         out.write_text(json.dumps(payload, indent=1))
     if plot is not None:
-        from granforce.io.figures import bench_figure
+        from granforce.plots.packing import bench_figure
 
         bench_figure(plot, report)
     if json_out:
@@ -60,7 +60,7 @@ def bench_cmd(
         t.add_row(r.method, f"{r.tol:.0e}", f"{r.median_us:.1f}", p95, f"{r.max_error:.1e}",
                   f"{r.median_error:.1e}", f"{r.n_converged}/{r.n}", str(r.n_multistable))
     out_console.print(t)
-    from granforce.bench import CHUNK
+    from granforce.dem.bench import CHUNK
 
     chunks = report.rows[0].chunks if report.rows else 0
     out_console.print(f"median and p95 are over {chunks} timed chunk(s) of up to {CHUNK} solves each"

@@ -28,7 +28,8 @@ def compare_cmd(
     """Fit O0_exp (slope of F_o,3 against F_i above --threshold) for each packing of
     fig4_configs.csv, simulate O0_sim at the config's small load and along a load sweep, and
     print them beside the values the paper quotes."""
-    from granforce.compare import compare, compare_figure
+    from granforce.experiments.compare import compare
+    from granforce.plots.compare import compare_figure
     from granforce.config import load_config, scene_from_config, solver_settings
 
     cfg, _text = load_config(config)

@@ -10,7 +10,7 @@ TRAVEL_N = (4.0, 10.0)
 
 
 def compare_friction(config, cfg, experiments, threshold: float, plot, overwrite: bool, json_out: bool) -> None:
-    from granforce.compare_friction import friction_comparison
+    from granforce.experiments.compare_friction import friction_comparison
     from granforce.config import scene_from_config
 
     if len(cfg.scene.loads()) < 3:
@@ -21,13 +21,13 @@ def compare_friction(config, cfg, experiments, threshold: float, plot, overwrite
     plot = check_new_output(plot, overwrite, figure=True)
     friction = cfg.scene.friction.law()
     units = cfg.scene.units
-    from granforce.friction_search import ensemble_scenes
+    from granforce.design.problems.friction import ensemble_scenes
 
     draws = ensemble_scenes(cfg) if cfg.scene.ensemble is not None else []
     rows = friction_comparison(experiments, scene_from_config(cfg), friction, cfg.scene.loads(), cfg.scene.ramp_steps,
                                cfg.solver.tol, cfg.solver.max_steps, units, threshold, TRAVEL_N, draws)
     if plot is not None:
-        from granforce.io.figures import friction_compare_figure
+        from granforce.plots.compare import friction_compare_figure
 
         friction_compare_figure(plot, rows, friction.mu, threshold, TRAVEL_N)
     mu = friction.mu

@@ -9,8 +9,8 @@ import typer
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, err_console, out_console
 from granforce.errors import Interrupted, UserError
-from granforce.evo.run import design_text
-from granforce.evo.seeds import SeedJob, dask_address, evolve_seeds, parse_seeds, seed_path
+from granforce.pipeline.evolve import design_text
+from granforce.pipeline.seeds import SeedJob, dask_address, evolve_seeds, parse_seeds, seed_path
 
 
 def progress_bar(unit: str = "gen", second: str = "mean"):
@@ -78,11 +78,11 @@ def evolve_cmd(
 ):
     """Evolve soft/stiff patterns with Age-Fitness Pareto Optimization (see docs/afpo.md)."""
     from granforce.config import load_config
-    from granforce.evo.gradient_run import check_algorithm
+    from granforce.pipeline.gradient_run import check_algorithm
 
     check_algorithm(algorithm)
     cfg, text = load_config(config)
-    from granforce.evo.run import validate_config
+    from granforce.pipeline.evolve import validate_config
 
     validate_config(cfg, "evolve", str(config))
     if algorithm == "gradient":
@@ -133,7 +133,7 @@ def evolve_cmd(
         else:
             check_new_output(p, overwrite)
     if plot is not None:
-        from granforce.io.evo_figures import FIGURES
+        from granforce.plots.evolution import FIGURES
 
         for name in FIGURES:
             if name != "histogram":
@@ -178,7 +178,7 @@ def evolve_cmd(
     results = [getattr(r, "summary", r) for r in runs]
     written = []
     if plot is not None:
-        from granforce.io.evo_figures import planned, write_figures
+        from granforce.plots.evolution import planned, write_figures
         from granforce.io.run_h5 import read_run
 
         drawn = [read_run(p) for p in paths]
@@ -200,7 +200,7 @@ def _check_size(cfg, config, left, jobs, threads, forces, max_minutes) -> None:
     than --max-minutes (a generation of a huge population gives no progress for hours)."""
     import math
 
-    from granforce.evo.run import available_memory, estimate_run
+    from granforce.pipeline.evolve import available_memory, estimate_run
 
     if not math.isfinite(max_minutes) or max_minutes <= 0:
         raise UserError(f"--max-minutes {max_minutes:g}: expected a positive number of minutes")
@@ -217,7 +217,7 @@ def _check_size(cfg, config, left, jobs, threads, forces, max_minutes) -> None:
                         f"(Pareto tournaments of {est.pool:,} genomes), more than the {_gb(free)} available")
     seconds = est.seconds * math.ceil(len(left) / jobs)
     if seconds > max_minutes * 60:
-        from granforce.cli.enumerate import _human
+        from granforce.cli.enumerate_patterns import _human
 
         raise UserError(f"--population {P:,} over {G:,} generations would take up to about {_human(seconds)} "
                         f"(limit --max-minutes {max_minutes:g})")

@@ -1,5 +1,5 @@
 """``granforce evolve --algorithm gradient``: the seeds one after another, a progress bar in
-evaluations, the summary table or JSON (granforce.evo.gradient_run does the work)."""
+evaluations, the summary table or JSON (granforce.pipeline.gradient_run does the work)."""
 from __future__ import annotations
 
 import shlex
@@ -11,8 +11,8 @@ from granforce.errors import Interrupted, UserError
 def gradient_cmd(cfg, text, config, seed, seeds, out, overwrite, resume, jobs, threads, json_out, evaluations,
                  afpo_only) -> None:
     from granforce.cli.evolve import _report, progress_bar
-    from granforce.evo.gradient_run import budget_of, gradient_problem, start_pattern
-    from granforce.evo.seeds import parse_seeds, seed_path, stop_between_generations
+    from granforce.pipeline.gradient_run import budget_of, gradient_problem, start_pattern
+    from granforce.pipeline.seeds import parse_seeds, seed_path, stop_between_generations
 
     if afpo_only:
         budget = any(o in ("--population", "--generations") for o in afpo_only)
@@ -37,14 +37,14 @@ def gradient_cmd(cfg, text, config, seed, seeds, out, overwrite, resume, jobs, t
         if p is None:
             continue
         if resume:
-            from granforce.evo.gradient_run import check_gradient_file
+            from granforce.pipeline.gradient_run import check_gradient_file
             from granforce.io.run_h5 import check_resumable
 
             check_resumable(p, "evolve", text, s)
             check_gradient_file(p, evaluations)
         else:
             check_new_output(p, overwrite)
-    from granforce.evo.gradient_run import design
+    from granforce.pipeline.gradient_run import design
 
     bar = None if json_out else progress_bar("eval", "current")
     results = []

@@ -24,7 +24,7 @@ def export_cmd(
     """Solve one pattern and export the scene and its state: --lammps FILE.data, --vtk FILE.vtp."""
     from granforce.cli.simulate import resolve_genome_arg
     from granforce.config import case_scenes, load_config, solver_settings
-    from granforce.dem.network import contact_list
+    from granforce.dem.geometry.network import contact_list
     from granforce.dem.solve import solve
     from granforce.io.export import vtk_format, write_lammps, write_vtk
 

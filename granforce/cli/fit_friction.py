@@ -24,7 +24,7 @@ def fit_friction_cmd(
 ):
     """Fit mu (disks and walls alike; and a common modulus scale with --scale) to the measured
     F_o,3 against F_i of all three Fig. 4 packings by weighted least squares on the ramp."""
-    from granforce.compare_friction import fit_friction
+    from granforce.experiments.compare_friction import fit_friction
     from granforce.config import load_config, scene_from_config
 
     cfg, _ = load_config(config)

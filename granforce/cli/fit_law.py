@@ -52,8 +52,8 @@ def fit_law_cmd(
 ):
     """Fit F = 4/3 k sqrt(R) d^1.5 to every trial (d = half the crosshead travel from first
     contact) and report k per trial, the mean ± std per group, a free-exponent check and k_ratio."""
-    from granforce.law.hertz import GroupFit, fit_trial, split_groups
-    from granforce.law.readers import read_trials
+    from granforce.experiments.instron.hertz import GroupFit, fit_trial, split_groups
+    from granforce.experiments.instron.readers import read_trials
 
     lo, hi = parse_float_list(window, "--window", 2)
     if not 0 <= lo < hi:
@@ -87,7 +87,7 @@ def fit_law_cmd(
                 label = f"{f.stem} {a}-{b}" + (f" ({temps[len(result)]:g} C)" if temps else "")
                 result.append(GroupFit(label, grp))
     if plot is not None:
-        from granforce.io.law_figures import law_figure
+        from granforce.plots.law import law_figure
 
         law_figure(plot, result, radius, temps, [g.trials for g in result] if temps else None, melting)
     ref = result[0]

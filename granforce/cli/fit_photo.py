@@ -15,7 +15,7 @@ from granforce.inputs import input_file
 
 
 def _fit_options(cfg, contacts: Optional[str], surface_row: Optional[float], fit_angles: Optional[bool], source: str):
-    from granforce.photo.fit import FitOptions
+    from granforce.experiments.photo.fit import FitOptions
 
     ph = cfg.photo
     x = parse_float_list(contacts, "--contacts") if contacts is not None else ph.contacts
@@ -79,8 +79,8 @@ def fit_photo_cmd(
     """Fit f = 2tKF/lambda of every contact by least squares and normalise the forces to F_i.
     Frames of a video (and successive images) warm-start from the frame before."""
     from granforce.config import load_config
-    from granforce.photo.fit import fit_image
-    from granforce.photo.images import iter_frames, kind_of
+    from granforce.experiments.photo.fit import fit_image
+    from granforce.experiments.photo.images import iter_frames, kind_of
 
     cfg, text = load_config(config)
     source = str(config) if config is not None else "a --config file"
@@ -122,7 +122,7 @@ def fit_photo_cmd(
 
         write_photo_fits(out, sources, frames, fits, force, opt.surface, text)
     if plot is not None:
-        from granforce.io.photo_figures import fit_panel
+        from granforce.plots.photo import fit_panel
 
         fit_panel(plot, first_image, fits[0], opt, title=f"{sources[0]} frame {frames[0]}",
                   series=[f.params.f for f in fits])

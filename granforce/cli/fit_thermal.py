@@ -66,7 +66,7 @@ def fit_thermal_cmd(
         "fixed": {"ambient_C": params.ambient_C, "melt_C": params.melt_C},
     }
     if plot is not None:
-        from granforce.io.thermal_figures import fit_figure
+        from granforce.plots.thermal import fit_figure
 
         fit_figure(plot, result, read)
     if json_out:

@@ -46,7 +46,7 @@ def pack_cmd(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object instead of a summary."),
 ):
     """Pack N disks between the side walls, jammed under the top wall's load, into a disk file."""
-    from granforce.pack import check_width, pack, write_packing
+    from granforce.dem.pack import check_width, pack, write_packing
 
     if polydispersity is not None and polydispersity >= 0.3:
         raise UserError(f"--polydispersity {polydispersity:g}: expected a number < 0.3 (diameters stay positive)")

@@ -42,9 +42,9 @@ def photo_synth_cmd(
     """Render the Flamant model of the photoelastic boundary under point forces: pixel-integrated,
     then blurred, noisy and quantised like a camera image. The file carries its parameters as JSON."""
     from granforce import __version__
-    from granforce.photo.images import kind_of, write_image, write_video
-    from granforce.photo.model import PhotoParams
-    from granforce.photo.synth import SynthSpec, default_contacts, synth_frames
+    from granforce.experiments.photo.images import kind_of, write_image, write_video
+    from granforce.experiments.photo.model import PhotoParams
+    from granforce.experiments.photo.synth import SynthSpec, default_contacts, synth_frames
 
     F = np.array(parse_float_list(forces, "--forces"))
     _check(F.size >= 1, f"--forces {forces!r}: give at least one force")

@@ -20,7 +20,7 @@ def plot_cmd(
 ):
     """Curves over generations (mean +-1 std over the seeds), the random-search histogram with the
     EA marked, the best packing with its force network, and the flips fronts of bi-objective runs."""
-    from granforce.io.evo_figures import check_drawable, planned, write_figures
+    from granforce.plots.evolution import check_drawable, planned, write_figures
     from granforce.io.run_h5 import read_run
 
     runs = [read_run(f) for f in files]

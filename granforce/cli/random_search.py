@@ -25,10 +25,10 @@ def random_search_cmd(
 ):
     """Evaluate N uniformly random soft/stiff patterns (the paper's baseline in figures 4C, 5C and 5G)."""
     from granforce.config import load_config
-    from granforce.evo.run import random_search
+    from granforce.pipeline.evolve import random_search
 
     cfg, text = load_config(config)
-    from granforce.evo.run import validate_config
+    from granforce.pipeline.evolve import validate_config
 
     validate_config(cfg, "random-search", str(config))
     out = check_new_output(out, overwrite)
@@ -77,7 +77,7 @@ def _interrupted(done: int, n: int, out) -> str:
 def _report(s) -> None:
     from rich.table import Table
 
-    from granforce.evo.run import design_text
+    from granforce.pipeline.evolve import design_text
 
     t = Table(title=f"granforce random-search  {s.n} genomes, seed {s.seed}")
     for col in ("objective", "best", "mean", "std", "best genome"):

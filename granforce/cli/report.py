@@ -21,7 +21,7 @@ def report_cmd(
                                   "difference, command) and its Markdown."),
 ):
     """A table of the paper's quantitative claims beside granforce's values."""
-    from granforce.report import build_report
+    from granforce.reproduce.report import build_report
 
     if not folder.is_dir():
         raise UserError(f"{folder}: no such folder")
@@ -33,7 +33,7 @@ def report_cmd(
     if out is not None:
         out.write_text(text)
     if json_out:
-        from granforce.report import report_rows
+        from granforce.reproduce.report import report_rows
 
         emit_json({"rows": report_rows(text), "markdown": text, "file": None if out is None else str(out)})
     elif out is None:

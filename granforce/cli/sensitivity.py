@@ -1,5 +1,5 @@
 """granforce sensitivity: an objective's derivative with respect to every particle's modulus,
-by the adjoint of the converged equilibrium (granforce.dem.adjoint)."""
+by the adjoint of the converged equilibrium (granforce.dem.static.adjoint)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -29,7 +29,7 @@ def sensitivity_cmd(
     """dO/dk_p for every particle p at the pattern's equilibrium: one more linear solve."""
     from granforce.cli.simulate import resolve_genome_arg
     from granforce.config import case_names, case_scenes, load_config, objective_specs, solver_settings
-    from granforce.dem.adjoint import sensitivity
+    from granforce.dem.static.adjoint import sensitivity
     from granforce.dem.solve import solve
 
     cfg, _ = load_config(config)
@@ -69,7 +69,7 @@ def sensitivity_cmd(
     if plot is not None:
         if s.reason:
             raise UserError(f"{spec.name}: nothing to draw, {s.reason}")
-        from granforce.io.figures import sensitivity_figure
+        from granforce.plots.packing import sensitivity_figure
 
         sensitivity_figure(plot, scene, res.q[0], res.genomes[0], s.dk, spec.name, s.value, ringed=spec.particles,
                            title=bits if scene.n <= 40 else f"{scene.n} disks")

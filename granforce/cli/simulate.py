@@ -17,7 +17,7 @@ from granforce.genome import genome_to_str
 
 def resolve_genome_arg(text: str, n: int, what: str = "--genome") -> str:
     from granforce.genome import parse_genome
-    from granforce.named import resolve_named
+    from granforce.genome import resolve_named
 
     return genome_to_str(parse_genome(resolve_named(text) or text, n, what=what))
 
@@ -61,7 +61,7 @@ def simulate_cmd(
     """Solve the static force network of each genome and report F_o,p / F_i and the objectives."""
     from granforce.config import (bound_specs, case_names, case_scenes, load_config, objective_specs,
                                   pattern_constraints, scene_from_config, solver_settings)
-    from granforce.simulate import simulate_genomes, sweep_load
+    from granforce.design.evaluate import simulate_genomes, sweep_load
 
     cfg, text = load_config(config)
     n = cfg.scene.n_particles
@@ -93,12 +93,12 @@ def simulate_cmd(
 
             write_sweep(out, sweep, cfg, text)
         if plot is not None:
-            from granforce.io.figures import sweep_figure
+            from granforce.plots.packing import sweep_figure
 
             sweep_figure(plot, sweep, cfg.scene.units)
         _report_sweep(sweep, json_out, wall)
         return
-    from granforce.executor import make_executor
+    from granforce.design.executor import make_executor
 
     executor = make_executor("dask" if scheduler else cfg.executor.kind, scheduler or cfg.executor.address)
     done = [0]
@@ -127,7 +127,7 @@ def simulate_cmd(
 
         write_simulation(out, run, cfg, text, case_names(cfg))
     if plot is not None:
-        from granforce.io.figures import packing_figure
+        from granforce.plots.packing import packing_figure
 
         outputs = sorted({p for s in specs if s.kind == "force" and s.wall == "bottom" and s.case == 0
                           for p in s.particles})
@@ -152,7 +152,7 @@ def _case_payload(run, case: int) -> dict:
 @contextlib.contextmanager
 def _batch_progress(total: int, quiet: bool):
     """A progress bar on stderr for batches of more than one chunk."""
-    from granforce.executor import LOCAL_CHUNK
+    from granforce.design.executor import LOCAL_CHUNK
 
     if quiet or total <= LOCAL_CHUNK:
         yield lambda done: None

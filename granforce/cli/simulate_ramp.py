@@ -1,4 +1,4 @@
-"""``granforce simulate`` on a friction scene: the experiment's load ramp (granforce.ramp)."""
+"""``granforce simulate`` on a friction scene: the experiment's load ramp (granforce.dem.friction.ramp)."""
 from __future__ import annotations
 
 import time
@@ -12,7 +12,7 @@ from granforce.errors import UserError
 def simulate_ramp(config, cfg, text: str, rows: np.ndarray, out, plot, json_out: bool) -> None:
     from granforce.config import scene_from_config
     from granforce.genome import genome_to_str
-    from granforce.ramp import frictional_ramp
+    from granforce.dem.friction.ramp import frictional_ramp
 
     if len(rows) != 1:
         raise UserError(f"{config}: a friction scene (scene.friction) takes a single --genome: its states follow "
@@ -49,7 +49,7 @@ def simulate_ramp(config, cfg, text: str, rows: np.ndarray, out, plot, json_out:
 
         write_ramp(out, ramp, cfg, text)
     if plot is not None:
-        from granforce.io.figures import ramp_figure
+        from granforce.plots.packing import ramp_figure
 
         ramp_figure(plot, ramp, cfg.scene.units)
     _report(ramp, cfg, json_out, wall)

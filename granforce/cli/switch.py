@@ -44,18 +44,18 @@ def _with_start(cfg, text: str, flips_obj, start: str, origin: str):
 
 def _bits(start: str, n: int) -> str:
     from granforce.genome import genome_to_str, parse_genome
-    from granforce.named import resolve_named
+    from granforce.genome import resolve_named
 
     return genome_to_str(parse_genome(resolve_named(start) or start, n))
 
 
 def _search(cfg, text: str, seed: int, threads, population=None, generations=None, quiet=False) -> dict:
-    """Run the bi-objective AFPO (granforce.evo.run.evolve) and return its two fronts."""
+    """Run the bi-objective AFPO (granforce.pipeline.evolve.evolve) and return its two fronts."""
     import contextlib
 
     from granforce.cli.evolve import _update, progress_bar
     from granforce.cli.topsis import RunFront
-    from granforce.evo.run import evolve
+    from granforce.pipeline.evolve import evolve
 
     bar = None if quiet else progress_bar()
     with bar if bar is not None else contextlib.nullcontext():
@@ -110,7 +110,7 @@ def switch_cmd(
     from granforce.cli.topsis import load_front, parse_weights
     from granforce.config import load_config, objective_specs, scene_from_config, solver_settings, start_genome
     from granforce.genome import genome_to_str
-    from granforce.mcdm import rank_front
+    from granforce.search.topsis import rank_front
 
     cfg, text = load_config(config)
     force_obj, flips_obj = _objectives(cfg, config)
@@ -151,8 +151,8 @@ def switch_cmd(
         front = fronts["archive"]
 
     from granforce.config import thermal_params
-    from granforce.evo.objectives import evaluate
-    from granforce.switching import switching_plan
+    from granforce.design.objectives import evaluate
+    from granforce.design.switching import switching_plan
 
     scene = scene_from_config(cfg)
     settings = solver_settings(cfg, threads)
@@ -162,7 +162,7 @@ def switch_cmd(
     # itself lacks the front's 0-flip point, so it is added here.
     start_added = not np.any(flips == 0)
     if start_added:
-        from granforce.simulate import simulate_genomes
+        from granforce.design.evaluate import simulate_genomes
 
         sim = simulate_genomes(scene, [start], settings, [spec])
         if not sim.result.converged[0]:
@@ -232,15 +232,15 @@ def _heat_payload(h) -> dict:
 
 
 def _name(genome: str) -> str:
-    from granforce.named import NAMED_GENOMES
+    from granforce.genome import NAMED_GENOMES
 
     names = [k for k, v in NAMED_GENOMES.items() if v == genome]
     return f"{genome} ({names[0]})" if names else genome
 
 
 def _plot(path: Path, scene, plan, spec, params) -> None:
-    from granforce.dem.contacts import contact_network
-    from granforce.io.switch_figures import switch_figure
+    from granforce.dem.geometry.contacts import contact_network
+    from granforce.plots.switching import switch_figure
 
     nets = []
     for q, g in ((plan.q_before, plan.start), (plan.q_after, plan.target)):
@@ -249,7 +249,7 @@ def _plot(path: Path, scene, plan, spec, params) -> None:
     switch_figure(path, scene, plan, nets, outputs=spec.particles,
                   titles=(f"before: {_name(plan.start)}", f"after: {_name(plan.target)}"))
     if plan.heat_plan.feasible:
-        from granforce.io.thermal_figures import switch_heat_figure
+        from granforce.plots.thermal import switch_heat_figure
 
         a = np.frombuffer(plan.start.encode(), np.uint8) - ord("0")
         b = np.frombuffer(plan.target.encode(), np.uint8) - ord("0")

@@ -42,7 +42,7 @@ def solved_network(cfg, genome: str):
     did not converge is refused (its contacts would not be an equilibrium's)."""
     from granforce.config import scene_from_config, solver_settings, thermal_params
     from granforce.dem.solve import solve
-    from granforce.heat import network_of
+    from granforce.design.heat import network_of
 
     scene = scene_from_config(cfg)
     res = solve(scene, [genome], solver_settings(cfg))
@@ -136,7 +136,7 @@ def _hold(cfg, params, scene, genome_bits, q, network, bits, plot, json_out) -> 
         "constants": _constants(params),
     }
     if plot is not None:
-        from granforce.io.thermal_figures import hold_figure
+        from granforce.plots.thermal import hold_figure
 
         hold_figure(plot, scene, q, genome_bits, held, params, title=bits)
     if json_out:
@@ -194,7 +194,7 @@ def _transient(params, network, bits, heated, powers, seconds, log, plot, json_o
         p[:, heated] = powers[0]
         write_log(log, ThermalLog(str(log), times, np.arange(network.n), temps, p))
     if plot is not None:
-        from granforce.io.thermal_figures import transient_figure
+        from granforce.plots.thermal import transient_figure
 
         highlight = ([first] if first is not None else []) + heated[:1]
         transient_figure(plot, [(f"{len(heated)} heaters at {w:g} W each", tr) for w, tr in runs], params,

@@ -35,14 +35,14 @@ def _text(value) -> str:
 
 
 def parse_weights(text: str, what: str = "--weights") -> tuple[float, float]:
-    from granforce.mcdm import check_weights
+    from granforce.search.topsis import check_weights
 
     w = check_weights(parse_float_list(text, what, 2), 2, what)
     return float(w[0]), float(w[1])
 
 
 def check_normalize(text: str) -> str:
-    from granforce.mcdm import NORMALIZATIONS
+    from granforce.search.topsis import NORMALIZATIONS
 
     if text not in NORMALIZATIONS:
         raise UserError(f"--normalize {text!r}: choose one of {', '.join(NORMALIZATIONS)}")
@@ -115,7 +115,7 @@ def choice_dict(ranking, front: RunFront) -> dict:
 
 def figure_picks(front: RunFront, normalization: str, extra=()) -> list[tuple[tuple[float, float], int]]:
     """(W, index into the front as stored) of the TOPSIS pick for each figure weight vector."""
-    from granforce.mcdm import rank_front
+    from granforce.search.topsis import rank_front
 
     out = []
     for w in tuple(FIGURE_WEIGHTS) + tuple(extra):
@@ -181,7 +181,7 @@ def _designs(genomes: np.ndarray, kind: str) -> list[dict]:
     from granforce.genome import genome_to_str
 
     if kind == "vibration design":
-        from granforce.vib.design import describe_row, design_label
+        from granforce.vibration.design import describe_row, design_label
 
         return [{"genome": design_label(d), **d} for d in map(describe_row, genomes)]
     return [{"genome": genome_to_str(g)} for g in genomes]
@@ -191,7 +191,7 @@ def _topsis_pareto(path, which, w, normalize, json_out: bool, plot: Path | None 
     """TOPSIS over a front of any two objectives, each a cost or a benefit by its sense, the
     weights in the config's objective order; ``plot``: the front drawn with the picks of the
     figure weights and of ``w``. Returns False when the file holds no such front."""
-    from granforce.mcdm import topsis
+    from granforce.search.topsis import topsis
 
     front = _pareto_front(path, which)
     if front is None:
@@ -199,7 +199,7 @@ def _topsis_pareto(path, which, w, normalize, json_out: bool, plot: Path | None 
     genomes, values, names, maximize = front
     res = topsis(values, w, maximize, normalize)
     if plot is not None:
-        from granforce.io.switch_figures import pareto_figure
+        from granforce.plots.switching import pareto_figure
 
         picks = [(tuple(fw), topsis(values, fw, maximize, normalize).best) for fw in (*FIGURE_WEIGHTS, tuple(w))]
         pareto_figure(plot, values, names, maximize, picks, chosen=tuple(w),
@@ -242,7 +242,7 @@ def topsis_cmd(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object instead of tables."),
 ):
     """Rank the front of RUN by TOPSIS (flips a cost, force a benefit) and report the choice."""
-    from granforce.mcdm import rank_front
+    from granforce.search.topsis import rank_front
 
     w = parse_weights(weights)
     normalize = check_normalize(normalize)
@@ -254,7 +254,7 @@ def topsis_cmd(
     data = load_front(run, front)
     ranking = rank_front(data.genomes, data.flips, data.values, w, normalize)
     if plot is not None:
-        from granforce.io.switch_figures import front_figure
+        from granforce.plots.switching import front_figure
 
         front_figure(plot, data.flips, data.values, figure_picks(data, normalize, extra=[w]),
                      force_name=data.force_objective, chosen=w,

@@ -66,9 +66,9 @@ def vibrate_cmd(
 ):
     """Gains g00, g01, g10, g11 = |X_out| / sum |X_drive| of a design driven at the source and inputs."""
     from granforce.config import load_config, vib_scene_from_config
-    from granforce.vib.drives import Drives
-    from granforce.vib.scene import parse_stiffness
-    from granforce.vib.vibrate import METHODS, vibrate
+    from granforce.vibration.drives import Drives
+    from granforce.vibration.scene import parse_stiffness
+    from granforce.vibration.vibrate import METHODS, vibrate
 
     cfg, text = load_config(config)
     scene = vib_scene_from_config(cfg)
@@ -121,7 +121,7 @@ def vibrate_cmd(
 
         write_vibration(out, vib, text)
     if plot is not None:
-        from granforce.io import vib_figures
+        from granforce.plots import vibration as vib_figures
 
         if outputs == "all":
             vib_figures.packing_by_gain(plot, scene, vib)

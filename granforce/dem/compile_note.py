@@ -12,9 +12,9 @@ def solver_needs_compiling() -> bool:
     """True when this process has not loaded the solver yet and the kernel cache holds no
     build of it for this machine. (Numba's cache index, read as numba reads it: an entry from
     older kernel sources or another CPU does not count.)"""
-    from granforce.dem.batch import _solve_chunk
+    from granforce.dem.relax.batch import solve_chunk
 
-    return needs_compiling(_solve_chunk)
+    return needs_compiling(solve_chunk)
 
 
 def needs_compiling(kernel) -> bool:

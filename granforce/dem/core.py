@@ -1,6 +1,6 @@
 """Which compiled kernels serve a scene: the one core's table of specialisations.
 
-A scene is disks, a :class:`~granforce.dem.boundary.Boundary` and loads, and it names its
+A scene is disks, a :class:`~granforce.dem.geometry.boundary.Boundary` and loads, and it names its
 :class:`~granforce.dem.laws.Laws` (``scene.laws``, ``scene.boundary``). The solvers never branch
 on a law inside a kernel: a branch per contact would cost the frictionless Hertz scene, the
 one every design search runs millions of times, for laws it does not use, and a generic
@@ -13,17 +13,17 @@ from __future__ import annotations
 
 import importlib
 
-from granforce.dem.boundary import Boundary
+from granforce.dem.geometry.boundary import Boundary
 from granforce.dem.laws import Laws
 
 # (normal law, pair rules, friction, boundary x, boundary top) -> the kernels and what drives them
 SPECIALISATIONS = (
     ("hertz", ("series",), False, "walls", "free", "granforce.dem.forces",
-     "one genome: FIRE, flow, Newton, md (granforce.dem.solve); eight genomes a pass: granforce.dem.lanes"),
-    ("hertz", ("series",), True, "walls", "free", "granforce.dem.frictional_md",
-     "damped md with spins and contact history (granforce.ramp)"),
-    ("harmonic", ("series", "equal_same"), False, "periodic", "fixed", "granforce.dem.periodic",
-     "FIRE and Newton (granforce.dem.periodic_static), linear response and driven md (granforce.vib)"),
+     "one genome: FIRE, flow, Newton, md (granforce.dem.solve); eight genomes a pass: granforce.dem.relax.lanes"),
+    ("hertz", ("series",), True, "walls", "free", "granforce.dem.friction.md",
+     "damped md with spins and contact history (granforce.dem.friction.ramp)"),
+    ("harmonic", ("series", "equal_same"), False, "periodic", "fixed", "granforce.dem.periodic.kernels",
+     "FIRE and Newton (granforce.dem.periodic.static), linear response and driven md (granforce.vibration)"),
 )
 
 

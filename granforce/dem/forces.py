@@ -4,7 +4,7 @@ the (hertz, walls, free top) specialisation of the one core (docs/solver.md, "On
 The law is :mod:`granforce.dem.laws.normal`'s ``hertz``, written once there and inlined here:
 disk-disk F = k_eff sqrt(R_eff) d^1.5 with k_eff = k_i k_j/(k_i+k_j), R_eff = R_i R_j/(R_i+R_j);
 disk-wall F = k_i sqrt(R_i) d^1.5; energy per contact (2/5) c d^2.5. The walls are unrolled in
-:mod:`granforce.dem.boundary`'s order (left, right, bottom, top): the hot loop keeps its
+:mod:`granforce.dem.geometry.boundary`'s order (left, right, bottom, top): the hot loop keeps its
 branch per wall, and the sums their order, bit for bit. The external forces
 ``fext`` (one per dof: the point loads, and -load on the top wall) are constant, so they add
 ``-fext . q`` to the energy and nothing to the Hessian. Only the candidate pairs are looked
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from granforce.dem.boundary import pair_separation
+from granforce.dem.geometry.boundary import pair_separation
 from granforce.dem.jit import inlined_kernel, kernel
 from granforce.dem.laws.normal import (hertz_energy, hertz_force, hertz_pair_constant, hertz_pair_lateral,
                                        hertz_pair_stiffness, hertz_wall_constant, hertz_wall_stiffness)
@@ -112,7 +112,7 @@ def max_abs(f, pinned_dof):
 def hertz_pair_terms(c, d, r, dx, dy):
     """A touching pair's (energy, fx, fy, kxx, kyy, kxy): its energy, the force on the second
     disk along (dx, dy), and its 2x2 stiffness block, for the band and the sparse Hessian alike
-    (granforce.dem.sparse_hessian) in one order of operations."""
+    (granforce.dem.linalg.sparse_hessian) in one order of operations."""
     sd = np.sqrt(d)
     fm = hertz_force(c, d)
     fx = fm * dx / r
@@ -138,7 +138,7 @@ def hertz_wall_terms(kw, ki, sri, d):
 @inlined_kernel
 def pair_contact(q, radius, c_pair, i, j, f):
     """Adds a listed pair's force to f where it touches; (touching, energy, kxx, kyy, kxy), its
-    stiffness block for the band or the sparse Hessian (granforce.dem.sparse_hessian) to store."""
+    stiffness block for the band or the sparse Hessian (granforce.dem.linalg.sparse_hessian) to store."""
     dx, dy, r2, s = pair_separation(q, radius, i, j)
     if r2 < s * s:
         r = np.sqrt(r2)

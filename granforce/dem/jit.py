@@ -17,5 +17,5 @@ kernel = njit(cache=True, error_model="numpy")
 # compile-time constant there
 inlined_kernel = njit(cache=True, error_model="numpy", inline="always")
 
-# releases the GIL, so that threads can run it side by side (granforce.dem.batch)
+# releases the GIL, so that threads can run it side by side (granforce.dem.relax.batch)
 nogil_kernel = njit(cache=True, nogil=True, error_model="numpy")

@@ -10,11 +10,11 @@ from typing import Mapping, Sequence, Union
 
 import numpy as np
 
-from granforce.dem.boundary import Boundary
+from granforce.dem.geometry.boundary import Boundary
 from granforce.dem.laws import Laws
 
 SQRT3 = np.sqrt(3.0)
-# a frictional run hands its friction to its solver (granforce.ramp), which adds it to these
+# a frictional run hands its friction to its solver (granforce.dem.friction.ramp), which adds it to these
 # laws: the scene itself stays the one every frictionless solve and search shares
 HERTZ = Laws("hertz", "series")
 WALLS_FREE_TOP = Boundary("walls", "free")
@@ -42,7 +42,7 @@ class Scene:
     # granforce.dem.disks); None: every particle's is 1, the lattice's
     modulus: np.ndarray = field(default=None)
     # the start q0 is a state solved under load (a disk file's, as ``pack`` writes), not a
-    # touching one: the static solvers start from it as md does (granforce.dem.large)
+    # touching one: the static solvers start from it as md does (granforce.dem.static.large)
     loaded_start: bool = False
 
     def __post_init__(self):

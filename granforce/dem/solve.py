@@ -6,13 +6,13 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from granforce.dem.batch import solve_batch, thread_pool
-from granforce.dem.large import LARGE_FROM, solve_large
-from granforce.dem.md import md_timestep
-from granforce.dem.protocol import (
+from granforce.dem.relax.batch import solve_batch, thread_pool
+from granforce.dem.static.large import LARGE_FROM, solve_large
+from granforce.dem.relax.md import md_timestep
+from granforce.dem.relax.protocol import (
     MOVE_LIMIT, SWITCH_TOL, I_BYMD, I_DOUBT, I_ITERS, I_MULTI, I_RESID, I_STABLE, I_STATUS, METHODS, N_INFO,
 )
-from granforce.dem.rearranged import rearranged as is_rearranged
+from granforce.dem.geometry.rearranged import rearranged as is_rearranged
 from granforce.dem.scene import Scene
 from granforce.dem.status import CONVERGED, REASONS
 from granforce.dem.compile_note import note_if_compiling
@@ -53,7 +53,7 @@ class SolveResult:
     multistable: np.ndarray   # (g,) a second stable state was found
     doubt: np.ndarray         # (g,) another stationary state was seen, so md decided
     decided_by_md: np.ndarray # (g,) md picked a different state than FIRE
-    rearranged: np.ndarray    # (g,) the contact network is no longer the lattice's (granforce.dem.rearranged)
+    rearranged: np.ndarray    # (g,) the contact network is no longer the lattice's (granforce.dem.geometry.rearranged)
     load: float               # the top wall's load
     f_in: float | None = None  # F_i, the scale of forces and residual (None: ``load``, no point loads)
 
@@ -108,7 +108,7 @@ def solve(scene: Scene, genomes, settings: SolverSettings | None = None) -> Solv
 
 def solve_stiffness(scene: Scene, kmat, settings: SolverSettings | None = None, genomes=None) -> SolveResult:
     """The same for any positive per-particle moduli ``kmat`` (g, n), in units of k_soft: a
-    relaxed design, or a finite-difference step of one (granforce.dem.adjoint). ``genomes``
+    relaxed design, or a finite-difference step of one (granforce.dem.static.adjoint). ``genomes``
     default: k > 1."""
     settings = settings or SolverSettings()
     kmat = np.ascontiguousarray(np.atleast_2d(kmat), dtype=np.float64)

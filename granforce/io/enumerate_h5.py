@@ -51,7 +51,7 @@ def write_enumeration(path, enum, certificates, front, cfg, config_text: str, st
 def read_forces(path, rows, constraints=None):
     """Forces (and stored columns) of a previous enumeration of the same scene, to certify
     other objectives; ``constraints`` restrict it to the patterns they allow."""
-    from granforce.enumerate import Enumeration
+    from granforce.design.exhaustive import Enumeration
     from granforce.errors import UserError
 
     with open_result(path) as h5:
@@ -98,7 +98,7 @@ def check_table(path, cfg) -> None:
     from granforce.config import bound_specs, case_scenes, objective_specs, parse_config, solver_settings
     from granforce.errors import UserError
 
-    from granforce.enumerate import column_key
+    from granforce.design.exhaustive import column_key
 
     if not Path(path).is_file():
         raise UserError(f"--forces {path}: {'is a folder, not a file' if Path(path).is_dir() else 'no such file'}")

@@ -76,7 +76,7 @@ class EnumerationProgress:
     def solved(self, case: int):
         """The rows solved for load case ``case``: the chunks that follow on from row 0, one after
         another (a chunk past a gap, which a kill cannot leave, is not read); None if none."""
-        from granforce.enumerate import SolvedRows
+        from granforce.design.exhaustive import SolvedRows
 
         parts = []
         count = 0

@@ -68,7 +68,7 @@ def write_lammps(path: str | Path, scene, q, k, genome, title: str) -> None:
 
 
 def vtk_mesh(scene, q: np.ndarray, k: np.ndarray, contacts, loads):
-    """The meshio Mesh of one solved state: ``contacts`` (granforce.dem.network.Contacts) and
+    """The meshio Mesh of one solved state: ``contacts`` (granforce.dem.geometry.network.Contacts) and
     ``loads`` (Loads) of that one state."""
     import meshio
 

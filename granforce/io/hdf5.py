@@ -51,7 +51,7 @@ def write_provenance(h5: h5py.File, kind: str, config_yaml: str = "", seed: int 
 
 def command_line() -> str:
     """The running command as one shell-quoted line, so that it can be pasted back."""
-    from granforce import invocation
+    from granforce.io import invocation
 
     args = sys.argv[1:] if invocation.ARGS is None else invocation.ARGS
     return shlex.join(["granforce", *map(str, args)])
@@ -110,7 +110,7 @@ def write_strings(group, name: str, values) -> None:
 
 
 def write_network(group, network) -> None:
-    """A contact network as flat arrays (see granforce.dem.contacts.ContactNetwork)."""
+    """A contact network as flat arrays (see granforce.dem.geometry.contacts.ContactNetwork)."""
     group.create_dataset("i", data=network.i)
     group.create_dataset("j", data=network.j)
     group.create_dataset("force", data=network.force)

@@ -38,7 +38,7 @@ def unpack_pcg64(words) -> dict:
             "has_uint32": w[4], "uinteger": w[5]}
 
 
-def _append_rows(ds, start: int, rows: np.ndarray) -> None:
+def append_rows(ds, start: int, rows: np.ndarray) -> None:
     """Grow ``ds`` along axis 0 and write ``rows`` at ``start`` through the low-level API:
     the high-level one costs about ten times more per call, which adds up over a run."""
     rows = np.ascontiguousarray(rows, dtype=ds.dtype)
@@ -254,10 +254,10 @@ class RunFile:
             "state/rng": pack_pcg64(rec.rng_state), "state/next_id": rec.next_id,
         }
         for name, value in values.items():
-            _append_rows(ds[name], g, np.asarray(value)[None, ...])
+            append_rows(ds[name], g, np.asarray(value)[None, ...])
         if archive_rows:
             for name, rows in zip(_ARCHIVE_DATASETS, rec.archive):
-                _append_rows(ds[name], asize, np.asarray(rows))
+                append_rows(ds[name], asize, np.asarray(rows))
         self.h5.flush()
         # the commit point: a reader trusts generations below this count
         self._attrs["generations_complete"] = g + 1
@@ -282,7 +282,7 @@ class RunFile:
         b.create_dataset("objectives", data=np.asarray(best["objectives"], float))
         if "objectives_md" in best:   # a friction search on quasi-static ramps: md's values of its best
             b.create_dataset("objectives_md", data=np.asarray(best["objectives_md"], float))
-        if "stiffness" in best:  # a vibration design (granforce.vib.search)
+        if "stiffness" in best:  # a vibration design (granforce.design.problems.gate)
             b.attrs["stiffness"] = json.dumps(list(best["stiffness"]))
             b.attrs["inputs"] = json.dumps(list(best["inputs"]))
             b.create_dataset("gains", data=np.asarray(best["gains"], float))
@@ -396,7 +396,7 @@ def read_best_design(path, n: int):
     Written by gate searches as the ``best`` group's ``stiffness`` and ``inputs`` attributes
     (inputs numbered 1..N)."""
     from granforce.io.hdf5 import open_result
-    from granforce.vib.scene import stiffness_tenths
+    from granforce.vibration.scene import stiffness_tenths
 
     path = Path(path)
     input_file(path, "run file")

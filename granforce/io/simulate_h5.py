@@ -5,7 +5,7 @@ import json
 
 import numpy as np
 
-from granforce.dem.network import WALL_CODES, WALLS
+from granforce.dem.geometry.network import WALL_CODES, WALLS
 from granforce.io.hdf5 import new_file, write_network, write_provenance, write_strings
 
 

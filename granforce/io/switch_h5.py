@@ -16,7 +16,7 @@ FRESH_SEARCH = "none: a fresh search in this command (budget in population, gene
 
 def write_switch(path, payload: dict, ranking, fronts: dict, config_text: str, seed) -> None:
     """``payload``: the plan as ``switch --json`` prints it; ``ranking``: the
-    :class:`granforce.mcdm.topsis.FrontRanking`; ``fronts``: ``{"archive"|"final": front}``."""
+    :class:`granforce.search.topsis.FrontRanking`; ``fronts``: ``{"archive"|"final": front}``."""
     with new_file(path) as h5:
         budget = {k: int(payload[k]) for k in ("population", "generations") if payload.get(k) is not None}
         write_provenance(h5, "switch", config_text, seed, source_run=payload["run"] or FRESH_SEARCH,

@@ -42,7 +42,7 @@ def _strings(values) -> list:
 
 def _genome_text(rows: np.ndarray, vibration: bool) -> list:
     if vibration:
-        from granforce.vib.design import describe_row, design_label
+        from granforce.vibration.design import describe_row, design_label
 
         return [design_label(describe_row(r)) for r in rows]
     return [s.decode() for s in (rows.astype(np.uint8) + 48).view(f"S{rows.shape[1]}").ravel()]

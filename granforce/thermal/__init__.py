@@ -2,7 +2,7 @@
 hold and at what power, how a switch runs in time, and the model's constants fitted to logs.
 
 A package of its own: it takes a packing as a network of contacts (granforce.thermal.network)
-and knows nothing of how the packing was solved; granforce.heat builds that network from a
+and knows nothing of how the packing was solved; granforce.design.heat builds that network from a
 solved state."""
 from granforce.thermal.network import ThermalNetwork, isolated, network_from_contacts
 from granforce.thermal.params import ThermalParams

@@ -1,7 +1,7 @@
 """The thermal network of one packing: a node per particle, a conductance per contact.
 
 It is built from plain arrays (which particles touch, and how wide each contact is), so that
-the thermal model knows nothing of how a packing was solved (granforce.heat does the
+the thermal model knows nothing of how a packing was solved (granforce.design.heat does the
 translation from a solved state).
 """
 from __future__ import annotations

@@ -14,8 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Optional
 
-if TYPE_CHECKING:   # granforce.dem.friction imports this package's tangential law
-    from granforce.dem.friction import Friction
+if TYPE_CHECKING:   # granforce.dem.laws.friction imports this package's tangential law
+    from granforce.dem.laws.friction import Friction
 
 NORMAL_LAWS = ("hertz", "harmonic")
 PAIR_RULES = ("series", "equal_same")

@@ -1,0 +1,1 @@
+"""Where disks meet: the walls and the periodic box (boundary), candidate contact lists and cells (contacts), the contact network of a solved state (network) and whether it left the lattice's (rearranged)."""

@@ -1,0 +1,435 @@
+"""How the default solver reaches the paper's equilibrium, fast, and says when it cannot be sure.
+
+The paper's value is the equilibrium its damped dynamics reaches from the exactly touching
+lattice with the load switched on at t = 0; with several equilibria, which one depends on that
+path. So the default ``newton`` method:
+
+1. runs FIRE from the touching lattice until the residual is ``SWITCH_TOL * F_i`` (by then
+   the path has chosen its basin: an earlier hand-over at 3e-3 puts 3 mirror pairs of the
+   2^23 patterns in a basin the second opinion cannot see, one at 1e-2 puts 12 there);
+2. polishes with Newton to the requested tolerance; a polish that fails, moves further than
+   ``MOVE_LIMIT``, or lands on a state whose Hessian is not positive definite is thrown away,
+   and FIRE instead runs on to the full tolerance;
+3. asks for a second opinion: a static Newton from the uniformly pre-compressed lattice and
+   the gradient flow from the touching lattice, and, where the equilibrium has a soft mode
+   (lowest Hessian eigenvalue under ``PROBE_BELOW`` times the mean diagonal; about 1 pattern
+   in 10), a strongly and a weakly pre-compressed start too. If any of them finds another
+   stationary state, the paper's damped dynamics decides which state is reported: ``md``
+   from the touching lattice, its last slow creep followed by implicit steps
+   (``md_decides``), never a Newton jump part way; ``multistable`` is set when two distinct
+   stable states were found, and the other one is reported beside it. Why both, for every
+   state: over all 2^23 patterns FIRE's inertia carried it into another basin than md's in
+   18 mirror-distinct patterns, half of them without a soft mode; the static start sees
+   md's state in 12 of them, the flow in 17, together in all 18 (benchmarks/basin_audit.py,
+   docs/solver.md).
+
+Every value is a deterministic function of the genome and the scene: no warm start from
+another pattern is ever used, so results do not depend on evaluation order.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from granforce.dem.geometry.contacts import SKIN, band_width, build_pairs
+from granforce.dem.forces import bottom_forces, forces_energy, pair_constants
+from granforce.dem.relax.md import DRAG, md_relax
+from granforce.dem.relax.fire import fire_relax, fire_state
+from granforce.dem.relax.flow import FIRST_STEP, GROWTH, gradient_flow
+from granforce.dem.jit import kernel, nogil_kernel
+from granforce.dem.relax.lane_fire import LANE_FALLBACK
+from granforce.dem.relax.newton import SOFT_MODE, newton_relax, stiffness_check
+from granforce.dem.status import CAPACITY, CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, SADDLE
+
+METHODS = {"newton": 0, "fire": 1, "md": 2, "static": 3, "flow": 4}
+SWITCH_TOL = 1e-3
+MOVE_LIMIT = 0.05
+PROBE_BELOW = SOFT_MODE  # softest-mode eigenvalue / mean diagonal under which the probe runs
+DIFF_TOL = 1e-6   # bottom-force difference (relative to F_i) that makes two states distinct
+
+# info slots
+I_STATUS, I_RESID, I_ITERS, I_STABLE, I_MULTI, I_DOUBT, I_BYMD, I_PIVOT, I_NPAIRS = range(9)
+N_INFO = 9
+
+
+@kernel
+def _polish(q, k, radius, active, pairs, cpair, npairs_in, ref, width, fext, tol_abs, max_iter, q_near=None,
+            near=0.0):
+    """Newton with list rebuilds; returns (status, iterations, residual, npairs). ``q_near``
+    and ``near``: stop with AT_REFERENCE once within ``near`` of that state (newton_relax)."""
+    if q_near is None:
+        q_near = q
+    m = q.size
+    npairs = npairs_in
+    if npairs < 0:
+        npairs = build_pairs(q, radius, active, SKIN, pairs, ref)
+        if npairs < 0:
+            return CAPACITY, 0, np.inf, 0
+        pair_constants(k, radius, pairs, npairs, cpair)
+    total = 0
+    nb = band_width(pairs, npairs, q, radius, active)
+    for rebuild in range(50):
+        band = np.zeros((m, nb))
+        work = np.zeros((m, nb))
+        pinned = np.zeros(m, dtype=np.bool_)
+        f = np.zeros(m)
+        ft = np.zeros(m)
+        qt = np.zeros(m)
+        dq = np.zeros(m)
+        status, it, res = newton_relax(q, k, radius, active, pairs, cpair, npairs, ref, SKIN, width, fext, tol_abs,
+                                       max_iter - total, 0.05, band, work, pinned, f, ft, qt, dq, q_near, near)
+        total += it
+        if status == NEED_WIDER:
+            nb = int(res)
+            continue
+        if status != NEED_REBUILD:
+            return status, total, res, npairs
+        npairs = build_pairs(q, radius, active, SKIN, pairs, ref)
+        if npairs < 0:
+            return CAPACITY, total, np.inf, 0
+        pair_constants(k, radius, pairs, npairs, cpair)
+        nb = band_width(pairs, npairs, q, radius, active)
+    return status, total, res, npairs
+
+
+@kernel
+def check_minimum(q, k, radius, active, pairs, cpair, npairs, width):
+    m = q.size
+    nb = band_width(pairs, npairs, q, radius, active)
+    for attempt in range(2):
+        band = np.zeros((m, nb))
+        work = np.zeros((m, nb))
+        pinned = np.zeros(m, dtype=np.bool_)
+        ok, piv = stiffness_check(q, k, radius, active, pairs, cpair, npairs, width, band, work, pinned)
+        if piv >= 0.0:
+            return ok, piv
+        nb = int(-piv)
+    return False, 0.0
+
+
+@kernel
+def _fresh_pairs(q, radius, active, pairs, ref, k, cpair):
+    npairs = build_pairs(q, radius, active, SKIN, pairs, ref)
+    if npairs > 0:
+        pair_constants(k, radius, pairs, npairs, cpair)
+    return npairs
+
+
+@kernel
+def precompressed(q0, radius, k, f_in, width, n_bottom, factor=1.0):
+    """A uniformly compressed lattice whose bottom contacts carry about the load F_i: the
+    usual static-solver start, used here only as a probe for other equilibria."""
+    n = radius.size
+    kw = 0.0
+    for i in range(n):
+        kw += k[i] * np.sqrt(radius[i])
+    kw /= n
+    d0 = (f_in / n_bottom / kw) ** (2.0 / 3.0)
+    strain = factor * d0 / radius[0]
+    q = q0.copy()
+    for i in range(n):
+        q[2 * i + 1] = q0[2 * i + 1] * (1.0 - strain)
+    q[2 * n] = q0[2 * n] * (1.0 - strain)
+    return q
+
+
+@kernel
+def roundoff_floor(f_in, k, radius, n_bottom, width, height):
+    """The smallest force residual double precision can resolve: one ulp of a coordinate
+    times the stiffness of a disk's contacts at this load (Hertz stiffness grows as load^(1/3),
+    so at very small loads the floor, relative to F_i, rises above any tight tolerance)."""
+    n = radius.size
+    kw = 0.0
+    kmax = 0.0
+    rmax = 0.0
+    for i in range(n):
+        kw += k[i] * np.sqrt(radius[i])
+        kmax = max(kmax, k[i])
+        rmax = max(rmax, radius[i])
+    kw /= n
+    d = (f_in / (n_bottom * kw)) ** (2.0 / 3.0)
+    kn = 1.5 * kmax * np.sqrt(rmax) * np.sqrt(d)
+    return 2.220446049250313e-16 * max(width, height) * 6.0 * kn
+
+
+@kernel
+def _max_diff(a, b):
+    m = 0.0
+    for i in range(a.size):
+        m = max(m, abs(a[i] - b[i]))
+    return m
+
+# A probe's Newton this close (units of D, every coordinate) to the state it checks, a stable
+# minimum, can only end there: it stops, saving its last iteration or two.
+SAME_STATE = 1e-8
+
+# Starts of the second opinion, in multiples of the nominal pre-compression: every state gets
+# the first (a static Newton) and the gradient flow, soft states the other two as well.
+PROBE_STRAINS = (1.0, 4.0, 0.3)
+
+
+@kernel
+def _flow(q, k, radius, active, width, fext, tol, drag, first_step, growth, pairs, cpair, ref):
+    """The gradient flow in place on q to ``tol``, on a fresh candidate list; (status, steps)."""
+    m = q.size
+    npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
+    nb = band_width(pairs, npairs, q, radius, active)
+    f = np.zeros(m)
+    dq = np.zeros(m)
+    total = 0
+    for attempt in range(50):
+        band = np.zeros((m, nb))
+        work = np.zeros((m, nb))
+        status, steps = gradient_flow(q, k, radius, active, pairs, cpair, npairs, ref, SKIN, width, fext, tol, drag,
+                                      first_step, growth, band, work, f, dq)
+        total += steps
+        if status == NEED_WIDER:
+            nb = m
+        elif status == NEED_REBUILD:
+            npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
+            nb = band_width(pairs, npairs, q, radius, active)
+        else:
+            return status, total
+    return MAX_STEPS, total
+
+
+@kernel
+def _flow_start(q0, k, radius, active, width, fext, hand_tol, pairs, cpair, ref):
+    """The unit-drag gradient flow from the touching lattice to ``hand_tol``; (status, steps, state)."""
+    q = q0.copy()
+    status, steps = _flow(q, k, radius, active, width, fext, hand_tol, np.ones(q.size), FIRST_STEP, GROWTH, pairs,
+                          cpair, ref)
+    return status, steps, q
+
+
+# md deciding: md's explicit steps until its residual is CREEP_FROM * F_i, then its creep
+# limit by implicit steps (first CREEP_FIRST_STEP, growing by CREEP_GROWTH) to md's own
+# tolerance. Checked against md run to the end on every pattern where md decides over all
+# 2^23 (benchmarks/md_decides.py): the same state everywhere; a hand-over at 3e-4 or a growth
+# of 1.5 already puts one mirror pair in another basin (docs/solver.md).
+CREEP_FROM = 3e-5
+CREEP_FIRST_STEP = 0.2
+CREEP_GROWTH = 1.1
+
+
+@nogil_kernel   # the large path runs it from Python threads, one genome each (granforce.dem.solve)
+def md_decides(q, mass, k, radius, active, width, fext, f_in, dt, md_tol, max_steps, pairs, cpair, ref, f):
+    """md's state from the touching lattice, in place on q: (status, steps, residual, npairs).
+    Where the creep limit does not converge, md runs to the end instead."""
+    m = q.size
+    q_start = q.copy()
+    status, steps, res, npairs = md_relax(q, mass, k, radius, active, pairs, cpair, ref, SKIN, width, fext, dt, DRAG,
+                                          max(md_tol, CREEP_FROM * f_in), max_steps, f)
+    if status != CONVERGED or res <= md_tol:
+        return status, steps, res, npairs
+    drag = np.empty(m)
+    for a in range(m):
+        drag[a] = DRAG * mass[a]
+    st_c, creep_steps = _flow(q, k, radius, active, width, fext, md_tol, drag, CREEP_FIRST_STEP, CREEP_GROWTH,
+                              pairs, cpair, ref)
+    steps += creep_steps
+    if st_c == CONVERGED:
+        npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
+        forces_energy(q, k, radius, active, pairs, cpair, npairs, width, fext, f)
+        res = 0.0
+        for a in range(m):
+            res = max(res, abs(f[a]))
+        return CONVERGED, steps, res, npairs
+    for a in range(m):
+        q[a] = q_start[a]
+    status, more, res, npairs = md_relax(q, mass, k, radius, active, pairs, cpair, ref, SKIN, width, fext, dt, DRAG,
+                                         md_tol, max_steps, f)
+    return status, steps + more, res, npairs
+
+
+@kernel
+def _probe(q0, k, radius, active, width, fext, f_in, bottom, tol_abs, hand_tol, max_newton, q_state, forces, pairs,
+           cpair, ref, soft, flow_q, flow_status, flow_steps):
+    """Newton from a pre-compressed lattice and from the gradient flow's path, and for a soft
+    state from two more pre-compressions; returns the first stationary state whose bottom
+    forces differ from ``forces``: (found, stable, its forces, iterations)."""
+    iters = 0
+    fp = np.zeros(bottom.size)
+    # start 0: the first strain; 1: the gradient flow; 2, 3: the other strains
+    n_starts = len(PROBE_STRAINS) + 1 if soft else 2
+    for start in range(n_starts):
+        if start == 1:
+            if flow_status == LANE_FALLBACK:
+                st_f, it_f, qp = _flow_start(q0, k, radius, active, width, fext, hand_tol, pairs, cpair, ref)
+            else:
+                st_f, it_f, qp = flow_status, flow_steps, flow_q.copy()  # the lane's, bit for bit
+            iters += it_f
+            if st_f != CONVERGED:
+                continue
+            npairs_p = _fresh_pairs(qp, radius, active, pairs, ref, k, cpair)
+        else:
+            strain = PROBE_STRAINS[0] if start == 0 else PROBE_STRAINS[start - 1]
+            qp = precompressed(q0, radius, k, f_in, width, bottom.size, strain)
+            npairs_p = -1
+        st_p, it_p, res_p, np_p = _polish(qp, k, radius, active, pairs, cpair, npairs_p, ref, width, fext, tol_abs,
+                                          max_newton, q_state, SAME_STATE)
+        iters += it_p
+        if st_p != CONVERGED:
+            continue  # AT_REFERENCE: the state already reported
+        bottom_forces(qp, k, radius, active, bottom, fp)
+        for b in range(fp.size):
+            fp[b] /= f_in
+        if _max_diff(fp, forces) > DIFF_TOL:
+            np_p = _fresh_pairs(qp, radius, active, pairs, ref, k, cpair)
+            stable_p, piv_p = check_minimum(qp, k, radius, active, pairs, cpair, np_p, width)
+            return True, stable_p, fp, iters
+    return False, False, fp, iters
+
+
+@kernel
+def solve_one(method, q0, mass, k, radius, active, width, fext, f_in, bottom, tol, max_steps, max_newton, probe, dt0,
+              switch_tol, move_limit, fire_q, fire_v, fire_ref, fire_st, fire_status, fire_steps, fire_res, flow_q,
+              flow_status, flow_steps, q_out, forces_out, alt_out, info):
+    """One genome. ``fire_*``: the first FIRE run from the touching lattice, and ``flow_*``: the
+    second opinion's gradient flow, each already done in a lane (granforce.dem.relax.lane_fire,
+    granforce.dem.relax.lane_flow) unless its status is LANE_FALLBACK."""
+    m = q0.size
+    n = radius.size
+    floor = roundoff_floor(f_in, k, radius, bottom.size, width, q0[q0.size - 1])
+    tol_abs = max(tol * f_in, floor)
+    # velocity Verlet accumulates round-off in every position update: its floor is higher
+    md_tol = max(tol_abs, 4.0 * floor)
+    cap = 12 * n + 16
+    pairs = np.zeros((cap, 2), dtype=np.int64)
+    cpair = np.zeros(cap)
+    ref = np.zeros(m)
+    f = np.zeros(m)
+    q = q0.copy()
+    for a in range(alt_out.size):
+        alt_out[a] = np.nan
+    for s in range(N_INFO):
+        info[s] = 0.0
+    iters = 0
+    checked = False
+    piv = 0.0
+    if method == 2:
+        status, steps, res, npairs = md_relax(q, mass, k, radius, active, pairs, cpair, ref, SKIN, width, fext,
+                                              dt0, DRAG, md_tol, max_steps, f)
+        iters = steps
+    elif method == 3:
+        # plain static solve: Newton from the uniformly pre-compressed lattice
+        q = precompressed(q0, radius, k, f_in, width, bottom.size)
+        status, iters, res, npairs = _polish(q, k, radius, active, pairs, cpair, -1, ref, width, fext, tol_abs,
+                                             max_newton)
+    elif method == 4:
+        # the overdamped gradient flow from the touching lattice, polished by Newton
+        st_f, iters, q = _flow_start(q0, k, radius, active, width, fext, max(tol_abs, switch_tol * f_in), pairs,
+                                     cpair, ref)
+        status = st_f
+        res = np.inf
+        npairs = 0
+        if st_f == CONVERGED:
+            npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
+            status, it_n, res, npairs = _polish(q, k, radius, active, pairs, cpair, npairs, ref, width, fext, tol_abs,
+                                                max_newton)
+            iters += it_n
+    else:
+        first_tol = tol_abs if method == 1 else max(tol_abs, switch_tol * f_in)
+        if fire_status == LANE_FALLBACK:
+            v = np.zeros(m)
+            st = fire_state(dt0, f_in)
+            status, steps, res, npairs = fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, -1, ref, SKIN,
+                                                    width, fext, first_tol, max_steps, f)
+        else:
+            # the lane ran fire_relax bit for bit; its list is the one built at the touching
+            # lattice, last built at fire_ref
+            v = fire_v.copy()
+            st = fire_st.copy()
+            npairs = _fresh_pairs(q0, radius, active, pairs, ref, k, cpair)
+            for a in range(m):
+                q[a] = fire_q[a]
+                ref[a] = fire_ref[a]
+            status, steps, res = fire_status, fire_steps, fire_res
+        iters = steps
+        if method == 0 and status == CONVERGED and res > tol_abs:
+            q_fire = q.copy()
+            st_n, it_n, res_n, npairs = _polish(q, k, radius, active, pairs, cpair, npairs, ref, width, fext,
+                                                tol_abs, max_newton)
+            iters += it_n
+            good = st_n == CONVERGED and _max_diff(q, q_fire) <= move_limit
+            if good:
+                good, piv = check_minimum(q, k, radius, active, pairs, cpair, npairs, width)
+            if good:
+                res = res_n
+                checked = True  # the polish's stability test is the final one
+            else:
+                for a in range(m):
+                    q[a] = q_fire[a]
+                npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
+                status, steps, res, npairs = fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref,
+                                                        SKIN, width, fext, tol_abs, max_steps - iters, f)
+                iters += steps
+                info[I_DOUBT] = 1.0
+    stable = False
+    if method == 0 and checked:
+        stable = True
+    elif status == CONVERGED and npairs >= 0:
+        piv = 0.0
+        npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
+        stable, piv = check_minimum(q, k, radius, active, pairs, cpair, npairs, width)
+        if not stable:
+            status = SADDLE
+    else:
+        piv = 0.0
+    bottom_forces(q, k, radius, active, bottom, forces_out)
+    for b in range(forces_out.size):
+        forces_out[b] /= f_in
+
+    if method == 0 and probe and status == CONVERGED:
+        pairs_p = np.zeros((cap, 2), dtype=np.int64)
+        cpair_p = np.zeros(cap)
+        ref_p = np.zeros(m)
+        hand_tol = max(tol_abs, switch_tol * f_in)
+        found, stable_p, fp, it_p = _probe(q0, k, radius, active, width, fext, f_in, bottom, tol_abs, hand_tol,
+                                           max_newton, q, forces_out, pairs_p, cpair_p, ref_p, piv < PROBE_BELOW,
+                                           flow_q, flow_status, flow_steps)
+        iters += it_p
+        if found:
+            info[I_DOUBT] = 1.0
+            # the paper's dynamics decides which state is reported, to its end: near a soft
+            # mode md creeps, and a Newton hand-over part way can still land in another basin
+            qm = q0.copy()
+            st_m, it_m, res_m, np_m = md_decides(qm, mass, k, radius, active, width, fext, f_in, dt0, md_tol,
+                                                 max_steps, pairs_p, cpair_p, ref_p, f)
+            iters += it_m
+            # md creeping at its step cap has still chosen its basin: Newton finishes from there
+            if st_m == CONVERGED or st_m == MAX_STEPS:
+                st_m2, it_m2, res_m2, np_m = _polish(qm, k, radius, active, pairs_p, cpair_p, np_m, ref_p,
+                                                     width, fext, tol_abs, max_newton)
+                iters += it_m2
+                stable_m, piv_m = check_minimum(qm, k, radius, active, pairs_p, cpair_p, np_m, width)
+                fm = np.zeros(bottom.size)
+                bottom_forces(qm, k, radius, active, bottom, fm)
+                for b in range(fm.size):
+                    fm[b] /= f_in
+                if st_m2 == CONVERGED and stable_m and _max_diff(fm, forces_out) > DIFF_TOL:
+                    # md disagrees with FIRE: report md's state, keep FIRE's as the other
+                    info[I_BYMD] = 1.0
+                    for b in range(fm.size):
+                        alt_out[b] = forces_out[b]
+                        forces_out[b] = fm[b]
+                    for a in range(m):
+                        q[a] = qm[a]
+                    res = res_m2
+                    piv = piv_m
+                    info[I_MULTI] = 1.0
+                elif stable_p:
+                    info[I_MULTI] = 1.0
+                    for b in range(fp.size):
+                        alt_out[b] = fp[b]
+            elif stable_p:
+                info[I_MULTI] = 1.0
+                for b in range(fp.size):
+                    alt_out[b] = fp[b]
+    for a in range(m):
+        q_out[a] = q[a]
+    info[I_STATUS] = status
+    info[I_RESID] = res / f_in
+    info[I_ITERS] = iters
+    info[I_STABLE] = 1.0 if stable else 0.0
+    info[I_PIVOT] = piv
+    info[I_NPAIRS] = npairs

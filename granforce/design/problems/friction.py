@@ -1,0 +1,146 @@
+"""The search problem of a friction config: what ``granforce evolve`` and ``random-search`` need
+(granforce.pipeline.evolve), for objectives measured along the experiment's ramp.
+
+Each pattern is run through the config's ramp (granforce.dem.friction.ramp, by ``scene.ramp_solver``) on every
+draw of its ensemble (one scene without ``scene.ensemble``). Where the ramps are quasi-static,
+the search's best is valued again by md's ramps, the reference, and both are reported. A
+``slope`` objective is d F_o,p / d F_i over its ``loads`` by least squares, the mean over its
+particles; over the draws its mean or its worst.
+A pattern counts as not converged, and the search excludes it, where a draw's ramp did not
+converge up to the slope's range or rearranged inside it: a slope across a rearrangement is
+not the experiment's. Counts and flips are the pattern's, as everywhere.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+
+import numpy as np
+
+from granforce.design.problems.plain import PlainProblem
+from granforce.genome import genome_to_str
+
+
+@dataclass
+class FrictionProblem(PlainProblem):
+    scenes: list                 # the ensemble's draws (one scene without scene.ensemble)
+    friction: object
+    loads: np.ndarray            # the ramp's top-wall loads
+    ramp_steps: int
+    tol: float
+    max_steps: int
+    specs: list                  # ObjectiveSpec (slope, count, flips)
+    constraints: object          # PatternConstraints
+    n: int
+    names: list = field(default_factory=list)
+    maximize: list = field(default_factory=list)
+    primary: int = 0
+    flips: None = None
+    value_bounds: list = field(default_factory=list)
+    table: None = None
+    ramp_solver: str = "md"      # scene.ramp_solver: the search's ramps; the best is checked by md's
+    GENOME_KIND = "pattern"
+    # a ramp costs about a second under load: the up-front estimate times a few, not 64
+    estimate_sample = 2
+
+    def __post_init__(self):
+        self.names = [s.name for s in self.specs]
+        self.maximize = [s.maximize for s in self.specs]
+        solved = [c for c, s in enumerate(self.specs) if s.solved]
+        self.primary = solved[0] if solved else 0
+        self.top = max(s.loads[1] for s in self.specs if s.kind == "slope") if solved else 0.0
+
+    @property
+    def k(self) -> int:
+        return len(self.specs)
+
+    @property
+    def scene(self):
+        return self.scenes[0]
+
+    @property
+    def settings(self):
+        """What the run file records as its 'solver' attribute."""
+        fr = self.friction
+        return SimpleNamespace(method="md", ramp_solver=self.ramp_solver, tol=self.tol, max_steps=self.max_steps,
+                               ramp_steps=self.ramp_steps,
+                               mu=fr.mu, mu_wall=fr.mu_wall, tangential=fr.tangential, kt_ratio=fr.kt_ratio,
+                               ensemble=len(self.scenes))
+
+    def _loads_needed(self) -> np.ndarray:
+        # the ramp stops after the last load a slope reads: nothing after it enters a value
+        return self.loads[self.loads <= self.top + 1e-12]
+
+    def slopes(self, genome: np.ndarray, solver: str | None = None) -> tuple[np.ndarray, bool]:
+        """(values of every slope objective on every draw (draws, k), every ramp usable), by the
+        ramps of ``solver`` (the problem's ramp_solver where None)."""
+        from granforce.dem.friction.ramp import frictional_ramp
+
+        text = genome_to_str(genome)
+        loads = self._loads_needed()
+        out = np.full((len(self.scenes), self.k), np.nan)
+        for d, scene in enumerate(self.scenes):
+            ramp = frictional_ramp(scene, text, self.friction, loads, self.ramp_steps, self.tol, self.max_steps,
+                                   solver=solver or self.ramp_solver)
+            for c, spec in enumerate(self.specs):
+                if spec.kind != "slope":
+                    continue
+                lo, hi = spec.loads
+                inside = (loads >= lo - 1e-12) & (loads <= hi + 1e-12)
+                if not ramp.converged[loads <= hi + 1e-12].all() or ramp.rearranged[inside].any():
+                    return out, False
+                out[d, c] = np.mean([ramp.slope(p, lo, hi) for p in spec.particles])
+        return out, True
+
+    def evaluator(self, genomes: np.ndarray, solver: str | None = None):
+        from granforce.design.objectives import quantity_value
+
+        genomes = np.atleast_2d(genomes)
+        obj = np.full((genomes.shape[0], self.k), np.nan)
+        conv = np.zeros(genomes.shape[0], dtype=bool)
+        for r, g in enumerate(genomes):
+            per_draw, ok = self.slopes(g, solver) if any(s.kind == "slope" for s in self.specs) else (None, True)
+            conv[r] = ok
+            if not ok:
+                continue
+            for c, spec in enumerate(self.specs):
+                if spec.kind == "slope":
+                    v = per_draw[:, c]
+                    worst = v.min() if spec.maximize else v.max()
+                    obj[r, c] = worst if spec.over == "worst" else v.mean()
+                else:
+                    obj[r, c] = quantity_value(spec, g[None, :], None, None)[0]
+        return obj, conv
+
+    def md_check(self, genome) -> dict | None:
+        """The best of a search whose ramps were quasi-static, valued again by md's ramps (the
+        reference, docs/solver.md "Friction"): {name: value} with None where md's ramp was not
+        usable (did not converge, or rearranged inside a slope's range); None for an md search."""
+        if self.ramp_solver == "md":
+            return None
+        values, ok = self.evaluator(np.asarray(genome)[None, :], solver="md")
+        return {name: (float(values[0, c]) if ok[0] else None) for c, name in enumerate(self.names)}
+
+    def best_record(self, genome, ident: int, first: int, objectives) -> dict:
+        return {"genome": genome_to_str(genome), "id": int(ident), "first_generation": int(first),
+                "objectives": objectives}
+
+
+def ensemble_scenes(cfg) -> list:
+    """The ensemble's draws: the config's scene at seeds seed, seed + 1, ... (one scene without
+    scene.ensemble)."""
+    from granforce.config import scene_from_config
+
+    s = cfg.scene
+    if s.ensemble is None:
+        return [scene_from_config(cfg)]
+    return [scene_from_config(cfg.model_copy(update={"scene": s.model_copy(update={"seed": s.seed + i})}))
+            for i in range(s.ensemble.size)]
+
+
+def friction_problem(cfg) -> FrictionProblem:
+    from granforce.config import check_satisfiable, objective_specs
+
+    return FrictionProblem(ensemble_scenes(cfg), cfg.scene.friction.law(), cfg.scene.loads(), cfg.scene.ramp_steps,
+                           cfg.solver.tol, cfg.solver.max_steps, objective_specs(cfg), check_satisfiable(cfg),
+                           cfg.scene.n_particles, ramp_solver=cfg.scene.ramp_solver)

@@ -1,1 +1,0 @@
-"""Search over soft/stiff patterns: objectives, AFPO, Pareto fronts."""

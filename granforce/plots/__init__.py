@@ -1,0 +1,1 @@
+"""Every figure granforce draws, on one shared matplotlib helper (granforce.plots.base): packings and force chains, the search curves, the fronts and plans, the heat model, the vibration gains, the experiments."""

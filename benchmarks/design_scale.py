@@ -60,7 +60,8 @@ from gradient_compare import HEADER, run_case, summarise  # noqa: E402
 
 from granforce.config import parse_config  # noqa: E402
 from granforce.pipeline.gradient_run import design  # noqa: E402
-from granforce.pipeline.evolve import _problem, evolve  # noqa: E402
+from granforce.config import problem_from_config  # noqa: E402
+from granforce.pipeline.evolve import evolve  # noqa: E402
 from granforce.pipeline.seeds import parse_seeds  # noqa: E402
 from granforce.plots.evolution import best_against_evaluations, evaluations_figure  # noqa: E402
 from granforce.design.evaluate import simulate_genomes  # noqa: E402
@@ -202,7 +203,7 @@ def success(args) -> list[str]:
             t0 = time.perf_counter()
             text = success_config(rows, load, args.press, source, target)
             cfg = parse_config(text, f"pair {i}")
-            prob = _problem(cfg, None, "evolve")
+            prob = problem_from_config(cfg, None, "evolve")
             soft = float(simulate_genomes(prob.scenes, np.zeros((1, n_disks), np.uint8), prob.settings,
                                           prob.specs).objectives[0, 0])
             row = {"pair": i, "source": source, "target": target, "all_soft": soft}

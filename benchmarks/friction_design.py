@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from granforce.config import load_config  # noqa: E402
-from granforce.design.problems.friction import friction_problem  # noqa: E402
+from granforce.config import friction_problem  # noqa: E402
 
 C_STAR = "00100011001010100110001"
 SEEDS = (1, 2, 3)

@@ -26,7 +26,8 @@ sys.path.insert(0, str(ROOT))
 
 from granforce.config import parse_config  # noqa: E402
 from granforce.pipeline.gradient_run import design  # noqa: E402
-from granforce.pipeline.evolve import _problem, evolve  # noqa: E402
+from granforce.config import problem_from_config  # noqa: E402
+from granforce.pipeline.evolve import evolve  # noqa: E402
 from granforce.design.evaluate import simulate_genomes  # noqa: E402
 
 # (L, R) of the lattices: N = ceil(R / 2) L + floor(R / 2) (L - 1)
@@ -70,7 +71,7 @@ def main(argv=None) -> int:
         for i, (source, target) in enumerate(pairs(n_disks, rows, args.pairs, rng)):
             text = config_text(rows, load, source, target)
             cfg = parse_config(text, f"pair {i}")
-            prob = _problem(cfg, None, "evolve")
+            prob = problem_from_config(cfg, None, "evolve")
             soft = float(simulate_genomes(prob.scenes, np.zeros((1, n_disks), np.uint8), prob.settings,
                                           prob.specs).objectives[0, 0])
             g = design(cfg, text, i + 1, None, args.budget)

@@ -1,5 +1,6 @@
 """Cost against size (issue 24, section 1): granforce's relaxers on lattices of 23 to 1,007 disks
-(4,001 with --big, 15,939 with --huge: the default alone), beside LAMMPS's md of the same scenes in the same run where LAMMPS is installed.
+(4,001 with --big, 15,939 with --huge: the default alone), beside LAMMPS's md and LAMMPS's FIRE of
+the same scenes in the same run where LAMMPS is installed.
 
 Usage: python benchmarks/scale.py [--big] [--huge] [--patterns P] [--seed S] [--json FILE]
 
@@ -10,8 +11,12 @@ the numbers are CPU seconds of one core; the median over patterns is quoted.
 
 For every size: the default ("newton"), "fire" and "static" on every pattern, "md" on a sample
 (the first M patterns), and LAMMPS's md (tests/lammps_dem.py with mu = 0, one load step from the
-touching lattice, its fix halt at granforce md's own tolerance) on a smaller sample of the same
-patterns. "agree" is the largest |forces - md forces| / F_i over the bottom disks; a pattern's
+touching lattice, its fix halt at granforce md's own tolerance) and LAMMPS's FIRE
+(tests/lammps_dem.py's LammpsFire: ``min_style fire``, ``minimize`` to granforce FIRE's own stop,
+max(tol F_i, the round-off floor) on the largest force component, on the Hertz energy as
+``pair_style table`` and ``fix wall/table``, the top wall a dummy atom; LAMMPS_FIRE_NOTE) on
+smaller samples of the same patterns, each LAMMPS FIRE solve cut off after LAMMPS_FIRE_TIMEOUT_S
+of wall time. "agree" is the largest |forces - md forces| / F_i over the bottom disks; a pattern's
 default state counts as md's where it is at most 1e-6.
 
 Prints one JSON object and then the markdown tables of docs/performance.md. The machine is
@@ -46,14 +51,19 @@ from granforce.genome import parse_genome  # noqa: E402
 TOL = 1e-8
 SAME = 1e-6   # forces / F_i: closer than this to md is md's state
 MAX_STEPS = 2_000_000
-# (long row L, rows R, patterns, md sample, LAMMPS md sample). The samples shrink with N so that
-# a default run stays within about 5 minutes on two shared cores: md is 5x the default's cost
-# and LAMMPS's md 10x granforce's.
-SIZES = [(5, 5, 20, 20, 5), (10, 11, 10, 10, 3), (20, 21, 6, 6, 2), (31, 33, 4, 3, 1)]
-BIG = (64, 63, 4, 2, 0)   # LAMMPS's md of 4,001 disks did not end in 600 s (the issue's table)
+# (long row L, rows R, patterns, md sample, LAMMPS md sample, LAMMPS FIRE sample). The samples
+# shrink with N so that a default run stays within about 6 minutes on two shared cores: md is 5x
+# the default's cost and LAMMPS's md 10x granforce's; LAMMPS's FIRE is 2-3x granforce's FIRE
+# (docs/performance.md). The LAMMPS FIRE sample is within the md sample, so that each of its
+# states has md's beside it.
+SIZES = [(5, 5, 20, 20, 5, 5), (10, 11, 10, 10, 3, 3), (20, 21, 6, 6, 2, 2), (31, 33, 4, 3, 1, 1)]
+BIG = (64, 63, 4, 2, 0, 1)   # LAMMPS's md of 4,001 disks did not end in 600 s (the issue's table)
 # 15,939 disks: the default only. FIRE's and md's step counts grow like N^1.15 (a few minutes a
-# solve here) and the band's Newton as N^2: none of them is a reference at this size.
-HUGE = (127, 126, 3, 0, 0)
+# solve here) and the band's Newton as N^2: none of them is a reference at this size. Nor is
+# LAMMPS's FIRE: at its growth from 1,007 to 4,001 disks (N^2.3) it would take about 1,100 s a
+# solve, past LAMMPS_FIRE_TIMEOUT_S, with no granforce FIRE or md state to check it against.
+HUGE = (127, 126, 3, 0, 0, 0)
+LAMMPS_FIRE_TIMEOUT_S = 600   # wall seconds: a LAMMPS FIRE solve that has not ended is reported so
 METHODS = ("newton", "fire", "md", "static")
 HUGE_METHODS = ("newton",)
 
@@ -91,12 +101,22 @@ def lammps_md(scene, genome: str):
     return cpu, res < tol_abs, steps, forces
 
 
+def lammps_fire(scene, genome: str):
+    """LAMMPS's FIRE of the scene from the touching lattice (tests/lammps_dem.py's LammpsFire) to
+    granforce FIRE's own stop: CPU seconds of the minimize (set-up excluded), converged, FIRE
+    iterations, the floor forces / F_i."""
+    from tests.lammps_dem import lammps_fire as run
+
+    r = run(scene, genome, tol=TOL, timeout_s=LAMMPS_FIRE_TIMEOUT_S)
+    return r["seconds"], r["converged"], r["steps"], r["forces"]
+
+
 def _max_abs(a, b) -> float:
     d = np.abs(np.asarray(a, float) - np.asarray(b, float))
     return float(np.max(d)) if np.all(np.isfinite(d)) else math.inf
 
 
-def measure(L, R, n_pat, n_md, n_lmp, seed, lammps_ok, methods=METHODS) -> dict:
+def measure(L, R, n_pat, n_md, n_lmp, n_fire, seed, lammps_ok, methods=METHODS) -> dict:
     scene = scene_for(L, R)
     n = scene.n
     rng = np.random.default_rng(seed + n)
@@ -150,14 +170,40 @@ def measure(L, R, n_pat, n_md, n_lmp, seed, lammps_ok, methods=METHODS) -> dict:
             "granforce_md_median_steps": gf_md["median_iterations"],
             "max_abs_diff_vs_granforce_md": max(diffs),
             "median_cpu_over_granforce_md": statistics.median(cpu) / gf_md["median_cpu_s"]}
-    entry["lammps_fire"] = LAMMPS_FIRE_NOTE
+    n_fire = min(n_fire, len(md))
+    if lammps_ok is not True:
+        entry["lammps_fire"] = lammps_ok
+    elif n_fire == 0:
+        entry["lammps_fire"] = "not run at this size"
+    else:
+        cpu, conv, steps, diffs, diffs_fire = [], 0, [], [], []
+        gf_fire = entry["methods"]["fire"]
+        for i, p in enumerate(patterns[:n_fire]):
+            c, ok, s, f = lammps_fire(scene, p)
+            cpu.append(c)
+            conv += int(ok)
+            steps.append(s)
+            diffs.append(_max_abs(f, md[i]) if ok else math.inf)
+            diffs_fire.append(_max_abs(f, results["fire"][i].forces[0]) if ok else math.inf)
+        entry["lammps_fire"] = {
+            "median_cpu_s": statistics.median(cpu), "n": n_fire, "converged": conv,
+            "timeout_s": LAMMPS_FIRE_TIMEOUT_S, "median_steps": statistics.median(steps),
+            "granforce_fire_median_steps": gf_fire["median_iterations"],
+            "max_abs_diff_vs_granforce_md": max(diffs), "max_abs_diff_vs_granforce_fire": max(diffs_fire),
+            "median_cpu_over_granforce_fire": statistics.median(cpu) / gf_fire["median_cpu_s"],
+            "median_cpu_over_granforce_default": statistics.median(cpu) / entry["methods"]["newton"]["median_cpu_s"]}
     return entry
 
 
-LAMMPS_FIRE_NOTE = ("not timed: tests/lammps_dem.py's walls are fix wall/gran and the free top wall "
-                    "fix wall/gran/region, and neither acts during a LAMMPS minimize (checked: a top wall "
-                    "pushed in gives a residual of 2e-2 F_i under run 0 and none under min_style fire, "
-                    "which stops at step 1); FIRE would need another wall model")
+LAMMPS_FIRE_NOTE = ("tests/lammps_dem.py LammpsFire: min_style fire (LAMMPS's FIRE 2.0 defaults, granforce's "
+                    "parameters; dt0 granforce's, min_modify norm inf), minimize to granforce FIRE's stop "
+                    "max(tol F_i, round-off floor) from the touching lattice; the frictionless Hertz energy as "
+                    "pair_style table spline (0.4 k_eff sqrt(R_eff) d^2.5 per soft/stiff type pair, 20,001 points "
+                    "in r^2) and fix wall/table spline (0.4 k_i sqrt(R_i) d^2.5) on the side walls, floor and "
+                    "top face; the top wall a dummy atom whose y the wall/table yhi face follows (v_ytop), pushed "
+                    "up by the walls' reaction and down by the load (fix addforce, its energy load * Y counted). "
+                    "LAMMPS's energy and forces equal granforce's to 2e-17 and 6e-13 F_i on the 23-disk scene "
+                    "(tests/test_lammps_fire.py); the floor forces are Hertz's at LAMMPS's positions")
 
 
 # the issue's targets: median CPU seconds of one default solve, one core, 1e-8 F_i
@@ -199,10 +245,29 @@ def tables(out) -> str:
         m = e["methods"]
         lmp = e["lammps_md"]
         lmp_s = f"{_t(lmp['median_cpu_s'])} ({lmp['n']})" if isinstance(lmp, dict) else "not run"
+        fire = e.get("lammps_fire")
+        if isinstance(fire, dict):
+            fire_s = f"{_t(fire['median_cpu_s'])} ({fire['n']})"
+            if fire["converged"] < fire["n"]:
+                fire_s += f", {fire['n'] - fire['converged']} not ended in {fire['timeout_s']} s"
+        else:
+            fire_s = "not run"
         cpu = {k: (v["median_cpu_s"] if v else None) for k, v in m.items()}
         md_n = f" ({m['md']['n']})" if m["md"] else ""
         lines.append(f"| {e['N']:,} | {_t(cpu['newton'])} | {_t(cpu['fire'])} "
-                     f"| {_t(cpu['md'])}{md_n} | {lmp_s} | not timed | {_t(cpu['static'])} |")
+                     f"| {_t(cpu['md'])}{md_n} | {lmp_s} | {fire_s} | {_t(cpu['static'])} |")
+    lines += ["", "| N | LAMMPS FIRE sample | converged | median FIRE steps, LAMMPS / granforce "
+              "| max \\|LAMMPS FIRE - granforce md\\| | max \\|LAMMPS FIRE - granforce FIRE\\| "
+              "| LAMMPS FIRE / granforce FIRE CPU | LAMMPS FIRE / granforce default CPU |",
+              "|---|---|---|---|---|---|---|---|"]
+    for e in out["sizes"]:
+        fire = e.get("lammps_fire")
+        if not isinstance(fire, dict):
+            continue
+        lines.append(f"| {e['N']:,} | {fire['n']} | {fire['converged']} "
+                     f"| {fire['median_steps']:,.0f} / {fire['granforce_fire_median_steps']:,.0f} "
+                     f"| {fire['max_abs_diff_vs_granforce_md']:.1e} | {fire['max_abs_diff_vs_granforce_fire']:.1e} "
+                     f"| {fire['median_cpu_over_granforce_fire']:.1f}x | {fire['median_cpu_over_granforce_default']:.3g}x |")
     lines += ["", "| N | patterns | default converged | default `doubt` | md sample | default = md (<= 1e-6 F_i) "
               "| doubt where md agrees | max \\|default - md\\| | FIRE = md | static = md "
               "| LAMMPS md vs granforce md | LAMMPS / granforce md CPU |",
@@ -235,7 +300,8 @@ def main(argv=None) -> dict:
     numba.set_num_threads(1)
     sizes = SIZES + ([BIG] if a.big else []) + ([HUGE] if a.huge else [])
     if a.patterns is not None:
-        sizes = [(L, R, a.patterns, min(md, a.patterns), min(lm, a.patterns)) for L, R, _, md, lm in sizes]
+        sizes = [(L, R, a.patterns, min(md, a.patterns), min(lm, a.patterns), min(fi, a.patterns))
+                 for L, R, _, md, lm, fi in sizes]
     methods = [HUGE_METHODS if (L, R) == HUGE[:2] else METHODS for L, R, *_ in sizes]
     try:
         from tests.lammps_dem import import_lammps
@@ -251,9 +317,9 @@ def main(argv=None) -> dict:
     t0 = time.perf_counter()
     out = {"tol": TOL, "same_state_within": SAME, "seed": a.seed, "cpu": "time.process_time, one thread",
            "machine": f"{os.cpu_count()} cores, shared", "lammps": "tests/lammps_dem.py, mu = 0" if lammps_ok is True
-           else lammps_ok, "sizes": []}
-    for (L, R, n_pat, n_md, n_lmp), ms in zip(sizes, methods):
-        out["sizes"].append(measure(L, R, n_pat, n_md, n_lmp, a.seed, lammps_ok, ms))
+           else lammps_ok, "lammps_fire": LAMMPS_FIRE_NOTE if lammps_ok is True else lammps_ok, "sizes": []}
+    for (L, R, n_pat, n_md, n_lmp, n_fire), ms in zip(sizes, methods):
+        out["sizes"].append(measure(L, R, n_pat, n_md, n_lmp, n_fire, a.seed, lammps_ok, ms))
         print(f"# N = {out['sizes'][-1]['N']} done, {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
     out["growth_exponent"] = {m: growth(out["sizes"], m) for m in METHODS}
     out["targets"] = targets(out["sizes"])

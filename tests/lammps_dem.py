@@ -25,6 +25,7 @@ torque / R is below tol F_i (fix halt, checked every ``check_every`` steps), or 
 from __future__ import annotations
 
 import ctypes
+import math
 import sys
 import time
 from pathlib import Path
@@ -293,6 +294,316 @@ def lammps_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_steps
     ramp = Ramp(genome, friction, loads, **out)
     object.__setattr__(ramp, "seconds", cpu)
     return ramp
+
+
+# ---- LAMMPS FIRE: the frictionless Hertz scene as an energy that ``minimize`` sees -------------
+#
+# pair granular and fix wall/gran are velocity-based contact models: they add their forces during
+# ``run`` only, and a ``minimize`` with them stops at step 1 (nothing moves it). The energy of a
+# frictionless granforce scene is a sum of pair and wall terms, so LAMMPS can minimise it with
+# potentials of its own: ``pair_style table`` of the Hertz pair energy and ``fix wall/table`` of
+# the Hertz wall energy, both splined from HERTZ_TABLE_POINTS points.
+
+HERTZ_TABLE_POINTS = 20_001
+# the tables start at this fraction of the contact distance (2R for a pair, R for a wall): an
+# overlap of up to 0.9 R, far beyond any this scene reaches (LAMMPS stops with an error there)
+TABLE_INNER = 0.1
+# ... and end this far (units of D) inside the contact distance, where they are cut off: a table
+# lookup at its very last knot rounds out of the table (pair table stops with an error; fix
+# wall/table would read past its end), and the touching lattice puts contacts exactly there.
+# What is cut, the force of an overlap below 1e-12, is below 1e-18.
+TABLE_EDGE = 1e-12
+FIRE_MAX_ITER = 10_000_000
+
+
+def hertz_pair_table(c: float, contact: float, points: int = HERTZ_TABLE_POINTS, inner: float = TABLE_INNER):
+    """(r, E, F) of the Hertz pair law E = 0.4 c (s - r)^2.5, F = -dE/dr = c (s - r)^1.5 (s the
+    contact distance R_i + R_j), at ``points`` values evenly spaced in r^2 from ``inner`` s to
+    s - TABLE_EDGE:
+    LAMMPS's own internal grid for ``pair_style table spline points`` with ``RSQ``, so it uses
+    these values at its knots, splined once."""
+    end = contact - TABLE_EDGE
+    r = np.sqrt(np.linspace((inner * contact) ** 2, end ** 2, points))
+    r[-1] = end
+    d = contact - r
+    return r, 0.4 * c * d * d * np.sqrt(d), c * d * np.sqrt(d)
+
+
+def hertz_wall_table(c: float, radius: float, points: int = HERTZ_TABLE_POINTS, inner: float = TABLE_INNER):
+    """(h, E, F) of the Hertz wall law in a disk's centre distance h from the wall:
+    E = 0.4 c (R - h)^2.5, F = c (R - h)^1.5 with c = k sqrt(R), evenly spaced from ``inner`` R to
+    R - TABLE_EDGE."""
+    h = np.linspace(inner * radius, radius - TABLE_EDGE, points)
+    d = radius - h
+    return h, 0.4 * c * d * d * np.sqrt(d), c * d * np.sqrt(d)
+
+
+def _write_table(out, keyword: str, x, e, f, head: str, fp: str) -> None:
+    # fp: the force's exact slope at both ends (dF/dx = -1.5 c sqrt(d)), so that the spline
+    # needs no finite-difference guess there (pair_style table calls it FPRIME, fix wall/table FP)
+    out.write(f"\n{keyword}\n{head} {fp}\n\n")
+    out.write("".join(f"{i} {_num(a)} {_num(b)} {_num(g)}\n" for i, (a, b, g) in enumerate(zip(x, e, f), start=1)))
+
+
+class LammpsFire:
+    """The frictionless scene and one genome in LAMMPS, as a potential energy for ``minimize``
+    (``min_style fire``), from the touching lattice at rest.
+
+    * disk-disk: ``pair_style table spline N`` per type pair (soft 1, stiff 2), the Hertz energy
+      0.4 k_eff sqrt(R_eff) d^2.5 (granforce.dem.laws.normal: c = k_eff sqrt(R_eff), energy
+      (2/5) F d), tabulated in r^2 (``RSQ``) to TABLE_EDGE short of the contact distance;
+    * side walls, floor: ``fix wall/table spline N`` for each of the soft and the stiff group,
+      0.4 k_i sqrt(R_i) (R_i - h)^2.5 in the centre distance h, at x = 0, x = width, y = 0;
+    * the free top wall: a dummy atom (type 3, excluded from the pair list) whose y is the
+      wall's position, a degree of freedom of the minimiser. ``fix wall/table`` ``yhi v_ytop``
+      (the equal-style variable y[dummy]) pushes each disk down; the wall fixes' total force on
+      the top face (their global vector) pushes the dummy up, by ``fix addforce`` with an
+      equal-style variable; the load is a constant ``fix addforce`` (energy load * Y, counted
+      with ``fix_modify energy yes`` as the walls' are); ``fix setforce`` keeps the dummy's x.
+      The minimiser's energy (``pe``) is then granforce's: pairs + walls + load Y.
+    * 2D: ``dimension 2``, ``fix enforce2d``; masses granforce's (1 a disk, L the top wall),
+      dt0 = granforce's dt (pi / sqrt(k_max) / 10); FIRE's parameters are LAMMPS's defaults,
+      FIRE 2.0's, as granforce's (delay 20, dt x1.1 / x0.5, alpha0 0.25 x0.99, dtmin 0.02 dt0,
+      2,000 uphill steps at most, half step back, the initial delay), dtmax granforce's (10 dt0,
+      more below F_i = 0.01), plus LAMMPS's dmax (0.1 D a step); ``min_modify norm inf``: the
+      stop is the largest force component, granforce's residual. LAMMPS mixes the velocity with
+      its norm before the step's kick, granforce after it: the paths differ by that, the
+      minimum they reach does not.
+
+    ``law="lepton"`` replaces the tables by the same energies as ``pair_style lepton`` and
+    ``fix wall/lepton`` expressions (evaluated exactly, slower): a check on the tables.
+    """
+
+    def __init__(self, scene: Scene, genome: str, law: str = "table", points: int = HERTZ_TABLE_POINTS):
+        import tempfile
+
+        if scene.has_points:
+            raise ValueError("point loads are not modelled here")
+        if scene.modulus is not None:
+            raise ValueError("a disk file's per-particle moduli are not modelled here")
+        if law not in ("table", "lepton"):
+            raise ValueError(f"law {law!r}: 'table' or 'lepton'")
+        self.disks = np.flatnonzero(scene.active)
+        radii = np.unique(scene.radius[self.disks])
+        if radii.size != 1:
+            raise ValueError("one disk radius only (the tables are per stiffness type)")
+        lammps = import_lammps()
+        self.scene = scene
+        self.law = law
+        n = scene.n
+        g = parse_genome(genome, n)
+        k = scene.stiffness(g).astype(float)
+        self.k = k
+        self.dt = md_timestep(max(scene.k_ratio, float(k.max())))
+        x, y, top = scene.q0[0:2 * n:2], scene.q0[1:2 * n:2], float(scene.q0[2 * n])
+        self.dummy = len(self.disks) + 1
+        R = float(radii[0])
+        ks, kh = 1.0, float(scene.k_ratio)
+        types = np.where(k == ks, 1, 2)
+        m_top = float(scene.mass[2 * n])
+        self._dir = tempfile.TemporaryDirectory(prefix="granforce-lammps-fire-")
+        # c of each contact, as granforce computes it (series stiffness, reduced radius)
+        pair_c = {(1, 1): ks * ks / (ks + ks) * np.sqrt(R * R / (R + R)),
+                  (1, 2): ks * kh / (ks + kh) * np.sqrt(R * R / (R + R)),
+                  (2, 2): kh * kh / (kh + kh) * np.sqrt(R * R / (R + R))}
+        wall_c = {"soft": ks * np.sqrt(R), "stiff": kh * np.sqrt(R)}
+        table = Path(self._dir.name) / "hertz.table"
+        if law == "table":
+            with open(table, "w") as out:
+                out.write("# granforce's frictionless Hertz laws (tests/lammps_dem.py LammpsFire)\n")
+                for (a, b), c in pair_c.items():
+                    r, e, f = hertz_pair_table(c, 2 * R, points)
+                    _write_table(out, f"PAIR_{a}{b}", r, e, f, f"N {points} RSQ {_num(r[0])} {_num(r[-1])}",
+                                 f"FPRIME {_num(-1.5 * c * np.sqrt(2 * R - r[0]))} 0.0")
+                for group, c in wall_c.items():
+                    h, e, f = hertz_wall_table(c, R, points)
+                    _write_table(out, f"WALL_{group}", h, e, f, f"N {points}",
+                                 f"FP {_num(-1.5 * c * np.sqrt(R - h[0]))} 0.0")
+        lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+        self.lmp = lmp
+        margin = 2.0
+        c = [
+            "units lj", "dimension 2", "atom_style sphere", "boundary f f p",
+            "atom_modify map array sort 0 0.0",
+            f"region box block {-margin} {scene.width + margin} {-margin} {top + margin} -0.5 0.5",
+            "create_box 3 box",
+        ]
+        for i in self.disks:
+            c.append(f"create_atoms {types[i]} single {_num(x[i])} {_num(y[i])} 0.0")
+        c.append(f"create_atoms 3 single {_num(scene.width / 2)} {_num(top)} 0.0")
+        for a, i in enumerate(self.disks, start=1):
+            c.append(f"set atom {a} diameter {_num(2 * scene.radius[i])}")
+            c.append(f"set atom {a} mass {_num(scene.mass[2 * i])}")
+        c += [f"set atom {self.dummy} diameter 0.1", f"set atom {self.dummy} mass {_num(m_top)}",
+              "group soft type 1", "group stiff type 2", "group disks type 1 2", "group plate type 3"]
+        s = 2 * R
+        cut, cut_w = s - TABLE_EDGE, R - TABLE_EDGE   # the tables' ends (pair_coeff checks)
+        if law == "table":
+            c.append(f"pair_style table spline {int(points)}")
+            for (a, b) in pair_c:
+                c.append(f"pair_coeff {a} {b} {table} PAIR_{a}{b} {_num(cut)}")
+            c.append(f"pair_coeff * 3 {table} PAIR_11 {_num(cut)}")   # never used: the dummy is excluded
+        else:
+            c.append(f"pair_style lepton {_num(cut)}")
+            for (a, b), cc in pair_c.items():
+                c.append(f"pair_coeff {a} {b} \"0.4*{_num(cc)}*({_num(s)}-r)^2.5\"")
+            c.append("pair_coeff * 3 \"0.0\"")
+        c += ["neighbor 0.3 bin",
+              "neigh_modify delay 0 every 1 check yes exclude type 1 3 exclude type 2 3 exclude type 3 3",
+              f"timestep {_num(self.dt)}",
+              f"variable ytop equal y[{self.dummy}]"]
+        faces = (("side", f"xlo 0.0 {{}} xhi {_num(scene.width)} {{}}"), ("floor", "ylo 0.0 {}"),
+                 ("top", "yhi v_ytop {}"))
+        reactions = []
+        for group, cw in wall_c.items():
+            if law == "table":
+                arg = f"{table} WALL_{group} {_num(cut_w)}"
+                style = f"wall/table spline {int(points)}"
+            else:
+                arg = f"\"0.4*{_num(cw)}*({_num(R)}-r)^2.5\" {_num(cut_w)}"
+                style = "wall/lepton"
+            for face, spec in faces:
+                c += [f"fix w{face}{group} {group} {style} {spec.format(arg, arg)}",
+                      f"fix_modify w{face}{group} energy yes"]
+            # the fix's global vector: the force on the wall for wall/table, on the disks for
+            # wall/lepton (its source: ewall += the force it adds to the particle)
+            reactions.append(f"{'+' if law == 'table' else '-'}f_wtop{group}[1]")
+        self.floor_fixes = [f"wfloor{g_}" for g_ in wall_c]
+        c += [
+            # the top face's reaction on the dummy: the wall fixes' total force on it, upward
+            f"variable react equal 0.0{''.join(reactions)}",
+            # minimize wants an energy with a variable force: none here, the walls' fix_modify
+            # energy already counts this contact's energy (and react's is not fix_modified in)
+            "variable noenergy atom 0.0",
+            "fix react plate addforce 0.0 v_react 0.0 energy v_noenergy",
+            "fix load plate addforce 0.0 0.0 0.0",   # set by set_load
+            "fix guide plate setforce 0.0 NULL 0.0",
+            "fix flat all enforce2d",
+            "min_style fire",
+            # granforce's dtmax: 10 dt0, more below F_i = 0.01 (granforce.dem.relax.fire.fire_state)
+            f"min_modify norm inf tmax {_num(10.0 * max(1.0, (0.01 / scene.f_in) ** (1.0 / 6.0)))}",
+            "thermo_style custom step pe fnorm fmax",
+            "thermo_modify norm no",
+            "thermo 0",
+        ]
+        for line in c:
+            lmp.command(line)
+        self.load = None
+        self.set_load(scene.load)
+
+    def set_load(self, load: float) -> None:
+        # a constant fix addforce has the energy -f . x = load * Y, which the minimiser counts
+        self.lmp.command(f"fix load plate addforce 0.0 {_num(-float(load))} 0.0")
+        # (a fix redefined under its ID keeps its place in the order the fixes act: before
+        # setforce and enforce2d; its fix_modify is reset with it)
+        self.lmp.command("fix_modify load energy yes")
+        self.load = float(load)
+
+    def minimize(self, tol_abs: float, max_iter: int = FIRE_MAX_ITER, timeout_s: float | None = None):
+        """FIRE to the largest force component below ``tol_abs`` (etol 0: no energy stop).
+        Returns (converged, iterations, residual, CPU seconds of the minimize)."""
+        lmp = self.lmp
+        if timeout_s is not None:
+            lmp.command(f"timer timeout {int(math.ceil(timeout_s))} every 100")
+        start = int(lmp.extract_global("ntimestep"))
+        t = time.process_time()
+        lmp.command(f"minimize 0.0 {_num(tol_abs)} {int(max_iter)} {int(4 * max_iter)}")
+        cpu = time.process_time() - t
+        if timeout_s is not None:
+            lmp.command("timer timeout off")
+        steps = int(lmp.extract_global("ntimestep")) - start
+        res = self.residual()
+        return res < tol_abs, steps, res, cpu
+
+    def _by_id(self, name: str) -> np.ndarray:
+        ids = np.asarray(self.lmp.numpy.extract_atom("id"))[:self.dummy]
+        a = np.asarray(self.lmp.numpy.extract_atom(name))[:self.dummy]
+        out = np.empty((self.dummy, a.shape[1]))
+        out[ids - 1] = a
+        return out
+
+    def residual(self) -> float:
+        """The largest force component (disks' x and y, the top wall's y) in LAMMPS's own forces."""
+        f = self._by_id("f")
+        return float(max(np.abs(f[:-1, :2]).max(), abs(f[-1, 1])))
+
+    def forces(self) -> np.ndarray:
+        """LAMMPS's forces as granforce's f (x0, y0, ..., the top wall's), 0 at a vacancy."""
+        f = self._by_id("f")
+        n = self.scene.n
+        out = np.zeros(self.scene.n_dof)
+        out[2 * self.disks] = f[:-1, 0]
+        out[2 * self.disks + 1] = f[:-1, 1]
+        out[2 * n] = f[-1, 1]
+        return out
+
+    def energy(self) -> float:
+        """The minimiser's energy at the last force evaluation: pairs, walls, load * Y."""
+        from lammps import LMP_STYLE_GLOBAL, LMP_TYPE_SCALAR
+
+        return float(self.lmp.extract_compute("thermo_pe", LMP_STYLE_GLOBAL, LMP_TYPE_SCALAR))
+
+    def state(self) -> np.ndarray:
+        """q as granforce interleaves it (x0, y0, x1, y1, ..., Y_wall)."""
+        xyz = self._by_id("x")
+        n = self.scene.n
+        q = self.scene.q0.copy()
+        q[2 * self.disks] = xyz[:-1, 0]
+        q[2 * self.disks + 1] = xyz[:-1, 1]
+        q[2 * n] = xyz[-1, 1]
+        return q
+
+    def set_state(self, q: np.ndarray) -> None:
+        """Put the disks and the top wall at granforce's q and evaluate the forces and energy
+        there (``run 0``), at rest."""
+        ids = np.asarray(self.lmp.numpy.extract_atom("id"))[:self.dummy]
+        x = self.lmp.numpy.extract_atom("x")
+        n = self.scene.n
+        for local, atom in enumerate(ids):
+            if atom == self.dummy:
+                x[local, 1] = q[2 * n]
+            else:
+                i = self.disks[atom - 1]
+                x[local, 0], x[local, 1] = q[2 * i], q[2 * i + 1]
+        self.lmp.command("velocity all set 0.0 0.0 0.0")
+        self.lmp.command("run 0 post no")
+
+    def floor_forces(self) -> np.ndarray:
+        """Each bottom-row disk's force on the floor: Hertz's k_i sqrt(R_i) d^1.5 at LAMMPS's
+        positions (fix wall/table reports only the wall's total)."""
+        q = self.state()
+        b = self.scene.bottom
+        r = self.scene.radius[b]
+        d = np.maximum(r - q[2 * b + 1], 0.0)
+        out = self.k[b] * np.sqrt(r) * d * np.sqrt(d)
+        return np.where(self.scene.active[b], out, 0.0)
+
+    def close(self):
+        self.lmp.close()
+        self._dir.cleanup()
+
+
+def fire_tolerance(scene: Scene, genome: str, tol: float) -> float:
+    """granforce's FIRE stop for this scene: max(tol F_i, the round-off floor)."""
+    k = scene.stiffness(parse_genome(genome, scene.n)).astype(float)
+    return max(tol * scene.f_in, roundoff_floor(scene.f_in, k, scene.radius, scene.n_bottom, scene.width,
+                                                scene.q0[-1]))
+
+
+def lammps_fire(scene: Scene, genome: str, tol: float = 1e-8, law: str = "table", timeout_s: float | None = None,
+                max_iter: int = FIRE_MAX_ITER) -> dict:
+    """LAMMPS FIRE of one genome from the touching lattice under the scene's load, to granforce
+    FIRE's own stop. Returns converged, steps (FIRE iterations), residual / F_i, the floor forces
+    / F_i, q, the energy, and seconds: the CPU time of the ``minimize`` (set-up, the tables
+    included, not counted)."""
+    tol_abs = fire_tolerance(scene, genome, tol)
+    model = LammpsFire(scene, genome, law=law)
+    try:
+        ok, steps, res, cpu = model.minimize(tol_abs, max_iter=max_iter, timeout_s=timeout_s)
+        return dict(converged=bool(ok), steps=steps, residual=res / scene.f_in, tol_abs=tol_abs,
+                    forces=model.floor_forces() / scene.f_in, q=model.state(), energy=model.energy(), seconds=cpu)
+    finally:
+        model.close()
 
 
 if __name__ == "__main__":   # a quick look: python tests/lammps_dem.py [mu] [genome]

@@ -61,3 +61,34 @@ def test_bad_configs_name_the_file_and_key(tmp_path, text, needle):
 def test_missing_config_file(tmp_path):
     with pytest.raises(UserError, match="no such config file"):
         load_config(tmp_path / "nope.yaml")
+
+
+@pytest.mark.parametrize("written", ["1e-2", "1E-2", "+1e-2", "1.0e-2", "10e-3", "0.01"])
+def test_a_load_in_exponent_notation_is_a_number(written):
+    # YAML 1.1 reads 1e-2 as a text (no dot, no signed exponent), which was refused as "expected a number"
+    from granforce.config import parse_config
+
+    cfg = parse_config(f"scene: {{load: {written}}}\n")
+    plain = parse_config("scene: {load: 0.01}\n")
+    assert cfg == plain and cfg.scene.load == 0.01
+    assert scene_from_config(cfg).same_as(scene_from_config(plain))
+
+
+@pytest.mark.parametrize("key,written,value", [
+    ("scene: {top_wall_mass: %s}", "1E5", 1e5), ("photo: {background: %s}", "-2.5e-3", -2.5e-3),
+    ("scene: {k_ratio: %s}", ".5", 0.5), ("scene: {k_ratio: %s}", "5.", 5.0), ("photo: {background: %s}", "-.5", -0.5),
+    ("solver: {tol: %s}", "1.0e-10", 1e-10), ("solver: {tol: %s}", "1e-10", 1e-10),
+])
+def test_every_float_form_is_read_as_a_number(key, written, value):
+    from granforce.config import parse_config
+
+    cfg = parse_config(key % written + "\n")
+    section, name = key.split(":")[0], key.split("{")[1].split(":")[0]
+    assert getattr(getattr(cfg, section), name) == value
+
+
+def test_a_config_file_reads_exponents_too(tmp_path):
+    path = tmp_path / "exp.yaml"
+    path.write_text("scene: {load: 1e-2}\nsolver: {tol: 1e-10}\n")
+    cfg, text = load_config(path)
+    assert cfg.scene.load == 0.01 and cfg.solver.tol == 1e-10 and "1e-2" in text

@@ -122,7 +122,7 @@ def test_fit_friction_recovers_the_mu_its_curves_were_made_with(tmp_path):
     # the noise is the error bar: chi2 per point about 1, and every packing explained
     assert all(0.2 < c < 3.0 for c in fit.chi2.values()), fit.chi2
     assert fit.unexplained == []
-    assert all(v[0] == 0.45 for v in fit.best_mu_alone.values())
+    assert all(v.grid_mu == 0.45 and 0.2 < v.mu < 0.8 and v.chi2 <= v.grid_chi2 for v in fit.best_mu_alone.values())
 
 
 def test_fit_friction_refuses_a_frictionless_config(capsys):
@@ -130,3 +130,122 @@ def test_fit_friction_refuses_a_frictionless_config(capsys):
     assert capsys.readouterr().err.strip() == (
         f"granforce: error: {ROOT / 'configs' / 'feasibility.yaml'}: fit-friction needs scene.friction (its "
         "tangential model and kt_ratio; mu is fitted): see configs/friction_ramp.yaml")
+
+
+# ---- each packing's own best mu, and the joint fit, against chi2 computed here ----------------
+
+def _measured(name: str, threshold: float = 4.0):
+    """F_i, F_o,3 and the error of a packing's Fig. 4E table above ``threshold``, by a plain parse."""
+    row = next(r for r in csv.DictReader(open(EXPERIMENTS / "fig4_configs.csv")) if r["name"] == name)
+    lines = (EXPERIMENTS / row["summary_file"].strip()).read_text().splitlines()
+    data = np.array([[float(c) for c in ln.split(",")] for ln in lines[1:] if ln.strip()])
+    keep = (data[:, 0] > threshold) & (data[:, 2] > 0)
+    return row["genome"].strip(), data[keep, 0], data[keep, 1], data[keep, 2]
+
+
+def _ramp(cfg, name: str, mu: float):
+    """The package's ramp of packing ``name`` at ``mu`` (disks and walls): loads (N), F_o,3 / F_i."""
+    from dataclasses import replace
+
+    genome = _measured(name)[0]
+    law = replace(cfg.scene.friction.law(), mu=mu, mu_wall=mu)
+    loads = cfg.scene.loads()
+    ramp = frictional_ramp(scene_from_config(cfg), genome, law, loads, cfg.scene.ramp_steps, cfg.solver.tol,
+                           cfg.solver.max_steps)
+    return np.asarray(cfg.scene.units.force_N(loads)), ramp.forces[:, 2]
+
+
+def _chi2_rms_of(ramp, name: str, scale: float = 1.0):
+    """chi2 per point and RMS (N) of a ramp against the measured curve, the ramp read at
+    F_i / scale by linear interpolation."""
+    loads_N, fo3 = ramp
+    _, fi, fo, err = _measured(name)
+    ok = np.isfinite(fo3)
+    assert loads_N[ok].min() <= (fi / scale).min() and (fi / scale).max() <= loads_N[ok].max()
+    sim = np.interp(fi / scale, loads_N[ok], fo3[ok]) * fi
+    return float(np.mean(((sim - fo) / err) ** 2)), float(np.sqrt(np.mean((sim - fo) ** 2)))
+
+
+def _chi2_rms(cfg, name: str, mu: float, scale: float = 1.0):
+    return _chi2_rms_of(_ramp(cfg, name, mu), name, scale)
+
+
+def _only(tmp_path, names):
+    """An experiments folder with only the packings ``names`` of fig4_configs.csv."""
+    rows = list(csv.DictReader(open(EXPERIMENTS / "fig4_configs.csv")))
+    with open(tmp_path / "fig4_configs.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            if r["name"] in names:
+                w.writerow(r)
+                out = tmp_path / r["summary_file"].strip()
+                out.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy(EXPERIMENTS / r["summary_file"].strip(), out)
+    return tmp_path
+
+
+def test_a_packing_is_judged_at_its_lowest_chi2_refined_between_the_scan_points(tmp_path):
+    """C* on the Instron ramp: over mu = 0.3, 0.5, 0.7 the RMS is lowest at 0.7, where chi2 per
+    point is above 4, and chi2 is lowest at 0.5, where it is below 4 (the issue's 3.6). The fit
+    must report the chi2 minimum (refined between 0.3 and 0.7) and not call C* unexplained."""
+    cfg, _ = load_config(ROOT / "configs" / "friction_ramp.yaml")
+    name, scan = "best solution C*", (0.3, 0.5, 0.7)
+    here = {mu: _chi2_rms(cfg, name, mu) for mu in scan}
+    by_chi2 = min(scan, key=lambda m: here[m][0])
+    by_rms = min(scan, key=lambda m: here[m][1])
+    assert by_rms != by_chi2 and here[by_rms][0] > 4.0 >= here[by_chi2][0], here   # the case of the bug
+    fit = fit_friction(_only(tmp_path, [name]), scene_from_config(cfg), cfg.scene.friction.law(), cfg.scene.loads(),
+                       cfg.scene.ramp_steps, cfg.solver.tol, cfg.solver.max_steps, cfg.scene.units, scan=scan)
+    alone = fit.best_mu_alone[name]
+    assert alone.grid_mu == by_chi2 and not alone.at_scan_edge
+    assert alone.grid_chi2 == pytest.approx(here[by_chi2][0], rel=1e-9)
+    # refined between the neighbours, no worse than the grid, and the ramp solved there says so
+    assert 0.3 < alone.mu < 0.7 and alone.chi2 <= alone.grid_chi2
+    chi2_at, rms_at = _chi2_rms(cfg, name, alone.mu)
+    assert alone.chi2 == pytest.approx(chi2_at, rel=1e-9) and alone.rms_N == pytest.approx(rms_at, rel=1e-9)
+    assert name not in fit.unexplained
+    # the joint fit (here of C* alone) is no worse than the best of the scan
+    assert fit.chi2[name] <= here[by_chi2][0] + 1e-9
+    assert fit.chi2[name] == pytest.approx(_chi2_rms(cfg, name, fit.mu)[0], rel=1e-9)
+
+
+@pytest.mark.parametrize("fit_scale", [False, True])
+def test_the_joint_fit_and_each_packing_alone_are_no_worse_than_the_scan(tmp_path, fit_scale):
+    """All three packings on a short ramp: chi2 computed here over the scan (and, with a modulus
+    scale, over a grid of scales) bounds the joint fit's total chi2 from above; each packing's
+    own best mu is its scan's lowest chi2, refined, with the chi2 the ramp gives there; and the
+    packings called unexplained are exactly those whose chi2 per point there is above 4."""
+    cfg_path = tmp_path / "short.yaml"
+    cfg_path.write_text("scene:\n  units: {k_soft_MPa: 0.349}\n  load: {start: 0.06, stop: 0.2, count: 8}\n"
+                        "  ramp_steps: 300\n  friction: {mu: 0.3}\nsolver: {method: md, tol: 1.0e-8}\n")
+    cfg, _ = load_config(cfg_path)
+    names = [r["name"] for r in csv.DictReader(open(EXPERIMENTS / "fig4_configs.csv"))]
+    scan = (0.1, 0.3, 0.6, 1.0)
+    fit = fit_friction(EXPERIMENTS, scene_from_config(cfg), cfg.scene.friction.law(), cfg.scene.loads(),
+                       cfg.scene.ramp_steps, cfg.solver.tol, cfg.solver.max_steps, cfg.scene.units, fit_scale=fit_scale,
+                       scan=scan)
+    assert set(fit.chi2) == set(names)
+    loads_N = np.asarray(cfg.scene.units.force_N(cfg.scene.loads()))
+    fi_all = np.concatenate([_measured(n)[1] for n in names])
+    lo, hi = max(1.0, fi_all.max() / loads_N.max()) * 1.001, fi_all.min() / loads_N.min() * 0.999
+    scales = np.linspace(lo, hi, 12) if fit_scale else [1.0]
+    ramps = {mu: {n: _ramp(cfg, n, mu) for n in names} for mu in scan}
+    grid_total = min(sum(_chi2_rms_of(ramps[mu][n], n, s)[0] for n in names) for mu in scan for s in scales)
+    assert sum(fit.chi2.values()) <= grid_total * (1 + 1e-9), (fit.mu, fit.scale, fit.chi2, grid_total)
+    at_fit = {n: _chi2_rms_of(_ramp(cfg, n, fit.mu), n, fit.scale) for n in names}
+    for n in names:
+        assert fit.chi2[n] == pytest.approx(at_fit[n][0], rel=1e-9) and fit.rms_N[n] == pytest.approx(at_fit[n][1],
+                                                                                                         rel=1e-9)
+        alone = fit.best_mu_alone[n]
+        on_scan = {mu: _chi2_rms_of(ramps[mu][n], n, fit.scale)[0] for mu in scan}
+        assert alone.grid_mu == min(scan, key=on_scan.get)
+        assert alone.grid_chi2 == pytest.approx(min(on_scan.values()), rel=1e-9)
+        assert alone.at_scan_edge == (alone.grid_mu in (scan[0], scan[-1]))
+        i = scan.index(alone.grid_mu)
+        assert scan[max(i - 1, 0)] <= alone.mu <= scan[min(i + 1, len(scan) - 1)] and alone.chi2 <= alone.grid_chi2
+        chi2_at, rms_at = _chi2_rms_of(_ramp(cfg, n, alone.mu), n, fit.scale)
+        assert alone.chi2 == pytest.approx(chi2_at, rel=1e-9) and alone.rms_N == pytest.approx(rms_at, rel=1e-9)
+        assert (n in fit.unexplained) == (chi2_at > 4.0)
+        if min(on_scan.values()) <= 4.0:
+            assert n not in fit.unexplained

@@ -11,7 +11,7 @@ import pytest
 
 from granforce.config import load_config
 from granforce.dem.laws.friction import Friction
-from granforce.design.problems.friction import ensemble_scenes, friction_problem
+from granforce.config import ensemble_scenes, friction_problem
 from granforce.dem.friction.ramp import frictional_ramp
 from tests.conftest import run_cli
 

@@ -307,7 +307,9 @@ def test_export_vtp_is_the_same_state_as_the_vtu(tmp_path, capsys):
 
     def array(node, name=None):
         a = node.find("DataArray" if name is None else f"DataArray[@Name='{name}']")
-        return np.array(a.text.split(), dtype=float if a.get("type") == "Float64" else np.int64)
+        values = np.array(a.text.split(), dtype=float if a.get("type") == "Float64" else np.int64)
+        components = int(a.get("NumberOfComponents", "1"))
+        return values if components == 1 or name is None else values.reshape(-1, components)
 
     points = array(piece.find("Points")).reshape(-1, 3)
     np.testing.assert_array_equal(points, mesh.points)
@@ -441,3 +443,172 @@ def test_on_a_pack_file_the_default_is_mds_state(pack_scene):
     md = solve(sc, genomes, SolverSettings(method="md", tol=1e-9))
     assert default.converged.all() and md.converged.all()
     assert np.abs(default.forces - md.forces).max() < 1e-6
+
+
+# --- export of a disk file with its own moduli and a load case with a point load (issue "A new
+# user's week", item 5). The moduli 1, 1.7, 2.5 go round the disks; particle 12 is pressed. Every
+# number checked below is the disk file's, the config's or computed here from them.
+MODULI = (1.0, 1.7, 2.5)
+PRESS = {12: (0.001, -0.005)}     # particle -> (fx, fy), k_soft D^2
+TOP_LOAD = 0.01
+
+
+def data_atoms(path) -> dict[int, int]:
+    """atom id -> type, read from a data file's Atoms section (atom_style sphere)."""
+    lines = path.read_text().splitlines()
+    start = next(a for a, ln in enumerate(lines) if ln.split("#")[0].strip() == "Atoms") + 2
+    n = int(next(ln.split()[0] for ln in lines if ln.strip().endswith(" atoms")))
+    return {int(ln.split()[0]): int(ln.split()[1]) for ln in lines[start:start + n]}
+
+
+def header_comments(path) -> list[str]:
+    """The data file's comment lines before its counts."""
+    out = []
+    for ln in path.read_text().splitlines()[1:]:
+        if ln.strip().endswith(" atoms"):
+            break
+        if ln.startswith("#"):
+            out.append(ln[1:].strip())
+    return out
+
+
+@pytest.fixture(scope="module")
+def moduli_export(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("moduli")
+    modulus = [MODULI[a % 3] for a in range(23)]
+    write_file(folder / "k.csv", lattice_rows(), extra=modulus, header="x,y,radius,stiffness")
+    points = ", ".join(f"{p}: [{fx!r}, {fy!r}]" for p, (fx, fy) in PRESS.items())
+    cfg = config(folder, f"scene:\n  disks: k.csv\n  load: {TOP_LOAD!r}\nload_cases:\n  - {{name: top}}\n"
+                         f"  - {{name: pressed, points: {{{points}}}}}\n")
+    data, vtu = folder / "s.data", folder / "s.vtu"
+    assert run_cli(["export", cfg, "--genome", C_STAR, "--case", "pressed", "--lammps", str(data), "--vtk",
+                    str(vtu)]) == 0
+    return {"folder": folder, "data": data, "input": folder / "s.data.in", "vtu": vtu, "modulus": np.array(modulus),
+            "stiff": np.array([int(b) for b in C_STAR]), "cfg": cfg}
+
+
+def test_export_lammps_types_are_the_disk_files_moduli_soft_and_stiff(moduli_export):
+    ex = moduli_export
+    types = data_atoms(ex["data"])
+    assert sorted(types) == list(range(1, 24))      # the lattice file: file row k is particle k is atom k
+    # one type for each (modulus, bit) of the file and the pattern, and one (modulus, bit) for each type
+    pairs = {(float(ex["modulus"][a - 1]), int(ex["stiff"][a - 1])) for a in types}
+    by_type = {}
+    for a, t in types.items():
+        by_type.setdefault(t, set()).add((float(ex["modulus"][a - 1]), int(ex["stiff"][a - 1])))
+    assert all(len(v) == 1 for v in by_type.values()) and len(by_type) == len(pairs) == 6
+    counts = ex["data"].read_text().splitlines()
+    assert "6 atom types" in counts    # soft and stiff of each of the 3 moduli
+    # each type's k as the docs define it: the disk's modulus, times k_ratio 3 where the bit is stiff
+    k_of = {t: m * (3.0 if bit else 1.0) for t, ((m, bit),) in by_type.items()}
+    notes = header_comments(ex["data"])
+    for t, k in k_of.items():
+        (m, bit), = by_type[t]
+        assert f"atom type {t}: {'stiff' if bit else 'soft'}, modulus {m!r}, k {k!r} k_soft" in notes
+    # the pair coefficients: k_i k_j / (k_i + k_j) for every pair of types, in the header and in the input
+    want = {(i, j): k_of[i] * k_of[j] / (k_of[i] + k_of[j]) for i in k_of for j in k_of if i <= j}
+    got_header = {(int(w[1]), int(w[2])): float(w[5]) for w in (c.split() for c in notes if c.startswith("pair_coeff"))}
+    law = "0 damping velocity tangential linear_nohistory 0 0"
+    inp = ex["input"].read_text().splitlines()
+    got_input = {}
+    for ln in inp:
+        w = ln.split()
+        if w and w[0] == "pair_coeff":
+            assert w[3] == "hertz" and " ".join(w[5:]) == law, ln
+            got_input[(int(w[1]), int(w[2]))] = float(w[4])
+    assert set(got_header) == set(got_input) == set(want) and len(want) == 21
+    for key, k in want.items():
+        assert got_header[key] == pytest.approx(k, rel=1e-15) and got_input[key] == got_header[key], key
+    # the walls: every type's own k on the side walls and on the floor and top wall
+    top = float(next(ln.split()[1] for ln in counts if ln.endswith("ylo yhi")))
+    for t, k in k_of.items():
+        assert f"group type{t} type {t}" in inp
+        assert f"fix side{t} type{t} wall/gran granular hertz {k!r} {law} xplane 0.0 5.0" in inp
+        assert f"fix floortop{t} type{t} wall/gran granular hertz {k!r} {law} yplane 0.0 {top!r}" in inp
+    assert "read_data s.data" in inp and inp[-1] == "run 0"
+
+
+def test_export_writes_the_configs_point_loads(moduli_export):
+    ex = moduli_export
+    notes = header_comments(ex["data"])
+    (p, (fx, fy)), = PRESS.items()
+    f_in = TOP_LOAD - fy
+    assert f"point load: particle {p} (atom {p}): fx {fx!r} fy {fy!r}" in notes
+    assert f"point loads (k_soft D^2, y up): 1; F_i = {f_in!r}" in notes
+    first = ex["data"].read_text().splitlines()[0]
+    assert f"--case pressed; load case pressed: top wall load {TOP_LOAD!r}, 1 point load" in first
+    inp = ex["input"].read_text().splitlines()
+    forces = [ln.split() for ln in inp if " addforce " in ln]
+    assert forces == [["fix", f"load{p}", f"point{p}", "addforce", repr(fx), repr(fy), "0.0"]]
+    assert f"group point{p} id {p}" in inp
+    # the VTK's load array: the point load / F_i on its disk, nothing elsewhere
+    meshio = pytest.importorskip("meshio")
+    load = meshio.read(ex["vtu"]).point_data["load"]
+    want = np.zeros_like(load)
+    want[p - 1] = (fx / f_in, fy / f_in, 0.0)
+    np.testing.assert_array_equal(load, want)
+
+
+def test_export_of_the_lattice_keeps_its_two_types_and_no_point_loads(tmp_path, capsys):
+    data = tmp_path / "s.data"
+    assert run_cli(["export", str(ROOT / "configs" / "feasibility.yaml"), "--genome", "0" * 23, "--lammps",
+                    str(data), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["lammps_input"] == str(tmp_path / "s.data.in") and summary["case"] == "default"
+    assert set(data_atoms(data).values()) == {1} and "2 atom types" in data.read_text().splitlines()
+    notes = header_comments(data)
+    assert "atom type 1: soft, modulus 1.0, k 1.0 k_soft" in notes
+    assert "atom type 2: stiff, modulus 1.0, k 3.0 k_soft" in notes
+    assert "point loads (k_soft D^2, y up): 0; F_i = 0.01" in notes
+    assert " addforce " not in (tmp_path / "s.data.in").read_text()
+
+
+def test_export_refuses_an_existing_lammps_input_and_an_unknown_case(tmp_path, capsys):
+    feas = str(ROOT / "configs" / "feasibility.yaml")
+    (tmp_path / "s.data.in").write_text("x")
+    assert cli_error(capsys, ["export", feas, "--genome", "C*", "--lammps", str(tmp_path / "s.data"), "--vtk",
+                              str(tmp_path / "s.vtp")]) == (
+        f"{tmp_path / 's.data.in'}: output file exists; pass --overwrite to replace it")
+    assert cli_error(capsys, ["export", feas, "--genome", "C*", "--case", "nope", "--lammps",
+                              str(tmp_path / "t.data")]) == (
+        f"--case nope: {feas} has no such load case (its cases: default)")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.data.in"]
+
+
+def test_lammps_runs_the_exported_input_to_the_solved_equilibrium(moduli_export, monkeypatch):
+    """LAMMPS reads the data file through the input beside it: 6 atom types, the data file's
+    types, and after ``run 0`` every disk's force (contacts, walls, the point load) balances to
+    the solve's residual; without the point-load fix the pressed disk is off by exactly the press."""
+    try:
+        from tests.lammps_dem import import_lammps
+
+        lammps = import_lammps()
+    except ImportError as exc:
+        pytest.skip(f"LAMMPS is not importable here ({exc}); pip install 'granforce[lammps]'")
+    ex = moduli_export
+    monkeypatch.chdir(ex["folder"])
+    lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    try:
+        lmp.file(ex["input"].name)
+        assert lmp.extract_global("ntypes") == 6 and lmp.get_natoms() == 23
+        ids = np.asarray(lmp.numpy.extract_atom("id"))[:23]
+        types = np.asarray(lmp.numpy.extract_atom("type"))[:23]
+        assert dict(zip(ids.tolist(), types.tolist())) == data_atoms(ex["data"])
+        (p, (fx, fy)), = PRESS.items()
+        f_in = TOP_LOAD - fy
+
+        def forces():
+            f = np.asarray(lmp.numpy.extract_atom("f"))[:23]
+            out = np.zeros((23, 2))
+            out[ids - 1] = f[:, :2]
+            return out
+
+        f = forces()
+        assert np.abs(f).max() < 1e-9 * f_in, np.abs(f).max() / f_in
+        lmp.command(f"unfix load{p}")
+        lmp.command("run 0")
+        f = forces()
+        np.testing.assert_allclose(f[p - 1], [-fx, -fy], rtol=0, atol=1e-9 * f_in)
+        assert np.abs(np.delete(f, p - 1, axis=0)).max() < 1e-9 * f_in
+    finally:
+        lmp.close()

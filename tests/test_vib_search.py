@@ -13,7 +13,7 @@ from conftest import ROOT, run_cli
 from granforce.config import load_config
 from granforce.vibration.design import DesignSpace
 from granforce.vibration.gate import GateSpec, gate_error
-from granforce.design.problems.gate import gate_problem
+from granforce.config import gate_problem
 
 NAND = str(ROOT / "configs" / "nand.yaml")
 POLY = str(ROOT / "configs" / "poly.yaml")

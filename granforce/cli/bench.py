@@ -3,10 +3,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import platform
 from pathlib import Path
 from typing import Optional
 
 import typer
+from rich.table import Table
 
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, err_console, out_console
@@ -49,7 +52,6 @@ def bench_cmd(
     if json_out:
         emit_json(payload)
         return
-    from rich.table import Table
 
     t = Table(title=f"granforce bench: {n} genomes, one core; error against {report.reference}")
     for col in ("method", "tol", "median us", "p95 us", "max |dF/F_i|", "median |dF/F_i|", "converged", "flagged"):
@@ -75,7 +77,4 @@ def bench_cmd(
 
 
 def _machine() -> str:
-    import os
-    import platform
-
     return f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cores, {platform.python_version()}".strip()

@@ -14,7 +14,9 @@ from rich.table import Table
 from rich.text import Text
 
 from granforce.errors import UserError
+from granforce.genome import genome_to_str, parse_genome, resolve_named
 from granforce.inputs import read_text
+from granforce.search.topsis import check_weights
 
 # wider than any row granforce writes, so nothing is wrapped or cut with an ellipsis
 _UNCUT_WIDTH = 100_000
@@ -167,6 +169,17 @@ def _json_default(o):
     if isinstance(o, np.ndarray):
         return o.tolist()
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def resolve_genome_arg(text: str, n: int, what: str = "--genome") -> str:
+    """A genome as given on the command line (0/1 characters, or a named packing) as 0/1 text."""
+    return genome_to_str(parse_genome(resolve_named(text) or text, n, what=what))
+
+
+def parse_weights(text: str, what: str = "--weights") -> tuple[float, float]:
+    """TOPSIS weights W_FLIPS,W_FORCE (or the config's two objectives in order)."""
+    w = check_weights(parse_float_list(text, what, 2), 2, what)
+    return float(w[0]), float(w[1])
 
 
 def read_genome_file(path: str | Path) -> list[str]:

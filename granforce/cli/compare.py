@@ -6,6 +6,7 @@ from typing import Optional
 
 import numpy as np
 import typer
+from rich.table import Table
 
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, out_console, parse_float_list
@@ -78,7 +79,6 @@ def compare_cmd(
     if json_out:
         emit_json(payload)
         return
-    from rich.table import Table
 
     t = Table(title=f"granforce compare  (Fig. 4E; slopes above {threshold:g} N; simulation at "
                     f"F_i/(k D^2) = {payload['load']:g} = {payload['load_N']:.3g} N)")

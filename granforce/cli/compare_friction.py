@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+from rich.table import Table
 
 from granforce.cli.common import check_new_output, emit_json, out_console
 from granforce.errors import UserError
@@ -21,7 +22,7 @@ def compare_friction(config, cfg, experiments, threshold: float, plot, overwrite
     plot = check_new_output(plot, overwrite, figure=True)
     friction = cfg.scene.friction.law()
     units = cfg.scene.units
-    from granforce.design.problems.friction import ensemble_scenes
+    from granforce.config import ensemble_scenes
 
     draws = ensemble_scenes(cfg) if cfg.scene.ensemble is not None else []
     rows = friction_comparison(experiments, scene_from_config(cfg), friction, cfg.scene.loads(), cfg.scene.ramp_steps,
@@ -55,7 +56,6 @@ def compare_friction(config, cfg, experiments, threshold: float, plot, overwrite
     if json_out:
         emit_json(payload)
         return
-    from rich.table import Table
 
     t = Table(title=f"granforce compare: Fig. 4 against the Instron ramp (mu {mu:g}, mu_wall {friction.mu_wall:g}; "
                     f"slopes above {threshold:g} N; travel {TRAVEL_N[0]:g}-{TRAVEL_N[1]:g} N)")

@@ -5,14 +5,16 @@ from __future__ import annotations
 import shlex
 
 from granforce.cli.common import check_new_output, emit_json
+from granforce.cli.runs import print_runs, progress_bar
 from granforce.errors import Interrupted, UserError
+from granforce.io.run_h5 import check_resumable
+from granforce.pipeline.seeds import parse_seeds, seed_path, stop_between_generations
 
 
 def gradient_cmd(cfg, text, config, seed, seeds, out, overwrite, resume, jobs, threads, json_out, evaluations,
                  afpo_only) -> None:
-    from granforce.cli.evolve import _report, progress_bar
-    from granforce.pipeline.gradient_run import budget_of, gradient_problem, start_pattern
-    from granforce.pipeline.seeds import parse_seeds, seed_path, stop_between_generations
+    from granforce.pipeline.gradient_run import (budget_of, check_gradient_file, design, gradient_problem,
+                                                 start_pattern)
 
     if afpo_only:
         budget = any(o in ("--population", "--generations") for o in afpo_only)
@@ -37,15 +39,10 @@ def gradient_cmd(cfg, text, config, seed, seeds, out, overwrite, resume, jobs, t
         if p is None:
             continue
         if resume:
-            from granforce.pipeline.gradient_run import check_gradient_file
-            from granforce.io.run_h5 import check_resumable
-
             check_resumable(p, "evolve", text, s)
             check_gradient_file(p, evaluations)
         else:
             check_new_output(p, overwrite)
-    from granforce.pipeline.gradient_run import design
-
     bar = None if json_out else progress_bar("eval", "current")
     results = []
     try:
@@ -75,7 +72,7 @@ def gradient_cmd(cfg, text, config, seed, seeds, out, overwrite, resume, jobs, t
         payload = [r.to_json() for r in results]
         emit_json(payload[0] if len(payload) == 1 else {"runs": payload})
         return
-    _report(results, [])
+    print_runs(results, [])
 
 
 def _interrupted(config, seed_list, paths, evaluations, threads, finished) -> str:

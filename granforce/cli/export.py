@@ -16,17 +16,21 @@ from granforce.errors import UserError
 def export_cmd(
     config: Path = typer.Argument(..., help="YAML case definition (a lattice or a scene.disks file)."),
     genome: str = typer.Option(..., "--genome", help="The pattern (N bits, 1 = stiff) or a name: C*, C1*, ..."),
-    lammps_out: Optional[Path] = typer.Option(None, "--lammps", help="LAMMPS data file (atom_style sphere, 2D)."),
+    lammps_out: Optional[Path] = typer.Option(None, "--lammps", help="LAMMPS data file (atom_style sphere, 2D); "
+                                              "its input (pair_coeff, walls, point loads) is written beside it as "
+                                              "FILE.data.in."),
     vtk_out: Optional[Path] = typer.Option(None, "--vtk", help="VTK for ParaView: .vtp (XML PolyData), .vtu (XML unstructured grid) or .vtk (legacy)."),
+    case: Optional[str] = typer.Option(None, "--case",
+                                       help="The load case (load_cases' name) to solve; default the first."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing output files."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object instead of a summary."),
 ):
     """Solve one pattern and export the scene and its state: --lammps FILE.data, --vtk FILE.vtp."""
     from granforce.cli.simulate import resolve_genome_arg
-    from granforce.config import case_scenes, load_config, solver_settings
+    from granforce.config import case_names, case_scenes, load_config, solver_settings
     from granforce.dem.geometry.network import contact_list
     from granforce.dem.solve import solve
-    from granforce.io.export import vtk_format, write_lammps, write_vtk
+    from granforce.io.export import lammps_input_path, vtk_format, write_lammps, write_vtk
 
     if lammps_out is None and vtk_out is None:
         raise UserError("give --lammps FILE.data and/or --vtk FILE.vtp: export writes nothing else")
@@ -34,7 +38,18 @@ def export_cmd(
     if cfg.scene.is_vibration:
         raise UserError(f"{config}: export takes the force scene (a lattice or scene.disks), not the vibration scene")
     bits = resolve_genome_arg(genome, cfg.scene.n_particles)
+    names = case_names(cfg)
+    if case is not None and case not in names:
+        raise UserError(f"--case {case}: {config} has no such load case (its cases: {', '.join(names)})")
+    index = 0 if case is None else names.index(case)
     lammps_out = check_new_output(lammps_out, overwrite)
+    lammps_in = None
+    if lammps_out is not None:
+        lammps_in = lammps_input_path(lammps_out)
+        if vtk_out is not None and vtk_out.resolve() == lammps_in.resolve():
+            raise UserError(f"{vtk_out}: --vtk would write over the LAMMPS input that --lammps {lammps_out} writes "
+                            "beside it; name another file")
+        check_new_output(lammps_in, overwrite)
     vtk_out = check_new_output(vtk_out, overwrite)
     if vtk_out is not None:
         vtk_format(vtk_out)
@@ -43,7 +58,7 @@ def export_cmd(
     except ImportError:   # pragma: no cover - a dependency; a broken install says so in one line
         raise UserError("export needs meshio (a granforce dependency): pip install meshio") from None
     settings = solver_settings(cfg)
-    scene = case_scenes(cfg)[0]
+    scene = case_scenes(cfg)[index]
     g = (np.frombuffer(bits.encode("ascii"), np.uint8) - 48)[None, :]
     res = solve(scene, g, settings)
     if not res.converged[0]:
@@ -51,17 +66,21 @@ def export_cmd(
     q = res.q[0]
     k = scene.stiffness(g)[0]
     contacts, loads = contact_list(scene, g, res.q, normals=False)
-    title = f"granforce export {config} --genome {bits}; top wall load {scene.load!r}, k_ratio {scene.k_ratio!r}"
+    pressed = int(np.any(scene.points != 0.0, axis=1).sum())
+    title = (f"granforce export {config} --genome {bits}{'' if case is None else f' --case {case}'}; load case "
+             f"{names[index]}: top wall load {scene.load!r}, {pressed} point load{'' if pressed == 1 else 's'}; "
+             f"k_ratio {scene.k_ratio!r}")
     if lammps_out is not None:
-        write_lammps(lammps_out, scene, q, k, g[0], title)
+        write_lammps(lammps_out, scene, q, g[0], title)
     if vtk_out is not None:
         write_vtk(vtk_out, scene, q, k, contacts, loads)
-    summary = {"genome": bits, "n": scene.n, "contacts": int(contacts.i.size),
+    summary = {"genome": bits, "case": names[index], "n": scene.n, "contacts": int(contacts.i.size),
                "wall_contacts": int((contacts.j < 0).sum()), "residual": float(res.residual[0]),
-               "lammps": str(lammps_out) if lammps_out else None, "vtk": str(vtk_out) if vtk_out else None}
+               "lammps": str(lammps_out) if lammps_out else None,
+               "lammps_input": str(lammps_in) if lammps_in else None, "vtk": str(vtk_out) if vtk_out else None}
     if json_out:
         emit_json(summary)
         return
-    written = ", ".join(str(p) for p in (lammps_out, vtk_out) if p is not None)
+    written = ", ".join(str(p) for p in (lammps_out, lammps_in, vtk_out) if p is not None)
     out_console.print(f"{written}: {scene.n} disks, {summary['contacts']} contacts ({summary['wall_contacts']} with "
                       f"walls), residual {summary['residual']:.1e} F_i", highlight=False)

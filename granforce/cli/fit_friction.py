@@ -38,7 +38,7 @@ def fit_friction_cmd(
     if not threshold >= 0:
         raise UserError(f"--threshold {threshold}: must be >= 0")
     if not json_out:
-        err_console.print("fit-friction: each evaluation runs three ramps (about a second); expect about a minute")
+        err_console.print("fit-friction: each evaluation runs up to three ramps (about a second); expect 1-2 minutes")
     try:
         fit = fit_friction(experiments, scene_from_config(cfg), cfg.scene.friction.law(), cfg.scene.loads(),
                            cfg.scene.ramp_steps, cfg.solver.tol, cfg.solver.max_steps, cfg.scene.units, threshold,
@@ -48,29 +48,49 @@ def fit_friction_cmd(
 
         raise Interrupted("interrupted during the fit; nothing was kept") from None
     payload = {
-        "mu": fit.mu, "mu_err": fit.mu_err,
+        "mu": fit.mu, "mu_err": fit.mu_err, "start_mu": fit.start_mu,
         "modulus_scale": fit.scale if scale else None,
         "modulus_scale_err": (None if not np.isfinite(fit.scale_err) else fit.scale_err) if scale else None,
+        "modulus_scale_range": list(fit.scale_range) if scale else None,
         "rms_N": fit.rms_N, "chi2": fit.chi2,
-        "best_mu_alone": {k: {"mu": v[0], "rms_N": v[1]} for k, v in fit.best_mu_alone.items()},
+        "best_mu_alone": {k: {"mu": v.mu, "chi2": v.chi2, "rms_N": v.rms_N, "grid_mu": v.grid_mu,
+                              "grid_chi2": v.grid_chi2, "at_scan_edge": v.at_scan_edge}
+                          for k, v in fit.best_mu_alone.items()},
         "unexplained": fit.unexplained, "scan": list(fit.scan), "ramp_mu_values": fit.evaluations,
         "threshold_N": threshold,
     }
     if json_out:
         emit_json(payload)
         return
+    _print_fit(fit, scale)
+
+
+def _print_fit(fit, scale: bool) -> None:
     from rich.table import Table
+
+    from granforce.experiments.compare_friction import EXPLAINED_CHI2
 
     title = f"granforce fit-friction: mu = {fit.mu:.3f} ± {fit.mu_err:.3f}"
     if scale:
         title += f", modulus x {fit.scale:.2f} ± {fit.scale_err:.2f}"
+        if not fit.scale_range[0] * 1.001 < fit.scale < fit.scale_range[1] / 1.001:
+            title += f" (at a bound of the scales the ramp covers, {fit.scale_range[0]:.2f}-{fit.scale_range[1]:.2f})"
     t = Table(title=title)
-    for col in ("packing", "RMS (N)", "chi2 / point", "best mu alone", "its RMS (N)"):
+    for col in ("packing", "RMS (N)", "chi2 / point", "best mu alone", "its chi2 / point", "its RMS (N)"):
         t.add_column(col, justify="left" if col == "packing" else "right")
     for name in fit.rms_N:
-        mu_k, rms_k = fit.best_mu_alone[name]
-        t.add_row(name, f"{fit.rms_N[name]:.3f}", f"{fit.chi2[name]:.1f}", f"{mu_k:g}", f"{rms_k:.3f}")
+        a = fit.best_mu_alone[name]
+        t.add_row(name, f"{fit.rms_N[name]:.3f}", f"{fit.chi2[name]:.1f}",
+                  f"{a.mu:.3f} (scan: {a.grid_mu:g}{', its end' if a.at_scan_edge else ''})", f"{a.chi2:.2f}",
+                  f"{a.rms_N:.3f}")
     out_console.print(t)
+    scan = ", ".join(f"{m:g}" for m in fit.scan)
+    out_console.print(f"best mu alone: the scan's ({scan}) mu of lowest chi2 per point, refined between its "
+                      "neighbours; 'its end': the lowest chi2 may lie beyond the scan")
     if fit.unexplained:
-        out_console.print(f"no mu of {', '.join(f'{m:g}' for m in fit.scan)} brings {', '.join(fit.unexplained)} "
-                          "within twice its error bars (chi2 per point > 4 at every one)")
+        worst = ", ".join(f"{n} {fit.best_mu_alone[n].chi2:.1f}" for n in fit.unexplained)
+        out_console.print(f"no mu of {scan}, nor a refined one beside the best, brings {', '.join(fit.unexplained)} "
+                          f"within twice its error bars (lowest chi2 per point > {EXPLAINED_CHI2:g}: {worst})")
+    else:
+        out_console.print(f"every packing has a mu of its own within twice its error bars (chi2 per point <= "
+                          f"{EXPLAINED_CHI2:g})")

@@ -5,6 +5,7 @@ from pathlib import Path
 from typing import List, Optional
 
 import typer
+from rich.table import Table
 
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, out_console, parse_float_list
@@ -32,11 +33,6 @@ def parse_ranges(text: str) -> list[tuple[int, int]]:
     return out
 
 
-def _trial_dict(f):
-    return {"name": f.name, "k_MPa": f.k_MPa, "k_err_MPa": f.k_err_Pa / 1e6, "r2": f.r2, "rms_N": f.rms_N,
-            "exponent": f.exponent, "exponent_err": f.exponent_err, "n_points": f.n_points}
-
-
 @app.command("fit-law")
 def fit_law_cmd(
     files: List[Path] = typer.Argument(..., help="MATLAB .mat cell arrays of trials or Instron .csv exports; one group per file, the first is the reference (soft) one."),
@@ -52,8 +48,7 @@ def fit_law_cmd(
 ):
     """Fit F = 4/3 k sqrt(R) d^1.5 to every trial (d = half the crosshead travel from first
     contact) and report k per trial, the mean ± std per group, a free-exponent check and k_ratio."""
-    from granforce.experiments.instron.hertz import GroupFit, fit_trial, split_groups
-    from granforce.experiments.instron.readers import read_trials
+    from granforce.pipeline.law_fit import fit_law
 
     lo, hi = parse_float_list(window, "--window", 2)
     if not 0 <= lo < hi:
@@ -75,50 +70,32 @@ def fit_law_cmd(
         input_file(f)
     plot = check_new_output(plot, overwrite, figure=True)
 
-    kw = dict(radius_mm=radius, window=(lo, hi), contact_force=contact_force)
-    result: list[GroupFit] = []
-    for f in files:
-        trials = read_trials(f)
-        fits = [fit_trial(t, **kw) for t in trials]
-        if ranges is None:
-            result.append(GroupFit(f.stem, fits))
-        else:
-            for (a, b), grp in zip(ranges, split_groups(fits, ranges)):
-                label = f"{f.stem} {a}-{b}" + (f" ({temps[len(result)]:g} C)" if temps else "")
-                result.append(GroupFit(label, grp))
+    summary = fit_law(files, radius, (lo, hi), contact_force, ranges, temps)
     if plot is not None:
-        from granforce.plots.law import law_figure
-
-        law_figure(plot, result, radius, temps, [g.trials for g in result] if temps else None, melting)
-    ref = result[0]
-    payload = {
-        "k_mean_MPa": ref.k_mean_MPa, "k_std_MPa": ref.k_std_MPa, "trials": [_trial_dict(t) for t in ref.trials],
-        "radius_mm": radius, "window_N": [lo, hi],
-        "groups": [{"name": g.name, "k_mean_MPa": g.k_mean_MPa, "k_std_MPa": g.k_std_MPa,
-                    "k_ratio": g.k_mean_MPa / ref.k_mean_MPa,
-                    "exponent_mean": float(sum(t.exponent for t in g.trials) / len(g.trials)),
-                    "trials": [_trial_dict(t) for t in g.trials]} for g in result],
-    }
-    if len(result) == 2:
-        payload["k_ratio"] = result[1].k_mean_MPa / ref.k_mean_MPa
-    if temps is not None:
-        payload["temperatures_C"] = temps
+        summary.draw(plot, melting)
     if json_out:
-        emit_json(payload)
+        emit_json(summary.to_json())
         return
-    from rich.table import Table
+    _print(summary)
 
-    t = Table(title=f"granforce fit-law  R = {radius:g} mm, window {lo:g}-{hi:g} N")
+
+def _print(s) -> None:
+    from granforce.pipeline.law_fit import exponent_mean
+
+    lo, hi = s.window
+    t = Table(title=f"granforce fit-law  R = {s.radius_mm:g} mm, window {lo:g}-{hi:g} N")
     for col in ("group", "trial", "k (MPa)", "R^2", "rms (N)", "free exponent n", "points"):
         t.add_column(col, justify="right" if col not in ("group", "trial") else "left")
-    for g in result:
+    for g in s.groups:
         for i, tr in enumerate(g.trials):
-            t.add_row(g.name if i == 0 else "", tr.name.removeprefix(g.name.split(" ")[0]) or tr.name, f"{tr.k_MPa:.4f} ± {tr.k_err_Pa / 1e6:.4f}", f"{tr.r2:.4f}", f"{tr.rms_N:.4f}",
+            t.add_row(g.name if i == 0 else "", tr.name.removeprefix(g.name.split(" ")[0]) or tr.name,
+                      f"{tr.k_MPa:.4f} ± {tr.k_err_Pa / 1e6:.4f}", f"{tr.r2:.4f}", f"{tr.rms_N:.4f}",
                       f"{tr.exponent:.3f} ± {tr.exponent_err:.3f}", str(tr.n_points))
         t.add_row("", "[b]mean ± std[/b]", f"[b]{g.k_mean_MPa:.4f} ± {g.k_std_MPa:.4f}[/b]", "", "",
-                  f"{payload['groups'][result.index(g)]['exponent_mean']:.3f}", "", end_section=True)
+                  f"{exponent_mean(g):.3f}", "", end_section=True)
     out_console.print(t)
-    for g in result[1:]:
+    ref = s.groups[0]
+    for g in s.groups[1:]:
         out_console.print(f"k_ratio {g.name} / {ref.name} = {g.k_mean_MPa / ref.k_mean_MPa:.4f}"
                           f"  (scene.k_ratio in a config)")
     out_console.print("A Hertzian contact has n = 1.5; n well above it (the stiff, metal-filled particles) means "

@@ -7,6 +7,7 @@ from typing import List, Optional
 
 import numpy as np
 import typer
+from rich.table import Table
 
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, out_console, parse_float_list
@@ -141,7 +142,6 @@ def _report(rows, force, json_out: bool) -> None:
             keys = rows[0].keys()
             emit_json({k: [r[k] for r in rows] for k in keys} | {"n_frames": len(rows)})
         return
-    from rich.table import Table
 
     if len(rows) == 1:
         r = rows[0]

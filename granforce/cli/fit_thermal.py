@@ -4,10 +4,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import List, Optional
 
+import numpy as np
 import typer
+from rich.table import Table
 
 from granforce.cli.app import app
-from granforce.cli.common import check_new_output, emit_json, out_console
+from granforce.cli.common import check_new_output, emit_json, out_console, resolve_genome_arg
 from granforce.errors import UserError
 
 
@@ -43,7 +45,8 @@ def fit_thermal_cmd(
     n = cfg.scene.n_particles if genome is not None else None
     read = [read_log(p, n) for p in logs]
     if genome is not None:
-        from granforce.cli.simulate import resolve_genome_arg
+        # here, not at the top: `import granforce.cli.thermal` imports cli.app, and so this
+        # module, before cli.thermal has defined solved_network
         from granforce.cli.thermal import solved_network
 
         network = solved_network(cfg, resolve_genome_arg(genome, cfg.scene.n_particles))[3]
@@ -72,7 +75,6 @@ def fit_thermal_cmd(
     if json_out:
         emit_json(payload)
         return
-    from rich.table import Table
 
     t = Table(title=f"granforce fit-thermal: {len(read)} log(s), rms residual {result.rms_C:.4f} C")
     for col in ("constant", "fitted", "+/- 1 sigma", "started from"):
@@ -87,8 +89,6 @@ def fit_thermal_cmd(
 
 def _widen(log, size: int):
     """A log of a packing without contacts, with a heater column for each of ``size`` particles."""
-    import numpy as np
-
     from granforce.thermal.fit import ThermalLog
 
     if log.powers_W.shape[1] == size:

@@ -6,9 +6,12 @@ from typing import Optional
 
 import numpy as np
 import typer
+from rich.table import Table
+from rich.text import Text
 
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, out_console
+from granforce.io.hdf5 import open_result
 
 
 def _plain(value):
@@ -26,8 +29,6 @@ def info_cmd(
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ):
     """Summarise a granforce output file: provenance, datasets, main table."""
-    from granforce.io.hdf5 import open_result
-
     csv_out = check_new_output(csv_out, overwrite)
     with open_result(file) as h5:
         attrs = {k: _plain(v) for k, v in h5.attrs.items()}
@@ -41,8 +42,6 @@ def info_cmd(
         emit_json({"attrs": {k: (v if isinstance(v, (int, float, str, list)) else str(v)) for k, v in attrs.items()},
                    "datasets": datasets})
         return
-    from rich.table import Table
-    from rich.text import Text
 
     t = Table(title=Text(str(file)))
     t.add_column("attribute")

@@ -10,7 +10,7 @@ import typer
 
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, out_console
-from granforce.errors import UserError
+from granforce.errors import Interrupted, UserError
 
 
 @contextlib.contextmanager
@@ -28,6 +28,13 @@ def _stages(quiet: bool):
                   console=err_console, transient=True) as bar:
         task = bar.add_task("starting", total=None)
         yield lambda text: bar.update(task, description=text)
+
+
+def _interrupted(stage: str, out: Path, existed: bool) -> str:
+    from granforce.errors import nothing_written
+
+    kept = f"nothing was written ({out} is as it was)" if existed else nothing_written(out)
+    return f"interrupted while {stage}; {kept}"
 
 
 @app.command("pack")
@@ -57,8 +64,19 @@ def pack_cmd(
     out = check_new_output(out, overwrite)
     check_width(n, seed, polydispersity, width)
     t0 = time.perf_counter()
-    with _stages(json_out) as stage:
-        p = pack(n, seed, polydispersity, width, load, stage)
+    existed, now = out.exists(), ["starting"]
+
+    def told(text: str) -> None:
+        now[0] = text
+        stage(text)
+
+    # Ctrl-C is seen between two calls into FIRE's kernel (granforce.dem.pack.relax), a fraction
+    # of a second apart; the file is written only at the end, whole (through OUT.partial)
+    try:
+        with _stages(json_out) as stage:
+            p = pack(n, seed, polydispersity, width, load, told)
+    except KeyboardInterrupt:
+        raise Interrupted(_interrupted(now[0], out, existed)) from None
     if not p.jammed:
         bad = int(((p.contacts < 3) & ~p.rattlers).sum())
         raise UserError(f"pack --n {n} --seed {seed}: the packing did not jam (residual {p.residual:.2e} F_i, "

@@ -6,7 +6,9 @@ from typing import Optional
 
 import numpy as np
 import typer
+from rich.table import Table
 
+from granforce import __version__
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, out_console, parse_float_list
 from granforce.errors import UserError
@@ -41,7 +43,6 @@ def photo_synth_cmd(
 ):
     """Render the Flamant model of the photoelastic boundary under point forces: pixel-integrated,
     then blurred, noisy and quantised like a camera image. The file carries its parameters as JSON."""
-    from granforce import __version__
     from granforce.experiments.photo.images import kind_of, write_image, write_video
     from granforce.experiments.photo.model import PhotoParams
     from granforce.experiments.photo.synth import SynthSpec, default_contacts, synth_frames
@@ -88,14 +89,16 @@ def photo_synth_cmd(
     if json_out:
         emit_json({"path": str(out), **meta})
         return
-    from rich.table import Table
+    _print(out, meta, width, height, rgb)
 
+
+def _print(out: Path, meta: dict, width: int, height: int, rgb: bool) -> None:
     t = Table(title=f"granforce photo-synth  {out}")
     for col in ("contact", "column (px)", "F (N)", "f (px)", "angle (deg)", "first dark fringe (px)"):
         t.add_column(col, justify="right")
-    for k in range(c):
-        t.add_row(str(k + 1), f"{x[k]:.1f}", f"{F[k]:.4g}", f"{params.f[k]:.2f}", f"{np.rad2deg(phi[k]):.1f}",
-                  f"{params.f[k] / np.pi:.1f}")
+    for k, (x, F, f, angle) in enumerate(zip(meta["contacts_px"], meta["forces_N"], meta["f_px"], meta["angles_deg"])):
+        t.add_row(str(k + 1), f"{x:.1f}", f"{F:.4g}", f"{f:.2f}", f"{angle:.1f}", f"{f / np.pi:.1f}")
     out_console.print(t)
-    out_console.print(f"{width} x {height} px, surface row {surface_row:g}, noise {noise:g}, blur {blur:g} px, "
-                      f"{spec.bits}-bit{' RGB' if rgb else ''}, {frames} frame(s), seed {seed}")
+    out_console.print(f"{width} x {height} px, surface row {meta['surface_row']:g}, noise {meta['noise']:g}, "
+                      f"blur {meta['blur']:g} px, {meta['bits']}-bit{' RGB' if rgb else ''}, "
+                      f"{meta['frames']} frame(s), seed {meta['seed']}")

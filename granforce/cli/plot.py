@@ -9,6 +9,7 @@ import typer
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, out_console
 from granforce.errors import UserError
+from granforce.io.run_h5 import read_run
 
 
 @app.command("plot")
@@ -21,7 +22,6 @@ def plot_cmd(
     """Curves over generations (mean +-1 std over the seeds), the random-search histogram with the
     EA marked, the best packing with its force network, and the flips fronts of bi-objective runs."""
     from granforce.plots.evolution import check_drawable, planned, write_figures
-    from granforce.io.run_h5 import read_run
 
     runs = [read_run(f) for f in files]
     evolve_runs = [r for r in runs if r.kind == "evolve"]

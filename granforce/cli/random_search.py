@@ -1,14 +1,19 @@
 """granforce random-search: the paper's baseline, uniformly random genomes, in a run file."""
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 from typing import Optional
 
 import typer
+from rich.table import Table
 
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, out_console
+from granforce.cli.runs import progress_bar
 from granforce.errors import Interrupted
+from granforce.io.enumerate_h5 import check_table
+from granforce.pipeline.evolve import design_text, random_search, validate_config
 
 
 @app.command("random-search")
@@ -25,22 +30,13 @@ def random_search_cmd(
 ):
     """Evaluate N uniformly random soft/stiff patterns (the paper's baseline in figures 4C, 5C and 5G)."""
     from granforce.config import load_config
-    from granforce.pipeline.evolve import random_search
 
     cfg, text = load_config(config)
-    from granforce.pipeline.evolve import validate_config
-
     validate_config(cfg, "random-search", str(config))
     out = check_new_output(out, overwrite)
     if forces is not None:
-        from granforce.io.enumerate_h5 import check_table
-
         check_table(forces, cfg)
     seed = cfg.afpo.seed if seed is None else seed
-    import contextlib
-
-    from granforce.cli.evolve import progress_bar
-
     bar = None if json_out else progress_bar("genomes")
     done = [0]
     try:
@@ -75,10 +71,6 @@ def _interrupted(done: int, n: int, out) -> str:
 
 
 def _report(s) -> None:
-    from rich.table import Table
-
-    from granforce.pipeline.evolve import design_text
-
     t = Table(title=f"granforce random-search  {s.n} genomes, seed {s.seed}")
     for col in ("objective", "best", "mean", "std", "best genome"):
         t.add_column(col, justify="right")

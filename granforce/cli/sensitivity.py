@@ -7,9 +7,11 @@ from typing import Optional
 
 import numpy as np
 import typer
+from rich.table import Table
 
 from granforce.cli.app import app
-from granforce.cli.common import check_new_output, emit_json, out_console
+from granforce.cli.common import check_new_output, emit_json, out_console, resolve_genome_arg
+from granforce.dem.solve import solve
 from granforce.errors import UserError
 
 
@@ -27,10 +29,8 @@ def sensitivity_cmd(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object instead of a table."),
 ):
     """dO/dk_p for every particle p at the pattern's equilibrium: one more linear solve."""
-    from granforce.cli.simulate import resolve_genome_arg
     from granforce.config import case_names, case_scenes, load_config, objective_specs, solver_settings
     from granforce.dem.static.adjoint import sensitivity
-    from granforce.dem.solve import solve
 
     cfg, _ = load_config(config)
     if cfg.scene.is_vibration:
@@ -76,7 +76,6 @@ def sensitivity_cmd(
     if json_out:
         emit_json(payload)
         return
-    from rich.table import Table
 
     if s.reason:
         out_console.print(f"{spec.name}: no derivative: {s.reason}")

@@ -1,25 +1,21 @@
-"""granforce simulate: the static force network of one or many soft/stiff patterns."""
+"""granforce simulate: the static force network of one or many soft/stiff patterns
+(granforce.pipeline.simulate does the work)."""
 from __future__ import annotations
 
 import contextlib
-import time
 from pathlib import Path
 from typing import Optional
 
 import numpy as np
 import typer
+from rich.table import Table
 
 from granforce.cli.app import app
-from granforce.cli.common import check_new_output, emit_json, numbered_genomes, out_console
-from granforce.errors import UserError
+from granforce.cli.common import (check_new_output, emit_json, err_console, numbered_genomes, out_console,
+                                  resolve_genome_arg)
+from granforce.cli.simulate_ramp import simulate_ramp
+from granforce.errors import Interrupted, UserError
 from granforce.genome import genome_to_str
-
-
-def resolve_genome_arg(text: str, n: int, what: str = "--genome") -> str:
-    from granforce.genome import parse_genome
-    from granforce.genome import resolve_named
-
-    return genome_to_str(parse_genome(resolve_named(text) or text, n, what=what))
 
 
 def _genome_rows(genome: Optional[str], genomes: Optional[Path], n: int) -> np.ndarray:
@@ -59,9 +55,8 @@ def simulate_cmd(
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run the genome batches on a Dask cluster: tcp://HOST:PORT."),
 ):
     """Solve the static force network of each genome and report F_o,p / F_i and the objectives."""
-    from granforce.config import (bound_specs, case_names, case_scenes, load_config, objective_specs,
-                                  pattern_constraints, scene_from_config, solver_settings)
-    from granforce.design.evaluate import simulate_genomes, sweep_load
+    from granforce.config import load_config
+    from granforce.pipeline.simulate import simulate_batch, simulate_sweep
 
     cfg, text = load_config(config)
     n = cfg.scene.n_particles
@@ -76,77 +71,36 @@ def simulate_cmd(
     out = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite, figure=True)
     if cfg.scene.friction is not None:
-        from granforce.cli.simulate_ramp import simulate_ramp
-
         simulate_ramp(config, cfg, text, rows, out, plot, json_out)
         return
-    specs = objective_specs(cfg)
-    settings = solver_settings(cfg, threads)
-    scene = scene_from_config(cfg)
-
-    t0 = time.perf_counter()
     if sweeping:
-        sweep = sweep_load(scene, genome_to_str(rows[0]), cfg.scene.loads(), settings)
-        wall = time.perf_counter() - t0
-        if out is not None:
-            from granforce.io.simulate_h5 import write_sweep
+        summary = simulate_sweep(cfg, genome_to_str(rows[0]), threads)
+    else:
+        done = [0]
+        try:
+            with _batch_progress(len(rows), quiet=json_out) as show:
+                def progress(k, total):
+                    done[0] = k
+                    show(k)
 
-            write_sweep(out, sweep, cfg, text)
-        if plot is not None:
-            from granforce.plots.packing import sweep_figure
-
-            sweep_figure(plot, sweep, cfg.scene.units)
-        _report_sweep(sweep, json_out, wall)
-        return
-    from granforce.design.executor import make_executor
-
-    executor = make_executor("dask" if scheduler else cfg.executor.kind, scheduler or cfg.executor.address)
-    done = [0]
-    try:
-        with _batch_progress(len(rows), quiet=json_out) as show:
-            def progress(k, total):
-                done[0] = k
-                show(k)
-
-            run = simulate_genomes(case_scenes(cfg), rows, settings, specs, with_network=len(rows) == 1,
-                                   executor=executor, bounds=bound_specs(cfg),
-                                   with_loads=len(rows) == 1, with_contacts=out is not None, progress=progress,
-                                   fixed=pattern_constraints(cfg).fixed)
-    except NotImplementedError as exc:
-        raise UserError(f"{config}: {exc}") from None
-    except KeyboardInterrupt:
-        from granforce.errors import Interrupted
-
-        raise Interrupted(f"interrupted after {done[0]:,} of {len(rows):,} genomes; nothing was written"
-                          + (f" to {out}" if out is not None else "")) from None
-    finally:
-        executor.close()
-    wall = time.perf_counter() - t0
+                summary = simulate_batch(cfg, rows, threads, scheduler, with_contacts=out is not None,
+                                         progress=progress, source=config)
+        except KeyboardInterrupt:
+            raise Interrupted(f"interrupted after {done[0]:,} of {len(rows):,} genomes; nothing was written"
+                              + (f" to {out}" if out is not None else "")) from None
     if out is not None:
-        from granforce.io.simulate_h5 import write_simulation
-
-        write_simulation(out, run, cfg, text, case_names(cfg))
+        summary.write(out, text)
     if plot is not None:
-        from granforce.plots.packing import packing_figure
-
-        outputs = sorted({p for s in specs if s.kind == "force" and s.wall == "bottom" and s.case == 0
-                          for p in s.particles})
-        named = sorted({p for s in specs if s.solved and s.case == 0 for p in s.particles})
-        packing_figure(plot, scene, run.result.q[0], run.result.genomes[0], run.network, run.result.forces[0], outputs,
-                       title=genome_to_str(rows[0]), carried=run.case_loads(0).contact_sum[0], ringed=named)
-    _report(run, cfg, json_out, wall, case_names(cfg) if cfg.load_cases else None)
-
-
-def _case_payload(run, case: int) -> dict:
-    r = run.results[case]
-    loads = run.case_loads(case)
-    out = {"forces": [float(v) for v in r.forces[0]],
-           "contact_max": [float(v) for v in loads.contact_max[0]],
-           "contact_sum": [float(v) for v in loads.contact_sum[0]],
-           "converged": bool(r.converged[0]), "rearranged": bool(r.rearranged[0]), "f_in": float(r.f_in)}
-    if not r.converged[0]:
-        out["reason"] = r.reason(0)
-    return out
+        summary.draw(plot)
+    payload = summary.to_json()
+    if json_out:
+        emit_json(payload)
+    elif sweeping:
+        _print_sweep(summary.sweep)
+    elif len(summary.run.result) == 1:
+        _print_one(summary.run, summary.cases)
+    else:
+        _print_many(summary.run, payload)
 
 
 @contextlib.contextmanager
@@ -158,8 +112,6 @@ def _batch_progress(total: int, quiet: bool):
         yield lambda done: None
         return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    from granforce.cli.common import err_console
 
     with Progress(TextColumn("solving"), BarColumn(), TextColumn("{task.completed:,.0f}/{task.total:,.0f} genomes"),
                   TimeElapsedColumn(), console=err_console) as bar:
@@ -174,84 +126,43 @@ def _value(spec, v: float, fmt: str) -> str:
     return format(v, fmt)
 
 
-def _report(run, cfg, json_out: bool, wall: float, cases=None) -> None:
-    r = run.result
-    conv = run.converged
-    payload = {
-        "n": len(r),
-        "n_converged": int(conv.sum()),
-        "max_residual": float(r.residual.max()) if len(r) else 0.0,
-        "n_multistable": int(r.multistable.sum()),
-        "n_unstable": int((~r.stable).sum()),
-        "seconds": wall,
-    }
-    if run.constrained:
-        payload["n_feasible"] = int(run.feasible.sum())
-    if len(r) == 1:
-        payload["genome"] = genome_to_str(r.genomes[0])
-        payload["converged"] = bool(conv[0])
-        payload["rearranged"] = bool(r.rearranged[0])
-        payload["stable"] = bool(r.stable[0])
-        payload["multistable"] = bool(r.multistable[0])
-        payload["residual"] = float(r.residual[0])
-        payload["iterations"] = int(r.iterations[0])
-        if not conv[0]:
-            payload["reason"] = r.reason(0)
-        payload["forces"] = [float(v) for v in r.forces[0]]
-        payload["forces_N"] = [float(v) for v in cfg.scene.units.force_N(r.forces[0] * r.f_in)]
-        first = _case_payload(run, 0)
-        payload["contact_max"] = first["contact_max"]
-        payload["contact_sum"] = first["contact_sum"]
-        payload["objectives"] = {s.name: float(run.objectives[0, c]) for c, s in enumerate(run.specs)}
-        if run.bounds:
-            payload["bounds"] = {spec.name: {"value": float(run.bound_values[0, c]), "min": _finite(lo),
-                                             "max": _finite(hi)} for c, (spec, lo, hi) in enumerate(run.bounds)}
-        if run.fixed:
-            payload["fixed"] = {str(p + 1): "stiff" if bit else "soft" for p, bit in sorted(run.fixed.items())}
-        if run.constrained:
-            payload["feasible"] = bool(run.feasible[0])
-        if cases is not None:
-            payload["cases"] = {name: _case_payload(run, c) for c, name in enumerate(cases)}
-        if r.multistable[0]:
-            payload["other_state_forces"] = [float(v) for v in r.alt_forces[0]]
-        if len(run.rattlers):
-            payload["rattlers"] = [int(p) + 1 for p in run.rattlers]
-    if json_out:
-        emit_json(payload)
-        return
-    from rich.table import Table
+def _print_one(run, cases) -> None:
+    from granforce.pipeline.simulate import bound_limit
 
-    if len(r) == 1:
-        t = Table(title=f"granforce simulate  {genome_to_str(r.genomes[0])}")
-        t.add_column("quantity")
-        t.add_column("value", justify="right")
-        for p, v in enumerate(r.forces[0]):
-            t.add_row(f"F_o,{p + 1} / F_i", f"{v:.10f}")
-        for c, s in enumerate(run.specs):
-            t.add_row(s.name, _value(s, run.objectives[0, c], ".10f"))
-        loads = run.case_loads(0)
-        top = np.argsort(-loads.contact_max[0])[:3]
-        t.add_row("most loaded (contact_max / F_i)", ", ".join(f"{p + 1}: {loads.contact_max[0, p]:.4f}" for p in top))
-        for c, (spec, lo, hi) in enumerate(run.bounds or []):
-            v = run.bound_values[0, c]
-            if _finite(hi) is None and spec.kind == "power" and not np.isfinite(lo):   # the holdability bound
-                t.add_row(spec.name, "no: the heaters cannot hold it" if v == np.inf else f"yes, with {v:.4g} W")
-                continue
-            t.add_row(f"bound {spec.name} in [{lo:g}, {hi:g}]", f"{v:.6g}")
-        if run.constrained:
-            t.add_row("feasible", _feasibility(run))
-        if cases:
-            for c, name in enumerate(cases[1:], start=1):
-                rc = run.results[c]
-                t.add_row(f"case {name}: F_o,p / F_i", " ".join(f"{v:.5f}" for v in rc.forces[0]))
-        state = "converged" if conv[0] else f"NOT converged: {r.reason(0)}"
-        t.add_row("state", f"{state}, {'stable' if r.stable[0] else 'not stable'}"
-                  + (", multistable" if r.multistable[0] else ""))
-        t.add_row("residual / F_i", f"{r.residual[0]:.1e}")
-        if len(run.rattlers):
-            t.add_row("rattlers", ", ".join(str(p + 1) for p in run.rattlers))
-        out_console.print(t)
-        return
+    r = run.result
+    t = Table(title=f"granforce simulate  {genome_to_str(r.genomes[0])}")
+    t.add_column("quantity")
+    t.add_column("value", justify="right")
+    for p, v in enumerate(r.forces[0]):
+        t.add_row(f"F_o,{p + 1} / F_i", f"{v:.10f}")
+    for c, s in enumerate(run.specs):
+        t.add_row(s.name, _value(s, run.objectives[0, c], ".10f"))
+    loads = run.case_loads(0)
+    top = np.argsort(-loads.contact_max[0])[:3]
+    t.add_row("most loaded (contact_max / F_i)", ", ".join(f"{p + 1}: {loads.contact_max[0, p]:.4f}" for p in top))
+    for c, (spec, lo, hi) in enumerate(run.bounds or []):
+        v = run.bound_values[0, c]
+        if bound_limit(hi) is None and spec.kind == "power" and not np.isfinite(lo):   # the holdability bound
+            t.add_row(spec.name, "no: the heaters cannot hold it" if v == np.inf else f"yes, with {v:.4g} W")
+            continue
+        t.add_row(f"bound {spec.name} in [{lo:g}, {hi:g}]", f"{v:.6g}")
+    if run.constrained:
+        t.add_row("feasible", _feasibility(run))
+    if cases:
+        for c, name in enumerate(cases[1:], start=1):
+            rc = run.results[c]
+            t.add_row(f"case {name}: F_o,p / F_i", " ".join(f"{v:.5f}" for v in rc.forces[0]))
+    state = "converged" if run.converged[0] else f"NOT converged: {r.reason(0)}"
+    t.add_row("state", f"{state}, {'stable' if r.stable[0] else 'not stable'}"
+              + (", multistable" if r.multistable[0] else ""))
+    t.add_row("residual / F_i", f"{r.residual[0]:.1e}")
+    if len(run.rattlers):
+        t.add_row("rattlers", ", ".join(str(p + 1) for p in run.rattlers))
+    out_console.print(t)
+
+
+def _print_many(run, payload: dict) -> None:
+    r, conv, wall = run.result, run.converged, payload["seconds"]
     t = Table(title=f"granforce simulate  {len(r)} genomes in {wall:.2f} s ({len(r) / max(wall, 1e-9):,.0f} solves/s)")
     t.add_column("objective")
     for col in ("min", "mean", "max", "best genome"):
@@ -286,27 +197,7 @@ def _feasibility(run) -> str:
     return "no: " + "; ".join(why)
 
 
-def _finite(v: float):
-    from granforce.config import HOLDABLE_MAX
-
-    return float(v) if np.isfinite(v) and v < HOLDABLE_MAX else None
-
-
-def _report_sweep(sweep, json_out: bool, wall: float) -> None:
-    payload = {
-        "n": len(sweep.loads),
-        "n_converged": int(sweep.converged.sum()),
-        "max_residual": float(sweep.residual.max()),
-        "loads": sweep.loads.tolist(),
-        "forces": sweep.forces.tolist(),
-        "network_changed": np.flatnonzero(sweep.network_changed).tolist(),
-        "seconds": wall,
-    }
-    if json_out:
-        emit_json(payload)
-        return
-    from rich.table import Table
-
+def _print_sweep(sweep) -> None:
     t = Table(title=f"load sweep {sweep.genome}")
     t.add_column("F_i/(k D^2)", justify="right")
     for p in range(sweep.forces.shape[1]):

@@ -1,6 +1,7 @@
 """``granforce simulate`` on a friction scene: the experiment's load ramp (granforce.dem.friction.ramp)."""
 from __future__ import annotations
 
+import contextlib
 import time
 
 import numpy as np
@@ -27,22 +28,20 @@ def simulate_ramp(config, cfg, text: str, rows: np.ndarray, out, plot, json_out:
     genome = genome_to_str(rows[0])
     loads = cfg.scene.loads()
     t0 = time.perf_counter()
-    quiet = json_out
-
-    def progress(done, total):
-        if not quiet and total > 1:
-            err_console.print(f"\rramp: {done}/{total} load steps", end="")
-
+    done = [0]
     try:
-        ramp = frictional_ramp(scene, genome, friction, loads, cfg.scene.ramp_steps, cfg.solver.tol,
-                               cfg.solver.max_steps, progress, solver=cfg.scene.ramp_solver)
+        with ramp_progress(len(loads), quiet=json_out) as show:
+            def progress(k, total):
+                done[0] = k
+                show(k)
+
+            ramp = frictional_ramp(scene, genome, friction, loads, cfg.scene.ramp_steps, cfg.solver.tol,
+                                   cfg.solver.max_steps, progress, solver=cfg.scene.ramp_solver)
     except KeyboardInterrupt:
         from granforce.errors import Interrupted
 
-        raise Interrupted("interrupted during the ramp; nothing was written"
-                          + (f" to {out}" if out is not None else "")) from None
-    if not quiet and len(loads) > 1:
-        err_console.print()
+        raise Interrupted(f"interrupted during the ramp, after {done[0]} of {len(loads)} load steps; nothing was "
+                          "written" + (f" to {out}" if out is not None else "")) from None
     wall = time.perf_counter() - t0
     if out is not None:
         from granforce.io.simulate_h5 import write_ramp
@@ -53,6 +52,22 @@ def simulate_ramp(config, cfg, text: str, rows: np.ndarray, out, plot, json_out:
 
         ramp_figure(plot, ramp, cfg.scene.units)
     _report(ramp, cfg, json_out, wall)
+
+
+@contextlib.contextmanager
+def ramp_progress(total: int, quiet: bool):
+    """A progress bar on stderr over the ramp's load steps, as ``simulate`` shows a batch's
+    genomes (rich: redrawn in place on a terminal; through a pipe or into a log, its last state
+    once, on a line of its own, when the ramp ends or is interrupted). ``show(done)`` moves it."""
+    if quiet or total <= 1:
+        yield lambda done: None
+        return
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(TextColumn("ramp"), BarColumn(), TextColumn("{task.completed:.0f}/{task.total:.0f} load steps"),
+                  TimeElapsedColumn(), console=err_console) as bar:
+        task = bar.add_task("ramp", total=total)
+        yield lambda done: bar.update(task, completed=done)
 
 
 def _report(ramp, cfg, json_out: bool, wall: float) -> None:

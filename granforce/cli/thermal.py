@@ -7,15 +7,15 @@ from typing import Optional
 
 import numpy as np
 import typer
+from rich.table import Table
 
 from granforce.cli.app import app
-from granforce.cli.common import check_new_output, emit_json, out_console
+from granforce.cli.common import check_new_output, emit_json, out_console, parse_float_list, resolve_genome_arg
+from granforce.dem.solve import solve
 from granforce.errors import UserError
 
 
 def _finite_list(text: str, what: str) -> list[float]:
-    from granforce.cli.common import parse_float_list
-
     values = parse_float_list(text, what)
     if not values or not all(np.isfinite(v) for v in values):
         raise UserError(f"{what} {text!r}: expected finite numbers")
@@ -41,7 +41,6 @@ def solved_network(cfg, genome: str):
     """(scene, genome bits, q, thermal network) of a genome's solved packing; a solve that
     did not converge is refused (its contacts would not be an equilibrium's)."""
     from granforce.config import scene_from_config, solver_settings, thermal_params
-    from granforce.dem.solve import solve
     from granforce.design.heat import network_of
 
     scene = scene_from_config(cfg)
@@ -76,7 +75,6 @@ def thermal_cmd(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object instead of a table."),
 ):
     """Least heater power that holds a pattern (soft cores molten, stiff ones solid), or a heating transient."""
-    from granforce.cli.simulate import resolve_genome_arg
     from granforce.config import load_config, thermal_params
 
     cfg, _text = load_config(config)
@@ -142,7 +140,6 @@ def _hold(cfg, params, scene, genome_bits, q, network, bits, plot, json_out) -> 
     if json_out:
         emit_json(payload)
         return
-    from rich.table import Table
 
     t = Table(title=f"granforce thermal: holding {bits}")
     for col in ("particle", "state", "heater (W)", "steady (C)"):
@@ -202,7 +199,6 @@ def _transient(params, network, bits, heated, powers, seconds, log, plot, json_o
     if json_out:
         emit_json({**summary, **payloads[0]} if len(runs) == 1 else {**summary, "runs": payloads})
         return
-    from rich.table import Table
 
     t = Table(title=f"granforce thermal: heaters {', '.join(str(p + 1) for p in heated)} for {seconds:g} s")
     for col in ("power (W)", "hottest unheated", "its peak (C)", "heated molten after (s)", "heater (J)",

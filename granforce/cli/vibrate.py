@@ -6,10 +6,14 @@ from typing import Optional
 
 import numpy as np
 import typer
+from rich.table import Table
 
 from granforce.cli.app import app
 from granforce.cli.common import check_new_output, emit_json, out_console
-from granforce.errors import UserError
+from granforce.errors import Interrupted, UserError, nothing_written
+from granforce.io.run_h5 import read_best_design
+from granforce.io.vibrate_h5 import write_vibration
+from granforce.plots import vibration as vib_figures
 
 
 def parse_omegas(text: str) -> np.ndarray:
@@ -67,37 +71,15 @@ def vibrate_cmd(
     """Gains g00, g01, g10, g11 = |X_out| / sum |X_drive| of a design driven at the source and inputs."""
     from granforce.config import load_config, vib_scene_from_config
     from granforce.vibration.drives import Drives
-    from granforce.vibration.scene import parse_stiffness
     from granforce.vibration.vibrate import METHODS, vibrate
 
     cfg, text = load_config(config)
     scene = vib_scene_from_config(cfg)
     n = scene.n
     resp = cfg.response
-    if (stiffness is None) == (run is None):
-        raise UserError("give exactly one of --stiffness 'k1 ... kN' or --run RUN.h5")
-    if stiffness is not None:
-        tenths = parse_stiffness(stiffness, n)
-        if inputs is None:
-            raise UserError("--stiffness needs --inputs I1,I2")
-        in1, in2 = parse_inputs(inputs, n)
-    else:
-        from granforce.io.run_h5 import read_best_design
-
-        tenths, (in1, in2) = read_best_design(run, n)
-        if inputs is not None:
-            in1, in2 = parse_inputs(inputs, n)
-    source = resp.source - 1
-    if output is not None and outputs is not None:
-        raise UserError("give at most one of --output P and --outputs all")
-    if outputs is not None and outputs != "all":
-        raise UserError(f"--outputs {outputs!r}: the only choice is 'all' (use --output P for one)")
-    drives = Drives(source, in1, in2)
-    if outputs == "all":
-        drives.check(n)
-        outs = np.array([i for i in range(n) if i not in (source, in1, in2)])
-    else:
-        outs = np.array([parse_particle(output, n, "--output") if output is not None else resp.output - 1])
+    tenths, (in1, in2) = _design(stiffness, run, inputs, n)
+    drives = Drives(resp.source - 1, in1, in2)
+    outs = _outputs(output, outputs, drives, n, resp.output)
     if omega is not None and omegas is not None:
         raise UserError("give at most one of --omega W and --omegas START:STOP[:STEP]")
     w = parse_omegas(omegas) if omegas is not None else np.array([resp.omega if omega is None else omega])
@@ -112,35 +94,60 @@ def vibrate_cmd(
     try:
         vib = vibrate(scene, tenths, drives, w, outs, method, amp, resp.drag)
     except KeyboardInterrupt:
-        from granforce.errors import Interrupted, nothing_written
-
         raise Interrupted(f"interrupted while computing the gains at {w.size} frequencies ({method}); "
                           + nothing_written(out, plot)) from None
     if out is not None:
-        from granforce.io.vibrate_h5 import write_vibration
-
         write_vibration(out, vib, text)
     if plot is not None:
-        from granforce.plots import vibration as vib_figures
-
         if outputs == "all":
             vib_figures.packing_by_gain(plot, scene, vib)
         else:
             vib_figures.gains_vs_frequency(plot, vib)
-    state = vib.state
     if json_out:
-        emit_json({"method": vib.method, "omegas": vib.omegas, "outputs": (vib.outputs + 1).tolist(),
-                   "gains": [[[None if not np.isfinite(v) else float(v) for v in vib.gains[i, j]]
-                              for j in range(vib.outputs.size)] for i in range(vib.omegas.size)],
-                   "modes": vib.modes, "static": {"converged": state.converged, "status": state.reason,
-                                                  "residual": state.residual}})
+        emit_json(_gains_json(vib))
         return
     _table(vib)
 
 
-def _table(vib) -> None:
-    from rich.table import Table
+def _design(stiffness: Optional[str], run: Optional[Path], inputs: Optional[str], n: int):
+    """The design's stiffnesses (tenths) and its two input particles: --stiffness with --inputs,
+    or a run file's best (its inputs unless --inputs replaces them)."""
+    from granforce.vibration.scene import parse_stiffness
 
+    if (stiffness is None) == (run is None):
+        raise UserError("give exactly one of --stiffness 'k1 ... kN' or --run RUN.h5")
+    if stiffness is not None:
+        tenths = parse_stiffness(stiffness, n)
+        if inputs is None:
+            raise UserError("--stiffness needs --inputs I1,I2")
+        return tenths, parse_inputs(inputs, n)
+    tenths, pair = read_best_design(run, n)
+    return tenths, parse_inputs(inputs, n) if inputs is not None else pair
+
+
+def _outputs(output: Optional[str], outputs: Optional[str], drives, n: int, default: int) -> np.ndarray:
+    """The output particles (0-based): --output P, every one but the drives (--outputs all), or
+    particle ``default`` (1-based, the config's response.output)."""
+    if output is not None and outputs is not None:
+        raise UserError("give at most one of --output P and --outputs all")
+    if outputs is not None and outputs != "all":
+        raise UserError(f"--outputs {outputs!r}: the only choice is 'all' (use --output P for one)")
+    if outputs == "all":
+        drives.check(n)
+        return np.array([i for i in range(n) if i not in (drives.source, drives.in1, drives.in2)])
+    return np.array([parse_particle(output, n, "--output") if output is not None else default - 1])
+
+
+def _gains_json(vib) -> dict:
+    state = vib.state
+    return {"method": vib.method, "omegas": vib.omegas, "outputs": (vib.outputs + 1).tolist(),
+            "gains": [[[None if not np.isfinite(v) else float(v) for v in vib.gains[i, j]]
+                       for j in range(vib.outputs.size)] for i in range(vib.omegas.size)],
+            "modes": vib.modes, "static": {"converged": state.converged, "status": state.reason,
+                                           "residual": state.residual}}
+
+
+def _table(vib) -> None:
     s = vib.state
     if not s.converged:
         out_console.print(f"[red]static state not converged: {s.reason}, residual {s.residual:.2e}; no gains[/red]")

@@ -1,6 +1,6 @@
 """The ``scene.friction`` section of a config (docs/config.md, docs/solver.md "Friction"),
 validated into :class:`granforce.dem.laws.friction.Friction`. Its own module, as the thermal
-section's, so that config.py need not grow by it."""
+section's, so that config/schema.py need not grow by it."""
 from __future__ import annotations
 
 from typing import Literal
@@ -13,7 +13,7 @@ _DEFAULTS = Friction()
 
 
 class FrictionConfig(BaseModel):
-    # the same rules as every other section (config._Strict): numbers are numbers, no NaN
+    # the same rules as every other section (config/schema.py): numbers are numbers, no NaN
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
     mu: float = Field(_DEFAULTS.mu, ge=0)

@@ -1,5 +1,5 @@
 """The ``thermal:`` section of a config (docs/thermal.md), validated into
-:class:`granforce.thermal.params.ThermalParams`. Its own module so that config.py, the
+:class:`granforce.thermal.params.ThermalParams`. Its own module so that config/schema.py, the
 schema of every other section, need not grow by it."""
 from __future__ import annotations
 

@@ -237,7 +237,7 @@ def evaluations_to_best(objectives: np.ndarray, evaluations: np.ndarray, ok: np.
 
 
 class GreedyAdjoint:
-    """One design run over ``problem`` (granforce.pipeline.evolve._Problem: its scenes, settings, specs,
+    """One design run over ``problem`` (granforce.design.problems.patterns.PatternProblem: its scenes, settings, specs,
     value bounds and pattern constraints), advanced a step at a time."""
 
     def __init__(self, problem, rng: np.random.Generator, budget: int, candidates: int = 8,

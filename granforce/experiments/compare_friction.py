@@ -162,6 +162,19 @@ def friction_comparison(experiments, scene, friction, loads, ramp_steps: int, to
 
 
 @dataclass(frozen=True)
+class AloneFit:
+    """One packing's own best mu: the scan's mu of lowest chi2 per point, refined between that
+    mu's neighbours on the scan (a bounded 1-D minimisation of chi2), and chi2 and RMS of the
+    ramp solved at the refined mu."""
+    mu: float                    # the refined mu
+    chi2: float                  # mean ((sim - exp) / err)^2 at mu
+    rms_N: float                 # RMS of simulated - measured F_o,3 at mu (N)
+    grid_mu: float               # the scan's mu of lowest chi2
+    grid_chi2: float             # its chi2 per point
+    at_scan_edge: bool           # grid_mu is the scan's first or last value: the lowest chi2 may lie beyond
+
+
+@dataclass(frozen=True)
 class FrictionFit:
     mu: float
     mu_err: float
@@ -169,13 +182,38 @@ class FrictionFit:
     scale_err: float             # NaN where not fitted
     rms_N: dict                  # packing name -> RMS of simulated - measured F_o,3 above the threshold (N)
     chi2: dict                   # packing name -> mean ((sim - exp) / err)^2
-    best_mu_alone: dict          # packing name -> (mu of the scan that fits it best alone, its RMS)
-    unexplained: list            # packings that no mu of the scan brings within twice their error bars
-    evaluations: int
+    best_mu_alone: dict          # packing name -> AloneFit, at the common scale
+    unexplained: list            # packings whose refined best mu alone leaves chi2 per point > 4
+    evaluations: int             # the mu values ramped
     scan: tuple                  # the mu values scanned
+    start_mu: float = float("nan")   # where the least squares started: the scan's mu of lowest total chi2,
+                                     # refined between its neighbours
+    scale_range: tuple = (1.0, 1.0)  # the scales the ramp covers for every measured point (the fit's bounds)
 
 
 SCAN_MU = (0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0)
+EXPLAINED_CHI2 = 4.0             # chi2 per point: within twice the error bars on average
+
+
+def refine_on_scan(f, scan, xatol: float = 2e-3) -> tuple[float, float, float, float]:
+    """The lowest of ``f`` over the sorted ``scan`` and a bounded 1-D minimisation (scipy's
+    bounded Brent) of ``f`` between that point's neighbours on the scan (between it and its one
+    neighbour at an end). Returns (grid x, f there, refined x, f there); the refined point is
+    the grid's where the minimisation found nothing lower, so f(refined) <= f(grid) always."""
+    from scipy.optimize import minimize_scalar
+
+    scan = sorted(float(x) for x in scan)
+    values = [float(f(x)) for x in scan]
+    i = int(np.argmin(values))
+    lo, hi = scan[max(i - 1, 0)], scan[min(i + 1, len(scan) - 1)]
+    best = (scan[i], values[i])
+    if lo < hi:
+        r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": xatol})
+        x = round(float(r.x), 9)
+        fx = float(f(x))
+        if fx < best[1]:
+            best = (x, fx)
+    return scan[i], values[i], best[0], best[1]
 
 
 def fit_friction(experiments, scene, friction, loads, ramp_steps: int, tol: float, max_steps: int, units,
@@ -183,9 +221,12 @@ def fit_friction(experiments, scene, friction, loads, ramp_steps: int, tol: floa
     """One mu (disks and walls alike, as the friction issue's LAMMPS runs) for all three
     packings, by weighted least squares of the simulated F_o,3 against the measured one above
     ``threshold`` (weights 1 / the measured error), with a common modulus scale where
-    ``fit_scale``. Each packing is also fitted alone over ``scan``, which tells the packing that
-    no mu explains. The ramp is not smooth in mu (contacts stick or slide), so the derivatives
-    are finite differences of a few per cent."""
+    ``fit_scale``. The ramp is not smooth in mu (contacts stick or slide: chi2 jumps, and has
+    several minima), so the least squares starts from the scan's mu of lowest total chi2 (at its
+    best scale), refined between that mu's neighbours, and its derivatives are finite
+    differences of a few per cent. Each packing is also fitted alone the same way (at the
+    common scale): its lowest chi2 per point over ``scan``, refined between the neighbours, tells
+    the packing that no mu explains (chi2 per point > 4 there)."""
     from dataclasses import replace
 
     from scipy.optimize import least_squares
@@ -203,18 +244,17 @@ def fit_friction(experiments, scene, friction, loads, ramp_steps: int, tol: floa
     picked = [(c.fi > threshold) & np.isfinite(c.fo) & (c.err > 0) for c in curves]
     cache: dict = {}
 
-    def ramp_fo3(mu: float) -> list:
-        key = round(float(mu), 9)
+    def ramp_fo3(k: int, mu: float) -> np.ndarray:
+        key = (round(float(mu), 9), k)
         if key not in cache:
-            law = replace(friction, mu=key, mu_wall=key)
-            cache[key] = [frictional_ramp(scene, pk.genome, law, loads, ramp_steps, tol, max_steps).forces[:, 2]
-                          for pk in packings]
+            law = replace(friction, mu=key[0], mu_wall=key[0])
+            cache[key] = frictional_ramp(scene, packings[k].genome, law, loads, ramp_steps, tol, max_steps).forces[:, 2]
         return cache[key]
 
     def packing_residual(k: int, mu: float, scale: float) -> np.ndarray:
         c, sel = curves[k], picked[k]
         fi = c.fi[sel]
-        sim = _curve_at(loads_N, ramp_fo3(mu)[k], fi / scale) * fi
+        sim = _curve_at(loads_N, ramp_fo3(k, mu), fi / scale) * fi
         # a measured point the ramp does not reach at this scale counts as far off, not as nothing
         return np.where(np.isfinite(sim), (sim - c.fo[sel]) / c.err[sel], 1e3)
 
@@ -224,7 +264,18 @@ def fit_friction(experiments, scene, friction, loads, ramp_steps: int, tol: floa
 
     lo_scale = max(1.0, max(c.fi[s].max() for c, s in zip(curves, picked)) / loads_N.max()) * 1.0001
     hi_scale = min(c.fi[s].min() for c, s in zip(curves, picked)) / loads_N.min() * 0.9999
-    x0 = [friction.mu if friction.mu > 0 else 0.3] + ([max(lo_scale, min(2.0, hi_scale))] if fit_scale else [])
+
+    def best_scale(mu: float) -> tuple[float, float]:
+        """The scale of lowest total chi2 at ``mu`` (one ramp serves every scale, so this costs no
+        ramp): the lowest of 200 log-spaced scales, refined between its neighbours."""
+        if not fit_scale:
+            return 1.0, float(np.sum(residuals([mu]) ** 2))
+        ss = lambda ls: float(np.sum(residuals([mu, np.exp(ls)]) ** 2))   # noqa: E731
+        _, _, ls, cost = refine_on_scan(ss, np.linspace(np.log(lo_scale), np.log(hi_scale), 200), xatol=1e-4)
+        return float(np.exp(ls)), cost
+
+    _, _, mu0, _ = refine_on_scan(lambda m: best_scale(m)[1], scan)
+    x0 = [mu0] + ([best_scale(mu0)[0]] if fit_scale else [])
     lower = [0.0] + ([lo_scale] if fit_scale else [])
     upper = [2.0] + ([hi_scale] if fit_scale else [])
     sol = least_squares(residuals, x0, bounds=(lower, upper), diff_step=0.03, x_scale=1.0)
@@ -235,7 +286,9 @@ def fit_friction(experiments, scene, friction, loads, ramp_steps: int, tol: floa
         errs = np.sqrt(np.diag(cov))
     except np.linalg.LinAlgError:
         errs = np.full(p, np.nan)
-    mu, scale = float(sol.x[0]), float(sol.x[1]) if fit_scale else 1.0
+    # the trust region takes no step that raises the cost; kept as a guard all the same
+    x = sol.x if float(sol.fun @ sol.fun) <= float(np.sum(residuals(x0) ** 2)) else np.asarray(x0, float)
+    mu, scale = float(x[0]), float(x[1]) if fit_scale else 1.0
     rms, chi2 = {}, {}
     for k, pk in enumerate(packings):
         r = packing_residual(k, mu, scale)
@@ -243,12 +296,14 @@ def fit_friction(experiments, scene, friction, loads, ramp_steps: int, tol: floa
         rms[pk.name] = float(np.sqrt(np.mean(diff ** 2)))
         chi2[pk.name] = float(np.mean(r ** 2))
     best, unexplained = {}, []
+    ends = (min(scan), max(scan))
     for k, pk in enumerate(packings):
-        scores = [(float(np.sqrt(np.mean((packing_residual(k, m_, scale) * curves[k].err[picked[k]]) ** 2))),
-                   float(np.mean(packing_residual(k, m_, scale) ** 2)), m_) for m_ in scan]
-        rms_k, chi_k, mu_k = min(scores)
-        best[pk.name] = (mu_k, rms_k)
-        if chi_k > 4.0:   # off by more than twice its error bars on average, at every mu
+        grid_mu, grid_chi2, mu_k, chi_k = refine_on_scan(lambda m_: float(np.mean(packing_residual(k, m_, scale) ** 2)),
+                                                         scan)
+        rms_k = float(np.sqrt(np.mean((packing_residual(k, mu_k, scale) * curves[k].err[picked[k]]) ** 2)))
+        best[pk.name] = AloneFit(mu_k, chi_k, rms_k, grid_mu, grid_chi2, grid_mu in ends)
+        if chi_k > EXPLAINED_CHI2:   # off by more than twice its error bars on average, at its best mu
             unexplained.append(pk.name)
     return FrictionFit(mu, float(errs[0]), scale, float(errs[1]) if fit_scale else float("nan"), rms, chi2, best,
-                       unexplained, len(cache), tuple(scan))
+                       unexplained, len({key[0] for key in cache}), tuple(sorted(scan)), float(mu0),
+                       (float(lo_scale), float(hi_scale)) if fit_scale else (1.0, 1.0))

@@ -345,6 +345,8 @@ class RunData:
     last_objectives: np.ndarray   # (P, k) of the last complete generation
     best_group: dict | None
     fronts: dict
+    algorithm: str = "afpo"          # "gradient": a generation is one step of the gradient design
+    evaluations: np.ndarray | None = None   # per generation, cumulative for a gradient run
 
 
 def read_run(path) -> RunData:
@@ -388,6 +390,8 @@ def read_run(path) -> RunData:
             generations_complete=g, status=str(a.get("status", "")),
             best=h5["curves/best"][:g], best_so_far=h5["curves/best_so_far"][:g], mean=h5["curves/mean"][:g],
             last_objectives=h5["population/objectives"][g - 1], best_group=best_group, fronts=fronts,
+            algorithm=str(a.get("algorithm", "afpo")),
+            evaluations=h5["curves/evaluations"][:g] if "curves/evaluations" in h5 else None,
         )
 
 

@@ -1,17 +1,94 @@
-"""The HDF5 layout of ``granforce switch --out`` (documented in docs/hdf5.md): the plan, the
+"""The flips fronts that ``topsis`` and ``switch`` read (of a run file, or of a switch file),
+and the HDF5 layout of ``granforce switch --out`` (documented in docs/hdf5.md): the plan, the
 TOPSIS ranking, and the fronts it was drawn from in the run-file layout, so that the file can
 be given to ``topsis`` and ``switch --run`` again."""
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from granforce.genome import parse_genome
-from granforce.io.hdf5 import new_file, write_provenance, write_strings
+from granforce.errors import UserError
+from granforce.genome import flips as hamming, genome_to_str, parse_genome
+from granforce.io.hdf5 import new_file, open_result, write_provenance, write_strings
 from granforce.io.run_h5 import FRONT_GROUPS
 
 FRESH_SEARCH = "none: a fresh search in this command (budget in population, generations)"
+# the fronts of two objectives without a flips one
+PARETO_GROUPS = {"archive": "pareto_archive", "final": "pareto_final"}
+
+
+@dataclass(frozen=True, eq=False)
+class RunFront:
+    path: Path
+    which: str
+    genomes: list[str]
+    flips: np.ndarray
+    values: np.ndarray
+    force_objective: str
+    flips_objective: str
+    start: str
+    seed: int | None
+    config_yaml: str
+
+
+def attr_text(value) -> str:
+    """An HDF5 string attribute as text (h5py gives bytes for some)."""
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+def load_front(path: str | Path, which: str = "archive") -> RunFront:
+    """Read a front (``front_archive`` or ``front_final``) of a bi-objective run file, checking it."""
+    if which not in FRONT_GROUPS:
+        raise UserError(f"--front {which!r}: choose one of {', '.join(FRONT_GROUPS)}")
+    p = Path(path)
+    name = FRONT_GROUPS[which]
+    with open_result(p) as h5:
+        if name not in h5:
+            raise UserError(_no_front(p, h5, which))
+        grp = h5[name]
+        for key in ("genomes", "flips", "value"):
+            if key not in grp:
+                raise UserError(f"{p}: front '{name}' lacks the dataset '{key}'")
+        for key in ("force_objective", "flips_objective", "start"):
+            if key not in grp.attrs:
+                raise UserError(f"{p}: front '{name}' lacks the attribute '{key}'")
+        genomes = np.asarray(grp["genomes"][()])
+        flips = np.asarray(grp["flips"][()])
+        values = np.asarray(grp["value"][()], dtype=float)
+        force_name = attr_text(grp.attrs["force_objective"])
+        flips_name = attr_text(grp.attrs["flips_objective"])
+        start_text = attr_text(grp.attrs["start"])
+        seed = int(h5.attrs["seed"]) if "seed" in h5.attrs and int(h5.attrs["seed"]) >= 0 else None
+        config_yaml = attr_text(h5.attrs.get("config_yaml", ""))
+    if genomes.ndim != 2 or genomes.shape[0] == 0:
+        raise UserError(f"{p}: front '{name}' is empty (genomes has shape {genomes.shape})")
+    k, n = genomes.shape
+    if flips.shape != (k,) or values.shape != (k,):
+        raise UserError(f"{p}: front '{name}': genomes {genomes.shape}, flips {flips.shape} and value {values.shape} "
+                        "do not match")
+    if not np.all((genomes == 0) | (genomes == 1)):
+        raise UserError(f"{p}: front '{name}': genomes must hold only 0 and 1")
+    bad = np.flatnonzero(~np.isfinite(values))
+    if bad.size:
+        raise UserError(f"{p}: front '{name}': value[{bad[0]}] is {values[bad[0]]}, not a finite number")
+    start = parse_genome(start_text, n, what=f"{p}: front '{name}' attribute start")
+    if not np.array_equal(hamming(genomes, start[None, :]), flips):
+        raise UserError(f"{p}: front '{name}': flips do not match the genomes' distances from the start {start_text}")
+    return RunFront(p, which, [genome_to_str(g) for g in genomes], flips.astype(np.int64), values, force_name,
+                    flips_name, genome_to_str(start), seed, config_yaml)
+
+
+def _no_front(path: Path, h5, which: str) -> str:
+    """Why a file gives no ``which`` front: it has the other one, or it has none of either kind
+    (a flips front, or the front of any two objectives)."""
+    other = [k for k in FRONT_GROUPS if k != which and (FRONT_GROUPS[k] in h5 or PARETO_GROUPS[k] in h5)]
+    if other:
+        return f"{path}: holds no {which} front; it has the {other[0]} front (--front {other[0]})"
+    return (f"{path}: holds no front '{FRONT_GROUPS[which]}' or '{PARETO_GROUPS[which]}' (write one with "
+            "`granforce evolve` on a config with two objectives)")
 
 
 def write_switch(path, payload: dict, ranking, fronts: dict, config_text: str, seed) -> None:

@@ -9,7 +9,7 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
+from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
 
@@ -17,6 +17,10 @@ from granforce.errors import UserError
 from granforce.search.afpo import Afpo, GenomeCache, Population, best_index
 from granforce.search.pareto import front_2d, hypervolume_2d, non_dominated
 from granforce.genome import genome_to_str
+
+if TYPE_CHECKING:
+    from granforce.design.problems.patterns import PatternProblem
+    from granforce.search.problem import Problem
 
 # Hypervolume reference point of the flips fronts: one flip more than the genome length, force 0
 # (issue 5: 24 flips for the paper's 23 particles).
@@ -131,117 +135,35 @@ class RandomSearchSummary:
                 "cache_hits": self.cache_hits, "not_converged": self.not_converged, "seconds": self.seconds}
 
 
-@dataclass
-class _Problem:
-    scenes: list                 # one per load case
-    settings: object
-    specs: list
-    names: list                  # the objectives', then the value bounds' quantities
-    maximize: list               # likewise (a bound's column: False, it is never compared)
-    primary: int                 # the first solved objective: "best" means best in this one
-    flips: Optional[int]         # the flips objective of a bi-objective run
-    n: int
-    k: int = 0                   # the number of objectives (the columns compared)
-    value_bounds: list = field(default_factory=list)   # (spec, lo, hi) decided after the solve
-    constraints: object = None   # PatternConstraints, held by construction
-    table: object = None         # from an enumeration of this scene and solver: (values, converged) of every pattern
-    # what a genome row is, for the run file's readers (docs/afpo.md): here one 0/1 byte a particle
-    GENOME_KIND = "pattern"
-
-    @property
-    def scene(self):
-        return self.scenes[0]
-
-    def evaluator(self, genomes: np.ndarray):
-        from granforce.design.evaluate import simulate_genomes
-
-        if self.table is not None:
-            return self._looked_up(genomes)
-
-        sim = simulate_genomes(self.scenes, genomes, self.settings, self.specs, bounds=self.value_bounds)
-        values = np.column_stack([sim.objectives, sim.bound_values]) if self.value_bounds else sim.objectives
-        return values, sim.converged
-
-    def _looked_up(self, genomes: np.ndarray):
-        """The evaluator's answer from the table: the solver's values, without the solve."""
-        from granforce.design.exhaustive import indices_of
-
-        values, converged = self.table
-        idx = indices_of(genomes)
-        return values[idx], converged[idx]
-
-    @property
-    def bi_objective(self) -> bool:
-        return self.flips is not None
-
-    @property
-    def bound_limits(self) -> list:
-        return [(lo, hi) for _, lo, hi in self.value_bounds]
-
-    def feasible(self, values: np.ndarray) -> np.ndarray:
-        """Rows within every value bound (pattern constraints hold by construction)."""
-        from granforce.search.afpo import bound_violation
-
-        v = np.atleast_2d(values)
-        return ~np.isnan(v).any(axis=1) & (bound_violation(v, self.k, self.bound_limits) <= 0.0)
-
-    def afpo(self, population: int, rng, rate: float):
-        return Afpo(self.n, population, self.maximize[:self.k], self.evaluator, rng, rate,
-                    constraints=self.constraints, bounds=self.bound_limits)
-
-
 def validate_config(cfg, what: str = "evolve", source: str = "the config") -> None:
-    """Refuse a config this search cannot run (before any work or file is made)."""
-    if not cfg.objectives:
-        raise UserError(f"{source}: lists no objectives; {what} needs at least one under 'objectives'")
-    from granforce.config import check_one_load
+    """granforce.config.validate_config, named here too because the commands import it from here."""
+    from granforce.config import validate_config as refuse_unrunnable
 
-    if cfg.scene.friction is None:   # a friction scene's load sweep is its ramp
-        check_one_load(cfg, what, source)
+    refuse_unrunnable(cfg, what, source)
 
 
-def _problem(cfg, threads: int | None, what: str, forces=None) -> _Problem:
-    """The search's problem; ``forces``: an enumerate file of the same scene and solver whose
-    table answers the evaluations instead of the solver (granforce.io.enumerate_h5.read_table)."""
-    from granforce.config import bound_specs, case_scenes, check_satisfiable, objective_specs, solver_settings
+def search_problem(cfg, threads: int | None, what: str, forces=None):
+    """The search's problem (granforce.config.problem_from_config); ``forces``: an enumerate file
+    of the same scene and solver whose table answers the evaluations instead of the solver
+    (granforce.io.enumerate_h5.read_table)."""
+    from granforce.config import problem_from_config
 
+    if forces is None:
+        return problem_from_config(cfg, threads, what)
     validate_config(cfg, what)
     if cfg.scene.is_vibration:
-        if forces is not None:
-            from granforce.io.enumerate_h5 import check_table
+        from granforce.io.enumerate_h5 import check_table
 
-            check_table(forces, cfg)   # refuses it: a table holds soft/stiff patterns
-        from granforce.design.problems.gate import gate_problem
-
-        return gate_problem(cfg)
+        check_table(forces, cfg)   # refuses it: a table holds soft/stiff patterns
+        return problem_from_config(cfg, threads, what)
     if cfg.scene.friction is not None:
-        if forces is not None:
-            raise UserError("--forces: an enumeration table holds frictionless solves; a friction scene's values "
-                            "come from its ramp")
-        from granforce.design.problems.friction import friction_problem
+        raise UserError("--forces: an enumeration table holds frictionless solves; a friction scene's values "
+                        "come from its ramp")
+    from granforce.io.enumerate_h5 import read_table
 
-        return friction_problem(cfg)
-    specs = objective_specs(cfg)
-    solved = [c for c, s in enumerate(specs) if s.solved]
-    flips = [c for c, s in enumerate(specs) if s.kind == "flips"]
-    bi = len(specs) == 2 and len(solved) == 1 and len(flips) == 1 and specs[solved[0]].kind == "force"
-    value_bounds = [b for b in bound_specs(cfg) if b[0].solved]
-    names = [s.name for s in specs] + [f"bound {b[0].name}" for b in value_bounds]
-    maximize = [s.maximize for s in specs] + [False] * len(value_bounds)
-    constraints = check_satisfiable(cfg)
-    table = None
-    if forces is not None:
-        from granforce.design.exhaustive import objective_values
-        from granforce.io.enumerate_h5 import read_table
-
-        enum = read_table(forces, cfg, constraints)
-        # every pattern's value of every quantity, worked out once (NaN where not converged)
-        values = np.column_stack([objective_values(q, enum) for q in specs + [b[0] for b in value_bounds]])
-        values[~enum.converged] = np.nan
-        table = (values, enum.converged)
-    return _Problem(case_scenes(cfg), solver_settings(cfg, threads), specs, names, maximize,
-                    solved[0] if solved else 0, flips[0] if bi else None, cfg.scene.n_particles, len(specs),
-                    value_bounds, constraints, table)
+    prob = problem_from_config(cfg, threads, what)
+    prob.read_from(read_table(forces, cfg, prob.constraints))
+    return prob
 
 
 # peak bytes of one generation's Pareto tournaments, per pair of its pool (parents and
@@ -275,7 +197,7 @@ def estimate_run(cfg, population: int, generations: int, threads: int | None = N
     rng = np.random.default_rng(0)   # not the run's generator: the run is not changed
     per_genome = 0.0
     if forces is None:
-        prob = _problem(cfg, threads, "evolve")
+        prob = search_problem(cfg, threads, "evolve")
         genomes = prob.afpo(2, rng, cfg.afpo.mutation_rate)._random(min(P, getattr(prob, "estimate_sample", sample)))
         prob.evaluator(genomes[:2])   # compiles the kernels, which the run then reuses
         t = time.perf_counter()
@@ -311,7 +233,7 @@ def _better(a: np.ndarray, b: np.ndarray, maximize) -> np.ndarray:
     return np.where(np.asarray(maximize), np.maximum(a, b), np.minimum(a, b))
 
 
-def _front(prob: _Problem, genomes: np.ndarray, objectives: np.ndarray, name: str) -> dict:
+def _front(prob: PatternProblem, genomes: np.ndarray, objectives: np.ndarray, name: str) -> dict:
     flips = objectives[:, prob.flips]
     value = objectives[:, prob.primary]
     idx = front_2d(flips, value)
@@ -380,7 +302,7 @@ def evolve(cfg, config_text: str, seed: int, out_path=None, population: int | No
     """Run AFPO on the config's objectives (see docs/afpo.md). With ``out_path`` the run is
     written to that file generation by generation; ``resume`` continues such a file.
     ``forces``: an enumerate file whose table answers the evaluations (the same values)."""
-    prob = _problem(cfg, threads, "evolve", forces)
+    prob = search_problem(cfg, threads, "evolve", forces)
     P = int(population or cfg.afpo.population)
     if P < 2:
         raise UserError(f"--population {P}: AFPO needs at least 2")
@@ -510,7 +432,7 @@ def _evaluations_to_best(prob, algo: Afpo, value: float) -> int:
                                bool(prob.maximize[prob.primary]))
 
 
-def _finish(prob: _Problem, algo: Afpo, writer, seed: int, G: int, counters: dict, out_path,
+def _finish(prob: Problem, algo: Afpo, writer, seed: int, G: int, counters: dict, out_path,
             best_curve: np.ndarray) -> EvolveSummary:
     pop = algo.population
     tie = (prob.flips,) if prob.bi_objective else ()
@@ -591,7 +513,7 @@ def random_search(cfg, config_text: str, seed: int, n: int, out_path=None, overw
     """The paper's baseline: ``n`` uniformly random genomes from ``numpy.random.default_rng(seed)``
     (the same draw as AFPO's generation 0 with P = n). Genomes that do not converge are kept in
     the sample with NaN objectives and counted; duplicates are solved once."""
-    prob = _problem(cfg, threads, "random-search", forces)
+    prob = search_problem(cfg, threads, "random-search", forces)
     if n < 1:
         raise UserError(f"--n {n}: must be at least 1")
     rng = np.random.default_rng(seed)

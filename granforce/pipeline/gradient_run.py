@@ -15,7 +15,7 @@ import numpy as np
 
 from granforce.errors import UserError
 from granforce.design.gradient import GreedyAdjoint, evaluations_to_best, linear_model
-from granforce.pipeline.evolve import EvolveSummary, Progress, _problem, settings_json, describe, write_resolved_best
+from granforce.pipeline.evolve import EvolveSummary, Progress, settings_json, describe, write_resolved_best
 
 ALGORITHMS = ("afpo", "gradient")
 
@@ -31,7 +31,9 @@ def gradient_problem(cfg, threads=None, source: str = "the config"):
     if cfg.scene.is_vibration or cfg.scene.friction is not None:
         raise UserError(f"{source}: --algorithm gradient differentiates the frictionless Hertz scene; "
                         "use --algorithm afpo")
-    prob = _problem(cfg, threads, "evolve")
+    from granforce.config import problem_from_config
+
+    prob = problem_from_config(cfg, threads, "evolve")
     if prob.k != 1 or prob.specs[0].kind not in ("force", "contact"):
         names = ", ".join(f"{s.name} ({s.kind})" for s in prob.specs)
         raise UserError(f"{source}: --algorithm gradient designs one force or contact objective, the config has "

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from granforce.errors import UserError
-from granforce.plots.base import pyplot
+from granforce.plots.base import pyplot, save_figure
 from granforce.plots.packing import packing_figure
 from granforce.io.run_h5 import RunData
 
@@ -41,6 +41,10 @@ def planned(prefix: str | Path, evolve_runs: list, random_runs: list) -> dict:
 
 
 def check_compatible(runs: list) -> None:
+    algorithms = {r.algorithm for r in runs}
+    if len(algorithms) > 1:
+        raise UserError("the run files were written by different algorithms: " + "; ".join(
+            f"{r.path}: {r.algorithm}" for r in runs) + "; draw each algorithm's files apart")
     names = {tuple(r.objective_names) for r in runs}
     if len(names) > 1:
         raise UserError("the run files optimise different objectives: " + "; ".join(
@@ -78,7 +82,10 @@ def _seed_stack(runs: list, attr: str, col: int) -> np.ndarray:
 
 
 def curves_figure(path, runs: list) -> None:
-    """Best and population mean against generation, mean over seeds with a +-1 std band."""
+    """Best and population mean against generation, mean over seeds with a +-1 std band; for
+    the gradient design, best and current pattern against evaluations, one line a seed."""
+    if runs[0].algorithm == "gradient":
+        return _gradient_curves_figure(path, runs)
     plt = pyplot()
     col = primary_objective(runs[0])
     name = runs[0].objective_names[col]
@@ -105,6 +112,27 @@ def curves_figure(path, runs: list) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def _gradient_curves_figure(path, runs: list) -> None:
+    # a gradient run's steps cost different numbers of solves, so the seeds share no generation
+    # axis: each is drawn against its own evaluation counts (solves and adjoints)
+    plt = pyplot()
+    col = primary_objective(runs[0])
+    fig, ax = plt.subplots(figsize=(6, 4))
+    cmap = plt.get_cmap("tab10")
+    for c, r in enumerate(runs):
+        e = r.evaluations if r.evaluations is not None else np.arange(1, r.best.shape[0] + 1)
+        ax.step(e, r.best[:, col], where="post", color=cmap(c % 10), label=f"seed {r.seed}: best")
+        ax.step(e, r.mean[:, col], where="post", color=cmap(c % 10), ls=":", lw=1,
+                label=f"seed {r.seed}: current pattern")
+    ax.set_xlabel("evaluations (solves and adjoints)")
+    ax.set_ylabel(runs[0].objective_names[col])
+    seeds = ", ".join(str(r.seed) for r in runs)
+    runs_text = "one run (seed" if len(runs) == 1 else f"{len(runs)} runs (seeds"
+    ax.set_title(f"gradient design, {runs_text} {seeds})", fontsize=9)
+    ax.legend(fontsize=7, loc="lower right")
+    save_figure(fig, path)
 
 
 def histogram_figure(path, random_runs: list, evolve_runs: list) -> None:
@@ -148,9 +176,11 @@ def best_figure(path, runs: list) -> None:
     scene = scene_from_config(cfg)
     net = ContactNetwork(**b["network"])
     outputs = sorted({p - 1 for o in cfg.objectives if o.kind == "force" for p in o.particles})
+    # a contact objective's target is no bottom particle: it is ringed, as simulate --plot rings it
+    targets = sorted({p - 1 for o in cfg.objectives if o.kind == "contact" for p in (o.particles or [])})
     genome = np.frombuffer(b["genome"].encode(), np.uint8) - 48
     title = f"{b['genome']}  {run.objective_names[col]} = {b['objectives'][col]:.6f}"
-    packing_figure(path, scene, b["q"], genome, net, b["forces"], outputs, title=title)
+    packing_figure(path, scene, b["q"], genome, net, b["forces"], outputs, title=title, ringed=targets)
 
 
 def front_figure(path, runs: list) -> None:
@@ -188,7 +218,7 @@ def best_against_evaluations(path) -> tuple[np.ndarray, np.ndarray, bool]:
 
     with h5py.File(path, "r") as h5:
         maximize = json.loads(h5.attrs["maximize"])
-        col = 0   # the primary objective: the first one (granforce.pipeline.evolve._Problem.primary)
+        col = 0   # the primary objective: the first one (granforce.design.problems.patterns.PatternProblem.primary)
         obj = h5["archive/objectives"][:, col]
         ok = h5["archive/converged"][:] & np.isfinite(obj)
         gradient = str(h5.attrs.get("algorithm", "afpo")) == "gradient"

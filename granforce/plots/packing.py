@@ -55,8 +55,14 @@ def draw_packing(ax, scene, q, genome, network=None, outputs=(), title: str | No
                                   hatch=None if stiff else "...")
         ax.add_collection(col)
     if carried is not None and n <= LABELLED_UP_TO:
+        from matplotlib import patheffects
+
+        # white on a black outline reads on every fill of the colour map, on the soft disks'
+        # dots and over the force lines, which is why it is drawn above them
+        outline = [patheffects.withStroke(linewidth=2.2, foreground="black")]
         for i in np.flatnonzero(scene.active):
-            ax.text(x[i], y[i], str(i + 1), ha="center", va="center", fontsize=6, color="0.5", zorder=6)
+            ax.text(x[i], y[i] + 0.42 * scene.radius[i], str(i + 1), ha="center", va="center", fontsize=7,
+                    color="white", fontweight="bold", path_effects=outline, zorder=9)
     for group, scale, color, lw, z in ((ringed, 1.12, "#2ca02c", 2.4, 7), (outputs, 0.97, "black", 2.2, 6)):
         rings = [Circle((x[i], y[i]), scene.radius[i] * scale) for i in group if scene.active[i]]
         if rings:

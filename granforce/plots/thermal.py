@@ -47,8 +47,25 @@ def hold_figure(path, scene, q, genome, held, params, title: str = "") -> None:
     fig.colorbar(sm, ax=ax, fraction=0.04, pad=0.02, label="steady temperature (C)")
     state = (f"held with {held.power_W:.2f} W in all" if held.holdable
              else f"cannot be held: particle {held.limiting + 1} (ringed)")
-    ax.set_title((title + "\n" if title else "") + state, fontsize=9)
+    ax.set_title(_fitted_title(title, genome) + state, fontsize=9)
     save_figure(fig, path)
+
+
+# characters of a genome title that fit across the figure at the title's size
+TITLE_WIDTH = 46
+
+
+def _fitted_title(title: str, genome) -> str:
+    # a genome of a large scene is wider than the figure: wrapped onto a few lines, or, past
+    # those, said in words (the output file holds the genome itself)
+    if not title:
+        return ""
+    if len(title) <= TITLE_WIDTH:
+        return title + "\n"
+    if len(title) <= 3 * TITLE_WIDTH:
+        return "\n".join(title[i:i + TITLE_WIDTH] for i in range(0, len(title), TITLE_WIDTH)) + "\n"
+    stiff = int(np.count_nonzero(genome))
+    return f"a pattern of {len(title)} particles, {stiff} stiff\n"
 
 
 def transient_figure(path, runs, params, highlight=(), title: str = "") -> None:

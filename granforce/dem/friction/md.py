@@ -172,7 +172,7 @@ def _rebuild(q, radius, active, skin, pairs, ref, npairs, xi):
 
 
 @kernel
-def _advance(q, v, a_old, w, alpha_old, mass, inertia, k, radius, active, pairs, counts, ref, xi, xiw, width, fext,
+def advance_kernel(q, v, a_old, w, alpha_old, mass, inertia, k, radius, active, pairs, counts, ref, xi, xiw, width, fext,
              mu, mu_wall, kt_ratio, mindlin, load_to, ramp_steps, dt, drag, tol_abs, max_steps, f, tau):
     m = q.size
     n = radius.size
@@ -278,7 +278,7 @@ def advance(scene, k: np.ndarray, friction: Friction, state: FrictionalState, lo
     tau = np.empty(scene.n)
     if inertia_ is None:
         inertia_ = inertia(scene)
-    status, steps, res = _advance(state.q, state.v, state.a_old, state.w, state.alpha_old, scene.mass, inertia_,
+    status, steps, res = advance_kernel(state.q, state.v, state.a_old, state.w, state.alpha_old, scene.mass, inertia_,
                                   k, scene.radius, scene.active, state.pairs, state.counts, state.ref, state.xi,
                                   state.xiw, scene.width, state.fext, friction.mu, friction.mu_wall, friction.kt_ratio,
                                   friction.mindlin, float(load), int(ramp_steps), float(dt), float(drag),

@@ -15,8 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from granforce.dem.laws.friction import Friction
+from granforce.dem.compile_note import note_kernels
 from granforce.dem.core import require
-from granforce.dem.friction.md import advance, inertia, sliding_contacts, start_state
+from granforce.dem.friction.md import advance, advance_kernel, inertia, sliding_contacts, start_state
 from granforce.dem.relax.md import md_timestep
 from granforce.dem.relax.protocol import roundoff_floor
 from granforce.dem.geometry.rearranged import rearranged
@@ -193,8 +194,13 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
         raise ValueError(f"ramp solver {solver!r}: choose one of {', '.join(RAMP_SOLVERS)}")
     quasi = solver == "quasistatic"
     if quasi:
+        from granforce.dem.friction.qs_newton import solve_increment
         from granforce.dem.friction.qs_ramp import qs_step, store
 
+        # its Newton, compiled on first use, as a cold cache's other kernels are said
+        note_kernels("the quasi-static ramp's kernels", "about 10 s", (solve_increment,))
+
+    note_kernels("the frictional md kernels", "about 10 s", (advance_kernel,))
     require(scene, "granforce.dem.friction.md", friction)
     loads = np.asarray(loads, dtype=float).reshape(-1)
     g = parse_genome(genome, scene.n)

@@ -1,5 +1,5 @@
-"""The search problem of a friction config: what ``granforce evolve`` and ``random-search`` need
-(granforce.pipeline.evolve), for objectives measured along the experiment's ramp.
+"""The search problem of a friction scene (granforce.search.problem.Problem; built from a config
+by granforce.config.build.friction_problem), for objectives measured along the experiment's ramp.
 
 Each pattern is run through the config's ramp (granforce.dem.friction.ramp, by ``scene.ramp_solver``) on every
 draw of its ensemble (one scene without ``scene.ensemble``). Where the ramps are quasi-static,
@@ -125,22 +125,3 @@ class FrictionProblem(PlainProblem):
         return {"genome": genome_to_str(genome), "id": int(ident), "first_generation": int(first),
                 "objectives": objectives}
 
-
-def ensemble_scenes(cfg) -> list:
-    """The ensemble's draws: the config's scene at seeds seed, seed + 1, ... (one scene without
-    scene.ensemble)."""
-    from granforce.config import scene_from_config
-
-    s = cfg.scene
-    if s.ensemble is None:
-        return [scene_from_config(cfg)]
-    return [scene_from_config(cfg.model_copy(update={"scene": s.model_copy(update={"seed": s.seed + i})}))
-            for i in range(s.ensemble.size)]
-
-
-def friction_problem(cfg) -> FrictionProblem:
-    from granforce.config import check_satisfiable, objective_specs
-
-    return FrictionProblem(ensemble_scenes(cfg), cfg.scene.friction.law(), cfg.scene.loads(), cfg.scene.ramp_steps,
-                           cfg.solver.tol, cfg.solver.max_steps, objective_specs(cfg), check_satisfiable(cfg),
-                           cfg.scene.n_particles, ramp_solver=cfg.scene.ramp_solver)

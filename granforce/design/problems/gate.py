@@ -1,5 +1,6 @@
-"""The search problem of a gate config: what ``granforce evolve`` and ``random-search`` need
-(evaluator, design space, names), in the shape of the paper's problem (granforce.pipeline.evolve).
+"""The search problem of the vibration scene's gates (granforce.search.problem.Problem; built from
+a config by granforce.config.build.gate_problem), in the shape of the paper's patterns
+(granforce.design.problems.patterns.PatternProblem).
 
 A genome is a :class:`granforce.vibration.design.DesignSpace` row (stiffness tenths, two inputs).
 Each design is evaluated by ``response.method``: the linear response of its static state at
@@ -54,7 +55,7 @@ class GateProblem(PlainProblem):
             self._linear = LinearEvaluator(self.scene, self.omegas, self.outputs, self.drag,
                                            discrete=self.method == "verlet")
 
-    # ---- what evo.run asks of a problem ------------------------------------------------------
+    # ---- what a search asks of a problem (granforce.search.problem.Problem) ------------------
     @property
     def n(self) -> int:
         return self.space.width
@@ -119,12 +120,3 @@ class GateProblem(PlainProblem):
                 "id": int(ident), "first_generation": int(first), "objectives": objectives,
                 "stiffness": d["stiffness"], "inputs": d["inputs"], "gains": gains}
 
-
-def gate_problem(cfg) -> GateProblem:
-    from granforce.config import gate_specs, vib_scene_from_config
-
-    specs = gate_specs(cfg)
-    scene = vib_scene_from_config(cfg)
-    r = cfg.response
-    space = DesignSpace(scene.n, r.source - 1, r.output - 1, tuple(sorted({s.output for s in specs})))
-    return GateProblem(scene, specs, space, r.method, float(r.amplitude), float(r.drag))

@@ -1,6 +1,6 @@
-"""What granforce.pipeline.evolve asks of a search problem that is not the paper's (a vibration gate,
-a friction scene): single-objective in AFPO's sense (no flips front, no value bounds), a value
-missing wherever the evaluation failed."""
+"""What a search asks of a problem (granforce.search.problem.Problem) that is not the soft/stiff
+patterns (a vibration gate, a friction scene): single-objective in AFPO's sense (no flips front,
+no value bounds), a value missing wherever the evaluation failed."""
 from __future__ import annotations
 
 import numpy as np

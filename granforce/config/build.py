@@ -1,0 +1,265 @@
+"""What a validated config builds: the kernel's scenes (granforce.dem.scene.Scene, or the
+vibration scene), the solver's settings, the objective and bound specs, the pattern
+constraints, and the search problems of granforce.design.problems."""
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from granforce.config.schema import Bound, Config, Objective, Quantity
+from granforce.errors import UserError
+from granforce.genome import parse_genome, resolve_named
+
+if TYPE_CHECKING:   # the problems import the physics; a config that builds none need not
+    from granforce.design.problems.friction import FrictionProblem
+    from granforce.design.problems.gate import GateProblem
+    from granforce.design.problems.patterns import PatternProblem
+
+
+def start_genome(obj: Objective, n: int) -> np.ndarray:
+    return parse_genome(resolve_named(obj.start) or obj.start, n, what=f"objective {obj.name} start")
+
+
+def check_one_load(cfg: Config, what: str, source: str) -> None:
+    """Refuse a load sweep for a command that solves at one load (only `simulate --genome`
+    sweeps)."""
+    if len(cfg.scene.loads()) > 1:
+        raise UserError(f"{source}: {what} solves at one load, but scene.load is a sweep (start/stop/count)")
+
+
+def scene_from_config(cfg: Config, load: float | None = None):
+    """The kernel's scene for a validated config (at the first load of a sweep by default)."""
+    from granforce.dem.scene import lattice_scene
+
+    s = cfg.scene
+    if s.is_vibration:
+        raise UserError("this config holds the vibration scene (scene.lattice); it is solved by "
+                        "`granforce vibrate`, not by the paper's Hertz solver")
+    if s.disk_file is not None:
+        from granforce.dem.disks import disk_scene
+
+        disks, width = s.disk_file
+        return disk_scene(disks, width, s.k_ratio, float(s.loads()[0] if load is None else load), s.top_wall_mass)
+    return lattice_scene(
+        rows=tuple(s.rows),
+        k_ratio=s.k_ratio,
+        load=float(s.loads()[0] if load is None else load),
+        polydispersity=s.polydispersity,
+        seed=s.seed,
+        top_wall_mass=s.top_wall_mass,
+        vacancies=tuple(v - 1 for v in s.vacancies),
+    )
+
+
+def vib_scene_from_config(cfg: Config):
+    """The vibration scene of a config; a UserError where the config holds the paper's scene."""
+    from granforce.vibration.scene import vib_scene
+
+    s = cfg.scene
+    if s.lattice is None:
+        raise UserError("this command needs the vibration scene: scene.lattice, boundary {x: periodic, "
+                        "top: fixed}, contact: harmonic and compression (see configs/nand.yaml)")
+    return vib_scene(s.lattice.rows, s.lattice.columns, s.lattice.spacing, s.compression, s.pair_stiffness)
+
+
+def case_names(cfg: Config) -> list[str]:
+    """The load cases' names; a config without ``load_cases`` has one, the scene's own."""
+    return [c.name for c in cfg.load_cases] or ["default"]
+
+
+def case_scenes(cfg: Config) -> list:
+    """One kernel scene per load case (the paper's scene where the config has no load_cases)."""
+    base = scene_from_config(cfg)
+    if not cfg.load_cases:
+        return [base]
+    load = float(cfg.scene.loads()[0])
+    out = []
+    for case in cfg.load_cases:
+        top = case.top_load(load)
+        out.append(base.with_loads(top, {p - 1: f for p, f in case.points.items()}) if case.points
+                   else base.with_load(top))
+    return out
+
+
+def _quantity_spec(cfg: Config, q: Quantity, name: str, maximize: bool):
+    from granforce.design.objectives import ObjectiveSpec
+
+    n = cfg.scene.n_particles
+    if q.kind == "count":
+        particles = tuple(p for p in range(n) if p + 1 not in cfg.scene.vacancies)
+    else:
+        particles = tuple(p - 1 for p in q.particles or ())
+    return ObjectiveSpec(
+        name=name, kind=q.kind, particles=particles, thermal=thermal_params(cfg) if q.kind == "power" else None,
+        start=parse_genome(resolve_named(q.start) or q.start, n, what=f"{name} start") if q.kind == "flips" else None,
+        maximize=maximize, wall=q.wall_name, measure=q.measure or "max", of=q.of or "soft",
+        case=case_names(cfg).index(q.case) if q.case is not None else 0,
+        loads=tuple(q.loads) if q.loads is not None else None, over=q.over or "mean",
+    )
+
+
+def gate_specs(cfg: Config) -> list:
+    """The gate objectives of a vibration config (outputs 0-based)."""
+    from granforce.vibration.gate import GateSpec
+
+    return [GateSpec(o.name, o.targets(), float(o.omega), (o.output or cfg.response.output) - 1, o.measure, o.round)
+            for o in cfg.objectives]
+
+
+def objective_specs(cfg: Config):
+    """The kernel-side objective specs of a config; the paper's O0/O1/O2 when none are given."""
+    from granforce.design.objectives import paper_objectives
+
+    if cfg.scene.is_vibration:
+        return gate_specs(cfg)
+    if not cfg.objectives:
+        return paper_objectives(cfg.scene.n_bottom)
+    return [_quantity_spec(cfg, o, o.name, o.maximize) for o in cfg.objectives]
+
+
+def bound_label(b: Bound) -> str:
+    """A short name of a bound's quantity for outputs, e.g. ``count(soft)``, ``contact_max(12)``."""
+    if b.kind == "count":
+        return f"count({b.of or 'soft'})"
+    if b.kind == "flips":
+        return f"flips({b.start})"
+    if b.kind == "power":
+        return "power_W" + (f"@{b.case}" if b.case else "")
+    where = ",".join(str(p) for p in b.particles)
+    head = f"force_{b.wall_name}" if b.kind == "force" else f"contact_{b.measure or 'max'}"
+    return f"{head}({where})" + (f"@{b.case}" if b.case else "")
+
+
+def bound_specs(cfg: Config):
+    """(spec, lo, hi) of every bound (lo/hi are -inf/inf where not given). A pattern that the
+    heaters cannot hold has an infinite holding power, so ``constraints.thermal`` and every
+    power objective add a bound that any finite power meets."""
+    out = []
+    for b in cfg.constraints.bounds:
+        lo = -np.inf if b.min is None else float(b.min)
+        hi = np.inf if b.max is None else float(b.max)
+        out.append((_quantity_spec(cfg, b, bound_label(b), True), lo, hi))
+    power_objectives = [o for o in cfg.objectives if getattr(o, "kind", None) == "power"]
+    if cfg.constraints.thermal or power_objectives:
+        cases = sorted({o.case for o in power_objectives} | ({None} if cfg.constraints.thermal else set()),
+                       key=lambda c: "" if c is None else c)
+        for case in cases:
+            q = Bound(kind="power", case=case, max=HOLDABLE_MAX)
+            out.append((_quantity_spec(cfg, q, "holdable" + (f"@{case}" if case else ""), False),
+                        -np.inf, HOLDABLE_MAX))
+    return out
+
+
+# the cap of the holdability bound: any finite holding power meets it, an unholdable pattern's
+# infinite one does not
+HOLDABLE_MAX = float(np.finfo(float).max)
+
+
+def thermal_params(cfg: Config):
+    """The heat model's constants of a config (granforce.thermal.params.ThermalParams)."""
+    return cfg.thermal.params(cfg.scene.units.diameter_mm)
+
+
+def pattern_constraints(cfg: Config):
+    """The constraints on the pattern alone: fixed particles, count and flips bounds."""
+    from granforce.search.constraints import PatternConstraints, SumBound
+
+    n = cfg.scene.n_particles
+    fixed = {p - 1: int(v == "stiff") for p, v in cfg.constraints.fixed.items()}
+    sums = []
+    for spec, lo, hi in bound_specs(cfg):
+        if spec.solved:
+            continue
+        lo_i = 0 if not np.isfinite(lo) else int(np.ceil(lo - 1e-9))
+        hi_i = n if not np.isfinite(hi) else int(np.floor(hi + 1e-9))
+        if spec.kind == "flips":
+            sums.append(SumBound(np.arange(n), spec.start.astype(np.uint8), lo_i, hi_i, spec.name))
+        else:
+            ref = np.full(n, 1 if spec.of == "soft" else 0, np.uint8)
+            sums.append(SumBound(np.asarray(spec.particles, np.int64), ref, lo_i, hi_i, spec.name))
+    return PatternConstraints(n, fixed, tuple(sums))
+
+
+def check_satisfiable(cfg: Config, source: str = "the config"):
+    """The pattern constraints, refusing a config that no pattern satisfies (before any solve)."""
+    pc = pattern_constraints(cfg)
+    if not pc.empty and pc.count() == 0:
+        parts = [f"fixed {dict(sorted(cfg.constraints.fixed.items()))}"] if cfg.constraints.fixed else []
+        parts += [f"{b.label} in [{b.lo}, {b.hi}]" for b in pc.sums]
+        raise UserError(f"{source}: key 'constraints': no pattern satisfies them ({'; '.join(parts)})")
+    return pc
+
+
+def solver_settings(cfg: Config, threads: int | None = None):
+    from granforce.dem.solve import SolverSettings
+
+    if cfg.scene.friction is not None:
+        # every caller solves with the frictionless solvers; a frictional state needs its path
+        raise UserError("key 'scene.friction': this command solves frictionless scenes only; friction scenes "
+                        "run in simulate, compare, fit-friction, evolve and random-search (docs/solver.md)")
+
+    s = cfg.solver
+    return SolverSettings(method=s.method, tol=s.tol, max_steps=s.max_steps, max_newton=s.max_newton,
+                          probe=s.probe, threads=threads or s.threads)
+
+
+def validate_config(cfg: Config, what: str = "evolve", source: str = "the config") -> None:
+    """Refuse a config this search cannot run (before any work or file is made)."""
+    if not cfg.objectives:
+        raise UserError(f"{source}: lists no objectives; {what} needs at least one under 'objectives'")
+    if cfg.scene.friction is None:   # a friction scene's load sweep is its ramp
+        check_one_load(cfg, what, source)
+
+
+def problem_from_config(cfg: Config, threads: int | None = None,
+                        what: str = "evolve") -> PatternProblem | FrictionProblem | GateProblem:
+    """The search problem of a config (granforce.search.problem.Problem): the gates of the
+    vibration scene, the ramp of a friction scene, else the soft/stiff patterns."""
+    from granforce.design.problems.patterns import PatternProblem
+
+    validate_config(cfg, what)
+    if cfg.scene.is_vibration:
+        return gate_problem(cfg)
+    if cfg.scene.friction is not None:
+        return friction_problem(cfg)
+    specs = objective_specs(cfg)
+    solved = [c for c, s in enumerate(specs) if s.solved]
+    flips = [c for c, s in enumerate(specs) if s.kind == "flips"]
+    bi = len(specs) == 2 and len(solved) == 1 and len(flips) == 1 and specs[solved[0]].kind == "force"
+    value_bounds = [b for b in bound_specs(cfg) if b[0].solved]
+    names = [s.name for s in specs] + [f"bound {b[0].name}" for b in value_bounds]
+    maximize = [s.maximize for s in specs] + [False] * len(value_bounds)
+    constraints = check_satisfiable(cfg)
+    return PatternProblem(case_scenes(cfg), solver_settings(cfg, threads), specs, names, maximize,
+                          solved[0] if solved else 0, flips[0] if bi else None, cfg.scene.n_particles, len(specs),
+                          value_bounds, constraints)
+
+
+def ensemble_scenes(cfg: Config) -> list:
+    """The ensemble's draws: the config's scene at seeds seed, seed + 1, ... (one scene without
+    scene.ensemble)."""
+    s = cfg.scene
+    if s.ensemble is None:
+        return [scene_from_config(cfg)]
+    return [scene_from_config(cfg.model_copy(update={"scene": s.model_copy(update={"seed": s.seed + i})}))
+            for i in range(s.ensemble.size)]
+
+
+def friction_problem(cfg: Config) -> FrictionProblem:
+    from granforce.design.problems.friction import FrictionProblem
+
+    return FrictionProblem(ensemble_scenes(cfg), cfg.scene.friction.law(), cfg.scene.loads(), cfg.scene.ramp_steps,
+                           cfg.solver.tol, cfg.solver.max_steps, objective_specs(cfg), check_satisfiable(cfg),
+                           cfg.scene.n_particles, ramp_solver=cfg.scene.ramp_solver)
+
+
+def gate_problem(cfg: Config) -> GateProblem:
+    from granforce.design.problems.gate import GateProblem
+    from granforce.vibration.design import DesignSpace
+
+    specs = gate_specs(cfg)
+    scene = vib_scene_from_config(cfg)
+    r = cfg.response
+    space = DesignSpace(scene.n, r.source - 1, r.output - 1, tuple(sorted({s.output for s in specs})))
+    return GateProblem(scene, specs, space, r.method, float(r.amplitude), float(r.drag))

@@ -146,11 +146,12 @@ def solve_stiffness(scene: Scene, kmat, settings: SolverSettings | None = None, 
     elif rows:
         note_if_compiling()
         solve_batch(
-            METHODS[settings.method], scene.q0, scene.mass, kmat, scene.radius, scene.active, scene.width,
-            scene.fext, scene.f_in, scene.bottom.astype(np.int64), settings.tol, settings.max_steps,
-            settings.max_newton, settings.probe, md_timestep(k_top), settings.switch_tol,
-            trusted_move(settings.move_limit, scene.n), settings.lanes,
-            numba.get_num_threads(), q, forces, alt, info,
+            METHODS[settings.method],
+            (scene.q0, scene.mass, kmat, scene.radius, scene.active, scene.width, scene.fext, scene.f_in,
+             scene.bottom.astype(np.int64)),
+            (settings.tol, settings.max_steps, settings.max_newton, settings.probe, md_timestep(k_top),
+             settings.switch_tol, trusted_move(settings.move_limit, scene.n)),
+            settings.lanes, numba.get_num_threads(), (q, forces, alt, info),
         )
     rearranged = is_rearranged(scene, q)
     return SolveResult(

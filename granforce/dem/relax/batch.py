@@ -17,29 +17,29 @@ from granforce.dem.relax.flow import FIRST_STEP, GROWTH
 from granforce.dem.jit import kernel, nogil_kernel
 from granforce.dem.relax.lane_fire import LANE_FALLBACK, MIN_BATCH, fire_lanes
 from granforce.dem.relax.lane_flow import flow_lanes
-from granforce.dem.relax.protocol import roundoff_floor, solve_one
+from granforce.dem.relax.protocol import METHOD_FIRE, METHOD_NEWTON, roundoff_floor, solve_one
 
 # Genomes per chunk at most: enough that lanes rarely wait at the end of one. A smaller batch
 # is split so that every thread gets a chunk (an AFPO generation is a hundred or two).
 LANE_CHUNK = 256
 
 
-def solve_batch(method, q0, mass, kmat, radius, active, width, fext, f_in, bottom, tol, max_steps, max_newton, probe,
-                dt0, switch_tol, move_limit, lanes, threads,
-                q_out, forces_out, alt_out, info_out):
-    """solve_one for every row of kmat, in chunks over ``threads`` threads; ``fext``: the external
-    force on every dof (the point loads, -load on the top wall), ``f_in``: F_i; ``lanes``: relax
-    from the touching lattice in SIMD lanes first."""
+def solve_batch(method, scene, settings, lanes, threads, out):
+    """solve_one for every row of the scene's kmat, in chunks over ``threads`` threads.
+
+    ``scene``: (q0, mass, kmat, radius, active, width, fext, f_in, bottom), a row of kmat a
+    genome's moduli, ``fext`` the external force on every dof (the point loads, -load on the top
+    wall), ``f_in`` F_i; ``settings`` and ``method``: solve_one's; ``lanes``: relax from the
+    touching lattice in SIMD lanes first; ``out``: (q, forces, alt_forces, info), a row a genome."""
+    q0, mass, kmat, *_ = scene
     rows = kmat.shape[0]
     chunk = max(1, min(LANE_CHUNK, (rows + threads - 1) // threads))
     bounds = [(lo, min(rows, lo + chunk)) for lo in range(0, rows, chunk)]
-    args = (method, q0, mass, kmat, radius, active, width, fext, f_in, bottom, tol, max_steps, max_newton, probe, dt0,
-            switch_tol, move_limit, lanes, q_out, forces_out, alt_out, info_out)
     if threads <= 1 or len(bounds) == 1:
         for lo, hi in bounds:
-            solve_chunk(lo, hi, *args)
+            solve_chunk(lo, hi, method, scene, settings, lanes, out)
         return
-    for _ in thread_pool(threads).map(lambda b: solve_chunk(b[0], b[1], *args), bounds):
+    for _ in thread_pool(threads).map(lambda b: solve_chunk(b[0], b[1], method, scene, settings, lanes, out), bounds):
         pass
 
 
@@ -53,9 +53,11 @@ def thread_pool(threads: int) -> ThreadPoolExecutor:
 # loop over again as a gufunc, which took 68 s of a cold start's 171 s. The kernel releases the
 # GIL, so the threads run side by side (and a Dask worker's event loop is not blocked).
 @nogil_kernel
-def solve_chunk(lo, hi, method, q0, mass, kmat, radius, active, width, fext, f_in, bottom, tol, max_steps, max_newton,
-                 probe, dt0, switch_tol, move_limit, lanes, q_out, forces_out, alt_out, info_out):
+def solve_chunk(lo, hi, method, scene, settings, lanes, out):
     """solve_one for rows lo..hi of kmat, relaxed in SIMD lanes first where ``lanes``."""
+    q0, mass, kmat, radius, active, width, fext, f_in, bottom = scene
+    tol, max_steps, max_newton, probe, dt0, switch_tol, move_limit = settings
+    q_out, forces_out, alt_out, info_out = out
     size_c = hi - lo
     m = q0.size
     fire_q = np.zeros((size_c, m))
@@ -70,11 +72,11 @@ def solve_chunk(lo, hi, method, q0, mass, kmat, radius, active, width, fext, f_i
     flow_steps = np.zeros(size_c, dtype=np.int64)
     # a chunk too small for lanes skips them altogether (lanes would hand every genome back)
     use_lanes = lanes and size_c >= MIN_BATCH
-    if use_lanes and (method == 0 or method == 1):
+    if use_lanes and (method == METHOD_NEWTON or method == METHOD_FIRE):
         # the default's hand-over, whose tolerance the second opinion's flow shares, or FIRE
         # to the full tolerance
         tols = _tolerances(kmat, lo, hi, q0, radius, width, f_in, bottom.size, tol,
-                           switch_tol if method == 0 else 0.0)
+                           switch_tol if method == METHOD_NEWTON else 0.0)
         for rows_g, tol_g in _groups(tols, lo):
             kq = _rows_of(kmat, rows_g)
             size = rows_g.size
@@ -89,7 +91,7 @@ def solve_chunk(lo, hi, method, q0, mass, kmat, radius, active, width, fext, f_i
                 g = rows_g[r] - lo
                 fire_q[g], fire_v[g], fire_ref[g], fire_st[g] = out_q[r], out_v[r], out_ref[r], out_st[r]
                 fire_status[g], fire_steps[g], fire_res[g] = out_status[r], out_steps[r], out_res[r]
-            if method == 0 and probe:
+            if method == METHOD_NEWTON and probe:
                 end_q = np.zeros((size, m))
                 end_status = np.zeros(size, dtype=np.int64)
                 end_steps = np.zeros(size, dtype=np.int64)
@@ -100,10 +102,9 @@ def solve_chunk(lo, hi, method, q0, mass, kmat, radius, active, width, fext, f_i
                     flow_q[g], flow_status[g], flow_steps[g] = end_q[r], end_status[r], end_steps[r]
     for g in range(lo, hi):
         h = g - lo
-        solve_one(method, q0, mass, kmat[g], radius, active, width, fext, f_in, bottom, tol, max_steps, max_newton,
-                  probe, dt0, switch_tol, move_limit, fire_q[h], fire_v[h], fire_ref[h], fire_st[h], fire_status[h],
-                  fire_steps[h], fire_res[h], flow_q[h], flow_status[h], flow_steps[h], q_out[g],
-                  forces_out[g], alt_out[g], info_out[g])
+        solve_one(method, (q0, mass, kmat[g], radius, active, width, fext, f_in, bottom), settings,
+                  (fire_q[h], fire_v[h], fire_ref[h], fire_st[h], fire_status[h], fire_steps[h], fire_res[h]),
+                  (flow_q[h], flow_status[h], flow_steps[h]), (q_out[g], forces_out[g], alt_out[g], info_out[g]))
 
 
 @kernel

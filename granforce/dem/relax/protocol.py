@@ -35,12 +35,16 @@ from granforce.dem.forces import bottom_forces, forces_energy, pair_constants
 from granforce.dem.relax.md import DRAG, md_relax
 from granforce.dem.relax.fire import fire_relax, fire_state
 from granforce.dem.relax.flow import FIRST_STEP, GROWTH, gradient_flow
-from granforce.dem.jit import kernel, nogil_kernel
+from granforce.dem.jit import inlined_kernel, kernel, nogil_kernel
 from granforce.dem.relax.lane_fire import LANE_FALLBACK
 from granforce.dem.relax.newton import SOFT_MODE, newton_relax, stiffness_check
 from granforce.dem.status import CAPACITY, CONVERGED, MAX_STEPS, NEED_REBUILD, NEED_WIDER, SADDLE
 
-METHODS = {"newton": 0, "fire": 1, "md": 2, "static": 3, "flow": 4}
+# solve_one's methods: numba reads module-level ints as compile-time constants, so a test on one
+# costs what a test on a literal does
+METHOD_NEWTON, METHOD_FIRE, METHOD_MD, METHOD_STATIC, METHOD_FLOW = range(5)
+METHODS = {"newton": METHOD_NEWTON, "fire": METHOD_FIRE, "md": METHOD_MD, "static": METHOD_STATIC,
+           "flow": METHOD_FLOW}
 SWITCH_TOL = 1e-3
 MOVE_LIMIT = 0.05
 PROBE_BELOW = SOFT_MODE  # softest-mode eigenvalue / mean diagonal under which the probe runs
@@ -241,12 +245,135 @@ def md_decides(q, mass, k, radius, active, width, fext, f_in, dt, md_tol, max_st
     return status, steps + more, res, npairs
 
 
+# solve_one's steps, inlined into it: a kernel of its own compiles, and optimises again,
+# everything it calls, and as kernels they made a cold start a fifth longer (benchmarks/compile_time.py).
+@inlined_kernel
+def _empty_candidate_list(n, m):
+    """An empty candidate list for n disks (m coordinates): (pairs, their constants, where it was
+    built), the three arrays every relaxation here rebuilds in place."""
+    cap = 12 * n + 16
+    return np.zeros((cap, 2), dtype=np.int64), np.zeros(cap), np.zeros(m)
+
+
+@inlined_kernel
+def _bottom_forces_over_load(q, k, radius, active, bottom, f_in, out):
+    bottom_forces(q, k, radius, active, bottom, out)
+    for b in range(out.size):
+        out[b] /= f_in
+
+
+@inlined_kernel
+def _residual_tolerances(tol, scene):
+    """(the force tolerance, md's): ``tol`` F_i, raised to what double precision resolves."""
+    q0, mass, k, radius, active, width, fext, f_in, bottom = scene
+    floor = roundoff_floor(f_in, k, radius, bottom.size, width, q0[q0.size - 1])
+    tol_abs = max(tol * f_in, floor)
+    # velocity Verlet accumulates round-off in every position update: its floor is higher
+    return tol_abs, max(tol_abs, 4.0 * floor)
+
+
+@inlined_kernel
+def _md_from_touching(scene, dt0, md_tol, max_steps, candidates, f):
+    """The paper's damped dynamics from the touching lattice: (q, status, iterations, residual, npairs)."""
+    q0, mass, k, radius, active, width, fext, f_in, bottom = scene
+    pairs, cpair, ref = candidates
+    q = q0.copy()
+    status, steps, res, npairs = md_relax(q, mass, k, radius, active, pairs, cpair, ref, SKIN, width, fext, dt0, DRAG,
+                                          md_tol, max_steps, f)
+    return q, status, steps, res, npairs
+
+
+@inlined_kernel
+def _newton_from_precompressed(scene, tol_abs, max_newton, candidates):
+    """The plain static solve: (q, status, iterations, residual, npairs)."""
+    q0, mass, k, radius, active, width, fext, f_in, bottom = scene
+    pairs, cpair, ref = candidates
+    q = precompressed(q0, radius, k, f_in, width, bottom.size)
+    status, iters, res, npairs = _polish(q, k, radius, active, pairs, cpair, -1, ref, width, fext, tol_abs, max_newton)
+    return q, status, iters, res, npairs
+
+
+@inlined_kernel
+def _flow_then_newton(scene, hand_tol, tol_abs, max_newton, candidates):
+    """The overdamped gradient flow from the touching lattice to ``hand_tol``, polished by
+    Newton: (q, status, iterations, residual, npairs)."""
+    q0, mass, k, radius, active, width, fext, f_in, bottom = scene
+    pairs, cpair, ref = candidates
+    status, iters, q = _flow_start(q0, k, radius, active, width, fext, hand_tol, pairs, cpair, ref)
+    if status != CONVERGED:
+        return q, status, iters, np.inf, 0
+    npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
+    status, it_n, res, npairs = _polish(q, k, radius, active, pairs, cpair, npairs, ref, width, fext, tol_abs,
+                                        max_newton)
+    return q, status, iters + it_n, res, npairs
+
+
+@inlined_kernel
+def _fire_from_touching(scene, fire_lane, dt0, first_tol, max_steps, candidates, f):
+    """FIRE from the touching lattice to ``first_tol``, or the lane's run of it where the lane
+    finished it: (q, v, FIRE's state, status, steps, residual, npairs), ready to run on."""
+    q0, mass, k, radius, active, width, fext, f_in, bottom = scene
+    pairs, cpair, ref = candidates
+    lane_q, lane_v, lane_ref, lane_st, lane_status, lane_steps, lane_res = fire_lane
+    if lane_status == LANE_FALLBACK:
+        q = q0.copy()
+        v = np.zeros(q.size)
+        st = fire_state(dt0, f_in)
+        status, steps, res, npairs = fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, -1, ref, SKIN,
+                                                width, fext, first_tol, max_steps, f)
+        return q, v, st, status, steps, res, npairs
+    # the lane ran fire_relax bit for bit; its list is the one built at the touching lattice,
+    # last built at lane_ref
+    npairs = _fresh_pairs(q0, radius, active, pairs, ref, k, cpair)
+    ref[:] = lane_ref
+    return lane_q.copy(), lane_v.copy(), lane_st.copy(), lane_status, lane_steps, lane_res, npairs
+
+
+@inlined_kernel
+def _newton_or_fire_on(q, v, st, npairs, fire_steps, scene, tol_abs, max_steps, max_newton, move_limit, candidates,
+                       f):
+    """Step 2: Newton from FIRE's hand-over state q to ``tol_abs``, kept where it converges within
+    ``move_limit`` of q on a minimum; else FIRE runs on from q. (polished, status, iterations,
+    residual, npairs, pivot); the pivot is the polish's stability test, 0 where FIRE ran on."""
+    q0, mass, k, radius, active, width, fext, f_in, bottom = scene
+    pairs, cpair, ref = candidates
+    q_fire = q.copy()
+    st_n, it_n, res_n, npairs = _polish(q, k, radius, active, pairs, cpair, npairs, ref, width, fext, tol_abs,
+                                        max_newton)
+    iters = fire_steps + it_n
+    good = st_n == CONVERGED and _max_diff(q, q_fire) <= move_limit
+    if good:
+        good, piv = check_minimum(q, k, radius, active, pairs, cpair, npairs, width)
+        if good:
+            return True, CONVERGED, iters, res_n, npairs, piv
+    q[:] = q_fire
+    npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
+    status, steps, res, npairs = fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref, SKIN, width,
+                                            fext, tol_abs, max_steps - iters, f)
+    return False, status, iters + steps, res, npairs, 0.0
+
+
+@inlined_kernel
+def _stability_test(q, status, npairs, scene, candidates):
+    """The Hessian test of a converged state on a fresh list: (status, SADDLE where it fails;
+    stable; pivot; npairs)."""
+    q0, mass, k, radius, active, width, fext, f_in, bottom = scene
+    pairs, cpair, ref = candidates
+    if status != CONVERGED or npairs < 0:
+        return status, False, 0.0, npairs
+    npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
+    stable, piv = check_minimum(q, k, radius, active, pairs, cpair, npairs, width)
+    return (status if stable else SADDLE), stable, piv, npairs
+
+
 @kernel
-def _probe(q0, k, radius, active, width, fext, f_in, bottom, tol_abs, hand_tol, max_newton, q_state, forces, pairs,
-           cpair, ref, soft, flow_q, flow_status, flow_steps):
+def _probe(scene, q_state, forces, soft, flow_lane, tol_abs, hand_tol, max_newton, candidates):
     """Newton from a pre-compressed lattice and from the gradient flow's path, and for a soft
     state from two more pre-compressions; returns the first stationary state whose bottom
     forces differ from ``forces``: (found, stable, its forces, iterations)."""
+    q0, mass, k, radius, active, width, fext, f_in, bottom = scene
+    pairs, cpair, ref = candidates
+    flow_q, flow_status, flow_steps = flow_lane
     iters = 0
     fp = np.zeros(bottom.size)
     # start 0: the first strain; 1: the gradient flow; 2, 3: the other strains
@@ -270,9 +397,7 @@ def _probe(q0, k, radius, active, width, fext, f_in, bottom, tol_abs, hand_tol, 
         iters += it_p
         if st_p != CONVERGED:
             continue  # AT_REFERENCE: the state already reported
-        bottom_forces(qp, k, radius, active, bottom, fp)
-        for b in range(fp.size):
-            fp[b] /= f_in
+        _bottom_forces_over_load(qp, k, radius, active, bottom, f_in, fp)
         if _max_diff(fp, forces) > DIFF_TOL:
             np_p = _fresh_pairs(qp, radius, active, pairs, ref, k, cpair)
             stable_p, piv_p = check_minimum(qp, k, radius, active, pairs, cpair, np_p, width)
@@ -280,156 +405,104 @@ def _probe(q0, k, radius, active, width, fext, f_in, bottom, tol_abs, hand_tol, 
     return False, False, fp, iters
 
 
-@kernel
-def solve_one(method, q0, mass, k, radius, active, width, fext, f_in, bottom, tol, max_steps, max_newton, probe, dt0,
-              switch_tol, move_limit, fire_q, fire_v, fire_ref, fire_st, fire_status, fire_steps, fire_res, flow_q,
-              flow_status, flow_steps, q_out, forces_out, alt_out, info):
-    """One genome. ``fire_*``: the first FIRE run from the touching lattice, and ``flow_*``: the
-    second opinion's gradient flow, each already done in a lane (granforce.dem.relax.lane_fire,
-    granforce.dem.relax.lane_flow) unless its status is LANE_FALLBACK."""
-    m = q0.size
-    n = radius.size
-    floor = roundoff_floor(f_in, k, radius, bottom.size, width, q0[q0.size - 1])
-    tol_abs = max(tol * f_in, floor)
-    # velocity Verlet accumulates round-off in every position update: its floor is higher
-    md_tol = max(tol_abs, 4.0 * floor)
-    cap = 12 * n + 16
-    pairs = np.zeros((cap, 2), dtype=np.int64)
-    cpair = np.zeros(cap)
-    ref = np.zeros(m)
-    f = np.zeros(m)
-    q = q0.copy()
-    for a in range(alt_out.size):
-        alt_out[a] = np.nan
-    for s in range(N_INFO):
-        info[s] = 0.0
-    iters = 0
-    checked = False
-    piv = 0.0
-    if method == 2:
-        status, steps, res, npairs = md_relax(q, mass, k, radius, active, pairs, cpair, ref, SKIN, width, fext,
-                                              dt0, DRAG, md_tol, max_steps, f)
-        iters = steps
-    elif method == 3:
-        # plain static solve: Newton from the uniformly pre-compressed lattice
-        q = precompressed(q0, radius, k, f_in, width, bottom.size)
-        status, iters, res, npairs = _polish(q, k, radius, active, pairs, cpair, -1, ref, width, fext, tol_abs,
-                                             max_newton)
-    elif method == 4:
-        # the overdamped gradient flow from the touching lattice, polished by Newton
-        st_f, iters, q = _flow_start(q0, k, radius, active, width, fext, max(tol_abs, switch_tol * f_in), pairs,
-                                     cpair, ref)
-        status = st_f
-        res = np.inf
-        npairs = 0
-        if st_f == CONVERGED:
-            npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
-            status, it_n, res, npairs = _polish(q, k, radius, active, pairs, cpair, npairs, ref, width, fext, tol_abs,
-                                                max_newton)
-            iters += it_n
-    else:
-        first_tol = tol_abs if method == 1 else max(tol_abs, switch_tol * f_in)
-        if fire_status == LANE_FALLBACK:
-            v = np.zeros(m)
-            st = fire_state(dt0, f_in)
-            status, steps, res, npairs = fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, -1, ref, SKIN,
-                                                    width, fext, first_tol, max_steps, f)
-        else:
-            # the lane ran fire_relax bit for bit; its list is the one built at the touching
-            # lattice, last built at fire_ref
-            v = fire_v.copy()
-            st = fire_st.copy()
-            npairs = _fresh_pairs(q0, radius, active, pairs, ref, k, cpair)
-            for a in range(m):
-                q[a] = fire_q[a]
-                ref[a] = fire_ref[a]
-            status, steps, res = fire_status, fire_steps, fire_res
-        iters = steps
-        if method == 0 and status == CONVERGED and res > tol_abs:
-            q_fire = q.copy()
-            st_n, it_n, res_n, npairs = _polish(q, k, radius, active, pairs, cpair, npairs, ref, width, fext,
-                                                tol_abs, max_newton)
-            iters += it_n
-            good = st_n == CONVERGED and _max_diff(q, q_fire) <= move_limit
-            if good:
-                good, piv = check_minimum(q, k, radius, active, pairs, cpair, npairs, width)
-            if good:
-                res = res_n
-                checked = True  # the polish's stability test is the final one
-            else:
-                for a in range(m):
-                    q[a] = q_fire[a]
-                npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
-                status, steps, res, npairs = fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, npairs, ref,
-                                                        SKIN, width, fext, tol_abs, max_steps - iters, f)
-                iters += steps
-                info[I_DOUBT] = 1.0
-    stable = False
-    if method == 0 and checked:
-        stable = True
-    elif status == CONVERGED and npairs >= 0:
-        piv = 0.0
-        npairs = _fresh_pairs(q, radius, active, pairs, ref, k, cpair)
-        stable, piv = check_minimum(q, k, radius, active, pairs, cpair, npairs, width)
-        if not stable:
-            status = SADDLE
-    else:
-        piv = 0.0
-    bottom_forces(q, k, radius, active, bottom, forces_out)
-    for b in range(forces_out.size):
-        forces_out[b] /= f_in
+@inlined_kernel
+def _md_decides_between(q, forces, alt, other, other_stable, scene, dt0, md_tol, tol_abs, max_steps, max_newton,
+                        candidates, f):
+    """The paper's dynamics decides between the state q (its bottom forces ``forces``) and the
+    probe's ``other``, to its end: near a soft mode md creeps, and a Newton hand-over part way
+    can still land in another basin. Where md reaches a stable state of its own, q and forces
+    become md's and alt the old forces; else alt is ``other`` if that is stable. (multistable,
+    decided by md, iterations, md's residual, md's pivot)."""
+    q0, mass, k, radius, active, width, fext, f_in, bottom = scene
+    pairs, cpair, ref = candidates
+    qm = q0.copy()
+    st_m, iters, res_m, np_m = md_decides(qm, mass, k, radius, active, width, fext, f_in, dt0, md_tol, max_steps,
+                                          pairs, cpair, ref, f)
+    # md creeping at its step cap has still chosen its basin: Newton finishes from there
+    if st_m == CONVERGED or st_m == MAX_STEPS:
+        st_n, it_n, res_n, np_m = _polish(qm, k, radius, active, pairs, cpair, np_m, ref, width, fext, tol_abs,
+                                          max_newton)
+        iters += it_n
+        stable_m, piv_m = check_minimum(qm, k, radius, active, pairs, cpair, np_m, width)
+        fm = np.zeros(bottom.size)
+        _bottom_forces_over_load(qm, k, radius, active, bottom, f_in, fm)
+        if st_n == CONVERGED and stable_m and _max_diff(fm, forces) > DIFF_TOL:
+            alt[:] = forces
+            forces[:] = fm
+            q[:] = qm
+            return True, True, iters, res_n, piv_m
+    if other_stable:
+        alt[:] = other
+    return other_stable, False, iters, 0.0, 0.0
 
-    if method == 0 and probe and status == CONVERGED:
-        pairs_p = np.zeros((cap, 2), dtype=np.int64)
-        cpair_p = np.zeros(cap)
-        ref_p = np.zeros(m)
-        hand_tol = max(tol_abs, switch_tol * f_in)
-        found, stable_p, fp, it_p = _probe(q0, k, radius, active, width, fext, f_in, bottom, tol_abs, hand_tol,
-                                           max_newton, q, forces_out, pairs_p, cpair_p, ref_p, piv < PROBE_BELOW,
-                                           flow_q, flow_status, flow_steps)
+
+@inlined_kernel
+def _write_info(info, status, residual, iterations, stable, multistable, doubt, decided_by_md, pivot, npairs):
+    info[I_STATUS] = status
+    info[I_RESID] = residual
+    info[I_ITERS] = iterations
+    info[I_STABLE] = 1.0 if stable else 0.0
+    info[I_MULTI] = 1.0 if multistable else 0.0
+    info[I_DOUBT] = 1.0 if doubt else 0.0
+    info[I_BYMD] = 1.0 if decided_by_md else 0.0
+    info[I_PIVOT] = pivot
+    info[I_NPAIRS] = npairs
+
+
+@kernel
+def solve_one(method, scene, settings, fire_lane, flow_lane, out):
+    """One genome by ``method`` (a METHOD_*), into ``out``: (q, forces, alt_forces, info).
+
+    ``scene``: (q0, mass, k, radius, active, width, fext, f_in, bottom), k this genome's moduli;
+    ``settings``: (tol, max_steps, max_newton, probe, dt0, switch_tol, move_limit).
+    ``fire_lane``: (q, v, ref, FIRE's state, status, steps, residual) of the first FIRE run from
+    the touching lattice, and ``flow_lane``: (q, status, steps) of the second opinion's gradient
+    flow, each already done in a lane (granforce.dem.relax.lane_fire, granforce.dem.relax.lane_flow)
+    unless its status is LANE_FALLBACK."""
+    q0, mass, k, radius, active, width, fext, f_in, bottom = scene
+    tol, max_steps, max_newton, probe, dt0, switch_tol, move_limit = settings
+    q_out, forces_out, alt_out, info = out
+    tol_abs, md_tol = _residual_tolerances(tol, scene)
+    hand_tol = max(tol_abs, switch_tol * f_in)
+    candidates = _empty_candidate_list(radius.size, q0.size)
+    f = np.zeros(q0.size)
+    polished = False
+    doubt = False
+    piv = 0.0
+    if method == METHOD_MD:
+        q, status, iters, res, npairs = _md_from_touching(scene, dt0, md_tol, max_steps, candidates, f)
+    elif method == METHOD_STATIC:
+        q, status, iters, res, npairs = _newton_from_precompressed(scene, tol_abs, max_newton, candidates)
+    elif method == METHOD_FLOW:
+        q, status, iters, res, npairs = _flow_then_newton(scene, hand_tol, tol_abs, max_newton, candidates)
+    else:
+        first_tol = tol_abs if method == METHOD_FIRE else hand_tol
+        q, v, st, status, iters, res, npairs = _fire_from_touching(scene, fire_lane, dt0, first_tol, max_steps,
+                                                                   candidates, f)
+        if method == METHOD_NEWTON and status == CONVERGED and res > tol_abs:
+            polished, status, iters, res, npairs, piv = _newton_or_fire_on(
+                q, v, st, npairs, iters, scene, tol_abs, max_steps, max_newton, move_limit, candidates, f)
+            doubt = not polished
+    if polished:
+        stable = True  # the polish's stability test is the final one
+    else:
+        status, stable, piv, npairs = _stability_test(q, status, npairs, scene, candidates)
+    _bottom_forces_over_load(q, k, radius, active, bottom, f_in, forces_out)
+    alt_out[:] = np.nan
+    multistable = False
+    decided_by_md = False
+    if method == METHOD_NEWTON and probe and status == CONVERGED:
+        probe_candidates = _empty_candidate_list(radius.size, q0.size)
+        found, stable_p, fp, it_p = _probe(scene, q, forces_out, piv < PROBE_BELOW, flow_lane, tol_abs, hand_tol,
+                                           max_newton, probe_candidates)
         iters += it_p
         if found:
-            info[I_DOUBT] = 1.0
-            # the paper's dynamics decides which state is reported, to its end: near a soft
-            # mode md creeps, and a Newton hand-over part way can still land in another basin
-            qm = q0.copy()
-            st_m, it_m, res_m, np_m = md_decides(qm, mass, k, radius, active, width, fext, f_in, dt0, md_tol,
-                                                 max_steps, pairs_p, cpair_p, ref_p, f)
+            doubt = True
+            multistable, decided_by_md, it_m, res_m, piv_m = _md_decides_between(
+                q, forces_out, alt_out, fp, stable_p, scene, dt0, md_tol, tol_abs, max_steps, max_newton,
+                probe_candidates, f)
             iters += it_m
-            # md creeping at its step cap has still chosen its basin: Newton finishes from there
-            if st_m == CONVERGED or st_m == MAX_STEPS:
-                st_m2, it_m2, res_m2, np_m = _polish(qm, k, radius, active, pairs_p, cpair_p, np_m, ref_p,
-                                                     width, fext, tol_abs, max_newton)
-                iters += it_m2
-                stable_m, piv_m = check_minimum(qm, k, radius, active, pairs_p, cpair_p, np_m, width)
-                fm = np.zeros(bottom.size)
-                bottom_forces(qm, k, radius, active, bottom, fm)
-                for b in range(fm.size):
-                    fm[b] /= f_in
-                if st_m2 == CONVERGED and stable_m and _max_diff(fm, forces_out) > DIFF_TOL:
-                    # md disagrees with FIRE: report md's state, keep FIRE's as the other
-                    info[I_BYMD] = 1.0
-                    for b in range(fm.size):
-                        alt_out[b] = forces_out[b]
-                        forces_out[b] = fm[b]
-                    for a in range(m):
-                        q[a] = qm[a]
-                    res = res_m2
-                    piv = piv_m
-                    info[I_MULTI] = 1.0
-                elif stable_p:
-                    info[I_MULTI] = 1.0
-                    for b in range(fp.size):
-                        alt_out[b] = fp[b]
-            elif stable_p:
-                info[I_MULTI] = 1.0
-                for b in range(fp.size):
-                    alt_out[b] = fp[b]
-    for a in range(m):
-        q_out[a] = q[a]
-    info[I_STATUS] = status
-    info[I_RESID] = res / f_in
-    info[I_ITERS] = iters
-    info[I_STABLE] = 1.0 if stable else 0.0
-    info[I_PIVOT] = piv
-    info[I_NPAIRS] = npairs
+            if decided_by_md:
+                res, piv = res_m, piv_m
+    q_out[:] = q
+    _write_info(info, status, res / f_in, iters, stable, multistable, doubt, decided_by_md, piv, npairs)

@@ -154,3 +154,32 @@ def test_bad_design_input_gives_one_line(tmp_path, capsys, body, message):
     assert run_cli(["evolve", str(p), "--out", str(tmp_path / "x.h5")]) == 2
     assert capsys.readouterr().err.strip() == f"granforce: error: {p}: {message}"
     assert not (tmp_path / "x.h5").exists()
+
+
+def test_a_slope_search_counts_rearranged_ramps_apart_from_unconverged(tmp_path, capsys):
+    """The new-user issue, item 4: a pattern whose ramp converged at every step but rearranged
+    inside the slope's range is excluded with that reason, not counted as not converged; each
+    such archive row is checked against `simulate`'s own ramp of the pattern."""
+    from tests.conftest import ROOT
+
+    config = str(ROOT / "configs" / "friction_slope.yaml")
+    run = tmp_path / "slope.h5"
+    assert run_cli(["evolve", config, "--seed", "1", "--population", "8", "--generations", "2", "--out", str(run),
+                    "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    with h5py.File(run) as h5:
+        genomes, reason = h5["archive/genomes"][:], h5["archive/reason"][:]
+        converged = h5["archive/converged"][:]
+        codes = json.loads(h5["archive/reason"].attrs["codes"])
+    assert codes["2"] == "rearranged inside a slope's range" and codes["1"] == "not converged"
+    assert summary["rearranged"] == int((reason == 2).sum()) > 0
+    assert summary["not_converged"] == int((reason == 1).sum())
+    assert np.array_equal(reason == 0, converged)
+    lo, hi = 0.08, 0.2   # the config's slope range
+    for g in genomes[reason == 2][:2]:
+        assert run_cli(["simulate", config, "--genome", "".join(map(str, g)), "--json"]) == 0
+        ramp = json.loads(capsys.readouterr().out)
+        loads = np.array(ramp["loads"])
+        inside = (loads >= lo - 1e-12) & (loads <= hi + 1e-12)
+        assert all(np.array(ramp["converged"])[loads <= hi + 1e-12])
+        assert any(np.array(ramp["rearranged"])[inside])

@@ -79,4 +79,6 @@ def _report(s) -> None:
                   design_text(s.best))
     out_console.print(t)
     out_console.print(f"evaluations {s.evaluations:,}, cache hits {s.cache_hits}, not converged {s.not_converged}"
+                      + (f", excluded for a rearrangement in a slope's range {s.rearranged}" if s.rearranged is not None
+                         else "")
                       + (f"; wrote {s.path}" if s.path else ""))

@@ -46,8 +46,10 @@ def print_runs(results, figures, complete=frozenset()) -> None:
         ("evaluations to best", [f"{r.evaluations_to_best:,}" for r in results]),
         ("cache hits", [f"{r.cache_hits:,}" for r in results]),
         ("not converged", [str(r.not_converged) for r in results]),
-        ("file", [str(r.path or "-") for r in results]),
     ]
+    if any(r.rearranged is not None for r in results):
+        rows.append(("excluded: rearranged in a slope's range", [str(r.rearranged or 0) for r in results]))
+    rows.append(("file", [str(r.path or "-") for r in results]))
     for label, values in rows:
         t.add_row(label, *values)
     out_console.print(t)

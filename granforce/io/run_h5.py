@@ -16,6 +16,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from granforce.design.problems.plain import EXCLUDED_REASONS, NOT_CONVERGED, VALUED
 from granforce.errors import UserError
 from granforce.inputs import input_file
 from granforce.io.hdf5 import refuse_in_use, unreadable, write_network, write_provenance
@@ -80,6 +81,7 @@ class GenerationRecord:
     rng_state: dict          # numpy bit generator state after this generation
     next_id: int
     archive: tuple           # rows added to the archive this generation (genomes, objectives, converged, generation, id)
+    archive_reasons: np.ndarray | None = None   # their codes of design.problems.plain.EXCLUDED_REASONS (0: a value)
 
 
 @dataclass
@@ -90,6 +92,7 @@ class ResumeState:
     last: dict | None           # the last complete generation's arrays, or None
     archive: tuple              # the archive up to that generation
     curves: dict                # cumulative counters and curves at that generation
+    archive_reasons: np.ndarray | None = None   # archive/reason up to that generation (None: an older file)
 
 
 def _create(group, name, shape_tail, dtype, chunk_rows):
@@ -170,6 +173,9 @@ class RunFile:
         _create(h5, "archive/converged", (), bool, 1024)
         _create(h5, "archive/generation", (), np.int64, 1024)
         _create(h5, "archive/id", (), np.int64, 1024)
+        # why a row has no value: a search excludes both reasons, and reports them apart
+        _create(h5, "archive/reason", (), np.uint8, 1024)
+        h5["archive/reason"].attrs["codes"] = json.dumps({"0": "a value", **{str(c): why for c, why in EXCLUDED_REASONS.items()}})
         h5["population/objectives"].attrs["names"] = json.dumps(list(objective_names))
         h5["archive/objectives"].attrs["names"] = json.dumps(list(objective_names))
         h5.flush()
@@ -198,7 +204,7 @@ class RunFile:
         for name in _GEN_DATASETS:
             if h5[name].shape[0] > g:
                 h5[name].resize(g, axis=0)
-        for name in _ARCHIVE_DATASETS:
+        for name in _ARCHIVE_DATASETS + (("archive/reason",) if "archive/reason" in h5 else ()):
             if h5[name].shape[0] > asize:
                 h5[name].resize(asize, axis=0)
         return g
@@ -223,7 +229,8 @@ class RunFile:
                 curves[name] = int(h5[f"curves/{name}"][g - 1])
             curves["best_so_far"] = h5["curves/best_so_far"][g - 1]
             curves["best_curve"] = h5["curves/best"][:g]
-        return ResumeState(g, int(h5.attrs["generations"]), int(h5.attrs["population"]), last, archive, curves)
+        reasons = h5["archive/reason"][:] if "archive/reason" in h5 else None
+        return ResumeState(g, int(h5.attrs["generations"]), int(h5.attrs["population"]), last, archive, curves, reasons)
 
     def set_generations(self, generations: int) -> None:
         self.h5.attrs["generations"] = int(generations)
@@ -258,6 +265,11 @@ class RunFile:
         if archive_rows:
             for name, rows in zip(_ARCHIVE_DATASETS, rec.archive):
                 append_rows(ds[name], asize, np.asarray(rows))
+            if "archive/reason" in self.h5:   # a file from before it was written has none
+                codes = rec.archive_reasons
+                if codes is None:
+                    codes = np.where(np.asarray(rec.archive[2], bool), VALUED, NOT_CONVERGED)
+                append_rows(self.h5["archive/reason"], asize, np.asarray(codes, np.uint8))
         self.h5.flush()
         # the commit point: a reader trusts generations below this count
         self._attrs["generations_complete"] = g + 1

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Callable, Optional
 
 import numpy as np
 
+from granforce.design.problems.plain import REARRANGED, reason_codes
 from granforce.errors import UserError
 from granforce.search.afpo import Afpo, GenomeCache, Population, best_index
 from granforce.search.pareto import front_2d, hypervolume_2d, non_dominated
@@ -62,6 +63,7 @@ class EvolveSummary:
     cache_hits: int
     not_converged: int
     excluded: int
+    rearranged: Optional[int] = None        # a friction scene's patterns excluded for a rearrangement in a slope's range
     resumed_from_generation: Optional[int] = None
     evaluations_after_resume: Optional[int] = None
     start: Optional[str] = None
@@ -94,6 +96,8 @@ class EvolveSummary:
             "not_converged": self.not_converged,
             "excluded": self.excluded,
         }
+        if self.rearranged is not None:
+            out["rearranged"] = self.rearranged
         if self.resumed_from_generation is not None:
             out["resumed_from_generation"] = self.resumed_from_generation
             out["evaluations_after_resume"] = self.evaluations_after_resume
@@ -128,11 +132,16 @@ class RandomSearchSummary:
     not_converged: int
     seconds: float = 0.0
     values: np.ndarray = field(default=None, repr=False)   # (n, k), NaN where not converged
+    rearranged: Optional[int] = None   # as EvolveSummary's
 
     def to_json(self) -> dict:
-        return {"seed": self.seed, "file": None if self.path is None else str(self.path), "n": self.n,
-                "best": self.best, "mean": self.mean, "std": self.std, "evaluations": self.evaluations,
-                "cache_hits": self.cache_hits, "not_converged": self.not_converged, "seconds": self.seconds}
+        out = {"seed": self.seed, "file": None if self.path is None else str(self.path), "n": self.n,
+               "best": self.best, "mean": self.mean, "std": self.std, "evaluations": self.evaluations,
+               "cache_hits": self.cache_hits, "not_converged": self.not_converged}
+        if self.rearranged is not None:
+            out["rearranged"] = self.rearranged
+        out["seconds"] = self.seconds
+        return out
 
 
 def validate_config(cfg, what: str = "evolve", source: str = "the config") -> None:
@@ -333,6 +342,8 @@ def evolve(cfg, config_text: str, seed: int, out_path=None, population: int | No
             writer.set_generations(G)
             algo = prob.afpo(P, rng, cfg.afpo.mutation_rate)
             algo.cache.load(*state.archive)
+            if state.archive_reasons is not None and hasattr(prob, "reasons"):
+                prob.reasons.update({g.tobytes(): int(c) for g, c in zip(state.archive[0], state.archive_reasons) if c})
             archive_written = len(algo.cache)
             resumed_from = state.generations_complete - 1
             if state.last is not None:
@@ -384,10 +395,12 @@ def evolve(cfg, config_text: str, seed: int, out_path=None, population: int | No
             if writer is not None:
                 from granforce.io.run_h5 import GenerationRecord
 
+                added = algo.cache.arrays(archive_written)
                 writer.append_generation(GenerationRecord(
                     algo.generation, pop.genomes, pop.objectives, pop.ages, pop.ids, pop.parents, best, best_so_far,
                     mean, counters["evaluations"], counters["cache_hits"], counters["not_converged"],
-                    counters["excluded"], rng.bit_generator.state, algo.next_id, algo.cache.arrays(archive_written)))
+                    counters["excluded"], rng.bit_generator.state, algo.next_id, added,
+                    reason_codes(prob, added[0], added[2])))
                 archive_written = len(algo.cache)
             if progress is not None:
                 progress(Progress(seed, algo.generation, G, float(best[prob.primary]), float(mean[prob.primary]),
@@ -457,6 +470,7 @@ def _finish(prob: Problem, algo: Afpo, writer, seed: int, G: int, counters: dict
               "objectives": {name: float(best_obj[c]) for c, name in enumerate(prob.names)}},
         first_generation_of_best=first, **counters,
     )
+    _split_exclusions(summary, prob, algo.cache)
     summary.evaluations_to_best = _evaluations_to_best(prob, algo, float(best_obj[prob.primary]))
     md_values = prob.md_check(best_genome) if hasattr(prob, "md_check") else None
     if md_values is not None:
@@ -494,6 +508,17 @@ def _finish(prob: Problem, algo: Afpo, writer, seed: int, G: int, counters: dict
         write_resolved_best(writer, prob, best_genome, int(pop.ids[b]), first, best_obj,
                             (pop.genomes[front_mask], pop.objectives[front_mask], pop.ids[front_mask]), fronts)
     return summary
+
+
+def _split_exclusions(summary, prob, cache) -> None:
+    """Where the problem says why (a friction scene), the patterns excluded for a rearrangement
+    in a slope's range are counted apart from those whose ramp did not converge."""
+    if not hasattr(prob, "reasons"):
+        return
+    genomes, _, converged, _, _ = cache.arrays()
+    rearranged = int((reason_codes(prob, genomes, converged) == REARRANGED).sum())
+    summary.rearranged = rearranged
+    summary.not_converged -= rearranged
 
 
 def write_resolved_best(writer, prob, genome, ident: int, first: int, objectives, front, fronts) -> None:
@@ -553,10 +578,11 @@ def random_search(cfg, config_text: str, seed: int, n: int, out_path=None, overw
         if writer is not None:
             from granforce.io.run_h5 import GenerationRecord
 
+            archive = cache.arrays()
             writer.append_generation(GenerationRecord(
                 0, genomes, obj, np.zeros(n, np.int64), ids, np.full(n, -1, np.int64), best_v, best_v,
                 good.mean(axis=0), cache.solves, cache.hits, cache.failures, int((~ok).sum()),
-                rng.bit_generator.state, n, cache.arrays()))
+                rng.bit_generator.state, n, archive, reason_codes(prob, archive[0], archive[2])))
         status = "complete"
     finally:
         if writer is not None:
@@ -571,7 +597,7 @@ def random_search(cfg, config_text: str, seed: int, n: int, out_path=None, overw
     md_values = prob.md_check(genomes[best_row]) if hasattr(prob, "md_check") else None
     if md_values is not None:
         best["objectives_md"] = md_values
-    return RandomSearchSummary(
+    summary = RandomSearchSummary(
         path=None if out_path is None else Path(out_path), seed=seed, n=n, objective_names=list(names),
         best=best,
         mean={nm: float(good[:, c].mean()) for c, nm in enumerate(names)},
@@ -579,3 +605,5 @@ def random_search(cfg, config_text: str, seed: int, n: int, out_path=None, overw
         evaluations=cache.solves, cache_hits=cache.hits, not_converged=cache.failures,
         seconds=time.perf_counter() - t0, values=obj,
     )
+    _split_exclusions(summary, prob, cache)
+    return summary

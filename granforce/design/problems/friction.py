@@ -6,9 +6,10 @@ draw of its ensemble (one scene without ``scene.ensemble``). Where the ramps are
 the search's best is valued again by md's ramps, the reference, and both are reported. A
 ``slope`` objective is d F_o,p / d F_i over its ``loads`` by least squares, the mean over its
 particles; over the draws its mean or its worst.
-A pattern counts as not converged, and the search excludes it, where a draw's ramp did not
-converge up to the slope's range or rearranged inside it: a slope across a rearrangement is
-not the experiment's. Counts and flips are the pattern's, as everywhere.
+The search excludes a pattern where a draw's ramp did not converge up to the slope's range
+(NOT_CONVERGED) or rearranged inside it (REARRANGED: a slope across a rearrangement is not the
+experiment's); ``reason_codes`` tells the two apart for the run file and the summaries. Counts
+and flips are the pattern's, as everywhere.
 """
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from granforce.design.problems.plain import PlainProblem
+from granforce.design.problems.plain import NOT_CONVERGED, REARRANGED, PlainProblem
 from granforce.genome import genome_to_str
 
 
@@ -44,6 +45,7 @@ class FrictionProblem(PlainProblem):
     estimate_sample = 2
 
     def __post_init__(self):
+        self.reasons = {}        # genome bytes -> why it has no value (NOT_CONVERGED, REARRANGED)
         self.names = [s.name for s in self.specs]
         self.maximize = [s.maximize for s in self.specs]
         solved = [c for c, s in enumerate(self.specs) if s.solved]
@@ -71,9 +73,10 @@ class FrictionProblem(PlainProblem):
         # the ramp stops after the last load a slope reads: nothing after it enters a value
         return self.loads[self.loads <= self.top + 1e-12]
 
-    def slopes(self, genome: np.ndarray, solver: str | None = None) -> tuple[np.ndarray, bool]:
-        """(values of every slope objective on every draw (draws, k), every ramp usable), by the
-        ramps of ``solver`` (the problem's ramp_solver where None)."""
+    def slopes(self, genome: np.ndarray, solver: str | None = None) -> tuple[np.ndarray, int]:
+        """(values of every slope objective on every draw (draws, k), 0 where every ramp is
+        usable, else why not: NOT_CONVERGED or REARRANGED), by the ramps of ``solver`` (the
+        problem's ramp_solver where None)."""
         from granforce.dem.friction.ramp import frictional_ramp
 
         text = genome_to_str(genome)
@@ -87,10 +90,12 @@ class FrictionProblem(PlainProblem):
                     continue
                 lo, hi = spec.loads
                 inside = (loads >= lo - 1e-12) & (loads <= hi + 1e-12)
-                if not ramp.converged[loads <= hi + 1e-12].all() or ramp.rearranged[inside].any():
-                    return out, False
+                if not ramp.converged[loads <= hi + 1e-12].all():
+                    return out, NOT_CONVERGED
+                if ramp.rearranged[inside].any():
+                    return out, REARRANGED
                 out[d, c] = np.mean([ramp.slope(p, lo, hi) for p in spec.particles])
-        return out, True
+        return out, 0
 
     def evaluator(self, genomes: np.ndarray, solver: str | None = None):
         from granforce.design.objectives import quantity_value
@@ -99,9 +104,11 @@ class FrictionProblem(PlainProblem):
         obj = np.full((genomes.shape[0], self.k), np.nan)
         conv = np.zeros(genomes.shape[0], dtype=bool)
         for r, g in enumerate(genomes):
-            per_draw, ok = self.slopes(g, solver) if any(s.kind == "slope" for s in self.specs) else (None, True)
-            conv[r] = ok
-            if not ok:
+            per_draw, why = self.slopes(g, solver) if any(s.kind == "slope" for s in self.specs) else (None, 0)
+            conv[r] = why == 0
+            if why:
+                if solver is None:   # the search's own ramps, not md's check of its best
+                    self.reasons[g.tobytes()] = why
                 continue
             for c, spec in enumerate(self.specs):
                 if spec.kind == "slope":

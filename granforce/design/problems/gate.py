@@ -17,7 +17,6 @@ from granforce.design.problems.plain import PlainProblem
 from granforce.vibration.design import DesignSpace, design_label
 from granforce.vibration.drives import Drives
 from granforce.vibration.evaluate import LinearEvaluator
-from granforce.vibration.gate import GateSpec, gate_error
 from granforce.vibration.md import md_gains
 from granforce.vibration.scene import VibScene
 from granforce.vibration.static import static_state

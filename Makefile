@@ -49,11 +49,17 @@ demo: install ## install, then solve the paper's best packing C* on the default 
 	mkdir -p runs
 	$(GF) simulate configs/feasibility.yaml --genome 'C*' --out runs/demo.h5 --plot runs/demo.png --overwrite
 
-test: install ## the test suite (what CI runs)
-	$(PY) -m pytest -q
+# `make test` runs on every usable core (pytest-xdist; -n auto counts the cores this process may
+# use, tests/conftest.py), each test file on one worker (--dist loadfile: a module's fixtures,
+# the Dask cluster among them, are built once). TEST_WORKERS=0 runs it in this process;
+# TEST_ARGS adds pytest options (.ci/run: --durations).
+TEST_WORKERS ?= auto
+TEST_ARGS ?=
+test: install ## the test suite (what CI runs), on every core
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile $(TEST_ARGS)
 
-validate: install ## long validations: all 15,000 published values, full budgets
-	$(PY) -m pytest -q -m slow
+validate: install ## long validations: all 15,000 published values, full budgets (one process: the enumeration uses every core)
+	$(PY) -m pytest -q -m slow $(TEST_ARGS)
 
 bench: install ## speed against error (granforce bench), faithfulness and throughput
 	mkdir -p runs

@@ -29,8 +29,10 @@ def bench_cmd(
     """Time each relaxer over a ladder of tolerances on one core; error against the paper's md."""
     from granforce.dem.bench import run_bench
     from granforce.config import check_one_load, load_config, scene_from_config
+    from granforce.config.build import refuse_unused_keys
 
     cfg, _ = load_config(config)
+    refuse_unused_keys(cfg, "bench", config)
     check_one_load(cfg, "bench", str(config))
     out = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite, figure=True)

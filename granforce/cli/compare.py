@@ -32,20 +32,20 @@ def compare_cmd(
     from granforce.experiments.compare import compare
     from granforce.plots.compare import compare_figure
     from granforce.config import load_config, scene_from_config, solver_settings
+    from granforce.config.build import refuse_unused_keys
 
     cfg, _text = load_config(config)
+    if not experiments.is_dir():
+        raise UserError(f"{experiments}: no such folder (--experiments)")
     if cfg.scene.friction is not None:
-        if not experiments.is_dir():
-            raise UserError(f"{experiments}: no such folder (--experiments)")
         from granforce.cli.compare_friction import compare_friction
 
         compare_friction(config, cfg, experiments, threshold, plot, overwrite, json_out)
         return
+    refuse_unused_keys(cfg, "compare", config)
     if len(cfg.scene.loads()) != 1:
         raise UserError(f"{config}: compare takes scene.load as one value (the small-load default); "
                         "give the sweep with --sweep")
-    if not experiments.is_dir():
-        raise UserError(f"{experiments}: no such folder (--experiments)")
     if not threshold >= 0:
         raise UserError(f"--threshold {threshold}: must be >= 0")
     loads = np.zeros(0)
@@ -57,7 +57,7 @@ def compare_cmd(
     plot = check_new_output(plot, overwrite, figure=True)
     scene = scene_from_config(cfg)
     units = cfg.scene.units
-    rows = compare(experiments, scene, solver_settings(cfg), units, loads, threshold)
+    rows = compare(experiments, scene, solver_settings(cfg, source=config), units, loads, threshold)
     if plot is not None:
         compare_figure(plot, rows, threshold)
     payload = {

@@ -13,7 +13,9 @@ TRAVEL_N = (4.0, 10.0)
 def compare_friction(config, cfg, experiments, threshold: float, plot, overwrite: bool, json_out: bool) -> None:
     from granforce.experiments.compare_friction import friction_comparison
     from granforce.config import scene_from_config
+    from granforce.config.build import refuse_unused_keys
 
+    refuse_unused_keys(cfg, "compare --config of a friction scene", config)
     if len(cfg.scene.loads()) < 3:
         raise UserError(f"{config}: a friction scene is compared along its ramp: give scene.load as "
                         "{start, stop, count} (configs/friction_ramp.yaml)")

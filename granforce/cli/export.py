@@ -27,7 +27,8 @@ def export_cmd(
 ):
     """Solve one pattern and export the scene and its state: --lammps FILE.data, --vtk FILE.vtp."""
     from granforce.cli.simulate import resolve_genome_arg
-    from granforce.config import case_names, case_scenes, load_config, solver_settings
+    from granforce.config import case_names, case_scenes, check_one_load, load_config, solver_settings
+    from granforce.config.build import refuse_unused_keys
     from granforce.dem.geometry.network import contact_list
     from granforce.dem.solve import solve
     from granforce.io.export import lammps_input_path, vtk_format, write_lammps, write_vtk
@@ -35,8 +36,10 @@ def export_cmd(
     if lammps_out is None and vtk_out is None:
         raise UserError("give --lammps FILE.data and/or --vtk FILE.vtp: export writes nothing else")
     cfg, _text = load_config(config)
+    refuse_unused_keys(cfg, "export", config)
     if cfg.scene.is_vibration:
         raise UserError(f"{config}: export takes the force scene (a lattice or scene.disks), not the vibration scene")
+    check_one_load(cfg, "export", config)
     bits = resolve_genome_arg(genome, cfg.scene.n_particles)
     names = case_names(cfg)
     if case is not None and case not in names:
@@ -57,7 +60,7 @@ def export_cmd(
         import meshio  # noqa: F401
     except ImportError:   # pragma: no cover - a dependency; a broken install says so in one line
         raise UserError("export needs meshio (a granforce dependency): pip install meshio") from None
-    settings = solver_settings(cfg)
+    settings = solver_settings(cfg, source=config)
     scene = case_scenes(cfg)[index]
     g = (np.frombuffer(bits.encode("ascii"), np.uint8) - 48)[None, :]
     res = solve(scene, g, settings)

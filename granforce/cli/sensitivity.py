@@ -30,9 +30,11 @@ def sensitivity_cmd(
 ):
     """dO/dk_p for every particle p at the pattern's equilibrium: one more linear solve."""
     from granforce.config import case_names, case_scenes, load_config, objective_specs, solver_settings
+    from granforce.config.build import refuse_unused_keys
     from granforce.dem.static.adjoint import sensitivity
 
     cfg, _ = load_config(config)
+    refuse_unused_keys(cfg, "sensitivity", config)
     if cfg.scene.is_vibration:
         raise UserError(f"{config}: sensitivity differentiates the paper's Hertz scene, not a vibration design")
     if len(cfg.scene.loads()) > 1:
@@ -48,7 +50,7 @@ def sensitivity_cmd(
     bits = resolve_genome_arg(genome, cfg.scene.n_particles)
     plot = check_new_output(plot, overwrite, figure=True)
     scene = case_scenes(cfg)[spec.case]
-    res = solve(scene, [bits], solver_settings(cfg))
+    res = solve(scene, [bits], solver_settings(cfg, source=config))
     if not res.converged[0]:
         raise UserError(f"genome {bits}: the simulator did not converge ({res.reason(0)}, residual "
                         f"{res.residual[0]:.2g}); a derivative needs an equilibrium")

@@ -13,7 +13,7 @@ from rich.table import Table
 from granforce.cli.app import app
 from granforce.cli.common import (check_new_output, emit_json, err_console, numbered_genomes, out_console,
                                   resolve_genome_arg)
-from granforce.cli.simulate_ramp import simulate_ramp
+from granforce.cli.simulate_ramp import ramp_progress, simulate_ramp
 from granforce.errors import Interrupted, UserError
 from granforce.genome import genome_to_str
 
@@ -56,6 +56,7 @@ def simulate_cmd(
 ):
     """Solve the static force network of each genome and report F_o,p / F_i and the objectives."""
     from granforce.config import load_config
+    from granforce.config.build import refuse_unused_keys
     from granforce.pipeline.simulate import simulate_batch, simulate_sweep
 
     cfg, text = load_config(config)
@@ -64,17 +65,22 @@ def simulate_cmd(
         raise UserError("give exactly one of --genome BITS or --genomes FILE")
     rows = _genome_rows(genome, genomes, n)
     sweeping = len(cfg.scene.loads()) > 1
+    refuse_unused_keys(cfg, "simulate of a friction scene" if cfg.scene.friction is not None
+                       else "simulate's load sweep" if sweeping else "simulate", config)
     if sweeping and len(rows) != 1 and cfg.scene.friction is None:
         raise UserError(f"{config}: a load sweep (scene.load with start/stop/count) takes a single --genome")
     if plot is not None and len(rows) != 1:
         raise UserError("--plot draws a single genome; pass --genome")
+    if scheduler is not None and (sweeping or cfg.scene.friction is not None):
+        raise UserError(f"--scheduler {scheduler}: runs batches of genomes (--genomes at one load), not a "
+                        f"{'ramp' if cfg.scene.friction is not None else 'load sweep'}")
     out = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite, figure=True)
     if cfg.scene.friction is not None:
-        simulate_ramp(config, cfg, text, rows, out, plot, json_out)
+        _simulate_friction(config, cfg, text, rows, out, plot, json_out)
         return
     if sweeping:
-        summary = simulate_sweep(cfg, genome_to_str(rows[0]), threads)
+        summary = simulate_sweep(cfg, genome_to_str(rows[0]), threads, source=config)
     else:
         done = [0]
         try:
@@ -96,11 +102,78 @@ def simulate_cmd(
     if json_out:
         emit_json(payload)
     elif sweeping:
-        _print_sweep(summary.sweep)
+        _print_sweep(summary)
     elif len(summary.run.result) == 1:
         _print_one(summary.run, summary.cases)
     else:
         _print_many(summary.run, payload)
+
+
+def _simulate_friction(config, cfg, text: str, rows: np.ndarray, out, plot, json_out: bool) -> None:
+    """A friction scene's ramp (granforce.cli.simulate_ramp), or with scene.ensemble the ramp on
+    every draw, each reported and their spread."""
+    from granforce.pipeline.simulate import simulate_ensemble
+
+    if cfg.scene.ensemble is None:
+        simulate_ramp(config, cfg, text, rows, out, plot, json_out)
+        return
+    size = cfg.scene.ensemble.size
+    if len(rows) != 1:
+        raise UserError(f"{config}: a friction scene (scene.friction) takes a single --genome: its states follow "
+                        "the load path")
+    if cfg.load_cases:
+        raise UserError(f"{config}: load_cases are not supported with scene.friction")
+    if "method" in cfg.solver.model_fields_set and cfg.solver.method != "md":
+        raise UserError(f"{config}: key 'solver.method': a friction scene is relaxed by md (its states depend on "
+                        f"the path), got {cfg.solver.method!r}")
+    for flag, path in (("--out", out), ("--plot", plot)):
+        if path is not None:
+            raise UserError(f"{flag} {path}: writes one ramp, and scene.ensemble of {config} runs {size}; "
+                            "read them with --json, or drop scene.ensemble to write one")
+    steps = len(cfg.scene.loads())
+    try:
+        with ramp_progress(size * steps, quiet=json_out) as show:
+            summary = simulate_ensemble(cfg, genome_to_str(rows[0]), lambda k, total: show(k))
+    except KeyboardInterrupt:
+        raise Interrupted(f"interrupted during the ramps of the {size} draws of scene.ensemble; nothing was "
+                          "written") from None
+    payload = summary.to_json()
+    if json_out:
+        emit_json(payload)
+        return
+    _print_ensemble(payload)
+
+
+def _print_ensemble(p: dict) -> None:
+    fr, e = p["friction"], p["ensemble"]
+    names = list(p["objectives"])
+    t = Table(title=f"friction ramp {p['genome']} on {e['size']} draws of polydispersity {e['polydispersity']:g}  "
+                    f"mu {fr['mu']:g}  mu_wall {fr['mu_wall']:g}  {fr['tangential']}")
+    for col in ("seed", "steps converged", "first rearranged", *names):
+        t.add_column(col, justify="right")
+    for d, draw in enumerate(p["draws"]):
+        values = [p["objectives"][k].get("draws", [p["objectives"][k]["value"]] * e["size"])[d] for k in names]
+        t.add_row(str(draw["seed"]), f"{draw['n_converged']}/{p['n']}",
+                  "never" if draw["first_rearranged"] is None else f"{draw['first_rearranged']:g}",
+                  *("-" if v is None else f"{v:.5f}" for v in values))
+    out_console.print(t)
+    spread = p["spread"]
+    s = Table(title="F_o,p / F_i over the draws: mean ± std")
+    s.add_column("F_i/(k D^2)", justify="right")
+    s.add_column("draws", justify="right")
+    width = len(next((m for m in spread["mean"] if m is not None), []))
+    for k in range(width):
+        s.add_column(f"F_o,{k + 1}/F_i", justify="right")
+    for step, load in enumerate(p["loads"]):
+        mean, std = spread["mean"][step], spread["std"][step]
+        s.add_row(f"{load:.4g}", str(spread["n_draws"][step]),
+                  *(["-"] * width if mean is None else [f"{m:.5f} ± {v:.5f}" for m, v in zip(mean, std)]))
+    out_console.print(s)
+    for name, o in p["objectives"].items():
+        if "over" in o:
+            out_console.print(f"{name} ({o['over']} over the draws): "
+                              + (f"{o['value']:.6f}" if o["value"] is not None else f"no value: {o['reason']}"))
+    out_console.print(f"{p['md_steps']:,} md steps in {p['seconds']:.2f} s")
 
 
 @contextlib.contextmanager
@@ -152,13 +225,17 @@ def _print_one(run, cases) -> None:
         for c, name in enumerate(cases[1:], start=1):
             rc = run.results[c]
             t.add_row(f"case {name}: F_o,p / F_i", " ".join(f"{v:.5f}" for v in rc.forces[0]))
-    state = "converged" if run.converged[0] else f"NOT converged: {r.reason(0)}"
+    # a state past the contact law's range converged, but is no value: say which
+    state = "converged" if run.converged[0] or run.past_law[0] else f"NOT converged: {run.reason(0)}"
     t.add_row("state", f"{state}, {'stable' if r.stable[0] else 'not stable'}"
               + (", multistable" if r.multistable[0] else ""))
     t.add_row("residual / F_i", f"{r.residual[0]:.1e}")
+    t.add_row("largest overlap / D", f"{run.overlap_max[0]:.4f}")
     if len(run.rattlers):
         t.add_row("rattlers", ", ".join(str(p + 1) for p in run.rattlers))
     out_console.print(t)
+    if run.past_law[0]:
+        out_console.print(f"WARNING: {run.reason(0)}; not a value: searches leave it out")
 
 
 def _print_many(run, payload: dict) -> None:
@@ -179,6 +256,11 @@ def _print_many(run, payload: dict) -> None:
         f"converged {payload['n_converged']}/{payload['n']}, not stable {payload['n_unstable']}, "
         f"multistable {payload['n_multistable']}, max residual/F_i {payload['max_residual']:.1e}"
     )
+    if payload["n_past_contact_law"]:
+        from granforce.dem.solve import OVERLAP_BOUND
+
+        out_console.print(f"WARNING: {payload['n_past_contact_law']} converged states overlap past the Hertz law's "
+                          f"range ({OVERLAP_BOUND:g} D; docs/solver.md): not values, not counted as converged")
     if run.constrained:
         out_console.print(f"feasible {payload['n_feasible']}/{payload['n']} (constraints.fixed and bounds)")
 
@@ -193,17 +275,30 @@ def _feasibility(run) -> str:
     why += [f"{spec.name} outside [{lo:g}, {hi:g}]" for c, (spec, lo, hi) in enumerate(run.bounds or [])
             if not lo <= run.bound_values[0, c] <= hi]
     if not run.converged[0]:
-        why.append("not converged")
+        why.append(run.reason(0) if run.past_law[0] else "not converged")
     return "no: " + "; ".join(why)
 
 
-def _print_sweep(sweep) -> None:
+def _print_sweep(summary) -> None:
+    from granforce.dem.solve import OVERLAP_BOUND
+
+    sweep, values = summary.sweep, summary.objective_values()
     t = Table(title=f"load sweep {sweep.genome}")
     t.add_column("F_i/(k D^2)", justify="right")
     for p in range(sweep.forces.shape[1]):
         t.add_column(f"F_o,{p + 1}/F_i", justify="right")
+    for name in values:
+        t.add_column(name, justify="right")
+    t.add_column("overlap/D", justify="right")
     t.add_column("network")
     for s in range(len(sweep.loads)):
         t.add_row(f"{sweep.loads[s]:.4g}", *[f"{v:.5f}" for v in sweep.forces[s]],
+                  *[f"{v[s]:.5f}" for v in values.values()],
+                  f"{sweep.overlap_max[s]:.3f}" + (" !" if sweep.overlap_max[s] > OVERLAP_BOUND else ""),
                   "changed" if sweep.network_changed[s] else ("" if sweep.converged[s] else "NOT converged"))
     out_console.print(t)
+    past = int((sweep.overlap_max > OVERLAP_BOUND).sum())
+    if past:
+        out_console.print(f"WARNING: ! marks {past} of {len(sweep.loads)} steps whose largest overlap is past the "
+                          f"Hertz law's range ({OVERLAP_BOUND:g} D; docs/solver.md): the model's values, not the "
+                          "contact law's physics")

@@ -38,12 +38,15 @@ def switch_cmd(
     threads: Optional[int] = typer.Option(None, "--threads", min=1, help="Numba threads (default: all cores)."),
 ):
     """Pick a target packing by TOPSIS and print the switching plan from the start to it."""
-    from granforce.config import load_config, start_genome
+    from granforce.config import check_one_load, load_config, start_genome
+    from granforce.config.build import refuse_unused_keys
     from granforce.io.switch_h5 import write_switch
     from granforce.pipeline.switch import (draw_switch, heat_plot_path, run_fronts, switch_from_front,
                                            switch_objectives, with_start)
 
     cfg, text = load_config(config)
+    refuse_unused_keys(cfg, "switch", config)
+    check_one_load(cfg, "switch", config)
     force_obj, flips_obj = switch_objectives(cfg, config)
     n = cfg.scene.n_particles
     if from_ is not None:

@@ -37,14 +37,16 @@ def _particles(text: str, n: int, what: str) -> list[int]:
     return [p - 1 for p in out]
 
 
-def solved_network(cfg, genome: str):
-    """(scene, genome bits, q, thermal network) of a genome's solved packing; a solve that
-    did not converge is refused (its contacts would not be an equilibrium's)."""
-    from granforce.config import scene_from_config, solver_settings, thermal_params
+def solved_network(cfg, genome: str, source=None):
+    """(scene, genome bits, q, thermal network) of a genome's solved packing, in the first load
+    case (a power objective's default); a solve that did not converge is refused (its contacts
+    would not be an equilibrium's). ``source``, the config's path, starts its refusals."""
+    from granforce.config import case_scenes, solver_settings, thermal_params
     from granforce.design.heat import network_of
 
-    scene = scene_from_config(cfg)
-    res = solve(scene, [genome], solver_settings(cfg))
+    settings = solver_settings(cfg, source=source)
+    scene = case_scenes(cfg)[0]
+    res = solve(scene, [genome], settings)
     if not res.converged[0]:
         raise UserError(f"genome {genome}: the simulator did not converge ({res.reason(0)}); its contacts are no "
                         "equilibrium's")
@@ -75,12 +77,16 @@ def thermal_cmd(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object instead of a table."),
 ):
     """Least heater power that holds a pattern (soft cores molten, stiff ones solid), or a heating transient."""
-    from granforce.config import load_config, thermal_params
+    from granforce.config import check_one_load, load_config, solver_settings, thermal_params
+    from granforce.config.build import refuse_unused_keys
 
     cfg, _text = load_config(config)
+    refuse_unused_keys(cfg, "thermal", config)
     if cfg.scene.is_vibration:
         raise UserError(f"{config}: the heat model holds soft/stiff patterns of the paper's scene, not vibration "
                         "designs")
+    check_one_load(cfg, "thermal", config)
+    solver_settings(cfg, source=config)   # a friction scene is refused before any other check
     n = cfg.scene.n_particles
     bits = resolve_genome_arg(genome, n)
     params = thermal_params(cfg)
@@ -104,11 +110,13 @@ def thermal_cmd(
     log = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite, figure=True)
 
-    scene, genome_bits, q, network = solved_network(cfg, bits)
+    scene, genome_bits, q, network = solved_network(cfg, bits, config)
+    # the load case the packing was solved in, where the config has load_cases
+    case = {"case": cfg.load_cases[0].name} if cfg.load_cases else {}
     if heat is None:
-        _hold(cfg, params, scene, genome_bits, q, network, bits, plot, json_out)
+        _hold(cfg, params, scene, genome_bits, q, network, bits, plot, json_out, case)
         return
-    _transient(params, network, bits, heated, powers, float(seconds), log, plot, json_out)
+    _transient(params, network, bits, heated, powers, float(seconds), log, plot, json_out, case)
 
 
 def _constants(params) -> dict:
@@ -117,7 +125,7 @@ def _constants(params) -> dict:
             "heater_max_W": params.heater_max_W, "conductance": params.conductance}
 
 
-def _hold(cfg, params, scene, genome_bits, q, network, bits, plot, json_out) -> None:
+def _hold(cfg, params, scene, genome_bits, q, network, bits, plot, json_out, case: dict) -> None:
     from granforce.thermal.steady import hold
 
     held = hold(network, params, genome_bits == 0)
@@ -132,6 +140,7 @@ def _hold(cfg, params, scene, genome_bits, q, network, bits, plot, json_out) -> 
         "soft": int(np.count_nonzero(genome_bits == 0)),
         "contacts": int(network.pairs.shape[0]),
         "constants": _constants(params),
+        **case,
     }
     if plot is not None:
         from granforce.plots.thermal import hold_figure
@@ -156,7 +165,7 @@ def _hold(cfg, params, scene, genome_bits, q, network, bits, plot, json_out) -> 
         out_console.print(f"cannot be held: {held.reason}")
 
 
-def _transient(params, network, bits, heated, powers, seconds, log, plot, json_out) -> None:
+def _transient(params, network, bits, heated, powers, seconds, log, plot, json_out, case: dict) -> None:
     from granforce.thermal.transient import Stage, integrate
 
     thresholds = melt_thresholds(network, params, heated)
@@ -179,7 +188,7 @@ def _transient(params, network, bits, heated, powers, seconds, log, plot, json_o
     summary = {"genome": bits, "heat": [p + 1 for p in heated], "seconds": seconds,
                "melt_threshold_W": thresholds,
                "first_to_melt": None if first is None else {"particle": first + 1, "above_W": thresholds[first]},
-               "constants": _constants(params)}
+               "constants": _constants(params), **case}
     if log is not None:
         from granforce.thermal.fit import ThermalLog
         from granforce.thermal.logs import write_log

@@ -70,11 +70,13 @@ def vibrate_cmd(
 ):
     """Gains g00, g01, g10, g11 = |X_out| / sum |X_drive| of a design driven at the source and inputs."""
     from granforce.config import load_config, vib_scene_from_config
+    from granforce.config.build import refuse_unused_keys
     from granforce.vibration.drives import Drives
     from granforce.vibration.vibrate import METHODS, vibrate
 
     cfg, text = load_config(config)
     scene = vib_scene_from_config(cfg)
+    refuse_unused_keys(cfg, "vibrate", config)
     n = scene.n
     resp = cfg.response
     tenths, (in1, in2) = _design(stiffness, run, inputs, n)

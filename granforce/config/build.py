@@ -191,12 +191,15 @@ def check_satisfiable(cfg: Config, source: str = "the config"):
     return pc
 
 
-def solver_settings(cfg: Config, threads: int | None = None):
+def solver_settings(cfg: Config, threads: int | None = None, source: str | None = None):
+    """The frictionless solvers' settings; a friction scene is refused (``source``: the config's
+    path, which then starts the refusal as every other config refusal does)."""
     from granforce.dem.solve import SolverSettings
 
     if cfg.scene.friction is not None:
         # every caller solves with the frictionless solvers; a frictional state needs its path
-        raise UserError("key 'scene.friction': this command solves frictionless scenes only; friction scenes "
+        raise UserError(("" if source is None else f"{source}: ")
+                        + "key 'scene.friction': this command solves frictionless scenes only; friction scenes "
                         "run in simulate, compare, fit-friction, evolve and random-search (docs/solver.md)")
 
     s = cfg.solver
@@ -263,3 +266,127 @@ def gate_problem(cfg: Config) -> GateProblem:
     r = cfg.response
     space = DesignSpace(scene.n, r.source - 1, r.output - 1, tuple(sorted({s.output for s in specs})))
     return GateProblem(scene, specs, space, r.method, float(r.amplitude), float(r.drag))
+
+
+# Which command uses which key (docs/config.md, "Which command uses which key"). The keys that
+# shape the state a command computes (scene, solver, load_cases) are used by every command that
+# reads a config, except where SCENE_UNUSED (for every command of a scene) or UNUSED_KEYS names
+# them: there the command refuses each one a config sets (refuse_unused_keys), in one line naming
+# the key and the commands that use it. The sections of a purpose (objectives, constraints, afpo,
+# gradient, switch, executor, photo, response, thermal, scene.units) are read by the commands
+# SECTION_USERS names and passed over by the others: one config serves several commands
+# (configs/case3.yaml is evolve's, switch's and simulate's), and such a section changes nothing
+# those others compute.
+PAPER_SCENE = "the paper's lattice (every command but vibrate)"
+KEY_USERS = {
+    "scene.rows": PAPER_SCENE, "scene.k_ratio": PAPER_SCENE, "scene.load": PAPER_SCENE,
+    "scene.polydispersity": PAPER_SCENE, "scene.seed": PAPER_SCENE, "scene.top_wall_mass": PAPER_SCENE,
+    "scene.vacancies": PAPER_SCENE,
+    "scene.pair_stiffness": "the vibration scene (scene.lattice: vibrate, and evolve and random-search of gates)",
+    "scene.friction": "simulate, compare --config, fit-friction, evolve and random-search",
+    "scene.ensemble": "simulate, compare --config, evolve and random-search",
+    "scene.ramp_solver": "simulate, evolve and random-search",
+    "solver": "the force scene's solves (every command but bench, which times every relaxer, and vibrate)",
+    "solver.method": "the frictionless solves (a friction scene is relaxed by md)",
+    "solver.max_newton": "the frictionless solves (a friction ramp is md's)",
+    "solver.probe": "the frictionless solves (a friction ramp is md's)",
+    "solver.threads": "the frictionless solves (a friction ramp is md's)",
+    "load_cases": "simulate, evolve, random-search, enumerate, sensitivity, export and thermal",
+    "constraints": "simulate --genomes (and one --genome at one load), evolve, random-search, enumerate and switch",
+    "executor": "simulate --genomes (and one --genome at one load), evolve, random-search and enumerate",
+}
+SECTION_USERS = {
+    "objectives": "simulate, evolve, random-search, enumerate, sensitivity and switch (sense: the searches)",
+    "constraints": KEY_USERS["constraints"],
+    "afpo": "evolve, switch (its search) and random-search (afpo.seed)",
+    "gradient": "evolve --algorithm gradient",
+    "switch": "switch",
+    "executor": KEY_USERS["executor"],
+    "photo": "fit-photo",
+    "response": "vibrate, evolve and random-search (gate objectives)",
+    "thermal": "thermal, fit-thermal, switch and wherever an objective or bound is of kind power",
+    "scene.units": "the commands that report newtons or millimetres (simulate, compare, fit-friction, thermal)",
+}
+_PAPER_KEYS = ("scene.rows", "scene.k_ratio", "scene.load", "scene.polydispersity", "scene.seed",
+               "scene.top_wall_mass", "scene.vacancies")
+# the keys a scene does not use, whichever command runs it
+SCENE_UNUSED = {
+    "the vibration scene": (*_PAPER_KEYS, "solver", "load_cases"),
+    "the force scene": ("scene.pair_stiffness",),     # the lattice's and a file of disks'
+}
+_FRICTION_MD = ("solver.max_newton", "solver.probe", "solver.threads")
+# command (as its refusals name it) -> the keys it does not use: a key, or (key, the value it runs
+# with), refused only where a config sets another
+UNUSED_KEYS = {
+    "simulate's load sweep": ("constraints", "executor"),
+    "simulate of a friction scene": ("constraints", "executor", *_FRICTION_MD),
+    "compare": ("load_cases",),
+    "compare --config of a friction scene": ("load_cases", ("scene.ramp_solver", "md"), ("solver.method", "md"),
+                                             *_FRICTION_MD),
+    "bench": ("scene.friction", "solver", "load_cases"),
+    "switch": ("scene.friction", "load_cases"),
+    # for evolve and random-search to consult (their commands do not yet)
+    "evolve of a friction scene": (("solver.method", "md"), *_FRICTION_MD),
+    "random-search of a friction scene": (("solver.method", "md"), *_FRICTION_MD),
+}
+# why a command does not use a key, where its name does not say
+UNUSED_WHY = {
+    ("compare", "load_cases"): "the Fig. 4 packings are compared under the experiment's own loading, the top wall's",
+    ("compare --config of a friction scene", "load_cases"): "the Fig. 4 packings are ramped as the experiment was, "
+                                                            "by the top wall",
+    ("switch", "load_cases"): "its plan is solved under scene.load",
+}
+
+
+def set_keys(cfg: Config, key: str) -> list[str]:
+    """The dotted keys at or under ``key`` that the config gives a value other than the default
+    (a list: a non-empty one), e.g. ``set_keys(cfg, "solver") == ["solver.tol"]``."""
+    from pydantic import BaseModel
+
+    node, default = cfg, None
+    for part in key.split("."):
+        if not isinstance(node, BaseModel) or part not in node.model_fields_set:
+            return []
+        value = getattr(node, part)
+        default = type(node).model_fields[part].get_default(call_default_factory=True)
+        if value == default:
+            return []
+        node = value
+    if isinstance(node, BaseModel) and isinstance(default, BaseModel):
+        # a section that is always there (solver, scene.units): the keys it changes
+        return [k for part in type(node).model_fields for k in set_keys(cfg, f"{key}.{part}")]
+    # a value, a list, or a section whose presence is the setting (scene.friction: {})
+    return [key]
+
+
+def key_users(key: str) -> str:
+    """Who uses ``key`` (KEY_USERS, the key's own entry or its section's)."""
+    parts = key.split(".")
+    for n in range(len(parts), 0, -1):
+        users = KEY_USERS.get(".".join(parts[:n])) or SECTION_USERS.get(".".join(parts[:n]))
+        if users:
+            return users
+    return "other commands"
+
+
+def refuse_unused_keys(cfg: Config, command: str, source) -> None:
+    """Refuse, in one line, the first key that the config sets and its scene (SCENE_UNUSED) or
+    ``command`` (UNUSED_KEYS) does not use."""
+    scene = "the vibration scene" if cfg.scene.is_vibration else "the force scene"
+    for who, entries in ((scene, SCENE_UNUSED[scene]), (command, UNUSED_KEYS.get(command, ()))):
+        for entry in entries:
+            key, runs_with = entry if isinstance(entry, tuple) else (entry, None)
+            given = set_keys(cfg, key)
+            if not given:
+                continue
+            value = cfg
+            for part in given[0].split("."):
+                value = getattr(value, part)
+            if runs_with is not None:
+                if value == runs_with:
+                    continue
+                raise UserError(f"{source}: key '{given[0]}': {who} runs {runs_with} only, not {value}; {value} is "
+                                f"used by {key_users(key)}")
+            why = UNUSED_WHY.get((who, key))
+            raise UserError(f"{source}: key '{given[0]}': {who} does not use it{f' ({why})' if why else ''}; it is "
+                            f"used by {key_users(given[0])}")

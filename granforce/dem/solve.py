@@ -12,11 +12,23 @@ from granforce.dem.relax.md import md_timestep
 from granforce.dem.relax.protocol import (
     MOVE_LIMIT, SWITCH_TOL, I_BYMD, I_DOUBT, I_ITERS, I_MULTI, I_RESID, I_STABLE, I_STATUS, METHODS, N_INFO,
 )
+from granforce.dem.geometry.contacts import CELL_LIST_FROM, overlapping_pairs
 from granforce.dem.geometry.rearranged import rearranged as is_rearranged
 from granforce.dem.scene import Scene
 from granforce.dem.status import CONVERGED, REASONS
 from granforce.dem.compile_note import note_if_compiling
+from granforce.errors import UserError
 from granforce.genome import parse_genome
+
+# The largest overlap (units of D, disk-disk or disk-wall) of a state the Hertz law still
+# describes (docs/solver.md, "The contact law's range"). Hertz treats each body as a half-space
+# near its contact, so the contact width must stay small against the radius; at this overlap a
+# wall contact is already a/R = 0.55 wide (a disk-disk one 0.39), neighbouring contacts 60
+# degrees apart on a disk nearly share their material, and the disk reader (granforce.dem.disks)
+# refuses a file with such overlaps as more likely wrong than compressed. The paper's states
+# reach 0.042 D at its load (all 15,000 published patterns), a margin of 3.6 in overlap.
+OVERLAP_BOUND = 0.15
+_OVERLAP_CHUNK = 1 << 19   # (state, pair) entries a pass of overlap_max: each temporary stays at 4 MB
 
 
 @dataclass(frozen=True)
@@ -40,7 +52,8 @@ class SolverSettings:
 class SolveResult:
     """One row per genome. ``forces`` are each bottom particle's force on the bottom wall over
     F_i (``f_in``: the top-wall load plus the point loads' downward parts), left to right. A
-    row whose ``converged`` is False must not be used as a value."""
+    row that is not ``usable`` (not ``converged``, or converged past the contact law's range,
+    ``past_law``) must not be used as a value."""
 
     genomes: np.ndarray       # (g, n) uint8
     q: np.ndarray             # (g, 2n+1) final state
@@ -56,6 +69,9 @@ class SolveResult:
     rearranged: np.ndarray    # (g,) the contact network is no longer the lattice's (granforce.dem.geometry.rearranged)
     load: float               # the top wall's load
     f_in: float | None = None  # F_i, the scale of forces and residual (None: ``load``, no point loads)
+    # (g,) the state's largest disk-disk or disk-wall overlap, units of D (NaN where the state is
+    # not finite); None where a result was put together without it (fill it with overlap_max)
+    overlap_max: np.ndarray | None = None
 
     def __post_init__(self):
         if self.f_in is None:
@@ -65,8 +81,29 @@ class SolveResult:
     def converged(self) -> np.ndarray:
         return self.status == CONVERGED
 
+    @property
+    def past_law(self) -> np.ndarray:
+        """(g,) the largest overlap is past the contact law's range (OVERLAP_BOUND): the state
+        solves the model, but the model is no longer Hertz's physics there."""
+        if self.overlap_max is None:
+            raise ValueError("this SolveResult has no overlap_max; fill it with granforce.dem.solve.overlap_max")
+        return self.overlap_max > OVERLAP_BOUND
+
+    @property
+    def usable(self) -> np.ndarray:
+        """(g,) a value: converged, and within the contact law's range."""
+        return self.converged & ~self.past_law
+
     def reason(self, row: int) -> str:
         return REASONS.get(int(self.status[row]), f"status {int(self.status[row])}")
+
+    def unusable_reason(self, row: int) -> str | None:
+        """Why row ``row`` is no value (the solver's reason, or the overlap), None where it is one."""
+        if not self.converged[row]:
+            return self.reason(row)
+        if self.past_law[row]:
+            return past_law_reason(float(self.overlap_max[row]))
+        return None
 
     def __len__(self) -> int:
         return self.genomes.shape[0]
@@ -100,6 +137,88 @@ def trusted_move(move_limit: float, n: int) -> float:
     return float(move_limit) * max(1.0, n / TRUSTED_AT) ** 1.5
 
 
+def past_law_reason(overlap: float) -> str:
+    return (f"the largest overlap, {overlap:.3g} D, is past the Hertz law's range ({OVERLAP_BOUND:g} D; "
+            "docs/solver.md): the load crushes the disks")
+
+
+def overlap_max(scene: Scene, q) -> np.ndarray:
+    """(g,) each state's largest overlap, units of D: of two active disks, or of an active disk
+    and a wall (left, right, floor, the top wall at q[2n]); NaN where a state is not finite."""
+    q = np.atleast_2d(np.asarray(q, dtype=np.float64))
+    n = scene.n
+    r = scene.radius
+    idx = np.flatnonzero(scene.active)
+    out = np.full(q.shape[0], -np.inf)
+    if idx.size == 0:
+        return out
+    ra = r[idx]
+    if n <= CELL_LIST_FROM:
+        # states as columns: each (pair, state) array is filled a row at a time, and the squared
+        # distance and its root are taken in place (a third of np.hypot's time)
+        i, j = np.triu_indices(idx.size, 1)
+        reach = (ra[i] + ra[j])[:, None]
+        chunk = max(1, _OVERLAP_CHUNK // max(1, i.size))
+        for lo in range(0, q.shape[0], chunk):
+            qt = np.ascontiguousarray(q[lo:lo + chunk].T)
+            x, y, top = qt[2 * idx], qt[2 * idx + 1], qt[2 * n]
+            rc = ra[:, None]
+            best = np.maximum(np.maximum(rc - x, x + rc - scene.width), np.maximum(rc - y, y + rc - top)).max(axis=0)
+            if i.size:
+                dx = x[j] - x[i]
+                dy = y[j] - y[i]
+                dx *= dx
+                dy *= dy
+                dx += dy
+                np.sqrt(dx, out=dx)
+                np.subtract(reach, dx, out=dx)
+                best = np.maximum(best, dx.max(axis=0))
+            out[lo:lo + chunk] = best
+    else:
+        # a k-d tree a state, as the large packings' other reports (an N x N array would not fit)
+        for g, state in enumerate(q):
+            x, y, top = state[0:2 * n:2], state[1:2 * n:2], state[2 * n]
+            if not np.all(np.isfinite(state)):
+                continue
+            walls = np.maximum(np.maximum(ra - x[idx], x[idx] + ra - scene.width),
+                               np.maximum(ra - y[idx], y[idx] + ra - top))
+            best = float(walls.max())
+            pairs = overlapping_pairs(x, y, r, idx)
+            if pairs.size:
+                a, b = pairs[:, 0], pairs[:, 1]
+                best = max(best, float((r[a] + r[b] - np.hypot(x[b] - x[a], y[b] - y[a])).max()))
+            out[g] = best
+    out[~np.all(np.isfinite(q), axis=1)] = np.nan
+    return out
+
+
+def overlap_floor(scene: Scene, k_top: float) -> float:
+    """The smallest largest overlap (units of D) that any equilibrium of ``scene`` can have: the
+    top wall's load, and the floor's (F_i), is carried by at most one contact a disk, each at
+    most k_top sqrt(R_max) d^1.5 (a wall contact of the stiffest, largest disk)."""
+    carried = max(float(scene.load), float(scene.f_in))
+    count = int(np.count_nonzero(scene.active))
+    if count == 0 or not carried > 0.0:
+        return 0.0
+    return (carried / (count * k_top * float(np.sqrt(scene.radius[scene.active].max())))) ** (2.0 / 3.0)
+
+
+def refuse_crushing_load(scene: Scene, kmat=None) -> None:
+    """A UserError where the load alone puts every equilibrium past the contact law's range,
+    whatever the pattern (the stiffest disk the scene allows, or of ``kmat``, everywhere)."""
+    k_top = max(scene.k_ratio, 1.0) * (1.0 if scene.modulus is None else float(np.max(scene.modulus)))
+    if kmat is not None and np.size(kmat):
+        k_top = max(k_top, float(np.max(kmat)))
+    floor = overlap_floor(scene, k_top)
+    if floor > OVERLAP_BOUND:
+        count = int(np.count_nonzero(scene.active))
+        raise UserError(
+            f"load {max(scene.load, scene.f_in):g} (k_soft D^2): shared by {count} disk{'s' if count > 1 else ''} "
+            f"at the stiffest modulus, one contact each with the wall, it overlaps them by at least {floor:.3g} D "
+            f"in any equilibrium, past the Hertz law's range ({OVERLAP_BOUND:g} D; docs/solver.md); "
+            "the paper's load is 0.01")
+
+
 def solve(scene: Scene, genomes, settings: SolverSettings | None = None) -> SolveResult:
     """Static force network of each genome (a string, a list of strings or a (g, n) array)."""
     g = as_genome_matrix(genomes, scene.n)
@@ -118,6 +237,7 @@ def solve_stiffness(scene: Scene, kmat, settings: SolverSettings | None = None, 
         raise ValueError("particle moduli must be positive")
     # md's time step is set by the stiffest particle (a pattern's is k_ratio: the same bits)
     k_top = max(scene.k_ratio, float(kmat.max())) if kmat.size else scene.k_ratio
+    refuse_crushing_load(scene, kmat)
     g = (kmat > 1.0).astype(np.uint8) if genomes is None else genomes
     if settings.threads:
         numba.set_num_threads(min(settings.threads, numba.config.NUMBA_NUM_THREADS))
@@ -159,5 +279,5 @@ def solve_stiffness(scene: Scene, kmat, settings: SolverSettings | None = None, 
         status=info[:, I_STATUS].astype(np.int64), residual=info[:, I_RESID],
         iterations=info[:, I_ITERS].astype(np.int64), stable=info[:, I_STABLE] > 0,
         multistable=info[:, I_MULTI] > 0, doubt=info[:, I_DOUBT] > 0, decided_by_md=info[:, I_BYMD] > 0,
-        rearranged=rearranged, load=scene.load, f_in=scene.f_in,
+        rearranged=rearranged, load=scene.load, f_in=scene.f_in, overlap_max=overlap_max(scene, q),
     )

@@ -9,7 +9,7 @@ import numpy as np
 from granforce.dem.geometry.contacts import ContactNetwork, contact_network, rattlers
 from granforce.dem.geometry.network import contact_list, particle_loads
 from granforce.dem.scene import Scene
-from granforce.dem.solve import SolverSettings, SolveResult, solve
+from granforce.dem.solve import SolverSettings, SolveResult, overlap_max, refuse_crushing_load, solve
 from granforce.dem.status import SADDLE
 from granforce.design.objectives import POWER_COLUMN, ObjectiveSpec, evaluate, paper_objectives
 from granforce.genome import genome_to_str
@@ -18,7 +18,8 @@ from granforce.genome import genome_to_str
 @dataclass(frozen=True, eq=False)
 class Simulation:
     """Every genome solved once per load case. ``result`` and ``scene`` are the first case's
-    (the only one without load_cases); ``objectives`` are NaN where any case did not converge."""
+    (the only one without load_cases); ``objectives`` are NaN where any case is no value: not
+    converged, or past the contact law's range (``SolveResult.usable``)."""
 
     scene: Scene
     settings: SolverSettings
@@ -41,7 +42,30 @@ class Simulation:
 
     @property
     def converged(self) -> np.ndarray:
-        return np.logical_and.reduce([r.converged for r in self.results])
+        """(g,) a value in every case: converged and within the contact law's range. A state
+        whose disks the load crushes past Hertz's range is no value, as a saddle is none, so
+        every search (AFPO, random search, the gradient design) leaves it out."""
+        return np.logical_and.reduce([r.usable for r in self.results])
+
+    @property
+    def past_law(self) -> np.ndarray:
+        """(g,) converged in every case, but some case's largest overlap is past the law's range."""
+        return (np.logical_and.reduce([r.converged for r in self.results])
+                & np.logical_or.reduce([r.past_law for r in self.results]))
+
+    @property
+    def overlap_max(self) -> np.ndarray:
+        """(g,) the largest overlap over every case, units of D."""
+        return np.max([r.overlap_max for r in self.results], axis=0)
+
+    def reason(self, row: int) -> str | None:
+        """Why genome ``row`` is no value (the first case that is none, named where there are
+        several), None where it is one."""
+        for c, r in enumerate(self.results):
+            why = r.unusable_reason(row)
+            if why is not None:
+                return why if len(self.results) == 1 else f"case {c + 1}: {why}"
+        return None
 
     @property
     def constrained(self) -> bool:
@@ -100,7 +124,10 @@ def simulate_genomes(scene, genomes, settings: SolverSettings | None = None,
     for c, sc in enumerate(scenes):
         report = None if progress is None else (
             lambda done, total, c=c: progress(c * total + done, len(scenes) * total))
-        results.append((executor or LocalExecutor()).solve(sc, as_genome_matrix(genomes, sc.n), settings, report))
+        r = (executor or LocalExecutor()).solve(sc, as_genome_matrix(genomes, sc.n), settings, report)
+        if r.overlap_max is None:   # a batch put together from chunks that dropped it
+            r = replace(r, overlap_max=overlap_max(sc, r.q))
+        results.append(r)
     result = results[0]
     quantities = specs + [b[0] for b in bounds]
     loads = [None] * len(scenes)
@@ -118,7 +145,7 @@ def simulate_genomes(scene, genomes, settings: SolverSettings | None = None,
                 loads[c].extra[POWER_COLUMN] = holding_power(thermal, sc, r.genomes, r.q)[0]
     forces = [r.forces for r in results]
     obj = evaluate(specs, result.genomes, forces, loads)
-    conv = np.logical_and.reduce([r.converged for r in results])
+    conv = np.logical_and.reduce([r.usable for r in results])
     obj[~conv] = np.nan
     bvals = evaluate([b[0] for b in bounds], result.genomes, forces, loads)
     bvals[~conv] = np.nan
@@ -142,6 +169,9 @@ class SweepResult:
     network_changed: np.ndarray  # (s,) the set of force-carrying contacts differs from the step before
     n_contacts: np.ndarray
     buckled: np.ndarray          # (s,) the previous state had become a saddle and was nudged off it
+    # (s,) each step's largest overlap, units of D (NaN where a step did not converge); a step
+    # past OVERLAP_BOUND keeps its values, as the sweep is a reading of the model and not a search
+    overlap_max: np.ndarray = None
 
 
 def _contact_keys(net: ContactNetwork) -> set:
@@ -162,6 +192,10 @@ def sweep_load(scene: Scene, genome: str, loads: np.ndarray, settings: SolverSet
     keys_before = None
     buckled = np.zeros(steps, bool)
     rng = np.random.default_rng(0)
+    overlaps = np.full(steps, np.nan)
+    # refused before the first step, not at the step that crushes: nothing solved is thrown away
+    for load in loads:
+        refuse_crushing_load(scene.with_load(float(load)))
     current = scene.with_load(loads[0])
     quasi = replace(settings, method="fire" if settings.method == "md" else settings.method, probe=False)
     k = scene.stiffness(np.frombuffer(genome.encode(), np.uint8) - 48)
@@ -179,10 +213,11 @@ def sweep_load(scene: Scene, genome: str, loads: np.ndarray, settings: SolverSet
         if not conv[s]:
             continue
         forces[s] = r.forces[0]
+        overlaps[s] = r.overlap_max[0]
         net = contact_network(r.q[0], k, scene.radius, scene.active, scene.width)
         keys = _contact_keys(net)
         ncont[s] = len(keys)
         changed[s] = keys_before is not None and keys != keys_before
         keys_before = keys
         current = replace(step_scene, q0=r.q[0].copy())
-    return SweepResult(genome, np.asarray(loads, float), forces, conv, res, changed, ncont, buckled)
+    return SweepResult(genome, np.asarray(loads, float), forces, conv, res, changed, ncont, buckled, overlaps)

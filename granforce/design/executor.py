@@ -21,7 +21,7 @@ DASK_CHUNK = 4096
 def _concat(parts: Sequence[SolveResult], scene: Scene) -> SolveResult:
     fields = {name: np.concatenate([getattr(p, name) for p in parts]) for name in (
         "genomes", "q", "forces", "alt_forces", "status", "residual", "iterations", "stable", "multistable",
-        "doubt", "decided_by_md", "rearranged")}
+        "doubt", "decided_by_md", "rearranged", "overlap_max")}
     return SolveResult(load=scene.load, f_in=scene.f_in, **fields)
 
 

@@ -235,8 +235,9 @@ def enumerate_patterns(scene: Scene, settings: SolverSettings | None = None,
             from granforce.design.heat import holding_power
 
             loads.extra[POWER_COLUMN] = holding_power(thermal, scene, genomes, r.q)[0]
-        rows = SolvedRows(np.where(r.converged[:, None], r.forces, np.nan), r.converged, r.doubt, r.multistable,
-                          {key: np.where(r.converged, _column_values(key, loads), np.nan) for key in sources},
+        # a state past the contact law's range is no value, as a saddle is none (docs/solver.md)
+        rows = SolvedRows(np.where(r.usable[:, None], r.forces, np.nan), r.usable, r.doubt, r.multistable,
+                          {key: np.where(r.usable, _column_values(key, loads), np.nan) for key in sources},
                           time.perf_counter() - t_chunk)
         store(idx, rows)
         if keep:

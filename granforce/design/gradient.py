@@ -291,7 +291,7 @@ class GreedyAdjoint:
         prob = self.prob
         sim = simulate_genomes(prob.scenes, genome[None, :], prob.settings, prob.specs, bounds=prob.value_bounds)
         obj = np.column_stack([sim.objectives, sim.bound_values]) if prob.value_bounds else sim.objectives
-        conv = bool(np.logical_and.reduce([r.converged[0] for r in sim.results]))
+        conv = bool(sim.converged[0])   # converged and within the contact law's range in every case
         row = np.where(conv, obj[0], np.nan)
         self.evaluations += 1
         step.solves += 1

@@ -98,6 +98,8 @@ def _scale_for_travel(loads_N, top_mm, lo, hi, target) -> float:
     from scipy.optimize import brentq
 
     covered = loads_N[np.isfinite(top_mm)]
+    if covered.size == 0:   # no step of the ramp converged
+        return float("nan")
     # the ramp is read at lo / s and hi / s, which must lie inside the loads it covers
     s_min, s_max = hi / covered.max() * (1 + 1e-9), lo / covered.min() * (1 - 1e-9)
     if not s_min < s_max:

@@ -6,6 +6,7 @@ import json
 import numpy as np
 
 from granforce.dem.geometry.network import WALL_CODES, WALLS
+from granforce.dem.solve import OVERLAP_BOUND
 from granforce.io.hdf5 import new_file, write_network, write_provenance, write_strings
 
 
@@ -50,12 +51,19 @@ def _write_case(group, run, case: int) -> None:
     c.attrs["numbering"] = "particles 1..N; walls -1 left, -2 right, -3 bottom, -4 top"
 
 
+def _overlaps(group, values) -> None:
+    """The largest overlap of each state, with the contact law's range it is held against."""
+    ds = _plain(group, "overlap_max", np.asarray(values, dtype=np.float64))
+    ds.attrs["bound"] = OVERLAP_BOUND
+    ds.attrs["units"] = "D"
+
+
 def write_simulation(path, run, cfg, config_text: str, cases=("default",)) -> None:
     r = run.result
     with new_file(path) as h5:
         write_provenance(h5, "simulate", config_text, seed=cfg.scene.seed, load=r.load,
                          solver=json.dumps(run.settings.__dict__),
-                         main_table="genomes,forces,objectives,converged,stable,multistable,residual,iterations"
+                         main_table="genomes,forces,objectives,converged,stable,multistable,residual,iterations,overlap_max"
                          + (",feasible" if run.constrained else ""))
         _packed(h5, "genomes", r.genomes.astype(np.uint8))
         _plain(h5, "forces", r.forces)
@@ -71,6 +79,7 @@ def write_simulation(path, run, cfg, config_text: str, cases=("default",)) -> No
         h5.create_dataset("residual", data=r.residual)
         h5.create_dataset("iterations", data=r.iterations)
         h5.create_dataset("rearranged", data=r.rearranged)
+        _overlaps(h5, r.overlap_max)
         _write_case(h5, run, 0)
         if run.bounds:
             b = h5.create_dataset("bound_values", data=run.bound_values)
@@ -93,6 +102,7 @@ def write_simulation(path, run, cfg, config_text: str, cases=("default",)) -> No
                 g.create_dataset("points", data=np.asarray(run.scenes[c].points))
                 for key in ("forces", "converged", "stable", "multistable", "rearranged", "residual"):
                     g.create_dataset(key, data=getattr(rc, key))
+                _overlaps(g, rc.overlap_max)
                 _write_case(g, run, c)
         if len(r) == 1:
             n = run.scene.n
@@ -115,7 +125,7 @@ def write_simulation(path, run, cfg, config_text: str, cases=("default",)) -> No
 def write_sweep(path, sweep, cfg, config_text: str) -> None:
     with new_file(path) as h5:
         write_provenance(h5, "simulate-sweep", config_text, seed=cfg.scene.seed, genome=sweep.genome,
-                         main_table="loads,forces,converged,residual,network_changed,n_contacts")
+                         main_table="loads,forces,converged,residual,network_changed,n_contacts,overlap_max")
         h5.create_dataset("loads", data=sweep.loads)
         h5.create_dataset("forces", data=sweep.forces)
         h5.create_dataset("converged", data=sweep.converged)
@@ -123,6 +133,8 @@ def write_sweep(path, sweep, cfg, config_text: str) -> None:
         h5.create_dataset("network_changed", data=sweep.network_changed)
         h5.create_dataset("n_contacts", data=sweep.n_contacts)
         h5.create_dataset("buckled", data=sweep.buckled)
+        if sweep.overlap_max is not None:
+            _overlaps(h5, sweep.overlap_max)
 
 
 def write_ramp(path, ramp, cfg, config_text: str) -> None:

@@ -570,8 +570,9 @@ def random_search(cfg, config_text: str, seed: int, n: int, out_path=None, overw
                                   time.perf_counter() - t0, cache.solves))
         ok = prob.feasible(obj)
         if not ok.any():
-            raise UserError("no random genome converged within the config's bounds; check the solver settings "
-                            "and constraints.bounds")
+            raise UserError("no random genome converged within the config's bounds; check the solver settings, "
+                            "constraints.bounds and scene.load (a state past the contact law's range is no value, "
+                            "docs/solver.md)")
         good = obj[ok]
         best_row = np.flatnonzero(ok)[best_index(good, ids[ok], prob.maximize, prob.primary)]
         best_v, _ = _stats(good, prob.maximize)

@@ -1,5 +1,6 @@
-"""Drive ``granforce simulate`` from a config: a batch of genomes solved on every load case, or
-one genome's load sweep; each with its file, its figure and its summary as JSON."""
+"""Drive ``granforce simulate`` from a config: a batch of genomes solved on every load case, one
+genome's load sweep, or one genome's friction ramp on every draw of ``scene.ensemble``; each
+with its summary as JSON (and the first two with their file and figure)."""
 from __future__ import annotations
 
 import time
@@ -9,10 +10,12 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from granforce.config import (HOLDABLE_MAX, bound_specs, case_names, case_scenes, objective_specs,
+from granforce.config import (HOLDABLE_MAX, bound_specs, case_names, case_scenes, ensemble_scenes, objective_specs,
                               pattern_constraints, scene_from_config, solver_settings)
+from granforce.dem.solve import OVERLAP_BOUND
 from granforce.design.evaluate import Simulation, SweepResult, simulate_genomes, sweep_load
 from granforce.design.executor import make_executor
+from granforce.design.objectives import quantity_value
 from granforce.errors import UserError
 from granforce.genome import genome_to_str
 from granforce.io.simulate_h5 import write_simulation, write_sweep
@@ -41,7 +44,8 @@ class BatchSummary:
         r = run.result
         out = {"n": len(r), "n_converged": int(run.converged.sum()),
                "max_residual": float(r.residual.max()) if len(r) else 0.0,
-               "n_multistable": int(r.multistable.sum()), "n_unstable": int((~r.stable).sum()), "seconds": self.seconds}
+               "n_multistable": int(r.multistable.sum()), "n_unstable": int((~r.stable).sum()),
+               "n_past_contact_law": int(run.past_law.sum()), "seconds": self.seconds}
         if run.constrained:
             out["n_feasible"] = int(run.feasible.sum())
         if len(r) == 1:
@@ -54,9 +58,10 @@ class BatchSummary:
         out = {"genome": genome_to_str(r.genomes[0]), "converged": bool(run.converged[0]),
                "rearranged": bool(r.rearranged[0]), "stable": bool(r.stable[0]),
                "multistable": bool(r.multistable[0]), "residual": float(r.residual[0]),
-               "iterations": int(r.iterations[0])}
+               "iterations": int(r.iterations[0]), "overlap_max": _num(run.overlap_max[0]),
+               "past_contact_law": bool(run.past_law[0])}
         if not run.converged[0]:
-            out["reason"] = r.reason(0)
+            out["reason"] = run.reason(0)
         out["forces"] = [float(v) for v in r.forces[0]]
         out["forces_N"] = [float(v) for v in self.cfg.scene.units.force_N(r.forces[0] * r.f_in)]
         first = _case_json(run, 0)
@@ -100,9 +105,10 @@ def _case_json(run: Simulation, case: int) -> dict:
     out = {"forces": [float(v) for v in r.forces[0]],
            "contact_max": [float(v) for v in loads.contact_max[0]],
            "contact_sum": [float(v) for v in loads.contact_sum[0]],
-           "converged": bool(r.converged[0]), "rearranged": bool(r.rearranged[0]), "f_in": float(r.f_in)}
-    if not r.converged[0]:
-        out["reason"] = r.reason(0)
+           "converged": bool(r.usable[0]), "rearranged": bool(r.rearranged[0]), "f_in": float(r.f_in),
+           "overlap_max": _num(r.overlap_max[0]), "past_contact_law": bool(r.converged[0] and r.past_law[0])}
+    if not r.usable[0]:
+        out["reason"] = r.unusable_reason(0)
     return out
 
 
@@ -111,12 +117,23 @@ class SweepSummary:
     cfg: object
     sweep: SweepResult
     seconds: float
+    specs: list = ()              # the objectives, valued at every load step
+
+    def objective_values(self) -> dict:
+        """{name: one value per load step (NaN where the step did not converge)}."""
+        sweep = self.sweep
+        g = np.frombuffer(sweep.genome.encode("ascii"), np.uint8)[None, :] - np.uint8(48)
+        return {spec.name: np.array([quantity_value(spec, g, f[None, :])[0] if ok else np.nan
+                                     for f, ok in zip(sweep.forces, sweep.converged)]) for spec in self.specs}
 
     def to_json(self) -> dict:
         sweep = self.sweep
         return {"n": len(sweep.loads), "n_converged": int(sweep.converged.sum()),
                 "max_residual": float(sweep.residual.max()), "loads": sweep.loads.tolist(),
                 "forces": sweep.forces.tolist(), "network_changed": np.flatnonzero(sweep.network_changed).tolist(),
+                "overlap_max": [_num(v) for v in sweep.overlap_max],
+                "past_contact_law": np.flatnonzero(sweep.overlap_max > OVERLAP_BOUND).tolist(),
+                "objectives": {name: [_num(v) for v in values] for name, values in self.objective_values().items()},
                 "seconds": self.seconds}
 
     def write(self, path: Path, config_text: str) -> None:
@@ -128,16 +145,28 @@ class SweepSummary:
         sweep_figure(path, self.sweep, self.cfg.scene.units)
 
 
-def _setup(cfg, threads):
-    return objective_specs(cfg), solver_settings(cfg, threads), scene_from_config(cfg)
+def _setup(cfg, threads, source=None):
+    return objective_specs(cfg), solver_settings(cfg, threads, source), scene_from_config(cfg)
 
 
-def simulate_sweep(cfg, genome: str, threads: Optional[int] = None) -> SweepSummary:
-    """One genome solved at every load of the config's sweep (scene.load with start/stop/count)."""
-    _, settings, scene = _setup(cfg, threads)
+def _num(v: float) -> Optional[float]:
+    return float(v) if np.isfinite(v) else None
+
+
+def simulate_sweep(cfg, genome: str, threads: Optional[int] = None, source="the config") -> SweepSummary:
+    """One genome solved at every load of the config's sweep (scene.load with start/stop/count),
+    its objectives valued at every step."""
+    specs, settings, scene = _setup(cfg, threads, source)
+    for c, spec in enumerate(specs):
+        if spec.needs_loads:
+            # a sweep step keeps the bottom wall's forces only, not the contact report
+            raise UserError(f"{source}: key 'objectives.{c}': simulate's load sweep values objectives of the "
+                            f"bottom wall's forces, counts and flips, not {spec.name} ({spec.kind}"
+                            f"{' on the ' + spec.wall + ' wall' if spec.kind == 'force' else ''}); simulate it "
+                            "at one load")
     t0 = time.perf_counter()
     sweep = sweep_load(scene, genome, cfg.scene.loads(), settings)
-    return SweepSummary(cfg, sweep, time.perf_counter() - t0)
+    return SweepSummary(cfg, sweep, time.perf_counter() - t0, specs)
 
 
 def simulate_batch(cfg, rows: np.ndarray, threads: Optional[int] = None, scheduler: Optional[str] = None,
@@ -146,7 +175,7 @@ def simulate_batch(cfg, rows: np.ndarray, threads: Optional[int] = None, schedul
     """Every genome of ``rows`` solved on every load case, with the config's objectives, bounds and
     fixed particles; a single genome keeps its network and loads (``with_contacts``: every
     genome's contacts, for the file)."""
-    specs, settings, scene = _setup(cfg, threads)
+    specs, settings, scene = _setup(cfg, threads, source)
     t0 = time.perf_counter()
     executor = make_executor("dask" if scheduler else cfg.executor.kind, scheduler or cfg.executor.address)
     try:
@@ -158,3 +187,100 @@ def simulate_batch(cfg, rows: np.ndarray, threads: Optional[int] = None, schedul
     finally:
         executor.close()
     return BatchSummary(cfg, scene, rows, run, time.perf_counter() - t0)
+
+
+@dataclass(frozen=True, eq=False)
+class EnsembleSummary:
+    """One genome's friction ramp on every draw of scene.ensemble (seeds seed .. seed + size - 1)."""
+    cfg: object
+    genome: str
+    seeds: list
+    ramps: list                   # granforce.dem.friction.ramp.Ramp, one per draw
+    specs: list                   # the config's objectives (slope, count, flips)
+    seconds: float
+
+    def slope_values(self, spec) -> tuple[list, Optional[str]]:
+        """(the slope on every draw, None where the draw has none; why the ensemble has no value,
+        or None). The search's rule (granforce.design.problems.friction): a draw whose ramp did
+        not converge up to the range's top, or rearranged inside it, gives the pattern no value."""
+        lo, hi = spec.loads
+        values, why = [], None
+        for ramp in self.ramps:
+            inside = (ramp.loads >= lo - 1e-12) & (ramp.loads <= hi + 1e-12)
+            if not ramp.converged[ramp.loads <= hi + 1e-12].all():
+                values.append(None)
+                why = why or "a draw's ramp did not converge up to the range's top"
+            elif ramp.rearranged[inside].any():
+                values.append(None)
+                why = why or "a draw rearranged inside the range"
+            else:
+                values.append(float(np.mean([ramp.slope(p, lo, hi) for p in spec.particles])))
+        return values, why
+
+    def objectives_json(self) -> dict:
+        out = {}
+        g = np.frombuffer(self.genome.encode("ascii"), np.uint8)[None, :] - np.uint8(48)
+        for spec in self.specs:
+            if spec.kind != "slope":
+                out[spec.name] = {"value": float(quantity_value(spec, g, None)[0])}
+                continue
+            values, why = self.slope_values(spec)
+            v = np.array([np.nan if x is None else x for x in values])
+            value = None if why else float((v.min() if spec.maximize else v.max()) if spec.over == "worst"
+                                           else v.mean())
+            out[spec.name] = {"value": value, "over": spec.over, "draws": values, "reason": why}
+        return out
+
+    def spread_json(self) -> dict:
+        """Per load step and bottom particle, F_o,p / F_i over the draws converged there."""
+        forces = np.stack([r.forces for r in self.ramps])                  # (draws, steps, n_bottom)
+        ok = np.stack([r.converged for r in self.ramps])                   # (draws, steps)
+        stats = {"mean": np.mean, "std": np.std, "min": np.min, "max": np.max}
+        out = {k: [f(forces[ok[:, s], s], axis=0).tolist() if ok[:, s].any() else None
+                   for s in range(ok.shape[1])] for k, f in stats.items()}
+        out["n_draws"] = ok.sum(axis=0).tolist()
+        return out
+
+    def to_json(self) -> dict:
+        fr, first = self.ramps[0].friction, [r.first_rearranged for r in self.ramps]
+        hit = [f for f in first if f is not None]
+        draws = []
+        for seed, r in zip(self.seeds, self.ramps):
+            d = {"seed": seed, "n_converged": int(r.converged.sum()),
+                 "forces": [row.tolist() if c else None for row, c in zip(r.forces, r.converged)],
+                 "converged": r.converged.tolist(), "rearranged": r.rearranged.tolist(),
+                 "first_rearranged": r.first_rearranged, "top": [_num(t) for t in r.top],
+                 "md_steps": int(r.steps.sum())}
+            if r.quasistatic is not None:
+                d["quasistatic"] = r.quasistatic.tolist()
+            draws.append(d)
+        s = self.cfg.scene
+        return {"genome": self.genome,
+                "friction": {"mu": fr.mu, "mu_wall": fr.mu_wall, "tangential": fr.tangential, "kt_ratio": fr.kt_ratio},
+                "ramp_steps": int(s.ramp_steps), "ramp_solver": s.ramp_solver, "n": len(self.ramps[0].loads),
+                "loads": self.ramps[0].loads.tolist(),
+                "ensemble": {"size": len(self.ramps), "polydispersity": s.polydispersity, "seeds": list(self.seeds)},
+                "draws": draws, "spread": self.spread_json(),
+                "first_rearranged": {"draws": len(hit), "min": min(hit) if hit else None,
+                                     "max": max(hit) if hit else None},
+                "objectives": self.objectives_json(),
+                "md_steps": int(sum(d["md_steps"] for d in draws)), "seconds": self.seconds}
+
+
+def simulate_ensemble(cfg, genome: str, progress: Callable[[int, int], None] | None = None) -> EnsembleSummary:
+    """The friction ramp of ``genome`` on every draw of the config's scene.ensemble, with its
+    objectives on every draw and over them (their ``over``); ``progress(done, total)`` counts the
+    load steps of every draw."""
+    from granforce.dem.friction.ramp import frictional_ramp
+
+    s = cfg.scene
+    scenes, loads = ensemble_scenes(cfg), s.loads()
+    t0 = time.perf_counter()
+    ramps, total = [], len(scenes) * len(loads)
+    for d, scene in enumerate(scenes):
+        step = None if progress is None else (lambda k, _, d=d: progress(d * len(loads) + k, total))
+        ramps.append(frictional_ramp(scene, genome, s.friction.law(), loads, s.ramp_steps, cfg.solver.tol,
+                                     cfg.solver.max_steps, step, solver=s.ramp_solver))
+    specs = objective_specs(cfg) if cfg.objectives else []
+    return EnsembleSummary(cfg, genome, [s.seed + d for d in range(len(scenes))], ramps, specs,
+                           time.perf_counter() - t0)

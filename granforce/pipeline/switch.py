@@ -30,9 +30,19 @@ def switch_objectives(cfg, source) -> tuple:
     """The config's force objective and flips objective, refused unless it has one of each."""
     force = [o for o in cfg.objectives if o.kind == "force"]
     flips = [o for o in cfg.objectives if o.kind == "flips"]
-    if len(force) != 1 or len(flips) != 1:
+    if len(force) != 1 or len(flips) != 1 or len(cfg.objectives) != 2:
         raise UserError(f"{source}: key 'objectives': switch needs exactly one force objective and one flips "
                         f"objective, found {len(force)} and {len(flips)}")
+    at = {id(o): c for c, o in enumerate(cfg.objectives)}
+    # the plan's forces are the bottom wall's, and TOPSIS takes the force as a benefit, the flips as a cost
+    if force[0].wall_name != "bottom":
+        raise UserError(f"{source}: key 'objectives.{at[id(force[0])]}.wall': switch plans on the bottom wall's "
+                        f"forces, not the {force[0].wall} wall's")
+    for o, want in ((force[0], "max"), (flips[0], "min")):
+        if o.sense is not None and o.sense != want:
+            raise UserError(f"{source}: key 'objectives.{at[id(o)]}.sense': switch takes the {o.kind} objective "
+                            f"{o.name} with sense {want} (TOPSIS: the force a benefit, the flips a cost), not "
+                            f"{o.sense}")
     return force[0], flips[0]
 
 
@@ -125,7 +135,7 @@ def switch_from_front(cfg, front: RunFront, start: str, weights, threads: Option
     """Pick the target of ``front`` by TOPSIS with ``weights`` (W_FLIPS, W_FORCE) and plan the
     switch from ``start`` to it; refused where the config's scene does not give the front's value."""
     scene = scene_from_config(cfg)
-    settings = solver_settings(cfg, threads)
+    settings = solver_settings(cfg, threads, str(source))
     force_name = next(o.name for o in cfg.objectives if o.kind == "force")
     spec = next(s for s in objective_specs(cfg) if s.name == force_name)
     genomes, flips, values = list(front.genomes), front.flips, front.values

@@ -413,3 +413,24 @@ def test_resume_extends_a_finished_run(tmp_path, capsys):
     assert s["resumed_from_generation"] == 4 and s["generations"] == 8
     assert s["best"] == d["best"] and s["evaluations"] == d["evaluations"]
     assert_same_datasets(short, direct)
+
+
+def test_resume_starts_the_seeds_that_had_not_begun(tmp_path, capsys):
+    """The new-user issue, item 10: `--seeds 1-2 --resume` after a stop before seed 2 began
+    continues seed 1 and starts seed 2, which then equals seed 2 run on its own."""
+    pattern = str(tmp_path / "ms_{seed}.h5")
+    small = ["--population", "6", "--threads", "1"]
+    assert run_cli(["evolve", FEAS, "--seed", "1", "--generations", "1", "--out", str(tmp_path / "ms_1.h5")] + small) == 0
+    assert run_cli(["evolve", FEAS, "--seeds", "1-2", "--generations", "2", "--resume", "--out", pattern] + small) == 0
+    capsys.readouterr()
+    alone = tmp_path / "alone_2.h5"
+    assert run_cli(["evolve", FEAS, "--seed", "2", "--generations", "2", "--out", str(alone)] + small) == 0
+    assert_same_datasets(tmp_path / "ms_2.h5", alone)
+    with h5py.File(tmp_path / "ms_1.h5") as h5:
+        assert int(h5.attrs["generations_complete"]) == 2
+    # with no file of any seed there is nothing to resume: refused in one line
+    capsys.readouterr()
+    assert run_cli(["evolve", FEAS, "--seeds", "3-4", "--resume", "--out", str(tmp_path / "none_{seed}.h5")]
+                   + small) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "to --resume" in err[0]

@@ -94,7 +94,8 @@ def evolve_cmd(
     if forces is not None:
         check_table(forces, cfg)
     check_run_size(cfg, plan, jobs, threads, forces, max_minutes)
-    jobs_list = [SeedJob(text, str(config), s, p, population, generations, resume, overwrite, threads, forces)
+    jobs_list = [SeedJob(text, str(config), s, p, population, generations, resume and s not in plan.fresh, overwrite,
+                         threads, forces)
                  for s, p in zip(plan.seeds, plan.paths)]
     if not json_out:
         _say_complete(plan)

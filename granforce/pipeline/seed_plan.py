@@ -4,7 +4,7 @@ figures of their run files once they are done."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
@@ -22,6 +22,7 @@ class SeedPlan:
     totals: dict             # seed -> generations of its whole run
     left: dict               # seed -> (population, generations still to run)
     complete: set            # seeds whose resumed run file already holds every generation
+    fresh: set = field(default_factory=set)   # seeds of a --resume that had not started: no file yet
 
     @property
     def running(self) -> list:
@@ -41,6 +42,10 @@ def plan_seeds(cfg, config_text: str, seeds: list, out: Optional[Path], resume: 
         plan.left[s] = (population or cfg.afpo.population, plan.totals[s])
         if p is None or not resume:
             continue
+        if len(seeds) > 1 and not p.exists():
+            # a run stopped before this seed began: it starts, and the others continue
+            plan.fresh.add(s)
+            continue
         attrs = check_resumable(p, "evolve", config_text, s, population, generations)
         if str(attrs.get("algorithm", "afpo")) != "afpo":
             raise UserError(f"{p}: is a {attrs['algorithm']} run file; resume it with --algorithm {attrs['algorithm']}")
@@ -49,6 +54,8 @@ def plan_seeds(cfg, config_text: str, seeds: list, out: Optional[Path], resume: 
         plan.left[s] = (int(attrs["population"]), plan.totals[s] - done)
         if done >= plan.totals[s]:
             plan.complete.add(s)
+    if resume and out is not None and plan.fresh == set(seeds):
+        raise UserError(f"--out {out}: no run file of seeds {', '.join(map(str, seeds))} to --resume")
     return plan
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import h5py
 import numpy as np
-import pytest
 
 from tests.conftest import ROOT, run_cli
 
@@ -13,20 +12,6 @@ CASE1 = str(ROOT / "configs" / "case1.yaml")
 SHIELD = str(ROOT / "configs" / "shield.yaml")
 FEAS = str(ROOT / "configs" / "feasibility.yaml")
 
-
-@pytest.fixture
-def open_figures(monkeypatch):
-    """Figures that a figure function would close after saving, kept open for inspection."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    plt.close("all")
-    monkeypatch.setattr(plt, "close", lambda *a, **k: None)
-    yield lambda: [plt.figure(n) for n in plt.get_fignums()]
-    monkeypatch.undo()
-    plt.close("all")
 
 
 def test_a_gradient_run_is_drawn_against_its_evaluations(tmp_path, open_figures, capsys):

@@ -416,20 +416,6 @@ def test_bench_says_when_p95_is_one_chunk(scene):
     assert report.rows[0].chunks == 2
 
 
-@pytest.fixture
-def open_figures(monkeypatch):
-    """Figures that a figure function would close after saving, kept open for inspection."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    plt.close("all")
-    monkeypatch.setattr(plt, "close", lambda *a, **k: None)
-    yield lambda: [plt.figure(n) for n in plt.get_fignums()]
-    monkeypatch.undo()
-    plt.close("all")
-
 
 def test_the_packing_figure_explains_its_marks(tmp_path, open_figures, capsys):
     assert run_cli(["simulate", FEAS, "--genome", "C*", "--plot", str(tmp_path / "c.png")]) == 0

@@ -325,9 +325,10 @@ UNUSED_KEYS = {
                                              *_FRICTION_MD),
     "bench": ("scene.friction", "solver", "load_cases"),
     "switch": ("scene.friction", "load_cases"),
-    # for evolve and random-search to consult (their commands do not yet)
+    # for evolve, random-search and fit-friction to consult (their commands do not yet)
     "evolve of a friction scene": (("solver.method", "md"), *_FRICTION_MD),
     "random-search of a friction scene": (("solver.method", "md"), *_FRICTION_MD),
+    "fit-friction": ("scene.ensemble", ("scene.ramp_solver", "md"), ("solver.method", "md"), *_FRICTION_MD),
 }
 # why a command does not use a key, where its name does not say
 UNUSED_WHY = {

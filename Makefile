@@ -33,13 +33,15 @@ $(VENV)/bin/python:
 	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 10))' 2>/dev/null || { echo "make: granforce needs Python >= 3.10, and '$(PYTHON)' is $$($(PYTHON) --version 2>&1 || echo missing); pass PYTHON=python3.X" >&2; exit 1; }
 	@$(PYTHON) -m venv $(VENV) >/dev/null 2>&1 || { rm -rf $(VENV); echo "make: '$(PYTHON) -m venv $(VENV)' failed: install the python3-venv package (sudo apt install python3-venv), or put a virtual environment's python3 first on the PATH" >&2; exit 1; }
 
+# --no-compile: pip byte-compiles none of the 1.2 GB it installs (19 s of a 50 s install on the
+# 2-core machine); Python writes the .pyc of what is imported, when it is first imported
 $(VENV)/.installed: pyproject.toml | $(VENV)/bin/python
-	$(PY) -m pip install -q -e '$(EXTRAS)'
+	$(PY) -m pip install -q --no-compile -e '$(EXTRAS)'
 	@touch $@
 	@echo "granforce is installed in $(VENV): run $(VENV)/bin/granforce, or 'source $(VENV)/bin/activate' and then granforce" >&2
 
 .installed-%: pyproject.toml
-	$(PY) -m pip install -q -e '$(EXTRAS)'
+	$(PY) -m pip install -q --no-compile -e '$(EXTRAS)'
 	@touch $@
 
 which-python: ## print the interpreter the targets use

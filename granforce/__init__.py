@@ -21,7 +21,8 @@ from pathlib import Path
 _PACKAGE = Path(__file__).parent
 _KERNEL_SOURCES = (sorted((_PACKAGE / "dem").rglob("*.py"))
                    + [_PACKAGE / "experiments" / "photo" / "model.py"]
-                   + sorted((_PACKAGE / "vibration").glob("*.py")))
+                   + sorted((_PACKAGE / "vibration").glob("*.py"))
+                   + sorted((_PACKAGE / "thermal").glob("*.py")))
 
 
 def _kernel_cache_dir() -> str:

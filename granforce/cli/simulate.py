@@ -13,7 +13,7 @@ from rich.table import Table
 from granforce.cli.app import app
 from granforce.cli.common import (check_new_output, emit_json, err_console, numbered_genomes, out_console,
                                   resolve_genome_arg)
-from granforce.cli.simulate_ramp import ramp_progress, simulate_ramp
+from granforce.cli.simulate_ramp import check_friction_run, ramp_progress, simulate_ramp
 from granforce.errors import Interrupted, UserError
 from granforce.genome import genome_to_str
 
@@ -118,14 +118,7 @@ def _simulate_friction(config, cfg, text: str, rows: np.ndarray, out, plot, json
         simulate_ramp(config, cfg, text, rows, out, plot, json_out)
         return
     size = cfg.scene.ensemble.size
-    if len(rows) != 1:
-        raise UserError(f"{config}: a friction scene (scene.friction) takes a single --genome: its states follow "
-                        "the load path")
-    if cfg.load_cases:
-        raise UserError(f"{config}: load_cases are not supported with scene.friction")
-    if "method" in cfg.solver.model_fields_set and cfg.solver.method != "md":
-        raise UserError(f"{config}: key 'solver.method': a friction scene is relaxed by md (its states depend on "
-                        f"the path), got {cfg.solver.method!r}")
+    check_friction_run(config, cfg, rows)
     for flag, path in (("--out", out), ("--plot", plot)):
         if path is not None:
             raise UserError(f"{flag} {path}: writes one ramp, and scene.ensemble of {config} runs {size}; "

@@ -10,11 +10,8 @@ from granforce.cli.common import emit_json, err_console, out_console
 from granforce.errors import UserError
 
 
-def simulate_ramp(config, cfg, text: str, rows: np.ndarray, out, plot, json_out: bool) -> None:
-    from granforce.config import scene_from_config
-    from granforce.genome import genome_to_str
-    from granforce.dem.friction.ramp import frictional_ramp
-
+def check_friction_run(config, cfg, rows: np.ndarray) -> None:
+    """What a friction scene's simulate refuses, with or without an ensemble."""
     if len(rows) != 1:
         raise UserError(f"{config}: a friction scene (scene.friction) takes a single --genome: its states follow "
                         "the load path")
@@ -23,6 +20,14 @@ def simulate_ramp(config, cfg, text: str, rows: np.ndarray, out, plot, json_out:
     if "method" in cfg.solver.model_fields_set and cfg.solver.method != "md":
         raise UserError(f"{config}: key 'solver.method': a friction scene is relaxed by md (its states depend on "
                         f"the path), got {cfg.solver.method!r}")
+
+
+def simulate_ramp(config, cfg, text: str, rows: np.ndarray, out, plot, json_out: bool) -> None:
+    from granforce.config import scene_from_config
+    from granforce.genome import genome_to_str
+    from granforce.dem.friction.ramp import frictional_ramp
+
+    check_friction_run(config, cfg, rows)
     scene = scene_from_config(cfg)
     friction = cfg.scene.friction.law()
     genome = genome_to_str(rows[0])

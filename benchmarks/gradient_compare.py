@@ -11,7 +11,7 @@ command gives the same numbers. Reported per case, over seeds:
   it never does), and the evaluations to its own final best (``evaluations_to_best``).
 
 The paper's scene (23 disks): O0 (feasibility.yaml), O1 (case1.yaml), O2 (case2.yaml) and S12
-(shield.yaml), whose optima are certified by the 2^23 enumeration (tests/data). ``--large``
+(shield.yaml), whose optima are certified by the 2^23 enumeration (granforce/reproduce/data). ``--large``
 adds a lattice of 410 disks (rows 20, 19, ..., 21 rows, load 0.002 L as benchmarks/scale.py):
 a shield of its central disk and a router to its bottom-left disk, with small budgets, as each
 solve there takes a good fraction of a second on one core.

@@ -1,4 +1,4 @@
-"""The certified global optima and exact fronts of the enumeration (tests/data), checked
+"""The certified global optima and exact fronts of the enumeration (granforce/reproduce/data), checked
 against the published optima and re-solved with the paper's md, an independent relaxer."""
 from __future__ import annotations
 

@@ -104,7 +104,6 @@ class Command:
     needs: Callable[[dict], dict] = lambda cfg: cfg      # what the command needs in every config
     files: tuple = ()                                     # outputs whose text counts as output too
     slow: bool = False
-    only: tuple = ()      # where given, the sections it is tried on (the others: KNOWN_GAPS[name, "*", None])
 
 
 def _objectives(kinds=("force",)):
@@ -183,7 +182,7 @@ COMMANDS = [
     # two frames, so that the second may start from the first's fit (photo.warm_start)
     Command("fit-photo", lambda p, c, t, i: ["fit-photo", str(i / "boundary.png"), str(i / "boundary.png"),
                                              "--config", p, "--json"],
-            lambda c: merge(BASES["photo"], c), slow=True, only=("photo",)),
+            lambda c: merge(BASES["photo"], c), slow=True),
     Command("fit-friction", lambda p, c, t, i: ["fit-friction", p, "--experiments", str(EXPERIMENTS), "--json"],
             _fit_friction_needs, slow=True),
 ]
@@ -420,43 +419,9 @@ SKIPPED = {
     ("fit-thermal", "thermal.conductance"): "fit-thermal with conductance: constant runs for minutes (reported)",
     ("fit-thermal", "thermal.contact_W_per_K"): "needs conductance: constant (above)",
 }
-# (command, key) that a command outside this change still ignores: for their owners to refuse or
-# use (kept here so that the rest is checked)
-# (command, key, base) that a command outside this change still ignores, with the fix it needs:
-# for their owners to make (kept here so that everything else is checked)
-_PAIR = ("the schema keeps scene.pair_stiffness without the vibration scene, and this command runs the paper's "
-         "(granforce/config/schema.py, _one_supported_scene; the commands of this change refuse it)")
-_GATES = ("a gate search passes over the paper's keys and the solver's: it should call "
-          "granforce.config.build.refuse_unused_keys (SCENE_UNUSED)")
-_FRICTION_SEARCH = ("a friction search passes over the frictionless solver's keys: it should call "
-                    "refuse_unused_keys(cfg, 'evolve of a friction scene', source) (UNUSED_KEYS)")
-_NO_CONVERGED = ("granforce/pipeline/evolve.py raises RuntimeError, not a UserError (one line, exit 2), where no "
-                 "sampled genome converges")
-KNOWN_GAPS = {
-    ("fit-photo", "*", None): "fit-photo reads the photo section only: every scene, solver and load_cases key it "
-                              "is given is passed over (granforce/cli/fit_photo.py)",
-    ("simulate", "objectives.loads", "friction"): "granforce/cli/simulate_ramp.py reports no objectives of a single "
-                                                  "ramp (an ensemble's are: granforce.pipeline.simulate)",
-    **{(c, "scene.pair_stiffness", "paper"): _PAIR
-       for c in ("evolve", "evolve --algorithm gradient", "random-search", "enumerate", "fit-thermal")},
-    **{(c, k, "vibration"): _GATES for c in ("evolve", "random-search")
-       for k in ("scene.k_ratio", "scene.vacancies", "solver.tol")},
-    **{(c, k, "friction"): _FRICTION_SEARCH for c in ("evolve", "random-search")
-       for k in ("solver.method", "solver.max_newton", "solver.probe", "solver.threads")},
-    ("evolve", "solver.max_steps", "paper"): _NO_CONVERGED,
-    ("evolve", "solver.max_steps", "friction"): _NO_CONVERGED,
-    ("switch", "solver.max_steps", "paper"): _NO_CONVERGED + " (switch's search is evolve's)",
-    ("fit-friction", "scene.friction.mu", "friction"): "fit-friction fits mu, disks and walls alike, over its own "
-                                                       "scan: the config's mu could be reported beside the fit",
-    ("fit-friction", "scene.friction.mu_wall", "friction"): "as mu",
-    **{("fit-friction", k, b): "fit-friction runs md's ramp on the scene itself: it should call "
-                               "refuse_unused_keys(cfg, 'fit-friction', source) (UNUSED_KEYS)"
-       for k, b in (("scene.ensemble", "friction"), ("scene.ensemble.size", "ensemble"),
-                    ("scene.ramp_solver", "friction"), ("solver.method", "friction"),
-                    ("solver.max_newton", "friction"), ("solver.probe", "friction"), ("solver.threads", "friction"))},
-}
-
-
+# (command, key, base) that a command still ignores, with the fix it needs: for their owners to
+# make (kept here so that everything else is checked; a listed gap that is fixed fails the test)
+KNOWN_GAPS: dict = {}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -560,8 +525,7 @@ class Runner:
 
 
 def _cases_for(command: Command) -> list[Case]:
-    return [c for c in CASES if (c.users is None or command.name in c.users)
-            and (not command.only or c.key.split(".")[0] in command.only)]
+    return [c for c in CASES if c.users is None or command.name in c.users]
 
 
 @pytest.fixture(scope="module")
@@ -612,8 +576,9 @@ def test_every_key_is_used_or_refused_slow(name, inputs, capsys):
 
 # the slow commands' fast siblings: a key of the state, one of their own section and a refusal
 SOME_KEYS = {
-    "fit-thermal": (("scene.k_ratio", "paper"), ("thermal.contact_scale", "paper"), ("scene.friction", "paper")),
-    "fit-photo": (("photo.contacts", "photo"), ("photo.channel", "photo")),
+    "fit-thermal": (("scene.k_ratio", "paper"), ("thermal.contact_scale", "paper"), ("scene.friction", "paper"),
+                    ("scene.pair_stiffness", "paper")),
+    "fit-photo": (("photo.contacts", "photo"), ("photo.channel", "photo"), ("scene.k_ratio", "paper")),
 }
 
 
@@ -722,7 +687,8 @@ SMALL_FRICTION = ("scene:\n  rows: [3, 2, 3]\n  load: {start: 0.01, stop: 0.03, 
 
 def test_simulate_runs_the_ramp_on_every_draw_of_the_ensemble(tmp_path, capsys):
     """scene.ensemble {size: 3} was the same JSON as none: now every draw's ramp, their spread and
-    the objectives over them; the first draw is the scene without the ensemble."""
+    the objectives over them; the first draw is the scene without the ensemble, whose single
+    ramp reports its objectives as that draw's."""
     one = _write(tmp_path, SMALL_FRICTION, "one.yaml")
     ens = _write(tmp_path, SMALL_FRICTION.replace("polydispersity: 0.02\n",
                                                   "polydispersity: 0.02\n  ensemble: {size: 3}\n"), "ens.yaml")
@@ -739,6 +705,8 @@ def test_simulate_runs_the_ramp_on_every_draw_of_the_ensemble(tmp_path, capsys):
     assert p["spread"]["n_draws"] == [3, 3, 3]
     s = p["objectives"]["S"]
     assert s["over"] == "mean" and len(s["draws"]) == 3 and s["value"] == pytest.approx(sum(s["draws"]) / 3)
+    # one ramp's objectives were not reported at all: now the ensemble's rule on its one ramp
+    assert alone["objectives"] == {"S": {"value": s["draws"][0], "reason": None}}
     assert run_cli(["simulate", ens, "--genome", "00000000"]) == 0
     assert "S (mean over the draws)" in capsys.readouterr().out
     assert run_cli(["simulate", ens, "--genome", "00000000", "--out", str(tmp_path / "x.h5")]) == 2
@@ -780,6 +748,56 @@ def test_simulate_values_the_objectives_along_a_load_sweep(tmp_path, capsys):
     assert capsys.readouterr().err.strip().startswith(
         f"granforce: error: {contact}: key 'objectives.0': simulate's load sweep values objectives of the bottom "
         "wall's forces")
+
+
+def test_evolve_refuses_solver_settings_under_which_no_random_genome_converges(tmp_path, capsys):
+    """A RuntimeError and its traceback were printed where no genome of generation 0 converged: now
+    one line that names the key to raise, and no run file is left behind to block the rerun."""
+    cfg = _write(tmp_path, "solver: {max_steps: 30}\nobjectives:\n  - {name: F, kind: force, particles: [1]}\n"
+                           "afpo: {population: 4, generations: 1}\n")
+    out = tmp_path / "run.h5"
+    assert run_cli(["evolve", cfg, "--out", str(out), "--json"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "granforce: error: seed 1: only 0 of 200 random genomes converged, too few for generation 0 of 4; raise "
+        "solver.max_steps (now 30) where the solves run out of steps, or check solver.tol and scene.load")
+    assert not out.exists()
+
+
+FIT_FRICTION = ("scene:\n  load: {start: 0.05, stop: 0.2, count: 4}\n  ramp_steps: 50\n  friction: {mu: MU, "
+                "mu_wall: WALL}\nsolver: {method: md, tol: 1.0e-6}\n")
+
+
+@pytest.mark.parametrize("extra, message", [
+    ("solver: {method: fire}", "key 'solver.method': fit-friction runs md only, not fire; fire is used by the "
+                               "frictionless solves (a friction scene is relaxed by md)"),
+    ("scene: {polydispersity: 0.02, ensemble: {size: 2}}", "key 'scene.ensemble': fit-friction does not use it; it "
+                                                           "is used by simulate, compare --config, evolve and "
+                                                           "random-search"),
+])
+def test_fit_friction_refuses_what_its_ramps_do_not_use(tmp_path, capsys, extra, message):
+    """fit-friction runs md's ramp of the scene itself: the ensemble, the quasi-static ramp and the
+    frictionless solver's keys were passed over."""
+    base = yaml.safe_load(FIT_FRICTION.replace("MU", "0.3").replace("WALL", "0.3"))
+    cfg = _write(tmp_path, yaml.safe_dump(merge(base, yaml.safe_load(extra))))
+    assert run_cli(["fit-friction", cfg, "--experiments", str(EXPERIMENTS), "--json"]) == 2
+    assert capsys.readouterr().err.strip() == f"granforce: error: {cfg}: {message}"
+
+
+def test_fit_friction_scores_the_configs_mu_beside_its_fit(tmp_path, capsys):
+    """scene.friction.mu and mu_wall were passed over, as the fit scans mu itself: now the config's
+    friction is scored as the fit is (config_mu), and at the fitted mu it scores what the fit does."""
+    def fit(mu: str, wall: str) -> dict:
+        cfg = _write(tmp_path, FIT_FRICTION.replace("MU", mu).replace("WALL", wall), f"c{mu}_{wall}.yaml")
+        assert run_cli(["fit-friction", cfg, "--experiments", str(EXPERIMENTS), "--json"]) == 0
+        return json.loads(capsys.readouterr().out)
+
+    first = fit("0.3", "0.1")
+    assert (first["config_mu"]["mu"], first["config_mu"]["mu_wall"]) == (0.3, 0.1)
+    assert set(first["config_mu"]["chi2"]) == set(first["chi2"]) == set(first["config_mu"]["rms_N"])
+    again = fit(repr(first["mu"]), repr(first["mu"]))
+    assert again["mu"] == first["mu"]          # the fit does not start from the config's mu
+    assert again["config_mu"]["chi2"] == again["chi2"] and again["config_mu"]["rms_N"] == again["rms_N"]
+    assert first["config_mu"]["chi2"] != first["chi2"]
 
 
 def test_refuse_unused_keys_names_the_first_key_and_its_users():

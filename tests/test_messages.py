@@ -57,17 +57,63 @@ def test_a_cold_vibration_cache_is_said_once_and_a_warm_one_not(tmp_path, capsys
 
 # ---- Ctrl-C: what was kept, in one line ------------------------------------------------------
 
-def _ctrl_c(args, after: float) -> str:
+# with --json these commands draw no progress, and none keeps a file it could be watched on: this
+# wrapper of the command writes a line on stderr each time a library function returns, so Ctrl-C
+# can come once the work is under way and long before its end, however loaded the machine
+_MARKED = """
+import importlib
+import sys
+from granforce.cli.app import main
+
+module = importlib.import_module({module!r})
+real = getattr(module, {name!r})
+
+def marked(*args, **kwargs):
+    value = real(*args, **kwargs)
+    sys.stderr.write({name!r} + " returned\\n")
+    sys.stderr.flush()
+    return value
+
+setattr(module, {name!r}, marked)
+main(sys.argv[1:])
+"""
+
+
+def _ctrl_c(args, target: str, timeout: float = 600.0) -> str:
+    """The one error line of ``args`` stopped by SIGINT, sent once the module-level callable
+    ``target`` (dotted: ``module.name``) has first returned in the command."""
     import signal
     import subprocess
     import sys
-    import time
+    import threading
 
-    proc = subprocess.Popen([sys.executable, "-c", "from granforce.cli.app import main; main()", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(after)
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
+    module, name = target.rsplit(".", 1)
+    ready = f"{name} returned"
+    # only stderr is read (to the marker, then to its end): a pipe of stdout, unread meanwhile,
+    # could fill and stall the command
+    proc = subprocess.Popen([sys.executable, "-c", _MARKED.format(module=module, name=name), *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    # a loaded machine may take minutes to the marker (a cold kernel cache compiles first), but
+    # a run that never writes it must fail the test, not hang it
+    watchdog = threading.Timer(timeout, proc.kill)
+    watchdog.start()
+    try:
+        err = ""
+        for line in proc.stderr:
+            err += line
+            if line.rstrip("\n") == ready:
+                break
+        else:
+            raise AssertionError(f"{args}: no stderr line {ready!r} before its end (rc {proc.wait()}): "
+                                 f"{err[-2000:]}")
+        proc.send_signal(signal.SIGINT)
+        err += proc.stderr.read()
+        proc.wait(timeout=60)
+    finally:
+        watchdog.cancel()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
     assert proc.returncode == 130, (args, err)
     lines = [ln for ln in err.splitlines() if ln.startswith("granforce: error:")]
     assert len(lines) == 1, err
@@ -77,24 +123,27 @@ def _ctrl_c(args, after: float) -> str:
 def test_ctrl_c_says_what_was_kept(tmp_path):
     import re
 
+    # switch's generations and random-search's chunks of genomes each end in a Progress, and the md
+    # of vibrate takes one spectrum after each run of its 5301 x 4
+    progress, spectrum = "granforce.pipeline.evolve.Progress", "granforce.vibration.md._spectrum_at"
     feas = str(ROOT / "configs/feasibility.yaml")
     out = tmp_path / "rs.h5"
-    line = _ctrl_c(["random-search", feas, "--n", "3000000", "--seed", "1", "--out", str(out), "--json"], 10)
+    line = _ctrl_c(["random-search", feas, "--n", "3000000", "--seed", "1", "--out", str(out), "--json"], progress)
     assert re.fullmatch(rf"granforce: error: interrupted after [\d,]+ of 3,000,000 genomes; {re.escape(str(out))} "
                         r"holds no sample \(random-search writes it whole, at the end; it cannot be resumed\): run "
                         r"the command again with --overwrite", line), line
-    line = _ctrl_c(["random-search", feas, "--n", "3000000", "--seed", "1", "--json"], 10)
+    line = _ctrl_c(["random-search", feas, "--n", "3000000", "--seed", "1", "--json"], progress)
     assert re.fullmatch(r"granforce: error: interrupted after [\d,]+ of 3,000,000 genomes; nothing was kept "
                         r"\(no --out run file\)", line), line
     vib = tmp_path / "v.h5"
     S1 = ("9.1 6.1 6.8 2.3 7.2 9.5 8.5 7.3 1.4 6.6 6.5 6.2 7.9 8.1 1.6 7.4 4.3 3.8 3.9 8.1 9.4 5.8 4.9 3.1 9.4 8.2 "
           "6.3 7.2 5.9 8.3")
     line = _ctrl_c(["vibrate", str(ROOT / "configs/nand.yaml"), "--stiffness", S1, "--inputs", "29,16", "--omegas",
-                    "1:54:0.01", "--method", "md", "--out", str(vib), "--json"], 10)
+                    "1:54:0.01", "--method", "md", "--out", str(vib), "--json"], spectrum)
     assert line == (f"granforce: error: interrupted while computing the gains at 5301 frequencies (md); nothing was "
                     f"written ({vib} not created)")
     line = _ctrl_c(["switch", str(ROOT / "configs/case3.yaml"), "--population", "2000", "--generations", "500",
-                    "--json"], 10)
+                    "--json"], progress)
     assert re.fullmatch(r"granforce: error: interrupted after \d+ of 500 generations of the search \(seed 1\), which "
                         r"keeps no run file; nothing was written. To keep one: granforce evolve CONFIG --out RUN.h5, "
                         r"then switch --run RUN.h5", line), line

@@ -32,6 +32,8 @@ from tests.conftest import DATA, ROOT  # noqa: E402
 STORED = json.loads((CERTIFIED / "certified_enumeration.json").read_text())
 STORED_DESIGN = json.loads((CERTIFIED / "certified_design.json").read_text())
 CASES = (("feasibility", "O0"), ("case1", "O1"), ("case2", "O2"))
+# from the tests' own path to the stored values, not the report's, so a label naming another folder fails
+LABEL = f"(stored, {CERTIFIED.relative_to(ROOT).as_posix()})"
 
 
 def _searches(folder, shortfall=0.0):
@@ -79,7 +81,7 @@ def test_without_a_certificate_every_certified_row_says_so_beside_the_stored_val
         row = rows[f"certified global optimum of {obj}"]
         # the searches found the stored optimum (seeds 1-2), and the stored value is marked as stored
         assert row["granforce"] == (f"not certified in this run: `make certify`; best found by AFPO seeds 1-3 and the "
-                                    f"random search {stored_value:.10f}; certified {stored_value:.10f} (stored, tests/data)")
+                                    f"random search {stored_value:.10f}; certified {stored_value:.10f} {LABEL}")
         assert row["difference"] == "+0.0000000000 (found - stored)"
         # the stored certificate is the published optimum (paper_optima.csv) to 2e-8
         assert abs(stored_value - float(row["paper"])) < 2e-8
@@ -90,20 +92,20 @@ def test_without_a_certificate_every_certified_row_says_so_beside_the_stored_val
     for case in ("case3", "case4"):
         row = rows[f"{case}: exact front size (enumeration)"]
         assert row["granforce"] == ("not certified in this run: `make certify`; archive front (min over seeds 1-3) 20; "
-                                    "certified 20 (stored, tests/data)")
+                                    f"certified 20 {LABEL}")
         assert rows[f"{case}: archive hypervolume / exact (min over seeds)"]["granforce"].startswith(
             "1.000000, against the stored exact front (not certified in this run: `make certify`)")
     shield = rows["shield: certified min of particle 12's largest contact force / F_i"]["granforce"]
     assert shield == ("not certified in this run: `make certify`; best found by AFPO (shield_power seeds 1-3) 0.074057; "
-                      "certified 0.074057 (stored, tests/data)")
+                      f"certified 0.074057 {LABEL}")
     assert rows["shield_power: exact front size (S12 against soft count)"]["granforce"].endswith(
-        "archive front (min over seeds 1-3) 9; certified 9 (stored, tests/data)")
+        f"archive front (min over seeds 1-3) 9; certified 9 {LABEL}")
     assert rows["shield_damaged: certified min S12 (12 soft, at most 8 soft)"]["granforce"] == (
         "not certified in this run: `make certify`; searched by no stage of `make reproduce`; certified 0.078115 "
-        "(stored, tests/data)")
+        f"{LABEL}")
     assert rows["router: exact front size (F_5 left against F_1 right)"]["granforce"].startswith(
         "not certified in this run: `make router`")
-    assert "(stored, tests/data)" in rows["router: most even design (the larger of its smaller force)"]["granforce"]
+    assert LABEL in rows["router: most even design (the larger of its smaller force)"]["granforce"]
 
 
 def test_with_a_certificate_the_rows_show_it_with_its_date_and_commit(tmp_path):

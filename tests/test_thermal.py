@@ -80,6 +80,30 @@ def test_every_transient_balances_its_energy():
     assert tr.stored_J + tr.lost_J == pytest.approx(tr.heater_J, rel=1e-9)
 
 
+def test_contacts_far_faster_than_the_loss_heat_the_packing_as_one_lump():
+    """conductance: constant at 50 W/K, 600 times a particle's loss (a stiff network: integrate
+    takes LSODA there). Heat put into the hexagon's centre spreads within milliseconds, so the
+    seven heat, melt and settle as one particle of 7 C, 7 L and loss 7 g heated at 7 P: the
+    single-node closed forms of the first test. Below the melt their mean follows the RC curve
+    exactly (the contacts only move heat about), and a ring particle lags the centre by no more
+    than the heat it draws over its contact's conductance, P / G."""
+    gc, each = 50.0, 4.0
+    params = ThermalParams(conductance="constant", contact_W_per_K=gc)
+    g, c, latent = params.loss, params.capacity, params.latent
+    tr = integrate(_hexagon(params), params, [Stage(np.r_[7 * each, np.zeros(6)], 900.0)])
+    rise = tr.temperatures_C - params.ambient_C
+    d0 = params.melt_C - params.ambient_C
+    t_melt_start = c / g * math.log(each / (each - g * d0))
+    early = tr.times_s < 0.9 * t_melt_start
+    np.testing.assert_allclose(rise[early].mean(axis=1), each / g * (1 - np.exp(-tr.times_s[early] * g / c)),
+                               rtol=0, atol=1e-5)
+    assert np.ptp(rise[early], axis=1).max() <= each / gc
+    # the last of the seven melts when the lump has taken in its seven latent heats
+    assert max(tr.molten_s) == pytest.approx(t_melt_start + latent / (each - g * d0), rel=1e-3)
+    assert rise[-1].mean() == pytest.approx(each / g, abs=1e-5)
+    assert abs(tr.balance_error) < 1e-9
+
+
 def _brute_force_hold(k: np.ndarray, params: ThermalParams, soft: np.ndarray) -> float:
     """The LP's minimum by enumerating vertices: n of the 3n constraints (lower and upper
     bounds on each heater, and each particle's temperature limit) active at a time."""

@@ -26,11 +26,13 @@ def fit_friction_cmd(
     F_o,3 against F_i of all three Fig. 4 packings by weighted least squares on the ramp."""
     from granforce.experiments.compare_friction import fit_friction
     from granforce.config import load_config, scene_from_config
+    from granforce.config.build import refuse_unused_keys
 
     cfg, _ = load_config(config)
     if cfg.scene.friction is None:
         raise UserError(f"{config}: fit-friction needs scene.friction (its tangential model and kt_ratio; mu is "
                         "fitted): see configs/friction_ramp.yaml")
+    refuse_unused_keys(cfg, "fit-friction", config)
     if len(cfg.scene.loads()) < 3:
         raise UserError(f"{config}: fit-friction fits along the ramp: give scene.load as {{start, stop, count}}")
     if not experiments.is_dir():
@@ -57,6 +59,8 @@ def fit_friction_cmd(
                               "grid_chi2": v.grid_chi2, "at_scan_edge": v.at_scan_edge}
                           for k, v in fit.best_mu_alone.items()},
         "unexplained": fit.unexplained, "scan": list(fit.scan), "ramp_mu_values": fit.evaluations,
+        "config_mu": {"mu": fit.config.mu, "mu_wall": fit.config.mu_wall, "chi2": fit.config.chi2,
+                      "rms_N": fit.config.rms_N},
         "threshold_N": threshold,
     }
     if json_out:
@@ -84,6 +88,9 @@ def _print_fit(fit, scale: bool) -> None:
                   f"{a.mu:.3f} (scan: {a.grid_mu:g}{', its end' if a.at_scan_edge else ''})", f"{a.chi2:.2f}",
                   f"{a.rms_N:.3f}")
     out_console.print(t)
+    c = fit.config
+    out_console.print(f"config mu {c.mu:g} (mu_wall {c.mu_wall:g})" + (" at the fitted scale" if scale else "")
+                      + ": " + ", ".join(f"{n} chi2 / point {c.chi2[n]:.1f}, RMS {c.rms_N[n]:.3f} N" for n in c.chi2))
     scan = ", ".join(f"{m:g}" for m in fit.scan)
     out_console.print(f"best mu alone: the scan's ({scan}) mu of lowest chi2 per point, refined between its "
                       "neighbours; 'its end': the lowest chi2 may lie beyond the scan")

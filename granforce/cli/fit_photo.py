@@ -80,11 +80,13 @@ def fit_photo_cmd(
     """Fit f = 2tKF/lambda of every contact by least squares and normalise the forces to F_i.
     Frames of a video (and successive images) warm-start from the frame before."""
     from granforce.config import load_config
+    from granforce.config.build import refuse_unused_keys
     from granforce.experiments.photo.fit import fit_image
     from granforce.experiments.photo.images import iter_frames, kind_of
 
     cfg, text = load_config(config)
     source = str(config) if config is not None else "a --config file"
+    refuse_unused_keys(cfg, "fit-photo", source)
     opt = _fit_options(cfg, contacts, surface_row, fit_angles, source)
     force = input_force if input_force is not None else cfg.photo.input_force_N
     if force is not None and not force > 0:

@@ -103,6 +103,10 @@ def _report(ramp, cfg, json_out: bool, wall: float) -> None:
     if broken.size:
         payload["not_converged"] = {"step": int(broken[0]), "load": float(ramp.loads[broken[0]]),
                                     "reason": ramp.reason(int(broken[0]))}
+    if cfg.objectives:
+        from granforce.pipeline.simulate import ramp_objectives, ramp_specs
+
+        payload["objectives"] = ramp_objectives(ramp_specs(cfg), ramp.genome, [ramp], over_draws=False)
     if json_out:
         emit_json(payload)
         return
@@ -134,3 +138,5 @@ def _report(ramp, cfg, json_out: bool, wall: float) -> None:
         out_console.print(f"step {broken[0] + 1} (F_i = {ramp.loads[broken[0]]:g}) did not converge: "
                           f"{ramp.reason(int(broken[0]))}, residual {ramp.residual[broken[0]]:.3g} F_i; "
                           "the steps after it were not run")
+    for name, o in payload.get("objectives", {}).items():
+        out_console.print(f"{name}: " + (f"{o['value']:.6g}" if o["value"] is not None else f"no value: {o['reason']}"))

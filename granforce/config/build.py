@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from granforce.config.schema import Bound, Config, Objective, Quantity
+from granforce.config.schema import Bound, Config, Objective, Quantity, SceneConfig
 from granforce.errors import UserError
 from granforce.genome import parse_genome, resolve_named
 
@@ -208,11 +208,14 @@ def solver_settings(cfg: Config, threads: int | None = None, source: str | None 
 
 
 def validate_config(cfg: Config, what: str = "evolve", source: str = "the config") -> None:
-    """Refuse a config this search cannot run (before any work or file is made)."""
+    """Refuse a config this search cannot run, or whose keys its friction scene's ramps do not
+    use (before any work or file is made)."""
     if not cfg.objectives:
         raise UserError(f"{source}: lists no objectives; {what} needs at least one under 'objectives'")
     if cfg.scene.friction is None:   # a friction scene's load sweep is its ramp
         check_one_load(cfg, what, source)
+    else:
+        refuse_unused_keys(cfg, f"{what} of a friction scene", source)
 
 
 def problem_from_config(cfg: Config, threads: int | None = None,
@@ -277,16 +280,20 @@ def gate_problem(cfg: Config) -> GateProblem:
 # SECTION_USERS names and passed over by the others: one config serves several commands
 # (configs/case3.yaml is evolve's, switch's and simulate's), and such a section changes nothing
 # those others compute.
-PAPER_SCENE = "the paper's lattice (every command but vibrate)"
+PAPER_SCENE = "the paper's lattice (every command but vibrate and fit-photo)"
 KEY_USERS = {
     "scene.rows": PAPER_SCENE, "scene.k_ratio": PAPER_SCENE, "scene.load": PAPER_SCENE,
     "scene.polydispersity": PAPER_SCENE, "scene.seed": PAPER_SCENE, "scene.top_wall_mass": PAPER_SCENE,
     "scene.vacancies": PAPER_SCENE,
-    "scene.pair_stiffness": "the vibration scene (scene.lattice: vibrate, and evolve and random-search of gates)",
-    "scene.friction": "simulate, compare --config, fit-friction, evolve and random-search",
+    **dict.fromkeys(("scene.lattice", "scene.boundary", "scene.contact", "scene.pair_stiffness", "scene.compression"),
+                    "the vibration scene (scene.lattice: vibrate, and evolve and random-search of gates)"),
+    **dict.fromkeys(("scene.disks", "scene.width"), "a scene from a file of disks (every command but vibrate and "
+                                                    "fit-photo)"),
+    **dict.fromkeys(("scene.friction", "scene.ramp_steps"),
+                    "simulate, compare --config, fit-friction, evolve and random-search"),
     "scene.ensemble": "simulate, compare --config, evolve and random-search",
     "scene.ramp_solver": "simulate, evolve and random-search",
-    "solver": "the force scene's solves (every command but bench, which times every relaxer, and vibrate)",
+    "solver": "the force scene's solves (every command but bench, which times every relaxer, vibrate and fit-photo)",
     "solver.method": "the frictionless solves (a friction scene is relaxed by md)",
     "solver.max_newton": "the frictionless solves (a friction ramp is md's)",
     "solver.probe": "the frictionless solves (a friction ramp is md's)",
@@ -315,6 +322,9 @@ SCENE_UNUSED = {
     "the force scene": ("scene.pair_stiffness",),     # the lattice's and a file of disks'
 }
 _FRICTION_MD = ("solver.max_newton", "solver.probe", "solver.threads")
+# fit-photo reads images and its photo section: the state's keys, all but scene.units (a section
+# of a purpose: where newtons or millimetres are reported)
+_PHOTO_UNUSED = (*(f"scene.{k}" for k in SceneConfig.model_fields if k != "units"), "solver", "load_cases")
 # command (as its refusals name it) -> the keys it does not use: a key, or (key, the value it runs
 # with), refused only where a config sets another
 UNUSED_KEYS = {
@@ -325,10 +335,12 @@ UNUSED_KEYS = {
                                              *_FRICTION_MD),
     "bench": ("scene.friction", "solver", "load_cases"),
     "switch": ("scene.friction", "load_cases"),
-    # for evolve, random-search and fit-friction to consult (their commands do not yet)
+    # a friction search's ramps take solver.tol and solver.max_steps only
     "evolve of a friction scene": (("solver.method", "md"), *_FRICTION_MD),
     "random-search of a friction scene": (("solver.method", "md"), *_FRICTION_MD),
+    # md's ramp of the scene itself, at the fit's values of mu
     "fit-friction": ("scene.ensemble", ("scene.ramp_solver", "md"), ("solver.method", "md"), *_FRICTION_MD),
+    "fit-photo": _PHOTO_UNUSED,
 }
 # why a command does not use a key, where its name does not say
 UNUSED_WHY = {
@@ -336,6 +348,7 @@ UNUSED_WHY = {
     ("compare --config of a friction scene", "load_cases"): "the Fig. 4 packings are ramped as the experiment was, "
                                                             "by the top wall",
     ("switch", "load_cases"): "its plan is solved under scene.load",
+    **{("fit-photo", key): "it reads the images and the photo section only" for key in _PHOTO_UNUSED},
 }
 
 
@@ -373,21 +386,31 @@ def key_users(key: str) -> str:
 def refuse_unused_keys(cfg: Config, command: str, source) -> None:
     """Refuse, in one line, the first key that the config sets and its scene (SCENE_UNUSED) or
     ``command`` (UNUSED_KEYS) does not use."""
+    refuse_scene_unused(cfg, source)
+    _refuse(cfg, command, UNUSED_KEYS.get(command, ()), source)
+
+
+def refuse_scene_unused(cfg: Config, source) -> None:
+    """Refuse, in one line, the first key that the config sets and its scene does not use
+    (SCENE_UNUSED), whichever command reads it: granforce.config.load_config calls it."""
     scene = "the vibration scene" if cfg.scene.is_vibration else "the force scene"
-    for who, entries in ((scene, SCENE_UNUSED[scene]), (command, UNUSED_KEYS.get(command, ()))):
-        for entry in entries:
-            key, runs_with = entry if isinstance(entry, tuple) else (entry, None)
-            given = set_keys(cfg, key)
-            if not given:
+    _refuse(cfg, scene, SCENE_UNUSED[scene], source)
+
+
+def _refuse(cfg: Config, who: str, entries, source) -> None:
+    for entry in entries:
+        key, runs_with = entry if isinstance(entry, tuple) else (entry, None)
+        given = set_keys(cfg, key)
+        if not given:
+            continue
+        value = cfg
+        for part in given[0].split("."):
+            value = getattr(value, part)
+        if runs_with is not None:
+            if value == runs_with:
                 continue
-            value = cfg
-            for part in given[0].split("."):
-                value = getattr(value, part)
-            if runs_with is not None:
-                if value == runs_with:
-                    continue
-                raise UserError(f"{source}: key '{given[0]}': {who} runs {runs_with} only, not {value}; {value} is "
-                                f"used by {key_users(key)}")
-            why = UNUSED_WHY.get((who, key))
-            raise UserError(f"{source}: key '{given[0]}': {who} does not use it{f' ({why})' if why else ''}; it is "
-                            f"used by {key_users(given[0])}")
+            raise UserError(f"{source}: key '{given[0]}': {who} runs {runs_with} only, not {value}; {value} is "
+                            f"used by {key_users(key)}")
+        why = UNUSED_WHY.get((who, key))
+        raise UserError(f"{source}: key '{given[0]}': {who} does not use it{f' ({why})' if why else ''}; it is "
+                        f"used by {key_users(given[0])}")

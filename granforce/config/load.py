@@ -10,6 +10,7 @@ import yaml
 from pydantic import ValidationError
 
 from granforce.config import schema
+from granforce.config.build import refuse_scene_unused
 from granforce.config.schema import Config
 from granforce.errors import UserError
 from granforce.inputs import read_text
@@ -147,14 +148,18 @@ def parse_config(text: str, source: str = "<config>", empty_ok: bool = True) -> 
 
 
 def load_config(path: str | Path | None) -> tuple[Config, str]:
-    """Read and validate a YAML file; returns the config and its text (for provenance)."""
+    """Read and validate a YAML file, refusing a key its scene does not use (SCENE_UNUSED);
+    returns the config and its text (for provenance)."""
     if path is None:
         # the stored text must parse again: the paper's scene takes no response section
         defaults = Config().model_dump(mode="json", exclude={"response"})
         return parse_config("", "<defaults>"), yaml.safe_dump(defaults, sort_keys=False)
     p = Path(path)
     text = read_text(p, "config file")
-    return parse_config(text, str(p), empty_ok=False), text
+    cfg = parse_config(text, str(p), empty_ok=False)
+    # here, where every command's config passes: a key its scene does not use is refused by all
+    refuse_scene_unused(cfg, str(p))
+    return cfg, text
 
 
 def config_yaml(cfg: Config) -> str:

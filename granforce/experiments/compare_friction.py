@@ -4,7 +4,7 @@ For each packing of fig4_configs.csv: the measured F_o,3 against F_i (Fig. 4E) b
 simulated ramp in newtons, the slopes above the threshold without friction and with the
 config's, and the packing's force against top-plate travel beside the Instron's force against
 crosshead displacement. ``fit_friction`` fits one mu (and optionally one modulus scale) to all
-three measured curves.
+three measured curves, and scores the config's own mu beside it.
 
 A modulus scale s multiplies every stiffness. Hertz and Mindlin contacts are homogeneous in the
 stiffness, so a packing of moduli s k under F has the displacements of moduli k under F / s:
@@ -177,6 +177,16 @@ class AloneFit:
 
 
 @dataclass(frozen=True)
+class ConfigMuFit:
+    """The config's own friction (mu between disks, mu_wall at the walls) against the
+    measurements at the fit's modulus scale: what the fitted mu is weighed against."""
+    mu: float
+    mu_wall: float
+    chi2: dict                   # packing name -> chi2 per point
+    rms_N: dict                  # packing name -> RMS of simulated - measured F_o,3 (N)
+
+
+@dataclass(frozen=True)
 class FrictionFit:
     mu: float
     mu_err: float
@@ -191,6 +201,7 @@ class FrictionFit:
     start_mu: float = float("nan")   # where the least squares started: the scan's mu of lowest total chi2,
                                      # refined between its neighbours
     scale_range: tuple = (1.0, 1.0)  # the scales the ramp covers for every measured point (the fit's bounds)
+    config: ConfigMuFit | None = None   # the config's mu and mu_wall, scored as the fit is
 
 
 SCAN_MU = (0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0)
@@ -228,7 +239,8 @@ def fit_friction(experiments, scene, friction, loads, ramp_steps: int, tol: floa
     best scale), refined between that mu's neighbours, and its derivatives are finite
     differences of a few per cent. Each packing is also fitted alone the same way (at the
     common scale): its lowest chi2 per point over ``scan``, refined between the neighbours, tells
-    the packing that no mu explains (chi2 per point > 4 there)."""
+    the packing that no mu explains (chi2 per point > 4 there). ``friction``'s own mu and mu_wall
+    are scored beside the fit, at its scale (``config``)."""
     from dataclasses import replace
 
     from scipy.optimize import least_squares
@@ -246,19 +258,28 @@ def fit_friction(experiments, scene, friction, loads, ramp_steps: int, tol: floa
     picked = [(c.fi > threshold) & np.isfinite(c.fo) & (c.err > 0) for c in curves]
     cache: dict = {}
 
-    def ramp_fo3(k: int, mu: float) -> np.ndarray:
-        key = (round(float(mu), 9), k)
+    def ramp_fo3(k: int, mu: float, mu_wall: float | None = None) -> np.ndarray:
+        key = (round(float(mu), 9), round(float(mu if mu_wall is None else mu_wall), 9), k)
         if key not in cache:
-            law = replace(friction, mu=key[0], mu_wall=key[0])
+            law = replace(friction, mu=key[0], mu_wall=key[1])
             cache[key] = frictional_ramp(scene, packings[k].genome, law, loads, ramp_steps, tol, max_steps).forces[:, 2]
         return cache[key]
 
-    def packing_residual(k: int, mu: float, scale: float) -> np.ndarray:
+    def packing_residual(k: int, mu: float, scale: float, mu_wall: float | None = None) -> np.ndarray:
         c, sel = curves[k], picked[k]
         fi = c.fi[sel]
-        sim = _curve_at(loads_N, ramp_fo3(k, mu), fi / scale) * fi
+        sim = _curve_at(loads_N, ramp_fo3(k, mu, mu_wall), fi / scale) * fi
         # a measured point the ramp does not reach at this scale counts as far off, not as nothing
         return np.where(np.isfinite(sim), (sim - c.fo[sel]) / c.err[sel], 1e3)
+
+    def scores(mu: float, scale: float, mu_wall: float | None = None) -> tuple[dict, dict]:
+        """(RMS in N, chi2 per point) of every packing."""
+        rms, chi2 = {}, {}
+        for k, pk in enumerate(packings):
+            r = packing_residual(k, mu, scale, mu_wall)
+            rms[pk.name] = float(np.sqrt(np.mean((r * curves[k].err[picked[k]]) ** 2)))
+            chi2[pk.name] = float(np.mean(r ** 2))
+        return rms, chi2
 
     def residuals(p) -> np.ndarray:
         mu, scale = p[0], (p[1] if fit_scale else 1.0)
@@ -291,12 +312,7 @@ def fit_friction(experiments, scene, friction, loads, ramp_steps: int, tol: floa
     # the trust region takes no step that raises the cost; kept as a guard all the same
     x = sol.x if float(sol.fun @ sol.fun) <= float(np.sum(residuals(x0) ** 2)) else np.asarray(x0, float)
     mu, scale = float(x[0]), float(x[1]) if fit_scale else 1.0
-    rms, chi2 = {}, {}
-    for k, pk in enumerate(packings):
-        r = packing_residual(k, mu, scale)
-        diff = r * curves[k].err[picked[k]]
-        rms[pk.name] = float(np.sqrt(np.mean(diff ** 2)))
-        chi2[pk.name] = float(np.mean(r ** 2))
+    rms, chi2 = scores(mu, scale)
     best, unexplained = {}, []
     ends = (min(scan), max(scan))
     for k, pk in enumerate(packings):
@@ -306,6 +322,9 @@ def fit_friction(experiments, scene, friction, loads, ramp_steps: int, tol: floa
         best[pk.name] = AloneFit(mu_k, chi_k, rms_k, grid_mu, grid_chi2, grid_mu in ends)
         if chi_k > EXPLAINED_CHI2:   # off by more than twice its error bars on average, at its best mu
             unexplained.append(pk.name)
+    evaluations = len({key[0] for key in cache})   # the fit's own: mu_wall = mu
+    config_rms, config_chi2 = scores(friction.mu, scale, friction.mu_wall)
+    config = ConfigMuFit(friction.mu, friction.mu_wall, config_chi2, config_rms)
     return FrictionFit(mu, float(errs[0]), scale, float(errs[1]) if fit_scale else float("nan"), rms, chi2, best,
-                       unexplained, len({key[0] for key in cache}), tuple(sorted(scan)), float(mu0),
-                       (float(lo_scale), float(hi_scale)) if fit_scale else (1.0, 1.0))
+                       unexplained, evaluations, tuple(sorted(scan)), float(mu0),
+                       (float(lo_scale), float(hi_scale)) if fit_scale else (1.0, 1.0), config)

@@ -15,7 +15,7 @@ import numpy as np
 
 from granforce.design.problems.plain import REARRANGED, reason_codes
 from granforce.errors import UserError
-from granforce.search.afpo import Afpo, GenomeCache, Population, best_index
+from granforce.search.afpo import Afpo, GenomeCache, InitialNotConverged, Population, best_index
 from granforce.search.pareto import front_2d, hypervolume_2d, non_dominated
 from granforce.genome import genome_to_str
 
@@ -378,7 +378,7 @@ def evolve(cfg, config_text: str, seed: int, out_path=None, population: int | No
                 given = prob.specs[prob.flips].start[None, :] if prob.bi_objective and cfg.afpo.include_start else None
                 if given is not None and prob.constraints is not None and not prob.constraints.satisfied(given)[0]:
                     given = None   # a start that breaks a constraint is no member of the search
-                stats = algo.initial(given)
+                stats = _initial(algo, given, cfg, seed)
             else:
                 stats = algo.step()
             counters["evaluations"] += stats.solves
@@ -408,14 +408,36 @@ def evolve(cfg, config_text: str, seed: int, out_path=None, population: int | No
                                   counters["evaluations"] - evals_at_start))
         summary = _finish(prob, algo, writer, seed, G, counters, out_path, np.asarray(best_curve))
         status = "complete"
+    except UserError:
+        if algo.population is None and not resume:
+            status = "refused"
+        raise
     finally:
         if writer is not None:
             writer.close(status)
+            if status == "refused":
+                # refused before generation 0 was written: a new file holds nothing to resume, and
+                # would only block the run again with the config corrected
+                Path(out_path).unlink(missing_ok=True)
     if resume:
         summary.resumed_from_generation = resumed_from
         summary.evaluations_after_resume = counters["evaluations"] - evals_at_start
     summary.seconds = time.perf_counter() - t0
     return summary
+
+
+def _initial(algo: Afpo, given, cfg, seed: int):
+    """Generation 0; where too few random genomes converge to fill it, the config's settings are
+    at fault, and the refusal names the keys to change."""
+    try:
+        return algo.initial(given)
+    except InitialNotConverged as exc:
+        fix = ("the vibration scene's static state does not converge (scene.compression, scene.lattice)"
+               if cfg.scene.is_vibration else
+               f"raise solver.max_steps (now {cfg.solver.max_steps:,}) where the solves run out of steps, or "
+               "check solver.tol and scene.load")
+        raise UserError(f"seed {seed}: only {exc.have} of {exc.created} random genomes converged, too few for "
+                        f"generation 0 of {algo.size}; {fix}") from None
 
 
 def _values_from(forces) -> dict:

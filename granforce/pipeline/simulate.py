@@ -189,6 +189,51 @@ def simulate_batch(cfg, rows: np.ndarray, threads: Optional[int] = None, schedul
     return BatchSummary(cfg, scene, rows, run, time.perf_counter() - t0)
 
 
+def ramp_specs(cfg) -> list:
+    """The objectives valued on a friction scene's ramps: the config's own (the paper's O0-O2 are
+    static values, not a ramp's)."""
+    return objective_specs(cfg) if cfg.objectives else []
+
+
+def slope_values(spec, ramps) -> tuple[list, Optional[str]]:
+    """(the slope on every ramp, None where a ramp has none; why the pattern has no value, or
+    None). The search's rule (granforce.design.problems.friction): a ramp that did not converge
+    up to the range's top, or rearranged inside it, gives the pattern no value."""
+    lo, hi = spec.loads
+    values, why = [], None
+    ramp_of, which = ("a draw's ramp", "a draw") if len(ramps) > 1 else ("the ramp", "the ramp")
+    for ramp in ramps:
+        inside = (ramp.loads >= lo - 1e-12) & (ramp.loads <= hi + 1e-12)
+        if not ramp.converged[ramp.loads <= hi + 1e-12].all():
+            values.append(None)
+            why = why or f"{ramp_of} did not converge up to the range's top"
+        elif ramp.rearranged[inside].any():
+            values.append(None)
+            why = why or f"{which} rearranged inside the range"
+        else:
+            values.append(float(np.mean([ramp.slope(p, lo, hi) for p in spec.particles])))
+    return values, why
+
+
+def ramp_objectives(specs, genome: str, ramps: list, over_draws: bool = True) -> dict:
+    """{name: {value, reason}} of ``genome``'s objectives on its friction ramps: a slope's value
+    over the ramps by its ``over`` (the draws of scene.ensemble), with ``over_draws`` its
+    ``over`` and every ramp's value (``draws``) too; a count's or flips' ``value`` alone."""
+    out = {}
+    g = np.frombuffer(genome.encode("ascii"), np.uint8)[None, :] - np.uint8(48)
+    for spec in specs:
+        if spec.kind != "slope":
+            out[spec.name] = {"value": float(quantity_value(spec, g, None)[0])}
+            continue
+        values, why = slope_values(spec, ramps)
+        v = np.array([np.nan if x is None else x for x in values])
+        value = None if why else float((v.min() if spec.maximize else v.max()) if spec.over == "worst"
+                                       else v.mean())
+        out[spec.name] = ({"value": value, "over": spec.over, "draws": values, "reason": why} if over_draws
+                          else {"value": value, "reason": why})
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class EnsembleSummary:
     """One genome's friction ramp on every draw of scene.ensemble (seeds seed .. seed + size - 1)."""
@@ -199,37 +244,8 @@ class EnsembleSummary:
     specs: list                   # the config's objectives (slope, count, flips)
     seconds: float
 
-    def slope_values(self, spec) -> tuple[list, Optional[str]]:
-        """(the slope on every draw, None where the draw has none; why the ensemble has no value,
-        or None). The search's rule (granforce.design.problems.friction): a draw whose ramp did
-        not converge up to the range's top, or rearranged inside it, gives the pattern no value."""
-        lo, hi = spec.loads
-        values, why = [], None
-        for ramp in self.ramps:
-            inside = (ramp.loads >= lo - 1e-12) & (ramp.loads <= hi + 1e-12)
-            if not ramp.converged[ramp.loads <= hi + 1e-12].all():
-                values.append(None)
-                why = why or "a draw's ramp did not converge up to the range's top"
-            elif ramp.rearranged[inside].any():
-                values.append(None)
-                why = why or "a draw rearranged inside the range"
-            else:
-                values.append(float(np.mean([ramp.slope(p, lo, hi) for p in spec.particles])))
-        return values, why
-
     def objectives_json(self) -> dict:
-        out = {}
-        g = np.frombuffer(self.genome.encode("ascii"), np.uint8)[None, :] - np.uint8(48)
-        for spec in self.specs:
-            if spec.kind != "slope":
-                out[spec.name] = {"value": float(quantity_value(spec, g, None)[0])}
-                continue
-            values, why = self.slope_values(spec)
-            v = np.array([np.nan if x is None else x for x in values])
-            value = None if why else float((v.min() if spec.maximize else v.max()) if spec.over == "worst"
-                                           else v.mean())
-            out[spec.name] = {"value": value, "over": spec.over, "draws": values, "reason": why}
-        return out
+        return ramp_objectives(self.specs, self.genome, self.ramps)
 
     def spread_json(self) -> dict:
         """Per load step and bottom particle, F_o,p / F_i over the draws converged there."""
@@ -281,6 +297,5 @@ def simulate_ensemble(cfg, genome: str, progress: Callable[[int, int], None] | N
         step = None if progress is None else (lambda k, _, d=d: progress(d * len(loads) + k, total))
         ramps.append(frictional_ramp(scene, genome, s.friction.law(), loads, s.ramp_steps, cfg.solver.tol,
                                      cfg.solver.max_steps, step, solver=s.ramp_solver))
-    specs = objective_specs(cfg) if cfg.objectives else []
-    return EnsembleSummary(cfg, genome, [s.seed + d for d in range(len(scenes))], ramps, specs,
+    return EnsembleSummary(cfg, genome, [s.seed + d for d in range(len(scenes))], ramps, ramp_specs(cfg),
                            time.perf_counter() - t0)

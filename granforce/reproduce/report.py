@@ -24,8 +24,11 @@ from granforce.genome import NAMED_GENOMES
 PAPER_OPTIMA_NOTE = "../shared/reference/paper_optima.csv"
 ROOT = Path(__file__).resolve().parents[2]   # the repository: its git commit stamps a certificate
 # the certified values granforce's own enumerations gave, kept inside the package (data/README.md)
-STORED_ENUMERATION = Path(__file__).resolve().parent / "data" / "certified_enumeration.json"
-STORED_DESIGN = Path(__file__).resolve().parent / "data" / "certified_design.json"
+STORED_DATA = Path(__file__).resolve().parent / "data"
+STORED_ENUMERATION = STORED_DATA / "certified_enumeration.json"
+STORED_DESIGN = STORED_DATA / "certified_design.json"
+# derived from the folder itself, so the report names where the values are even after they move again
+STORED_LABEL = f"(stored, {STORED_DATA.relative_to(ROOT).as_posix()})"
 UNCERTIFIED = "not certified in this run: `{cmd}`"
 
 
@@ -122,7 +125,7 @@ def _certified_row(rows, claim, paper, cert, when, found, found_what, stored_val
         found_text = f"{found_what} {_fmt(found, digits)}"
     else:
         found_text = found_what if cmd is None else f"{found_what}: not run (`{cmd}`)"
-    stored_text = "none stored" if stored_value is None else f"{_fmt(stored_value, digits)} (stored, tests/data)"
+    stored_text = "none stored" if stored_value is None else f"{_fmt(stored_value, digits)} {STORED_LABEL}"
     diff = ""
     if isinstance(found, (int, float)) and isinstance(stored_value, (int, float)):
         diff = f"{found - stored_value:+.{digits}f} (found - stored)"
@@ -188,7 +191,7 @@ def _design_rows(rows, folder: Path) -> None:
     else:
         found = f"best found by AFPO {best['genome']}" if best else "AFPO: not run (`make fig-shield`)"
         rows.append(f"| shield: its packing | Fig. 1C (a chain around 12) | {UNCERTIFIED.format(cmd='make certify')}; "
-                    f"{found}; certified {kept_shield.get('genome', 'none')} (stored, tests/data) | | `make certify` |")
+                    f"{found}; certified {kept_shield.get('genome', 'none')} {STORED_LABEL} | | `make certify` |")
     of = "the certified optimum" if cert else "the best packing found, not certified"
     for name, relief in (sh.get("relief") or {}).items():
         _row(rows, f"shield: relief of particle 12 against {name} (by {of})", "", relief,
@@ -236,7 +239,7 @@ def _design_rows(rows, folder: Path) -> None:
         even = kept_router.get("most_even")
         values = "none stored" if not even else (
             f"{even['genome']}, " + ", ".join(f"{k} {v:.4f}" for k, v in even["objectives"].items()))
-        rows.append(f"| {claim} | | {UNCERTIFIED.format(cmd='make router')}; certified {values} (stored, tests/data) | | "
+        rows.append(f"| {claim} | | {UNCERTIFIED.format(cmd='make router')}; certified {values} {STORED_LABEL} | | "
                     "`make router` |")
 
 

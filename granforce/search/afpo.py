@@ -31,6 +31,15 @@ Evaluator = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 # a gen-0 pool that keeps failing to converge means the solver settings are unusable
 MAX_INITIAL_ROUNDS = 50
 
+
+class InitialNotConverged(RuntimeError):
+    """Generation 0 could not be filled in MAX_INITIAL_ROUNDS: the evaluator's settings are at
+    fault, not the search, so its driver (which knows them) says which to change."""
+
+    def __init__(self, have: int, created: int):
+        super().__init__(f"only {have} of {created} random genomes converged; check the solver settings")
+        self.have, self.created = have, created
+
 # new genomes go to the evaluator in batches of this many, so Ctrl-C is heard between them; a
 # fixed size (not one tuned to the clock) keeps a seed's run the same on every machine
 EVALUATE_CHUNK = 1024
@@ -336,7 +345,7 @@ class Afpo:
             if have == self.size:
                 break
         else:
-            raise RuntimeError(f"only {have} of {created} random genomes converged; check the solver settings")
+            raise InitialNotConverged(have, created)
         pop = parts[0]
         for p in parts[1:]:
             pop = Population.concat(pop, p)

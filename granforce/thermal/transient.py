@@ -9,10 +9,18 @@ as H / C again once it is molten:
          = T_0 + (H - H_m - L) / C        beyond.
 
 dH_p/dt = P_p - loss_p (T_p - T_a) + sum_q G_pq (T_q - T_p). The heat lost to ambient is
-integrated beside it as one more state. Every Runge-Kutta step keeps a linear invariant of
-the equations exactly, and sum(H) + lost - (heater energy) is one while the heaters are
-constant, so a transient runs stage by stage (constant heaters in each) and its energy
-balance holds to round-off.
+integrated beside it as one more state. Every Runge-Kutta step (and every step of LSODA's
+linear multistep methods) keeps a linear invariant of the equations exactly, and sum(H) +
+lost - (heater energy) is one while the heaters are constant, so a transient runs stage by
+stage (constant heaters in each) and its energy balance holds to round-off.
+
+A network whose contacts conduct far faster than a particle loses heat (``conductance:
+constant`` from about 0.05 W/K in the paper's packings, or a large contact_scale) is stiff:
+its fastest mode decays in a fraction of a second while the heating takes minutes. RK45
+would then take steps of that fraction throughout, its time and memory growing with the
+conductance (at 10 W/K a 600 s transient of C* took 14,000 steps, 6 s, where the width-based
+contacts take 180, 0.1 s), so such a network is integrated by LSODA, whose implicit steps
+follow the heating instead.
 """
 from __future__ import annotations
 
@@ -24,6 +32,8 @@ from granforce.thermal.network import ThermalNetwork
 from granforce.thermal.params import ThermalParams
 
 RTOL = 1e-9
+# RK45's stability interval on the negative real axis: a step h is stable while h * rate < 3.3
+RK45_STABLE = 3.3
 
 
 @dataclass(frozen=True)
@@ -114,6 +124,22 @@ class Model:
         return f
 
 
+def fastest_rate(network: ThermalNetwork, capacity: float) -> float:
+    """An upper bound (1/s) on the decay rate of the network's fastest mode: the largest
+    eigenvalue of K / C, bounded by Gershgorin's discs (loss + twice the contacts, a row)."""
+    row = network.loss.astype(float)
+    np.add.at(row, network.pairs[:, 0], 2.0 * network.conductance)
+    np.add.at(row, network.pairs[:, 1], 2.0 * network.conductance)
+    return float(row.max(initial=0.0)) / capacity
+
+
+def method_for(network: ThermalNetwork, params: ThermalParams, max_step: float) -> str:
+    """RK45 where its steps are set by accuracy or max_step; LSODA where RK45's stability would
+    set them (a stiff network). On the plateau a particle's temperature does not follow its
+    enthalpy, so the bound holds whatever melts."""
+    return "LSODA" if fastest_rate(network, params.capacity) * max_step > RK45_STABLE else "RK45"
+
+
 def integrate(network: ThermalNetwork, params: ThermalParams, stages, h0=None, max_step: float = 5.0,
               samples_per_s: float = 2.0) -> Transient:
     """Run ``stages`` one after another from enthalpies ``h0`` (default: every particle
@@ -122,6 +148,7 @@ def integrate(network: ThermalNetwork, params: ThermalParams, stages, h0=None, m
     from scipy.integrate import solve_ivp
 
     model = Model(network, params)
+    method = method_for(network, params, max_step)
     n = network.n
     h = np.zeros(n) if h0 is None else np.asarray(h0, float).copy()
     h_start = h.copy()
@@ -156,7 +183,7 @@ def integrate(network: ThermalNetwork, params: ThermalParams, stages, h0=None, m
             continue
         y0 = np.concatenate([h, [0.0]])
         scale = max(model.h_melt + model.latent, 1e-300)
-        sol = solve_ivp(f, (0.0, float(stage.seconds)), y0, method="RK45", rtol=RTOL, atol=RTOL * scale,
+        sol = solve_ivp(f, (0.0, float(stage.seconds)), y0, method=method, rtol=RTOL, atol=RTOL * scale,
                         max_step=max_step, events=events or None, dense_output=True)
         if sol.status < 0:
             raise RuntimeError(f"the thermal transient failed: {sol.message}")

@@ -230,6 +230,59 @@ def test_fit_recovers_known_constants_from_noisy_logs():
     assert fit.rms_C == pytest.approx(0.1, rel=0.15)
 
 
+def test_a_fit_steps_past_the_heater_check_and_recovers_the_logs_constants(tmp_path, capsys):
+    """A log of C* with contacts of 0.01 W/K, fitted from contacts of 0.2 W/K: least squares' first
+    step tries a loss of 0.9 W/K, far past the 5 W / 42 K = 0.119 W/K that the heater check allows
+    (that step once died in ThermalParams), and the fit comes back to the log's constants: the
+    defaults, and contact_scale 0.05 on the 0.2 W/K it started from. The heat capacity is held to
+    0.3%, not to its sigma: least squares stops within about 0.1% of its optimum on the kink of
+    the melting plateau, where the finite-difference Jacobian can report a sigma ten times too
+    small (with this draw of the noise: 0.08% off, reported as 30 sigma)."""
+    from conftest import run_cli
+    from granforce.thermal.logs import read_log, write_log
+
+    logged, start = tmp_path / "logged.yaml", tmp_path / "start.yaml"
+    logged.write_text("thermal: {conductance: constant, contact_W_per_K: 0.01}\n")
+    start.write_text("thermal: {conductance: constant, contact_W_per_K: 0.2}\n")
+    clean, noisy = tmp_path / "clean.csv", tmp_path / "noisy.csv"
+    assert run_cli(["thermal", str(logged), "--genome", "C*", "--heat", "7,8,11,13,16,17", "--power", "5",
+                    "--seconds", "600", "--log", str(clean), "--json"]) == 0
+    log = read_log(clean, 23)
+    temps = log.temperatures_C + 0.1 * np.random.default_rng(4).standard_normal(log.temperatures_C.shape)
+    write_log(noisy, ThermalLog(log.source, log.times_s, log.logged, temps, log.powers_W))
+    capsys.readouterr()
+    assert run_cli(["fit-thermal", str(noisy), "--config", str(start), "--genome", "C*", "--json"]) == 0
+    fit = json.loads(capsys.readouterr().out)
+    for key, value in (("loss_W_per_K", P.loss), ("heat_capacity_J_per_K", P.capacity), ("latent_J", P.latent),
+                       ("contact_scale", 0.05)):
+        got = fit["fitted"][key]
+        assert got["value"] == pytest.approx(value, rel=3e-3), key
+        if key != "heat_capacity_J_per_K":
+            assert abs(got["value"] - value) < 4 * got["error"], key
+        assert got["error"] < 0.01 * value
+    assert fit["rms_C"] == pytest.approx(0.1, rel=0.05)
+
+
+def test_fitted_constants_the_heaters_cannot_hold_are_said_in_one_line(tmp_path, capsys):
+    """Logs of a particle that loses 0.15 W/K fit to it; at the default heater_max_W of 5 W no soft
+    particle could be held with that loss (6.3 W), so fit-thermal says so and exits 2."""
+    from conftest import run_cli
+    from granforce.thermal.logs import write_log
+
+    truth = ThermalParams(loss_W_per_K=0.15, heater_max_W=10.0)
+    t = np.arange(0.0, 900.0, 5.0)
+    heaters = np.where(t < 600, 8.0, 0.0)[:, None]
+    clean = ThermalLog("synthetic", t, np.array([0]), np.full((t.size, 1), truth.ambient_C), heaters)
+    log = tmp_path / "lossy.csv"
+    write_log(log, ThermalLog(str(log), t, np.array([0]), predict(isolated(truth, 1), truth, clean), heaters))
+    assert run_cli(["fit-thermal", str(log), "--json"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == ("granforce: error: the fitted constants (loss_W_per_K 0.15, heat_capacity_J_per_K "
+                            "0.9779, latent_J 67.13) are not usable: heater_max_W 5 is below the 6.3 W that any soft "
+                            "particle needs (loss 0.15 W/K x 42 K): no pattern with a soft particle could be held\n")
+
+
 @pytest.mark.parametrize("section, message", [
     ("{heat_capacity_J_per_K: -1}", "key 'thermal.heat_capacity_J_per_K': expected a number > 0.0, got -1"),
     ("{margin_C: 40}", "key 'thermal': margin_C 40 must be below melt_C - ambient_C = 40 (a stiff particle at "

@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import itertools
 
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from granforce.errors import UserError
 from granforce.thermal.network import ThermalNetwork
 from granforce.thermal.params import ThermalParams
 from granforce.thermal.transient import Model, Stage, integrate
@@ -44,6 +45,16 @@ class ThermalFit:
     residual_C: dict          # per log: rms residual
     predictions: list         # per log: (t, k) fitted temperatures
     evaluations: int
+
+
+class TrialParams(ThermalParams):
+    """A fit's trial constants. They only run the logs' own heater settings, so the heater check
+    (heater_max_W against what a soft particle loses at the trial's loss) does not bound them: a
+    step of least squares may pass it on the way to constants within it, and it judges only the
+    fitted constants (:func:`fit_logs`)."""
+
+    def problems(self) -> list[str]:
+        return self.model_problems()
 
 
 def stages_of(log: ThermalLog) -> list[Stage]:
@@ -101,7 +112,8 @@ def fit_logs(logs, networks, params: ThermalParams, keys=None) -> ThermalFit:
 
     x0 = _coarse_start(residuals, x0, keys)
     sol = least_squares(residuals, x0, method="trf", x_scale=1.0, diff_step=1e-6, xtol=1e-10, ftol=1e-10)
-    fitted = with_x(sol.x)
+    values = {k: float(np.exp(v)) for k, v in zip(keys, sol.x)}
+    fitted = _usable(with_x(sol.x), values)
     r = sol.fun
     m = int(np.count_nonzero(~np.isnan(np.concatenate([log.temperatures_C.ravel() for log in logs]))))
     dof = max(1, m - len(keys))
@@ -111,7 +123,6 @@ def fit_logs(logs, networks, params: ThermalParams, keys=None) -> ThermalFit:
         sigma_log = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     except np.linalg.LinAlgError:
         sigma_log = np.full(len(keys), np.inf)
-    values = {k: float(np.exp(v)) for k, v in zip(keys, sol.x)}
     errors = {k: float(values[k] * s) for k, s in zip(keys, sigma_log)}
     preds, per_log = [], {}
     for net, log in zip(networks, logs):
@@ -151,8 +162,17 @@ def constant_value(params: ThermalParams, key: str) -> float:
             "contact_scale": params.contact_scale}[key]
 
 
-def _with(params: ThermalParams, values: dict) -> ThermalParams:
-    return replace(params, **{k: float(v) for k, v in values.items()})
+def _with(params: ThermalParams, values: dict) -> TrialParams:
+    return TrialParams(**{**asdict(params), **{k: float(v) for k, v in values.items()}})
+
+
+def _usable(trial: TrialParams, values: dict) -> ThermalParams:
+    """The fitted constants as a config takes them, or one line on why a config cannot."""
+    try:
+        return ThermalParams(**asdict(trial))
+    except ValueError as exc:
+        fitted = ", ".join(f"{k} {v:.4g}" for k, v in values.items())
+        raise UserError(f"the fitted constants ({fitted}) are not usable: {exc}") from None
 
 
 def rescale(network: ThermalNetwork, built_with: ThermalParams, params: ThermalParams) -> ThermalNetwork:

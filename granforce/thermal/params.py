@@ -61,6 +61,16 @@ class ThermalParams:
 
     def problems(self) -> list[str]:
         """What makes these constants unusable, in the words of the config's keys."""
+        out = self.model_problems()
+        if not out and self.heater_max_W < self.hold_need_W:
+            out.append(f"heater_max_W {self.heater_max_W:g} is below the {self.hold_need_W:.3g} W that any soft "
+                       f"particle needs (loss {self.loss:.4g} W/K x {self.soft_rise_K:g} K): no pattern with a soft "
+                       "particle could be held")
+        return out
+
+    def model_problems(self) -> list[str]:
+        """What makes a transient of these constants meaningless: every problem but the heater
+        check, which concerns holding patterns, not running given heater settings."""
         out = []
         positive = ("heater_max_W", "calibration_W", "diameter_mm", "thickness_mm", "core_diameter_mm",
                     "core_thickness_mm", "shell_conductivity_W_per_mK")
@@ -92,10 +102,6 @@ class ThermalParams:
             out.append(f"conductance must be contact or constant, got {self.conductance!r}")
         if self.conductance == "constant" and self.contact_W_per_K is None:
             out.append("conductance: constant needs contact_W_per_K")
-        if not out and self.heater_max_W < self.hold_need_W:
-            out.append(f"heater_max_W {self.heater_max_W:g} is below the {self.hold_need_W:.3g} W that any soft "
-                       f"particle needs (loss {self.loss:.4g} W/K x {self.soft_rise_K:g} K): no pattern with a soft "
-                       "particle could be held")
         return out
 
     # ---- derived quantities (SI) -----------------------------------------------------------

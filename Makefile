@@ -203,6 +203,11 @@ gradient-compare: install ## docs/design.md "Gradient design": --algorithm gradi
 	mkdir -p runs
 	$(PY) benchmarks/gradient_compare.py --out runs/gradient_compare --figure docs/img/gradient_compare.png --large --paper-budget
 
+.PHONY: gates-welch
+gates-welch: install ## docs/gates.md: Welch et al. 2025's static gates, every gate x condition, AFPO and the gradient design at 2,000 designs a seed (seeds 1-5) beside their 30 seeds (run files kept in runs/gates_welch/, a rerun reads them)
+	mkdir -p runs
+	$(PY) benchmarks/gates_welch.py --out runs/gates_welch --jobs 2 --figure docs/img/gates_welch.png
+
 .PHONY: gradient-success
 gradient-success: install ## docs/design.md "Gradient design": the success table in the manner of Rocks et al., 50 random (press, target) pairs of the 105-disk lattice, gradient and AFPO at 100 evaluations (about 10 min)
 	mkdir -p runs

@@ -61,7 +61,10 @@ _WARM_UP = [
          "--json"],
         ["simulate", "{tmp}/friction_qs.yaml", "--genome", "C*", "--json"],
         ["simulate", "{tmp}/friction_md.yaml", "--genome", "C*", "--json"],
-        ["pack", "{tmp}/pack.csv", "--n", "150", "--seed", "4", "--json"]]),
+        ["pack", "{tmp}/pack.csv", "--n", "150", "--seed", "4", "--json"],
+        # the composed scene's kernels and their adjoint (static gates)
+        ["evolve", "configs/welch_size.yaml", "--objective", "AND", "--algorithm", "gradient", "--evaluations", "2",
+         "--json"]]),
 ]
 # each group's commands, in-process in one interpreter; a failing command is named, not fatal
 _WARM_UP_RUNNER = """

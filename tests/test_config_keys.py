@@ -56,6 +56,15 @@ BASES = {
                             "pair_stiffness": "equal_same", "compression": 0.1},
                   "response": {"source": 4, "output": 28}},
     "photo": {"photo": {"contacts": [82, 188, 301, 408, 521], "surface_row": 10}},
+    # Welch et al.'s static gate (configs/welch_size.yaml), its search tiny
+    "gate": {"scene": {"rows": [3, 4, 3], "contact": "linear",
+                       "boundary": {"top": "fixed", "compression": 0.01, "side_compression": 0.01}},
+             "design": {"stiffness": {"min": 0.5, "max": 10.0}, "expansion": {"min": 0.0, "max": 0.04}},
+             "inputs": {"particles": [8, 10], "encoding": "size", "off": 0.0, "on": 0.04},
+             "objectives": [{"name": "AND", "kind": "gate", "truth": "AND", "output": {"particle": 2}}],
+             "afpo": {"population": 4, "generations": 1, "seed": 1}, "gradient": {"evaluations": 4}},
+    # the paper's lattice in a box of fixed size (a composed scene)
+    "box": {"scene": {"boundary": {"top": "fixed", "compression": 0.02}}},
 }
 # every search is a tiny one
 AFPO = {"population": 4, "generations": 1, "seed": 1}
@@ -160,8 +169,22 @@ def _g(cfg):
     return genome(n_of(cfg))
 
 
+def _design(cfg) -> list[str]:
+    """A design of a static gate config: --stiffness and --expansion where they are genes."""
+    n = n_of(cfg)
+    design = cfg.get("design", {})
+    fixed = {int(p): g for p, g in design.get("particles", {}).items()}
+    out = []
+    for flag, key, value in (("--stiffness", "stiffness", 5.0), ("--expansion", "expansion", 0.02)):
+        if isinstance(design.get(key), dict):
+            values = [fixed.get(p, {}).get(key, value) for p in range(1, n + 1)]
+            out += [flag, " ".join(f"{v:g}" for v in values)]
+    return out
+
+
 COMMANDS = [
-    Command("simulate", lambda p, c, t, i: ["simulate", p, "--genome", _g(c), "--json"]),
+    Command("simulate", lambda p, c, t, i: ["simulate", p, *(_design(c) if "inputs" in c else ["--genome", _g(c)]),
+                                         "--json"]),
     Command("evolve", lambda p, c, t, i: ["evolve", p, "--json"], _objectives()),
     Command("evolve --algorithm gradient", lambda p, c, t, i: ["evolve", p, "--algorithm", "gradient", "--json"],
             _gradient_needs),
@@ -197,6 +220,7 @@ MILLIMETRES = NEWTONS + ("thermal", "fit-thermal", "switch")    # the heat model
 OBJECTIVES = ("simulate", "evolve", "random-search", "enumerate", "sensitivity", "switch")
 SEARCHES = ("evolve", "random-search", "enumerate", "switch")
 GATES = ("evolve", "random-search")
+GATE_SEARCHES = ("evolve", "evolve --algorithm gradient", "random-search")
 HEAT = ("thermal", "fit-thermal", "switch")
 HOLDING = ("thermal", "switch")     # what holds a pattern; fit-thermal fits the model's dynamics
 
@@ -267,6 +291,38 @@ CASES = [
     Case("scene.pair_stiffness", "vibration", _scene(pair_stiffness="series")),
     Case("scene.pair_stiffness", "paper", _scene(pair_stiffness="equal_same")),
     Case("scene.compression", "vibration", _scene(compression=0.05)),
+    # the composed scene: a box of fixed size, other laws (docs/scenes.md)
+    Case("scene.boundary.top", "paper", _scene(boundary={"top": "fixed", "compression": 0.02})),
+    Case("scene.boundary.height", "box", _scene(boundary={"top": "fixed", "compression": None, "height": 4.4})),
+    Case("scene.boundary.compression", "box", _scene(boundary={"compression": 0.03})),
+    Case("scene.boundary.side_compression", "box", _scene(boundary={"side_compression": 0.01})),
+    Case("scene.contact", "paper", _scene(contact="linear")),
+    Case("scene.contact", "gate", _scene(contact="harmonic")),
+    # equal_same differs from series only between equal stiffnesses: a design of one k
+    Case("scene.pair_stiffness", "gate", _scene(pair_stiffness="equal_same"), before={"design": {"stiffness": 5.0}}),
+    Case("scene.boundary.x", "disks", _scene(boundary={"x": "periodic"})),
+    # a static gate's design and inputs (docs/gates.md)
+    Case("design.stiffness", "gate", {"design": {"stiffness": {"min": 1.0, "max": 6.0}}}, users=GATE_SEARCHES),
+    Case("design.stiffness", "gate", {"design": {"stiffness": 4.0}}, users=("simulate",)),
+    Case("design.expansion", "gate", {"design": {"expansion": {"min": 0.0, "max": 0.02}}}, users=GATE_SEARCHES),
+    Case("design.particles", "gate", {"design": {"particles": {"1": {"stiffness": 5.0}}}}, users=GATE_SEARCHES),
+    Case("design.particles.stiffness", "gate", {"design": {"particles": {"1": {"stiffness": 4.0}}}},
+         before={"design": {"particles": {"1": {"stiffness": 5.0}}}}, users=("simulate",)),
+    Case("design.particles.expansion", "gate", {"design": {"particles": {"1": {"expansion": 0.03}}}},
+         before={"design": {"particles": {"1": {"expansion": 0.02}}}}, users=("simulate",)),
+    Case("inputs", "gate", {"inputs": {"particles": [8, 9]}}),
+    Case("inputs.particles", "gate", {"inputs": {"particles": [9, 10]}}),
+    Case("inputs.encoding", "gate", {"inputs": {"encoding": "stiffness", "off": 0.5, "on": 10.0}}),
+    Case("inputs.off", "gate", {"inputs": {"off": 0.01}}),
+    Case("inputs.on", "gate", {"inputs": {"on": 0.03}}),
+    Case("objectives.truth", "gate", lambda c: first_objective(c, truth="XOR")),
+    Case("objectives.measure", "gate", lambda c: first_objective(c, measure="margin")),
+    Case("objectives.output", "gate", lambda c: first_objective(c, output={"contact": [2, 5]})),
+    Case("objectives.output.particle", "gate", lambda c: first_objective(c, output={"particle": 1})),
+    Case("objectives.output.wall", "gate", lambda c: first_objective(c, output={"particle": 1, "wall": "left"}),
+         lambda c: first_objective(c, output={"particle": 1})),
+    Case("objectives.output.contact", "gate", lambda c: first_objective(c, output={"contact": [2, 6]}),
+         lambda c: first_objective(c, output={"contact": [2, 5]})),
     # the paper's keys in the vibration scene
     Case("scene.k_ratio", "vibration", _scene(k_ratio=2.0)),
     Case("scene.vacancies", "vibration", _scene(vacancies=[1])),
@@ -602,7 +658,7 @@ def schema_keys() -> set:
     """Every key of the schema, dotted, without list indices (objectives.particles)."""
     from pydantic import BaseModel
 
-    from granforce.config.schema import Config, GateObjective, Objective
+    from granforce.config.schema import Config, GateObjective, Objective, StaticGateObjective
 
     def walk(model, prefix) -> set:
         out = set()
@@ -620,11 +676,12 @@ def schema_keys() -> set:
         if isinstance(annotation, type) and issubclass(annotation, BaseModel):
             return [annotation]
         found = [m for a in args for m in _models(a)]
-        # scene.load's {start, stop, count} is the value of one key, not a section
-        return [m for m in found if m.__name__ != "LoadSweep"]
+        # scene.load's {start, stop, count} and a gene's {min, max} are the value of one key, not a section
+        return [m for m in found if m.__name__ != "LoadSweep" and not m.__name__.endswith("Bounds")]
 
     keys = walk(Config, "")
-    keys |= {f"objectives.{k}" for k in list(Objective.model_fields) + list(GateObjective.model_fields)}
+    keys |= {f"objectives.{k}" for k in list(Objective.model_fields) + list(GateObjective.model_fields)
+             + list(StaticGateObjective.model_fields)}
     return keys
 
 

@@ -34,7 +34,16 @@ def test_the_laws_pick_the_kernels():
     (Laws("harmonic"), Boundary("walls", "free")),
     (Laws("hertz", "equal_same"), Boundary("walls", "free")),
     (Laws("hertz"), Boundary("periodic", "fixed")),
+    (Laws("linear"), Boundary("walls", "fixed")),
+])
+def test_every_other_frictionless_combination_is_the_composed_kernels(laws, boundary):
+    assert kernel_module_name(laws, boundary) == "granforce.dem.composed.kernels"
+
+
+@pytest.mark.parametrize("laws,boundary", [
     (Laws("harmonic", tangential=Friction()), Boundary("periodic", "fixed")),
+    (Laws("hertz", tangential=Friction()), Boundary("walls", "fixed")),
+    (Laws("linear", tangential=Friction()), Boundary("walls", "free")),
 ])
 def test_a_combination_without_kernels_is_refused_with_the_ones_there_are(laws, boundary):
     with pytest.raises(ValueError, match="no kernels for .* the core has hertz"):
@@ -42,8 +51,8 @@ def test_a_combination_without_kernels_is_refused_with_the_ones_there_are(laws, 
 
 
 def test_bad_names_are_refused():
-    with pytest.raises(ValueError, match="normal law 'linear'"):
-        Laws("linear")
+    with pytest.raises(ValueError, match="normal law 'plastic'"):
+        Laws("plastic")
     with pytest.raises(ValueError, match="boundary x 'open'"):
         Boundary("open")
 

@@ -16,7 +16,7 @@ from granforce.errors import Interrupted, UserError
 from granforce.io.enumerate_h5 import check_table
 from granforce.pipeline.evolve import validate_config
 from granforce.pipeline.seed_plan import SeedPlan, check_run_size, draw_runs, figure_paths, plan_seeds
-from granforce.pipeline.seeds import SeedJob, dask_address, evolve_seeds, parse_seeds
+from granforce.pipeline.seeds import SeedJob, dask_address, evolve_seeds, seeds_of
 
 
 def _seed_done_line(quiet: bool):
@@ -60,7 +60,10 @@ def evolve_cmd(
     algorithm: str = typer.Option("afpo", "--algorithm", help="afpo, or gradient: greedy flips ranked by the "
                                   "adjoint's dO/dk (docs/design.md, \"Gradient design\")."),
     evaluations: Optional[int] = typer.Option(None, "--evaluations", min=2, help="gradient: the budget of "
-                                              "evaluations, solves and adjoints (default: gradient.evaluations)."),
+                                              "evaluations, solves and adjoints (default: gradient.evaluations); "
+                                              "a static gate's: designs, for either algorithm."),
+    objective: Optional[str] = typer.Option(None, "--objective", help="Search this one of the config's objectives "
+                                            "(static gates, docs/gates.md)."),
 ):
     """Evolve soft/stiff patterns with Age-Fitness Pareto Optimization (see docs/afpo.md)."""
     from granforce.config import load_config
@@ -68,6 +71,13 @@ def evolve_cmd(
 
     check_algorithm(algorithm)
     cfg, text = load_config(config)
+    if cfg.is_static_gate or objective is not None:
+        from granforce.cli.gates import evolve_gate_cmd
+
+        return evolve_gate_cmd(cfg, text, config, seed, seeds, out, overwrite, resume, json_out, algorithm, evaluations,
+                               objective, {"--population": population, "--generations": generations, "--threads": threads,
+                                           "--jobs": jobs if jobs > 1 else None, "--forces": forces, "--plot": plot,
+                                           "--scheduler": scheduler})
     validate_config(cfg, "evolve", str(config))
     if algorithm == "gradient":
         given = {"--population": population, "--generations": generations, "--forces": forces,
@@ -77,18 +87,9 @@ def evolve_cmd(
         return
     if evaluations is not None:
         raise UserError("--evaluations is the gradient design's budget; AFPO's is --population x --generations")
-    if seed is not None and seeds is not None:
-        raise UserError("give --seed or --seeds, not both")
-    seed_list = parse_seeds(seeds) if seeds is not None else [cfg.afpo.seed if seed is None else seed]
+    seed_list = seeds_of(cfg, seed, seeds)
     address = dask_address(scheduler, cfg, config)
-    if address is not None and jobs > 1:
-        raise UserError("--jobs runs seeds in local processes; with a Dask scheduler its workers run them (drop --jobs)")
-    if resume and out is None:
-        raise UserError("--resume needs --out RUN.h5 (the file to continue)")
-    if resume and overwrite:
-        raise UserError("give --resume or --overwrite, not both")
-    if plot is not None and out is None:
-        raise UserError("--plot draws from the run files; pass --out as well")
+    _check_flags(address, jobs, resume, out, overwrite, plot)
     plan = plan_seeds(cfg, text, seed_list, out, resume, population, generations)
     _check_outputs(plan, resume, plot, overwrite)
     if forces is not None:
@@ -117,6 +118,17 @@ def evolve_cmd(
         emit_json(payload[0] if len(seed_list) == 1 else {"runs": payload})
         return
     print_runs([getattr(r, "summary", r) for r in runs], written, plan.complete)
+
+
+def _check_flags(address, jobs: int, resume: bool, out, overwrite: bool, plot) -> None:
+    if address is not None and jobs > 1:
+        raise UserError("--jobs runs seeds in local processes; with a Dask scheduler its workers run them (drop --jobs)")
+    if resume and out is None:
+        raise UserError("--resume needs --out RUN.h5 (the file to continue)")
+    if resume and overwrite:
+        raise UserError("give --resume or --overwrite, not both")
+    if plot is not None and out is None:
+        raise UserError("--plot draws from the run files; pass --out as well")
 
 
 def _check_outputs(plan: SeedPlan, resume: bool, plot: Optional[Path], overwrite: bool) -> None:

@@ -32,6 +32,11 @@ def random_search_cmd(
     from granforce.config import load_config
 
     cfg, text = load_config(config)
+    if cfg.is_static_gate:
+        from granforce.cli.gates import random_gate_cmd
+
+        return random_gate_cmd(cfg, text, config, seed, n, out, overwrite, json_out,
+                               {"--threads": threads, "--forces": forces})
     validate_config(cfg, "random-search", str(config))
     out = check_new_output(out, overwrite)
     if forces is not None:

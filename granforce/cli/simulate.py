@@ -18,7 +18,7 @@ from granforce.errors import Interrupted, UserError
 from granforce.genome import genome_to_str
 
 
-def _genome_rows(genome: Optional[str], genomes: Optional[Path], n: int) -> np.ndarray:
+def genome_rows(genome: Optional[str], genomes: Optional[Path], n: int) -> np.ndarray:
     """(g, n) uint8: the --genome, or every genome of the --genomes file. A file of plain
     n-character 0/1 lines is read in one vectorised pass; any other (a named packing, a bad
     line) goes line by line, so that its error names the line."""
@@ -53,6 +53,10 @@ def simulate_cmd(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object instead of a table."),
     threads: Optional[int] = typer.Option(None, "--threads", min=1, help="Numba threads (default: all cores)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Run the genome batches on a Dask cluster: tcp://HOST:PORT."),
+    stiffness: Optional[str] = typer.Option(None, "--stiffness", help="A continuous design (docs/gates.md): each "
+                                            "particle's k in k_soft, 'k1 k2 ... kN'."),
+    expansion: Optional[str] = typer.Option(None, "--expansion", help="A continuous design: each particle's "
+                                            "expansion e (diameter D (1 + e)), 'e1 ... eN'."),
 ):
     """Solve the static force network of each genome and report F_o,p / F_i and the objectives."""
     from granforce.config import load_config
@@ -60,10 +64,15 @@ def simulate_cmd(
     from granforce.pipeline.simulate import simulate_batch, simulate_sweep
 
     cfg, text = load_config(config)
+    if cfg.is_static_gate or cfg.scene.is_composed or stiffness is not None or expansion is not None:
+        from granforce.cli.gates import simulate_static_cmd
+
+        return simulate_static_cmd(config, cfg, genome, genomes, stiffness, expansion, json_out,
+                                   {"--out": out, "--plot": plot, "--threads": threads, "--scheduler": scheduler})
     n = cfg.scene.n_particles
     if (genome is None) == (genomes is None):
         raise UserError("give exactly one of --genome BITS or --genomes FILE")
-    rows = _genome_rows(genome, genomes, n)
+    rows = genome_rows(genome, genomes, n)
     sweeping = len(cfg.scene.loads()) > 1
     refuse_unused_keys(cfg, "simulate of a friction scene" if cfg.scene.friction is not None
                        else "simulate's load sweep" if sweeping else "simulate", config)

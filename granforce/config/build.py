@@ -28,28 +28,41 @@ def check_one_load(cfg: Config, what: str, source: str) -> None:
         raise UserError(f"{source}: {what} solves at one load, but scene.load is a sweep (start/stop/count)")
 
 
+def refuse_static_gate(cfg: Config) -> None:
+    """A static gate config (its inputs and gate objectives) is not a soft/stiff pattern's."""
+    if cfg.is_static_gate:
+        raise UserError("this command runs soft/stiff patterns and their objectives; a static gate config "
+                        "(inputs and gate objectives) is served by simulate, evolve and random-search (docs/gates.md)")
+
+
 def scene_from_config(cfg: Config, load: float | None = None):
     """The kernel's scene for a validated config (at the first load of a sweep by default)."""
-    from granforce.dem.scene import lattice_scene
-
+    refuse_static_gate(cfg)
     s = cfg.scene
     if s.is_vibration:
         raise UserError("this config holds the vibration scene (scene.lattice); it is solved by "
                         "`granforce vibrate`, not by the paper's Hertz solver")
+    if s.is_composed:
+        raise UserError(f"this command runs the paper's Hertz contacts under a loaded top wall between side walls; "
+                        f"this scene has {s.composed_label}: simulate serves it, and evolve and random-search with gate objectives "
+                        "(docs/scenes.md)")
+    return base_scene(cfg, load)
+
+
+def base_scene(cfg: Config, load: float | None = None):
+    """The lattice or the disk file of a config as the paper's scene, whatever its boundary and
+    law (granforce.config.composed builds the composed scene on it)."""
+    from granforce.dem.scene import lattice_scene
+
+    s = cfg.scene
+    load = float(s.loads()[0] if load is None else load)
     if s.disk_file is not None:
         from granforce.dem.disks import disk_scene
 
         disks, width = s.disk_file
-        return disk_scene(disks, width, s.k_ratio, float(s.loads()[0] if load is None else load), s.top_wall_mass)
-    return lattice_scene(
-        rows=tuple(s.rows),
-        k_ratio=s.k_ratio,
-        load=float(s.loads()[0] if load is None else load),
-        polydispersity=s.polydispersity,
-        seed=s.seed,
-        top_wall_mass=s.top_wall_mass,
-        vacancies=tuple(v - 1 for v in s.vacancies),
-    )
+        return disk_scene(disks, width, s.k_ratio, load, s.top_wall_mass)
+    return lattice_scene(rows=tuple(s.rows), k_ratio=s.k_ratio, load=load, polydispersity=s.polydispersity,
+                         seed=s.seed, top_wall_mass=s.top_wall_mass, vacancies=tuple(v - 1 for v in s.vacancies))
 
 
 def vib_scene_from_config(cfg: Config):
@@ -113,6 +126,7 @@ def objective_specs(cfg: Config):
 
     if cfg.scene.is_vibration:
         return gate_specs(cfg)
+    refuse_static_gate(cfg)
     if not cfg.objectives:
         return paper_objectives(cfg.scene.n_bottom)
     return [_quantity_spec(cfg, o, o.name, o.maximize) for o in cfg.objectives]
@@ -319,8 +333,20 @@ _PAPER_KEYS = ("scene.rows", "scene.k_ratio", "scene.load", "scene.polydispersit
 # the keys a scene does not use, whichever command runs it
 SCENE_UNUSED = {
     "the vibration scene": (*_PAPER_KEYS, "solver", "load_cases"),
-    "the force scene": ("scene.pair_stiffness",),     # the lattice's and a file of disks'
+    "the force scene": (),
+    # the composed static solver (granforce.dem.composed) relaxes by FIRE with unit masses, then
+    # Newton, one state at a time: it takes solver.tol, max_steps (FIRE's) and max_newton
+    "the composed scene": ("scene.top_wall_mass", "scene.units", "solver.method", "solver.probe", "solver.threads",
+                           "executor", "constraints"),
 }
+
+
+def scene_kind(cfg: Config) -> str:
+    """Which entry of SCENE_UNUSED a config's scene is."""
+    if cfg.scene.is_vibration:
+        return "the vibration scene"
+    return "the composed scene" if cfg.scene.is_composed or cfg.is_static_gate else "the force scene"
+
 _FRICTION_MD = ("solver.max_newton", "solver.probe", "solver.threads")
 # fit-photo reads images and its photo section: the state's keys, all but scene.units (a section
 # of a purpose: where newtons or millimetres are reported)
@@ -393,7 +419,7 @@ def refuse_unused_keys(cfg: Config, command: str, source) -> None:
 def refuse_scene_unused(cfg: Config, source) -> None:
     """Refuse, in one line, the first key that the config sets and its scene does not use
     (SCENE_UNUSED), whichever command reads it: granforce.config.load_config calls it."""
-    scene = "the vibration scene" if cfg.scene.is_vibration else "the force scene"
+    scene = scene_kind(cfg)
     _refuse(cfg, scene, SCENE_UNUSED[scene], source)
 
 

@@ -24,6 +24,10 @@ class _ConfigLoader(yaml.SafeLoader):
     def construct_mapping(self, node, deep=False):
         seen: dict = {}
         for key_node, _ in node.value:
+            # YAML 1.1 reads the keys `on` and `off` (an input's two values) as booleans; as
+            # keys they are words, as YAML 1.2 reads them
+            if key_node.tag == "tag:yaml.org,2002:bool" and key_node.value.lower() in ("on", "off", "yes", "no"):
+                key_node.tag = "tag:yaml.org,2002:str"
             key = self.construct_object(key_node, deep=deep)
             try:
                 first = seen.setdefault(key, key_node.start_mark.line + 1)
@@ -116,6 +120,12 @@ def _format_validation_error(path: str, exc: ValidationError) -> str:
     shown = str(got).lower() if isinstance(got, bool) else repr(got)
     tail = "" if got is None or isinstance(got, dict) else f", got {shown}"
     return f"{path}: {where}expected {allowed}{tail}"
+
+
+def read_yaml(text: str):
+    """A config's YAML as Python data, read as parse_config reads it (YAML 1.2's floats, the keys
+    on and off as words, no key twice)."""
+    return yaml.load(text, Loader=_ConfigLoader)  # noqa: S506 - a SafeLoader
 
 
 def parse_config(text: str, source: str = "<config>", empty_ok: bool = True) -> Config:

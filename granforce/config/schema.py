@@ -60,8 +60,27 @@ class LatticeConfig(_Strict):
 
 
 class BoundaryConfig(_Strict):
+    """``scene.boundary``: side walls or a periodic x; a top wall under the scene's load, or fixed
+    (displacement control) at ``height`` or at the packing's own height less ``compression``
+    (units of D); ``side_compression`` moves the right wall in by that much (docs/scenes.md)."""
+
     x: Literal["walls", "periodic"] = "walls"
     top: Literal["load", "fixed"] = "load"
+    height: Optional[float] = Field(None, gt=0)
+    compression: Optional[float] = Field(None, ge=0, lt=1)
+    side_compression: Optional[float] = Field(None, ge=0, lt=1)
+
+    @model_validator(mode="after")
+    def _box_keys(self):
+        fixed = self.top == "fixed"
+        given = [k for k in ("height", "compression") if getattr(self, k) is not None]
+        if given and not fixed:
+            raise ValueError(f"boundary.{given[0]} places a fixed top wall; it needs boundary.top: fixed")
+        if len(given) == 2:
+            raise ValueError("give the fixed top wall one of boundary.height and boundary.compression, not both")
+        if self.side_compression is not None and self.x != "walls":
+            raise ValueError("boundary.side_compression moves a side wall; a periodic x has none")
+        return self
 
 
 class ResponseConfig(_Strict):
@@ -93,7 +112,7 @@ class SceneConfig(_Strict):
     # the vibration scene (docs/vibration.md); each is used only where a config sets it
     lattice: Optional[LatticeConfig] = None
     boundary: BoundaryConfig = Field(default_factory=BoundaryConfig)
-    contact: Literal["hertz", "harmonic"] = "hertz"
+    contact: Literal["hertz", "harmonic", "linear"] = "hertz"
     pair_stiffness: Literal["series", "equal_same"] = "series"
     compression: Optional[float] = Field(None, gt=0, lt=1)
     # friction (docs/solver.md): with no section the frictionless kernels run, unchanged
@@ -115,9 +134,8 @@ class SceneConfig(_Strict):
             if self.width is not None:
                 raise ValueError("width sets the side walls of a scene from a file of disks; it needs scene.disks")
             return self
-        lattice_keys = [k for k in ("rows", "vacancies", "polydispersity", "seed", "lattice", "boundary", "contact",
-                                    "pair_stiffness", "compression", "friction", "ensemble", "ramp_steps",
-                                    "ramp_solver")
+        lattice_keys = [k for k in ("rows", "vacancies", "polydispersity", "seed", "lattice", "compression",
+                                    "friction", "ensemble", "ramp_steps", "ramp_solver")
                         if k in self.model_fields_set]
         if lattice_keys:
             raise ValueError(f"scene.disks gives the disks; scene.{lattice_keys[0]} belongs to the lattice scenes "
@@ -203,13 +221,20 @@ class SceneConfig(_Strict):
 
     @model_validator(mode="after")
     def _one_supported_scene(self):
-        vib = (self.lattice is not None, self.boundary.x == "periodic", self.boundary.top == "fixed",
-               self.contact == "harmonic", self.compression is not None)
-        if any(vib) and not all(vib):
-            keys = ("lattice", "boundary.x: periodic", "boundary.top: fixed", "contact: harmonic", "compression")
-            missing = [k for k, on in zip(keys, vib) if not on]
-            raise ValueError("the vibration scene needs scene." + ", scene.".join(keys)
-                             + f" together; missing: {', '.join(missing)}")
+        if self.lattice is not None or self.compression is not None:
+            vib = (self.lattice is not None, self.boundary.x == "periodic", self.boundary.top == "fixed",
+                   self.contact == "harmonic", self.compression is not None)
+            if not all(vib):
+                keys = ("lattice", "boundary.x: periodic", "boundary.top: fixed", "contact: harmonic", "compression")
+                missing = [k for k, on in zip(keys, vib) if not on]
+                raise ValueError("the vibration scene needs scene." + ", scene.".join(keys)
+                                 + f" together; missing: {', '.join(missing)} (a fixed box of another geometry is "
+                                 "scene.boundary's height or compression)")
+            for key in ("height", "compression", "side_compression"):
+                if getattr(self.boundary, key) is not None:
+                    raise ValueError(f"boundary.{key}: the vibration scene's box is set by scene.compression")
+        else:
+            self._composed_scene_usable()
         if self.lattice is not None and self.friction is not None:
             raise ValueError("friction is not supported in the vibration scene (scene.lattice): remove scene.friction")
         if self.ensemble is not None and self.friction is None:
@@ -223,9 +248,40 @@ class SceneConfig(_Strict):
                              "is quasi-static, docs/solver.md)")
         return self
 
+    def _composed_scene_usable(self) -> None:
+        """The checks of a scene that is not the vibration scene's bundle (docs/scenes.md)."""
+        b = self.boundary
+        if b.x == "periodic" and self.disks is None:
+            raise ValueError("boundary.x: periodic: rows of n and n-1 disks do not tile a period; the periodic "
+                             "lattice is the vibration scene's (scene.lattice), or give a file of disks (scene.disks)")
+        if b.top == "fixed" and b.height is None and b.compression is None:
+            raise ValueError("boundary.top: fixed needs the box: boundary.height, or boundary.compression (the "
+                             "packing's height less that many D)")
+        if self.is_composed and self.friction is not None:
+            raise ValueError(f"scene.friction runs on Hertz contacts under a loaded top wall between side walls; "
+                             f"this scene has {self.composed_label} (remove scene.friction)")
+        if b.top == "fixed" and len(self.loads()) > 1:
+            raise ValueError("scene.load: a sweep loads the top wall, and boundary.top: fixed holds it in place")
+
     @property
     def is_vibration(self) -> bool:
         return self.lattice is not None
+
+    @property
+    def is_composed(self) -> bool:
+        """Not the vibration scene, and not the paper's Hertz contacts under a loaded top between
+        side walls: the composed static solver's (granforce.dem.composed)."""
+        if self.is_vibration:
+            return False
+        return (self.contact != "hertz" or self.pair_stiffness != "series" or self.boundary.x != "walls"
+                or self.boundary.top != "load" or self.boundary.side_compression is not None)
+
+    @property
+    def composed_label(self) -> str:
+        b = self.boundary
+        top = "a loaded top wall" if b.top == "load" else "a fixed top wall"
+        x = "side walls" if b.x == "walls" else "a periodic x"
+        return f"{self.contact} contacts ({self.pair_stiffness}), {x}, {top}"
 
     @property
     def n_particles(self) -> int:
@@ -447,14 +503,122 @@ class GateObjective(_Strict):
         return False
 
 
+class GateOutput(_Strict):
+    """A static gate's output: ``particle``'s force on ``wall``, or the force of ``contact`` [i, j]."""
+
+    particle: Optional[int] = Field(None, ge=1)
+    wall: Optional[Literal["bottom", "left", "right", "top"]] = None
+    contact: Optional[_pair("[i, j]")] = None
+
+    @model_validator(mode="after")
+    def _one_output(self):
+        if (self.particle is None) == (self.contact is None):
+            raise ValueError("a gate output is a particle on a wall ({particle: N, wall: bottom}) or a contact "
+                             "({contact: [i, j]}), one of the two")
+        if self.contact is not None and self.wall is not None:
+            raise ValueError("output.wall belongs to a particle's output, not to a contact's")
+        if self.contact is not None:
+            i, j = self.contact
+            if i != int(i) or j != int(j) or i == j or min(i, j) < 1:
+                raise ValueError(f"output.contact {[i, j]}: two different particle numbers")
+        return self
+
+    def bodies(self) -> tuple[int, int]:
+        """(particle, body) 0-based, a wall as its code -1 - w (granforce.dem.geometry.boundary)."""
+        if self.contact is not None:
+            return int(self.contact[0]) - 1, int(self.contact[1]) - 1
+        walls = ("left", "right", "bottom", "top")
+        return self.particle - 1, -1 - walls.index(self.wall or "bottom")
+
+
+class StaticGateObjective(_Strict):
+    """``kind: gate`` on a static scene (docs/gates.md): the output force over the input cases
+    against a truth table, by Welch et al.'s log ratio or the margin; maximised."""
+
+    name: str
+    kind: Literal["gate"]
+    truth: Union[Literal["AND", "OR", "XOR", "NAND", "NOR", "XNOR"], dict[str, Literal[0, 1]]]
+    output: GateOutput
+    measure: Literal["welch", "margin"] = "welch"
+
+    @property
+    def maximize(self) -> bool:
+        return True
+
+
+def _gene(what: str, lo: float, hi: float):
+    """A gene's bounds {min, max} or a fixed number."""
+    class Bounds(_Strict):
+        min: float = Field(ge=lo, le=hi)
+        max: float = Field(ge=lo, le=hi)
+
+        @model_validator(mode="after")
+        def _ordered(self):
+            if self.min > self.max:
+                raise ValueError(f"{what}: min {self.min:g} is above max {self.max:g}")
+            return self
+
+    Bounds.__name__ = f"{what.capitalize()}Bounds"
+    return Union[Annotated[float, Field(ge=lo, le=hi)], Bounds]
+
+
+StiffnessGene = _gene("stiffness", 1e-3, 1e3)
+ExpansionGene = _gene("expansion", -0.5, 0.5)
+
+
+class ParticleGenes(_Strict):
+    stiffness: Optional[StiffnessGene] = None
+    expansion: Optional[ExpansionGene] = None
+
+
+class DesignConfig(_Strict):
+    """``design``: the design variables (docs/gates.md). ``stiffness: binary`` is the paper's
+    soft/stiff pattern; {min, max} a continuous gene in k_soft, or a number (fixed); the same for
+    ``expansion`` (a diameter D (1 + e)); ``particles`` sets either for single particles."""
+
+    stiffness: Union[Literal["binary"], StiffnessGene] = "binary"
+    expansion: ExpansionGene = 0.0
+    particles: dict[int, ParticleGenes] = Field(default_factory=dict)
+
+    @property
+    def continuous(self) -> bool:
+        return self.stiffness != "binary" or self.expansion != 0.0 or bool(self.particles)
+
+
+class InputsConfig(_Strict):
+    """``inputs``: the gate's input particles and how a bit is written into them (docs/gates.md)."""
+
+    particles: list[int] = Field(min_length=1, max_length=4)
+    encoding: Literal["stiffness", "size", "press"]
+    off: float
+    on: float
+
+    @model_validator(mode="after")
+    def _distinct(self):
+        if len(set(self.particles)) != len(self.particles):
+            raise ValueError(f"inputs.particles: each input is its own particle, got {self.particles}")
+        if self.off == self.on:
+            raise ValueError(f"inputs: off and on are both {self.on:g}, so no case differs from another")
+        if self.encoding == "stiffness" and min(self.off, self.on) <= 0:
+            raise ValueError("inputs: a stiffness encoding's off and on must be positive")
+        if self.encoding == "size" and min(self.off, self.on) <= -1:
+            raise ValueError("inputs: a size encoding's expansion must be above -1")
+        return self
+
+
 def _objective_kind(value) -> str:
     kind = value.get("kind") if isinstance(value, dict) else getattr(value, "kind", None)
-    return "gate" if kind == "gate" else "quantity"
+    if kind != "gate":
+        return "quantity"
+    omega = value.get("omega") if isinstance(value, dict) else getattr(value, "omega", None)
+    # a vibration gate is read at a drive's frequency; a static one has none
+    return "gate" if omega is not None else "static_gate"
 
 
 # a gate objective has keys of its own; the tag picks the model, so that an error names the
 # key of the kind the user wrote
-AnyObjective = Annotated[Union[Annotated[Objective, Tag("quantity")], Annotated[GateObjective, Tag("gate")]],
+AnyObjective = Annotated[Union[Annotated[Objective, Tag("quantity")], Annotated[GateObjective, Tag("gate")],
+                               Annotated[StaticGateObjective, Tag("static_gate")]],
                          Discriminator(_objective_kind)]
 
 
@@ -476,6 +640,13 @@ class Config(_Strict):
     photo: PhotoConfig = Field(default_factory=PhotoConfig)
     response: ResponseConfig = Field(default_factory=ResponseConfig)
     thermal: ThermalConfig = Field(default_factory=ThermalConfig)
+    design: DesignConfig = Field(default_factory=DesignConfig)
+    inputs: Optional[InputsConfig] = None
+
+    @property
+    def is_static_gate(self) -> bool:
+        """A search or simulation of static gates (granforce.design.problems.static_gate)."""
+        return any(isinstance(o, StaticGateObjective) for o in self.objectives) or self.inputs is not None
 
     @model_validator(mode="after")
     def _thermal_usable(self):
@@ -513,7 +684,7 @@ class Config(_Strict):
         self._check_load_cases()
         self._check_gates()
         for c, o in enumerate(self.objectives):
-            if not isinstance(o, GateObjective):
+            if not isinstance(o, (GateObjective, StaticGateObjective)):
                 self._check_quantity(o, f"objectives.{c}")
         for c, b in enumerate(self.constraints.bounds):
             self._check_quantity(b, f"constraints.bounds.{c}")
@@ -533,7 +704,83 @@ class Config(_Strict):
                 raise ValueError(str(exc).removeprefix("the config: ")) from None
         return self
 
+    def _check_static_gates(self) -> None:
+        statics = [isinstance(o, StaticGateObjective) for o in self.objectives]
+        scene = self.scene
+        n = scene.n_particles
+        if scene.is_vibration and any(statics):
+            raise ValueError("key 'objectives': a gate of the vibration scene is read at a drive's frequency; "
+                             "give its omega (docs/vibration.md)")
+        if self.design.continuous:
+            if self.design.stiffness == "binary":
+                raise ValueError("key 'design.stiffness': binary (soft/stiff bits) with continuous expansion genes "
+                                 "is not served; give stiffness {min, max} or a number")
+            if scene.is_vibration or scene.friction is not None:
+                raise ValueError("key 'design': continuous genes run on a static frictionless scene "
+                                 "(docs/gates.md); this one is " + ("the vibration scene" if scene.is_vibration
+                                                                    else "a friction scene"))
+            if self.constraints.fixed:
+                raise ValueError("key 'constraints.fixed': fixes soft/stiff bits; a continuous design fixes a "
+                                 "particle with design.particles.N.stiffness: VALUE")
+            for p in self.design.particles:
+                if not 1 <= p <= n:
+                    raise ValueError(f"key 'design.particles.{p}': {p} is not a particle number 1..{n}")
+            if not any(statics):
+                raise ValueError("key 'design': continuous genes are searched with gate objectives (kind gate, "
+                                 "with an inputs section; docs/gates.md)")
+        if not any(statics) and self.inputs is None:
+            if scene.is_composed and self.objectives:
+                raise ValueError(f"key 'objectives': kind {self.objectives[0].kind} runs on the paper's Hertz scene "
+                                 f"under a loaded top wall; this scene has {scene.composed_label}, where a search "
+                                 "takes gate objectives (kind gate with an inputs section, docs/gates.md)")
+            return
+        if self.inputs is None:
+            raise ValueError("key 'objectives': a static gate needs an inputs section (its input particles)")
+        if not all(statics):
+            raise ValueError("key 'objectives': static gate objectives cannot be mixed with other kinds")
+        if scene.is_vibration:
+            raise ValueError("key 'inputs': the vibration scene's gates are driven (kind gate with omega, "
+                             "docs/vibration.md)")
+        if scene.friction is not None:
+            raise ValueError("key 'inputs': a static gate is solved frictionless; remove scene.friction")
+        if self.load_cases or len(scene.loads()) > 1:
+            raise ValueError("key 'inputs': a gate's cases are its input cases; remove "
+                             + ("load_cases" if self.load_cases else "the scene.load sweep"))
+        for p in self.inputs.particles:
+            if not 1 <= p <= n:
+                raise ValueError(f"key 'inputs.particles': {p} is not a particle number 1..{n}")
+            if p in scene.vacancies:
+                raise ValueError(f"key 'inputs.particles': particle {p} is a vacancy (scene.vacancies)")
+        if self.inputs.encoding == "press" and scene.boundary.top == "fixed":
+            raise ValueError("key 'inputs.encoding': press adds a load to the packing, and boundary.top: fixed "
+                             "holds it in a box of fixed size; a press needs a loaded top wall")
+        outputs = set()
+        for c, o in enumerate(self.objectives):
+            a, b = o.output.bodies()
+            for p in (a, b) if b >= 0 else (a,):
+                if not 0 <= p < n:
+                    raise ValueError(f"key 'objectives.{c}.output': particle {p + 1} is not a particle number 1..{n}")
+                if p + 1 in scene.vacancies:
+                    raise ValueError(f"key 'objectives.{c}.output': particle {p + 1} is a vacancy")
+            if b < 0:
+                wall = o.output.wall or "bottom"
+                touching = [q + 1 for q in scene.touching(wall)]
+                if a + 1 not in touching:
+                    raise ValueError(f"key 'objectives.{c}.output': particle {a + 1} does not touch the {wall} wall "
+                                     f"(those that do: {touching})")
+            outputs.add((a, b))
+            cases = 2 ** len(self.inputs.particles)
+            if isinstance(o.truth, dict) and len(o.truth) != cases:
+                raise ValueError(f"key 'objectives.{c}.truth': {len(self.inputs.particles)} inputs make {cases} "
+                                 f"cases, the table has {len(o.truth)}")
+            if isinstance(o.truth, str) and len(self.inputs.particles) != 2:
+                raise ValueError(f"key 'objectives.{c}.truth': {o.truth} takes two inputs, inputs.particles has "
+                                 f"{len(self.inputs.particles)}; give a table")
+        if len(outputs) > 1:
+            raise ValueError("key 'objectives': the gate objectives of one config share one output")
+
     def _check_gates(self) -> None:
+        self._check_static_gates()
         gates = [isinstance(o, GateObjective) for o in self.objectives]
         if not any(gates):
             if self.scene.is_vibration and self.objectives:
@@ -554,6 +801,9 @@ class Config(_Strict):
     def _check_load_cases(self) -> None:
         if not self.load_cases:
             return
+        if self.scene.is_composed:
+            raise ValueError(f"key 'load_cases': this scene ({self.scene.composed_label}) is solved one case at a "
+                             "time; its cases are a gate's inputs (docs/gates.md), or run one config per case")
         if len(self.scene.loads()) > 1:
             raise ValueError("key 'load_cases': a scene.load sweep (start/stop/count) cannot be combined with "
                              "load_cases; give each case its 'top' load instead")

@@ -7,7 +7,9 @@ one every design search runs millions of times, for laws it does not use, and a 
 kernel would sum in another order and move the certified 23-disk values by round-off. Each
 combination the core supports is therefore its own kernel module, built from the same law and
 geometry functions (inlined, so each module is the arithmetic it always was), and the scene's
-laws pick the module here, once, before any kernel runs.
+laws pick the module here, once, before any kernel runs. Every frictionless combination without
+a specialisation is served by the composed kernels (granforce.dem.composed), which do branch per
+contact: a scene pays for the generality only where it needs it.
 """
 from __future__ import annotations
 
@@ -25,6 +27,9 @@ SPECIALISATIONS = (
     ("harmonic", ("series", "equal_same"), False, "periodic", "fixed", "granforce.dem.periodic.kernels",
      "FIRE and Newton (granforce.dem.periodic.static), linear response and driven md (granforce.vibration)"),
 )
+# every other frictionless combination (any law, rule, x and top, disks of any sizes): kernels
+# that branch per contact, which only the scenes without a specialisation pay for
+COMPOSED = "granforce.dem.composed.kernels"
 
 
 def kernel_module_name(laws: Laws, boundary: Boundary) -> str:
@@ -34,6 +39,8 @@ def kernel_module_name(laws: Laws, boundary: Boundary) -> str:
         if (laws.normal, laws.frictional, boundary.x, boundary.top) == (normal, frictional, x, top) \
                 and laws.pair_rule in rules:
             return module
+    if not laws.frictional:
+        return COMPOSED
     have = "; ".join(f"{n} ({'/'.join(r)}){' with friction' if f else ''}, x {x}, top {t}"
                      for n, r, f, x, t, _, _ in SPECIALISATIONS)
     raise ValueError(f"no kernels for {laws.normal} contacts (pair stiffness {laws.pair_rule}"

@@ -45,6 +45,13 @@ class SeedsInterrupted(KeyboardInterrupt):
         self.not_started = list(not_started)
 
 
+def seeds_of(cfg, seed: Optional[int], seeds: Optional[str]) -> list[int]:
+    """The seeds of a run: --seed, or --seeds, or the config's afpo.seed."""
+    if seed is not None and seeds is not None:
+        raise UserError("give --seed or --seeds, not both")
+    return parse_seeds(seeds) if seeds is not None else [cfg.afpo.seed if seed is None else seed]
+
+
 def parse_seeds(text: str) -> list[int]:
     """'1-5', '1,3,7' or '1-3,9' -> a list of distinct seeds in the given order."""
     seeds: list[int] = []

@@ -81,6 +81,8 @@ class GenomeCache:
     solves: int = 0
     hits: int = 0
     failures: int = 0
+    # what a genome row holds: bits, or a continuous design's genes (granforce.design.genes)
+    dtype: type = np.uint8
 
     def __len__(self) -> int:
         return len(self.genomes)
@@ -88,7 +90,7 @@ class GenomeCache:
     def load(self, genomes, objectives, converged, generation, first_id) -> None:
         """Refill from a stored archive (when a run resumes)."""
         for row in range(len(genomes)):
-            self._add(np.asarray(genomes[row], np.uint8), np.asarray(objectives[row], float), bool(converged[row]),
+            self._add(np.asarray(genomes[row], self.dtype), np.asarray(objectives[row], float), bool(converged[row]),
                       int(generation[row]), int(first_id[row]))
 
     def _add(self, genome, obj, conv, gen, ident) -> None:
@@ -146,9 +148,9 @@ class GenomeCache:
         sl = slice(since, None)
         n_rows = len(self.genomes) - since
         if n_rows <= 0:
-            return (np.zeros((0, self.n), np.uint8), np.zeros((0, self.k)), np.zeros(0, bool),
+            return (np.zeros((0, self.n), self.dtype), np.zeros((0, self.k)), np.zeros(0, bool),
                     np.zeros(0, np.int64), np.zeros(0, np.int64))
-        return (np.stack(self.genomes[sl]).astype(np.uint8), np.stack(self.objectives[sl]),
+        return (np.stack(self.genomes[sl]).astype(self.dtype), np.stack(self.objectives[sl]),
                 np.array(self.converged[sl], bool), np.array(self.generation[sl], np.int64),
                 np.array(self.first_id[sl], np.int64))
 
@@ -290,7 +292,8 @@ class Afpo:
         self.evaluator = evaluator
         self.rng = rng
         self.rate = mutation_rate
-        self.cache = cache if cache is not None else GenomeCache(n, self.k)
+        self.dtype = getattr(self.constraints, "dtype", np.uint8)
+        self.cache = cache if cache is not None else GenomeCache(n, self.k, dtype=self.dtype)
         self.population: Population | None = None
         self.next_id = 0
         self.generation = -1
@@ -328,7 +331,8 @@ class Afpo:
         parts: list[Population] = []
         have = 0
         created = 0
-        given = np.zeros((0, self.n), np.uint8) if given is None else np.asarray(given, np.uint8).reshape(-1, self.n)
+        given = (np.zeros((0, self.n), self.dtype) if given is None
+                 else np.asarray(given, self.dtype).reshape(-1, self.n))
         if len(given) > self.size:
             raise ValueError(f"{len(given)} given genomes do not fit a population of {self.size}")
         for _ in range(MAX_INITIAL_ROUNDS):

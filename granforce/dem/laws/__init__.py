@@ -2,7 +2,7 @@
 :class:`Laws`, the choice a scene makes among them.
 
 A scene picks its laws: the normal law (``normal``: ``hertz``, the force paper's, or
-``harmonic``, the vibration paper's), the rule that gives a pair its stiffness, and the
+``harmonic``, the vibration paper's, or ``linear``, the static gates' of Welch et al.), the rule that gives a pair its stiffness, and the
 tangential law (``tangential``: none, or a Coulomb history spring). Every kernel that sums
 forces, energies or stiffnesses calls the functions of :mod:`.normal` and :mod:`.tangential`,
 so a law is written once. They are inlined at Numba's level, so that a kernel built on one law
@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Optional
 if TYPE_CHECKING:   # granforce.dem.laws.friction imports this package's tangential law
     from granforce.dem.laws.friction import Friction
 
-NORMAL_LAWS = ("hertz", "harmonic")
+NORMAL_LAWS = ("hertz", "harmonic", "linear")
 PAIR_RULES = ("series", "equal_same")
 
 

@@ -107,3 +107,48 @@ def harmonic_wall_force(ki, gap, inv_r):
 @inlined_kernel
 def harmonic_wall_stiffness(ki, r):
     return ki / (r * r)
+
+
+# ---- linear (Welch et al. 2025's static gates; LAMMPS's undamped hooke) -----------------------------
+# F = k d in the overlap d for a pair (k_ij by the pair rule) and at a wall (k_i), energy 0.5 k d^2:
+# their MD_functions.py. Unlike ``harmonic``, k is not divided by D^2 or R^2, so a disk's size
+# changes where its spring acts, not how stiff it is.
+
+
+# ---- every law by code: the composed scene's kernels (granforce.dem.composed), which branch per
+# contact on the law; the specialised kernels above keep their own arithmetic --------------------
+
+HERTZ = 0
+HARMONIC = 1
+LINEAR = 2
+LAW_CODES = {"hertz": HERTZ, "harmonic": HARMONIC, "linear": LINEAR}
+
+
+@inlined_kernel
+def pair_law(law, kij, ri, rj, d):
+    """(force, energy, dF/dd) of a pair contact at overlap d > 0, k_ij given by the pair rule."""
+    if law == HERTZ:
+        c = kij * np.sqrt(reduced_radius(ri, rj))
+        sd = np.sqrt(d)
+        fm = c * d * sd
+        return fm, 0.4 * fm * d, 1.5 * c * sd
+    if law == HARMONIC:
+        s = ri + rj
+        kd = kij / (s * s)
+        return kd * d, 0.5 * kd * d * d, kd
+    return kij * d, 0.5 * kij * d * d, kij
+
+
+@inlined_kernel
+def wall_law(law, ki, ri, d):
+    """(force, energy, dF/dd) of a disk of radius ri at overlap d > 0 with a flat wall."""
+    if law == HERTZ:
+        c = ki * np.sqrt(ri)
+        sd = np.sqrt(d)
+        fm = c * d * sd
+        return fm, 0.4 * fm * d, 1.5 * c * sd
+    if law == HARMONIC:
+        kd = ki / (ri * ri)
+        return kd * d, 0.5 * kd * d * d, kd
+    return ki * d, 0.5 * ki * d * d, ki
+PAIR_RULE_CODES = {"series": SERIES, "equal_same": EQUAL_SAME}

@@ -15,11 +15,11 @@ import numpy as np
 
 from granforce.dem.geometry.boundary import Boundary
 from granforce.dem.laws import Laws
-from granforce.dem.laws.normal import EQUAL_SAME, SERIES
+from granforce.dem.laws.normal import PAIR_RULE_CODES
 
 SQRT3 = np.sqrt(3.0)
 
-PAIR_RULES = {"series": SERIES, "equal_same": EQUAL_SAME}   # a rule's name -> the kernels' code
+PAIR_RULES = PAIR_RULE_CODES   # a rule's name -> the kernels' code
 RULE_NAMES = {code: name for name, code in PAIR_RULES.items()}
 PERIODIC_FIXED_TOP = Boundary("periodic", "fixed")
 

@@ -1,0 +1,228 @@
+"""Static gates from a config (docs/gates.md): ``simulate`` of one design over its input cases,
+and ``evolve`` of one objective (or all of them, by AFPO) over the config's genes, by AFPO or the
+gradient design, one run file a seed (granforce.io.gates_h5)."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+from granforce.errors import UserError
+
+ALGORITHMS = ("afpo", "gradient")
+
+
+def parse_values(text: str, n: int, what: str) -> np.ndarray:
+    """'v1 v2 ... vn' (spaces or commas) as n finite numbers."""
+    parts = text.replace(",", " ").split()
+    try:
+        values = np.array([float(p) for p in parts])
+    except ValueError:
+        raise UserError(f"{what} {text!r}: expected {n} numbers") from None
+    if values.size != n:
+        raise UserError(f"{what}: expected {n} numbers (one per particle), got {values.size}")
+    if not np.all(np.isfinite(values)):
+        raise UserError(f"{what} {text!r}: expected {n} finite numbers")
+    return values
+
+
+def design_genes(problem, stiffness: Optional[str], expansion: Optional[str]) -> np.ndarray:
+    """The gene row of a design given per particle: each value within its gene's bounds, and a
+    fixed value as the config fixes it (a value that is not a gene may be left out)."""
+    space = problem.space
+    n = space.n
+    given = {}
+    for what, text, lo, hi in (("--stiffness", stiffness, space.k_lo, space.k_hi),
+                               ("--expansion", expansion, space.e_lo, space.e_hi)):
+        if text is None:
+            if np.any(hi > lo):
+                raise UserError(f"{what}: the config's design has {what[2:]} genes; give {n} values")
+            given[what] = lo.copy()
+            continue
+        values = parse_values(text, n, what)
+        out = np.flatnonzero((values < lo - 1e-12) | (values > hi + 1e-12))
+        if out.size:
+            i = int(out[0])
+            bound = f"fixed at {lo[i]:g}" if lo[i] == hi[i] else f"within [{lo[i]:g}, {hi[i]:g}]"
+            raise UserError(f"{what}: particle {i + 1}'s {values[i]:g} must be {bound} (the config's design)")
+        given[what] = values
+    return space.encode(given["--stiffness"], given["--expansion"])
+
+
+@dataclass(frozen=True)
+class GateSimulation:
+    problem: object
+    genes: np.ndarray
+    outcomes: list
+
+    def values(self) -> dict:
+        outputs = np.array([c.output for c in self.outcomes])
+        feasible = all(c.state.converged for c in self.outcomes)
+        values = self.problem.values_of(outputs)
+        return {s.name: (float(v) if feasible else None) for s, v in zip(self.problem.specs, values)}
+
+    def to_json(self) -> dict:
+        k, e = self.problem.space.decode(self.genes)
+        return {"scene": scene_label(self.problem.scene), "units": "k_soft D",
+                "stiffness": k.tolist(), "expansion": e.tolist(), "objectives": self.values(),
+                "perfect": perfect_gate(self.problem, self.outcomes),
+                "cases": {c.case: {"output": c.output, "converged": c.state.converged, "status": c.state.reason,
+                                   "residual": c.state.residual, "rattlers": int(c.state.rattlers.sum()),
+                                   "zero_modes": c.state.zero_modes, "overlap_max": c.state.overlap_max}
+                          for c in self.outcomes}}
+
+
+def scene_label(scene) -> str:
+    top = "a fixed top wall" if scene.height is not None else "a loaded top wall"
+    return (f"{scene.n} disks, {scene.laws.normal} contacts ({scene.laws.pair_rule}), "
+            f"{'side walls' if scene.boundary.x == 'walls' else 'a periodic x'}, {top}")
+
+
+def perfect_gate(problem, outcomes) -> list:
+    """The gates (names) for which every off-case output is exactly 0 and every on-case one is
+    not: the floor of Welch's ratio is then all its value says."""
+    out = np.array([c.output for c in outcomes])
+    from granforce.design.gate_measures import truth_table
+
+    perfect = []
+    for spec in problem.specs:
+        on = truth_table(spec.truth, problem.cases) == 1
+        if np.all(out[~on] == 0.0) and np.all(out[on] != 0.0):
+            perfect.append(spec.name)
+    return perfect
+
+
+def simulate_gate(cfg, stiffness: Optional[str], expansion: Optional[str]) -> GateSimulation:
+    from granforce.config.composed import static_gate_problem
+
+    problem = static_gate_problem(cfg)
+    genes = design_genes(problem, stiffness, expansion)
+    return GateSimulation(problem, genes, problem.outcomes(genes))
+
+
+# ---- searches ------------------------------------------------------------------------------
+
+def check_search(cfg, algorithm: str, objective: Optional[str], source) -> None:
+    if algorithm not in ALGORITHMS:
+        raise UserError(f"--algorithm {algorithm!r}: expected one of {', '.join(ALGORITHMS)}")
+    if not cfg.design.continuous:
+        raise UserError(f"{source}: a static gate search runs on continuous genes; give the design section "
+                        "stiffness or expansion bounds (docs/gates.md)")
+    gates = [o.name for o in cfg.objectives]
+    if algorithm == "gradient" and objective is None and len(gates) > 1:
+        raise UserError(f"--algorithm gradient designs one objective; pick one with --objective (the config has "
+                        f"{', '.join(gates)})")
+
+
+def budget(cfg, evaluations: Optional[int], algorithm: str) -> int:
+    if evaluations is not None:
+        return int(evaluations)
+    if algorithm == "gradient" and cfg.gradient.evaluations is not None:
+        return int(cfg.gradient.evaluations)
+    return int(cfg.afpo.population * cfg.afpo.generations)
+
+
+def _afpo_run(problem, cfg, n_budget: int, rng, progress):
+    """AFPO (granforce.search.afpo) with the genes' mutation, stopped before the generation that
+    would pass the budget. Returns (genes, values, feasible) in evaluation order."""
+    P = int(cfg.afpo.population)
+    if n_budget < P:
+        raise UserError(f"--evaluations {n_budget}: AFPO's first generation alone is afpo.population = {P} "
+                        "designs; give more, or a smaller population")
+    algo = problem.afpo(P, rng, float(cfg.afpo.mutation_rate))
+    algo.initial()
+    if progress:
+        progress(algo.cache.solves, n_budget)
+    while algo.cache.solves + P <= n_budget:
+        algo.step()
+        if progress:
+            progress(algo.cache.solves, n_budget)
+    genes, values, feasible, _, _ = algo.cache.arrays()
+    return genes, values, feasible
+
+
+def _gradient_run(problem, n_budget: int, rng, progress, objective_column: int):
+    from granforce.design.gene_gradient import gradient_design
+
+    trace = gradient_design(problem, n_budget, rng, objective_column,
+                            progress=(lambda t: progress(t.evaluations, n_budget)) if progress else None)
+    values = np.full((trace.evaluations, problem.k), np.nan)
+    values[:, objective_column] = trace.values
+    return np.array(trace.genes), values, np.array(trace.feasible, bool)
+
+
+def run_seed(cfg, config_text: str, seed: int, algorithm: str, objective: Optional[str], evaluations: Optional[int],
+             out: Optional[Path] = None, progress: Optional[Callable[[int, int], None]] = None) -> dict:
+    """One seed's search (``algorithm`` afpo, gradient, or random: ``evaluations`` designs drawn
+    uniformly within the bounds); its run file (when ``out``) and its summary."""
+    from granforce.config.composed import static_gate_problem
+
+    problem = static_gate_problem(cfg, objective)
+    every = static_gate_problem(cfg)
+    n_budget = budget(cfg, evaluations, algorithm)
+    rng = np.random.default_rng(seed)
+    start = time.perf_counter()
+    if algorithm == "afpo":
+        genes, values, feasible = _afpo_run(problem, cfg, n_budget, rng, progress)
+    elif algorithm == "random":
+        genes = problem.space.sample(rng, n_budget)
+        values, feasible = problem.evaluator(genes, progress=progress)
+    else:
+        genes, values, feasible = _gradient_run(problem, n_budget, rng, progress, 0)
+    seconds = time.perf_counter() - start
+    primary = np.where(feasible, values[:, 0], -np.inf)
+    if not np.isfinite(primary).any():
+        raise UserError(f"seed {seed}: none of the {len(genes)} designs solved to a stable state in every input case")
+    at = int(np.argmax(primary))
+    best_genes = genes[at]
+    outcomes = every.outcomes(best_genes)
+    k, e = every.space.decode(best_genes)
+    sim = GateSimulation(every, best_genes, outcomes)
+    best = {"genes": best_genes.tolist(), "stiffness": k.tolist(), "expansion": e.tolist(),
+            "objectives": sim.values(), "outputs": {c.case: c.output for c in outcomes},
+            "perfect": perfect_gate(every, outcomes)}
+    # the first evaluation that reached the final best: the budget it took
+    reached = int(np.flatnonzero(primary >= primary[at])[0]) + 1
+    running = np.maximum.accumulate(primary)
+    steps = np.flatnonzero(np.diff(np.concatenate([[-np.inf], running])) > 0)
+    summary = {"seed": int(seed), "algorithm": algorithm, "objective": problem.names[0] if problem.k == 1 else None,
+               "evaluations": int(len(genes)), "evaluations_to_best": reached, "seconds": round(seconds, 2),
+               "best": best, "improvements": [[int(i) + 1, float(running[i])] for i in steps],
+               "out": None if out is None else str(out)}
+    if out is not None:
+        from granforce.io.gates_h5 import write_gate_run
+
+        names = [f"k{i + 1}" for i in problem.space.stiffness_genes] + [f"e{i + 1}" for i in problem.space.expansion_genes]
+        write_gate_run(out, config_text, seed, algorithm, summary["objective"] or "all", problem.names,
+                       problem.space.lower, problem.space.upper, names, genes, values, feasible,
+                       {**best, "evaluation": reached, "outputs": [c.output for c in outcomes],
+                        "cases": [c.case for c in outcomes]})
+    return summary
+
+
+# ---- a composed scene's soft/stiff patterns ---------------------------------------------------
+
+def simulate_patterns(cfg, rows: np.ndarray) -> dict:
+    """The floor forces of soft/stiff patterns on a composed scene (docs/scenes.md): over F_i
+    where the scene has a load, else in the law's units (k_soft D, or k_soft D^2 under Hertz)."""
+    from granforce.config.composed import composed_scene_from_config, solve_options
+    from granforce.dem.composed.static import static_state
+    from granforce.dem.geometry.boundary import BOTTOM
+    from granforce.genome import genome_to_str
+
+    scene = composed_scene_from_config(cfg)
+    f_in = scene.f_in
+    scale = 1.0 if f_in is None else f_in
+    units = "F_i" if f_in is not None else ("k_soft D^2" if scene.laws.normal == "hertz" else "k_soft D")
+    out = []
+    for bits in rows:
+        state = static_state(scene, scene.stiffness(bits), **solve_options(cfg))
+        floor = state.wall_forces(BOTTOM)[scene.bottom] / scale
+        out.append({"genome": genome_to_str(bits), "forces": floor.tolist(), "converged": state.converged,
+                    "status": state.reason, "residual": state.residual / state.force_scale,
+                    "rattlers": int(state.rattlers.sum()), "zero_modes": state.zero_modes,
+                    "overlap_max": state.overlap_max, "energy": state.energy})
+    return {"scene": scene_label(scene), "units": units, "bottom": (scene.bottom + 1).tolist(), "results": out}

@@ -111,7 +111,7 @@ def summarise(runs: list, theirs: dict) -> list:
                 best = r["best"]["objectives"]
                 entry["welch"].append(best[gate] if r["measure"] == "welch" else None)
                 entry["margin"].append(_margin(r, gate))
-                entry["perfect"].append(gate in r["best"]["perfect"])
+                entry["perfect"].append(_perfect(r, gate))
                 entry["to_best"].append(r["evaluations_to_best"])
                 entry["seconds"].append(round(r["wall_s"], 1))
                 if r["measure"] == "welch":
@@ -128,6 +128,22 @@ def summarise(runs: list, theirs: dict) -> list:
                     e["reaches_their_best"] = e["best"] >= row["their_best"]
             rows.append(row)
     return rows
+
+
+def _perfect(run: dict, gate: str) -> bool:
+    """Every off-output zero within the solve's resolution (granforce.pipeline.gates.perfect_gate:
+    1e-12 of max k times the mean diameter), every on-output above it."""
+    import numpy as np
+
+    from granforce.design.gate_measures import truth_table
+
+    cases = ("00", "01", "10", "11")
+    out = np.abs([run["best"]["outputs"][c] for c in cases])
+    k_max = max(run["best"]["stiffness"] + ([10.0] if run["encoding"] == "stiffness" else []))
+    diameter = 1.0 + float(np.mean(run["best"]["expansion"]))
+    zero = 1e-12 * k_max * diameter
+    on = truth_table(gate, cases) == 1
+    return bool(np.all(out[~on] <= zero) and np.all(out[on] > zero))
 
 
 def _margin(run: dict, gate: str) -> float:

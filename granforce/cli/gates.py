@@ -66,7 +66,7 @@ def simulate_gate_cmd(cfg, stiffness: Optional[str], expansion: Optional[str], j
         t.add_row(case, f"{c['output']:.6g}", c["status"], f"{c['residual']:.1e}", str(c["rattlers"]))
     out_console.print(t)
     for name, value in payload["objectives"].items():
-        note = " (a perfect gate: every off-output exactly 0)" if name in payload["perfect"] else ""
+        note = " (a perfect gate: every off-output zero within the solve's resolution)" if name in payload["perfect"] else ""
         out_console.print(f"{name}: " + ("no value (a case did not solve to a stable state)" if value is None
                                           else f"{value:.6g}") + note)
 

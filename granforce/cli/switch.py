@@ -26,69 +26,89 @@ def switch_cmd(
     config: Path = typer.Argument(..., help="YAML case definition with a force and a flips objective (configs/case3.yaml)."),
     from_: Optional[str] = typer.Option(None, "--from", help="Start genome (23 bits) or name (C*, C1*, C1*m, C2*); "
                                         "default: the flips objective's start."),
+    to: Optional[str] = typer.Option(None, "--to", help="Target genome or name; default: the TOPSIS pick of the front."),
+    in_place: bool = typer.Option(False, "--in-place", help="Also switch in place: from the start's state under "
+                                  "load, the stiffnesses stepped to the target's, each step a static solve."),
+    steps: Optional[int] = typer.Option(None, "--steps", help="Steps of the switch in place (default 50)."),
+    schedule: Optional[str] = typer.Option(None, "--schedule", help="Stiffness schedule in place: linear (default)."),
     weights: Optional[str] = typer.Option(None, "--weights", help="W_FLIPS,W_FORCE for TOPSIS (default: switch.weights, 0.5,0.5)."),
     seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed of the search (default: afpo.seed)."),
     population: Optional[int] = typer.Option(None, "--population", min=2, help="Population of the search (default: afpo.population)."),
     generations: Optional[int] = typer.Option(None, "--generations", min=1, help="Generations of the search (default: afpo.generations)."),
     run: Optional[Path] = typer.Option(None, "--run", help="Reuse the archive front of a finished run instead of searching."),
     out: Optional[Path] = typer.Option(None, "--out", help="HDF5 file with the plan, the ranking and the fronts."),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="PNG of the packings before and after."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="PNG of the packings before and after; with --in-place, "
+                                        "of the output forces along the switch in place."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace existing output files."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object instead of a table."),
     threads: Optional[int] = typer.Option(None, "--threads", min=1, help="Numba threads (default: all cores)."),
 ):
-    """Pick a target packing by TOPSIS and print the switching plan from the start to it."""
+    """Pick a target packing by TOPSIS (or name it, --to) and print the switching plan from the start to it;
+    with --in-place, also switch it in place under load."""
     from granforce.config import check_one_load, load_config, start_genome
     from granforce.config.build import refuse_unused_keys
     from granforce.io.switch_h5 import write_switch
-    from granforce.pipeline.switch import (draw_switch, heat_plot_path, run_fronts, switch_from_front,
-                                           switch_objectives, with_start)
+    from granforce.pipeline.switch import (check_switch_request, draw_in_place, draw_switch, heat_plot_path,
+                                           in_place_from_config, refuse_friction_in_place, switch_objectives,
+                                           switch_payload)
 
     cfg, text = load_config(config)
+    if in_place:
+        refuse_friction_in_place(cfg, config)
     refuse_unused_keys(cfg, "switch", config)
     check_one_load(cfg, "switch", config)
-    force_obj, flips_obj = switch_objectives(cfg, config)
+    _, flips_obj = switch_objectives(cfg, config)
     n = cfg.scene.n_particles
     if from_ is not None:
         start = resolve_genome_arg(from_, n, "--from")
     else:
         start = genome_to_str(start_genome(flips_obj, n))
+    target = None if to is None else resolve_genome_arg(to, n, "--to")
+    check_switch_request(start, target, in_place=in_place, steps=steps, schedule=schedule, out=out,
+                         chooser={"--weights": weights, "--run": run, "--seed": seed, "--population": population,
+                                  "--generations": generations})
     w = parse_weights(weights) if weights is not None else tuple(float(v) for v in cfg.switch.weights)
     for flag, value in (("--seed", seed), ("--population", population), ("--generations", generations)):
         if run is not None and value is not None:
             raise UserError(f"{flag} {value}: a new search takes it; --run {run} reuses a finished one")
     out = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite, figure=True)
-    if plot is not None:
+    if plot is not None and not in_place:
         check_new_output(heat_plot_path(plot), overwrite, figure=True)
     if out is not None and plot is not None and out.resolve() == plot.resolve():
         raise UserError(f"--out and --plot are the same file {out}")
 
+    summary, fronts, used_seed, cfg, text = _plan(cfg, text, config, start, target, w, run, seed, population,
+                                                  generations, threads, json_out, from_ is not None)
+    moved = in_place_from_config(cfg, start, summary.plan.target, steps, schedule) if in_place else None
+    payload = switch_payload(summary, cfg, run, used_seed, population, generations, moved)
+    if out is not None:
+        write_switch(out, payload, summary.ranking, fronts, text, used_seed)
+    if plot is not None:
+        draw_in_place(plot, summary, moved) if moved is not None else draw_switch(plot, summary)
+    if json_out:
+        emit_json(payload)
+        return
+    _print(payload)
+
+
+def _plan(cfg, text, config, start, target, w, run, seed, population, generations, threads, quiet, from_given):
+    """(summary, fronts, seed, config, text) of the plan to the target: named by --to, or the
+    TOPSIS pick of a finished run's front or of a fresh search's (the config then its start)."""
+    from granforce.pipeline.switch import run_fronts, switch_from_front, switch_objectives, switch_to, with_start
+
+    if target is not None:
+        return switch_to(cfg, start, target, threads, config), None, None, cfg, text
+    force_obj, flips_obj = switch_objectives(cfg, config)
     if run is not None:
-        origin = "--from" if from_ is not None else f"{config}: objective {flips_obj.name} start"
+        origin = "--from" if from_given else f"{config}: objective {flips_obj.name} start"
         fronts = run_fronts(run, start, force_obj.name, origin, config)
         used_seed = fronts["archive"].seed
     else:
         used_seed = cfg.afpo.seed if seed is None else seed
         cfg, text = with_start(cfg, text, flips_obj, start, str(config))
-        fronts = _search(cfg, text, used_seed, threads, population, generations, quiet=json_out)
-    summary = switch_from_front(cfg, fronts["archive"], start, w, threads, config)
-    payload = {
-        **summary.to_json(),
-        "run": None if run is None else str(run),
-        "seed": used_seed,
-        # the search's budget (None with --run: the run file holds its own)
-        "population": None if run is not None else int(population or cfg.afpo.population),
-        "generations": None if run is not None else int(generations or cfg.afpo.generations),
-    }
-    if out is not None:
-        write_switch(out, payload, summary.ranking, fronts, text, used_seed)
-    if plot is not None:
-        draw_switch(plot, summary)
-    if json_out:
-        emit_json(payload)
-        return
-    _print(payload)
+        fronts = _search(cfg, text, used_seed, threads, population, generations, quiet=quiet)
+    return switch_from_front(cfg, fronts["archive"], start, w, threads, config), fronts, used_seed, cfg, text
 
 
 def _search(cfg, text: str, seed: int, threads, population=None, generations=None, quiet=False) -> dict:
@@ -117,7 +137,9 @@ def _search(cfg, text: str, seed: int, threads, population=None, generations=Non
 def _print(p: dict) -> None:
     from granforce.pipeline.switch import genome_name
 
-    t = Table(title=f"switching plan  W = [{p['weights'][0]:g}, {p['weights'][1]:g}] ({p['normalize']})")
+    picked = "target named by --to" if p["weights"] is None else \
+        f"W = [{p['weights'][0]:g}, {p['weights'][1]:g}] ({p['normalize']})"
+    t = Table(title=f"switching plan  {picked}")
     t.add_column("")
     t.add_column("before", justify="right")
     t.add_column("after", justify="right")
@@ -130,7 +152,9 @@ def _print(p: dict) -> None:
     cool = ", ".join(map(str, p["cool"])) or "none"
     out_console.print(f"heat (stiff -> soft): {heat}")
     out_console.print(f"let cool (soft -> stiff): {cool}")
-    out_console.print(f"changes: {p['changes']}   TOPSIS score: {p['score']:.6f}")
+    out_console.print(f"changes: {p['changes']}" + ("" if p["score"] is None else f"   TOPSIS score: {p['score']:.6f}"))
+    if "in_place" in p:
+        _print_in_place(p["in_place"])
     if not p["thermal_feasible"]:
         out_console.print(f"the heat model cannot make this switch: {p['thermal_reason']}")
         return
@@ -141,3 +165,17 @@ def _print(p: dict) -> None:
     out_console.print(f"time: {p['duration_s']:.0f} s (molten after {p['molten_s']:.0f} s, solid after "
                       f"{p['solidified_s']:.0f} s)   energy: {p['energy_J']:.0f} J   hottest stiff particle: "
                       + ("-" if peak is None else f"{peak:.1f} C"))
+
+
+def _print_in_place(m: dict) -> None:
+    end = " ".join(f"{v:.6f}" for v in m["forces_end"])
+    fresh = " ".join(f"{v:.6f}" for v in m["forces_fresh"])
+    out_console.print(f"in place ({m['steps']} {m['schedule']} steps): F_o,p / F_i at the end {end}; "
+                      f"the target assembled fresh {fresh}")
+    verdict = "the same state as" if m["same_state"] else "not the same state as"
+    out_console.print(f"in place ends on {verdict} the target assembled fresh (largest contact force difference "
+                      f"{m['max_difference']:.3g} F_i)")
+    for what, key in (("contact network changed at", "rearranged"), ("split at", "split"),
+                      ("ended on no minimum at", "failed")):
+        if m[key]:
+            out_console.print(f"steps {what}: {', '.join(map(str, m[key]))}")

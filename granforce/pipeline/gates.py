@@ -82,15 +82,19 @@ def scene_label(scene) -> str:
 
 
 def perfect_gate(problem, outcomes) -> list:
-    """The gates (names) for which every off-case output is exactly 0 and every on-case one is
-    not: the floor of Welch's ratio is then all its value says."""
-    out = np.array([c.output for c in outcomes])
+    """The gates (names) for which every off-case output is zero within the solve's resolution
+    (at most its force tolerance, TOL x the force scale: an output of 1e-15 is a contact
+    touching at round-off) and every on-case output is not: Welch's ratio then measures only
+    round-off or its floor."""
+    from granforce.dem.composed.static import TOL
     from granforce.design.gate_measures import truth_table
 
+    out = np.abs([c.output for c in outcomes])
+    zero = np.array([TOL * c.state.force_scale for c in outcomes])
     perfect = []
     for spec in problem.specs:
         on = truth_table(spec.truth, problem.cases) == 1
-        if np.all(out[~on] == 0.0) and np.all(out[on] != 0.0):
+        if np.all(out[~on] <= zero[~on]) and np.all(out[on] > zero[on]):
             perfect.append(spec.name)
     return perfect
 

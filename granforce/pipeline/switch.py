@@ -13,6 +13,7 @@ import numpy as np
 from granforce.config import (config_yaml, objective_specs, scene_from_config, solver_settings,
                               thermal_params)
 from granforce.design.evaluate import simulate_genomes
+from granforce.design.in_place import STEPS, InPlaceSwitch, check_in_place, switch_in_place
 from granforce.design.objectives import ObjectiveSpec, evaluate
 from granforce.design.switching import SwitchPlan, switching_plan
 from granforce.errors import UserError
@@ -24,6 +25,8 @@ from granforce.search.topsis import FrontRanking, rank_front
 # a front value and a fresh solve of the same genome in the same scene agree to the solver
 # tolerance; a larger gap means the run was made with another scene or objective
 FRONT_VALUE_TOL = 1e-6
+# how switch's refusals of a switch in place name the start, the target, the steps and the schedule
+_IN_PLACE_OPTIONS = ("the start (--from)", "the target", "--steps", "--schedule")
 
 
 def switch_objectives(cfg, source) -> tuple:
@@ -98,15 +101,15 @@ def run_fronts(run: Path, start: str, force_name: str, origin: str, source) -> d
 @dataclass(frozen=True, eq=False)
 class SwitchSummary:
     plan: SwitchPlan
-    ranking: FrontRanking        # the front's TOPSIS ranking, the start among it
+    ranking: FrontRanking | None  # the front's TOPSIS ranking, the start among it; None where --to named the target
     scene: object
     spec: ObjectiveSpec          # the force objective
     thermal: object              # the heat model's constants
-    weights: tuple
-    normalize: str
+    weights: tuple | None
+    normalize: str | None
     value_before: float
     value_after: float
-    start_added: bool            # the front lacked the start (its 0-flip point), added here
+    start_added: bool | None     # the front lacked the start (its 0-flip point), added here
 
     def to_json(self) -> dict:
         plan, ranking = self.plan, self.ranking
@@ -122,22 +125,37 @@ class SwitchSummary:
             "value_before": self.value_before,
             "value_after": self.value_after,
             **_heat_json(plan.heat_plan),
-            "weights": list(self.weights),
+            "weights": None if self.weights is None else list(self.weights),
             "normalize": self.normalize,
-            "score": float(ranking.result.scores[ranking.best]),
-            "candidates": len(ranking.genomes),
+            "score": None if ranking is None else float(ranking.result.scores[ranking.best]),
+            "candidates": None if ranking is None else len(ranking.genomes),
             "start_added": self.start_added,
         }
+
+
+def _plan_setting(cfg, threads, source):
+    """(scene, solver settings, the force objective's spec) of a plan."""
+    scene = scene_from_config(cfg)
+    settings = solver_settings(cfg, threads, str(source))
+    force_name = next(o.name for o in cfg.objectives if o.kind == "force")
+    spec = next(s for s in objective_specs(cfg) if s.name == force_name)
+    return scene, settings, spec
+
+
+def _plan(cfg, scene, settings, spec, start: str, target: str):
+    """(plan, thermal constants, force objective before, after) of the switch from start to target."""
+    thermal = thermal_params(cfg)
+    plan = switching_plan(scene, start, target, settings, thermal)
+    both = np.stack([parse_genome(g) for g in (plan.start, plan.target)])
+    before_value, after_value = evaluate([spec], both, np.stack([plan.forces_before, plan.forces_after]))[:, 0]
+    return plan, thermal, float(before_value), float(after_value)
 
 
 def switch_from_front(cfg, front: RunFront, start: str, weights, threads: Optional[int] = None,
                       source="the config") -> SwitchSummary:
     """Pick the target of ``front`` by TOPSIS with ``weights`` (W_FLIPS, W_FORCE) and plan the
     switch from ``start`` to it; refused where the config's scene does not give the front's value."""
-    scene = scene_from_config(cfg)
-    settings = solver_settings(cfg, threads, str(source))
-    force_name = next(o.name for o in cfg.objectives if o.kind == "force")
-    spec = next(s for s in objective_specs(cfg) if s.name == force_name)
+    scene, settings, spec = _plan_setting(cfg, threads, source)
     genomes, flips, values = list(front.genomes), front.flips, front.values
     # Leaving the packing as it is is always an option; a search that never evaluated the start
     # itself lacks the front's 0-flip point, so it is added here.
@@ -150,15 +168,83 @@ def switch_from_front(cfg, front: RunFront, start: str, weights, threads: Option
     ranking = rank_front(genomes, flips, values, weights, cfg.switch.normalize)
     best = ranking.best
     target = ranking.genomes[best]
-    thermal = thermal_params(cfg)
-    plan = switching_plan(scene, start, target, settings, thermal)
-    both = np.stack([parse_genome(g) for g in (plan.start, plan.target)])
-    before_value, after_value = evaluate([spec], both, np.stack([plan.forces_before, plan.forces_after]))[:, 0]
+    plan, thermal, before_value, after_value = _plan(cfg, scene, settings, spec, start, target)
     if abs(after_value - ranking.values[best]) > FRONT_VALUE_TOL:
-        raise UserError(f"{front.path}: the front gives {force_name} = {ranking.values[best]:.8f} for {target}, "
+        raise UserError(f"{front.path}: the front gives {spec.name} = {ranking.values[best]:.8f} for {target}, "
                         f"but {source} simulates {after_value:.8f}; was the run made with another scene?")
     return SwitchSummary(plan, ranking, scene, spec, thermal, tuple(weights), cfg.switch.normalize,
-                         float(before_value), float(after_value), bool(start_added))
+                         before_value, after_value, bool(start_added))
+
+
+def switch_to(cfg, start: str, target: str, threads: Optional[int] = None, source="the config") -> SwitchSummary:
+    """The plan from ``start`` to a ``target`` named directly (``switch --to``): no search, no TOPSIS."""
+    scene, settings, spec = _plan_setting(cfg, threads, source)
+    plan, thermal, before_value, after_value = _plan(cfg, scene, settings, spec, start, target)
+    return SwitchSummary(plan, None, scene, spec, thermal, None, None, before_value, after_value, None)
+
+
+def check_switch_request(start: str, target: Optional[str], *, in_place: bool, steps: Optional[int],
+                         schedule: Optional[str], chooser: dict, out) -> None:
+    """Refuse, in one line and before any solve, the options that cannot go together: a target
+    named by --to with what picks one by TOPSIS (``chooser``: option -> value given, or None),
+    and the in-place options without --in-place or out of what it serves."""
+    if target is not None:
+        given = [flag for flag, value in chooser.items() if value is not None]
+        if given:
+            raise UserError(f"{given[0]} {chooser[given[0]]}: it serves the front that TOPSIS picks the target from, "
+                            f"but --to {target} names it")
+        if out is not None:
+            raise UserError(f"--out {out}: the file stores a search's front and its TOPSIS ranking; --to names the "
+                            "target without either")
+    if not in_place:
+        for flag, value in (("--steps", steps), ("--schedule", schedule)):
+            if value is not None:
+                raise UserError(f"{flag} {value}: it sets the switch in place; add --in-place")
+        return
+    if out is not None:
+        raise UserError(f"--out {out}: the file does not yet store the switch in place; use --json")
+    check_in_place(start, target, STEPS if steps is None else steps, schedule or "linear", what=_IN_PLACE_OPTIONS)
+
+
+def refuse_friction_in_place(cfg, source) -> None:
+    """A friction scene's state carries its springs' history, which the in-place switch does not follow yet."""
+    if cfg.scene.friction is not None:
+        raise UserError(f"{source}: key 'scene.friction': switch --in-place is frictionless; friction in place is "
+                        "not yet served")
+
+
+def in_place_from_config(cfg, start: str, target: str, steps: Optional[int] = None,
+                         schedule: Optional[str] = None) -> InPlaceSwitch:
+    """The switch from ``start`` to ``target`` in place on the config's scene, built as a composed
+    scene (granforce.design.in_place), with the config's composed solver keys; ``steps`` and
+    ``schedule`` default to STEPS and linear."""
+    from granforce.config.composed import solve_options
+    from granforce.dem.composed.scene import composed_from_scene
+
+    steps, schedule = STEPS if steps is None else steps, schedule or "linear"
+    # a TOPSIS pick is known only now; a pick of the start itself is refused before any solve in place
+    check_in_place(start, target, steps, schedule, what=_IN_PLACE_OPTIONS)
+    return switch_in_place(composed_from_scene(scene_from_config(cfg)), start, target, steps, schedule,
+                           solve_options(cfg))
+
+
+def in_place_json(r: InPlaceSwitch) -> dict:
+    """``switch --in-place --json``'s ``in_place`` object (docs/switching.md)."""
+    return {
+        "steps": r.steps,
+        "schedule": r.schedule,
+        "forces_end": r.forces_end.tolist(),
+        "forces_fresh": r.forces_fresh.tolist(),
+        "same_state": bool(r.same_state),
+        "max_difference": float(r.max_difference),
+        "fresh_status": r.fresh.reason,
+        "rearranged": list(r.rearranged),
+        "split": list(r.split),
+        "failed": list(r.failed),
+        "path": [{"step": p.step, "fraction": p.fraction, "forces": p.forces.tolist(), "converged": p.converged,
+                  "status": p.reason, "residual": p.residual, "changed": p.changed, "split": p.split}
+                 for p in r.path],
+    }
 
 
 def _heat_json(h) -> dict:
@@ -208,3 +294,28 @@ def draw_switch(path: Path, summary: SwitchSummary) -> None:
         a, b = parse_genome(plan.start), parse_genome(plan.target)
         groups = [np.flatnonzero(m).tolist() for m in ((a == 1) & (b == 0), (a == 0) & (b == 1), (a == 1) & (b == 1))]
         switch_heat_figure(heat_plot_path(path), plan.heat_plan, summary.thermal, *groups)
+
+
+def switch_payload(summary: SwitchSummary, cfg, run, seed, population, generations,
+                   in_place: InPlaceSwitch | None = None) -> dict:
+    """What ``switch --json`` prints: the plan, where the target came from, and the switch in place."""
+    searched = summary.ranking is not None and run is None
+    payload = {
+        **summary.to_json(),
+        "run": None if run is None else str(run),
+        "seed": seed,
+        # the search's budget (None with --run: the run file holds its own; with --to there is none)
+        "population": int(population or cfg.afpo.population) if searched else None,
+        "generations": int(generations or cfg.afpo.generations) if searched else None,
+    }
+    if in_place is not None:
+        payload["in_place"] = in_place_json(in_place)
+    return payload
+
+
+def draw_in_place(path: Path, summary: SwitchSummary, switch: InPlaceSwitch) -> None:
+    """The output forces along the switch in place, the force objective's particles bold."""
+    from granforce.plots.switching import in_place_figure
+
+    in_place_figure(path, switch, outputs=summary.spec.particles,
+                    names=(genome_name(switch.start), genome_name(switch.target)))

@@ -7,7 +7,7 @@ from typing import Sequence
 
 import numpy as np
 
-from granforce.plots.base import pyplot
+from granforce.plots.base import pyplot, save_figure
 from granforce.plots.packing import FORCE_COLOR, draw_packing
 
 HEAT_COLOR = "#e6550d"
@@ -124,3 +124,31 @@ def switch_figure(path: str | Path, scene, plan, networks, outputs=(), titles=("
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def in_place_figure(path: str | Path, switch, outputs=(), names: tuple | None = None):
+    """F_o,p / F_i against the step of a switch in place (granforce.design.in_place), the
+    objective's particles (``outputs``, 0-based) drawn bold; B assembled fresh as open circles at
+    the end, so that a switch that ends elsewhere shows; dotted: the contact network changed,
+    red: a step that ended on no minimum. ``names``: the start's and the target's labels."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    steps = np.array([p.step for p in switch.path])
+    forces = np.stack([p.forces for p in switch.path])
+    for c, particle in enumerate(switch.bottom):
+        bold = int(particle) in set(outputs)
+        line, = ax.plot(steps, forces[:, c], marker="." if bold else None, lw=2.0 if bold else 1.0,
+                        alpha=1.0 if bold or not len(outputs) else 0.55, label=f"$F_{{o,{particle + 1}}}$")
+        ax.plot(steps[-1], switch.forces_fresh[c], "o", ms=9, mfc="none", mec=line.get_color(), mew=1.4)
+    for steps_at, style, label in ((switch.rearranged, dict(color="0.5", ls=":", lw=1), "contact network changed"),
+                                   (switch.failed, dict(color="red", lw=1.2), "no minimum reached")):
+        for k, s in enumerate(steps_at):
+            ax.axvline(s, label=label if k == 0 else None, **style)
+    ax.set_xlabel("step (stiffness moved from the start's to the target's)")
+    ax.set_ylabel("$F_{o,p}/F_i$")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, title="o: target assembled fresh", title_fontsize=7)
+    verdict = "the fresh state" if switch.same_state else f"not the fresh state ({switch.max_difference:.2g} $F_i$)"
+    a, b = names or (switch.start, switch.target)
+    ax.set_title(f"in place {a} -> {b}\nends on {verdict}", fontsize=9)
+    save_figure(fig, path)

@@ -52,7 +52,13 @@ def contact_sensitivity(scene: ComposedScene, state: ComposedState, k: np.ndarra
         dF_dq[i] = (_output(scene, up, k, key, radius, a, b) - _output(scene, down, k, key, radius, a, b)) / (2 * h)
     lam = np.zeros(q.size)
     if idx.size:
-        lam[idx] = np.linalg.solve(H[np.ix_(idx, idx)], dF_dq[idx])
+        sub = H[np.ix_(idx, idx)]
+        try:
+            lam[idx] = np.linalg.solve(sub, dF_dq[idx])
+        except np.linalg.LinAlgError:
+            # a neutrally stable state (zero_modes > 0): the response along a zero mode is not
+            # set by the equilibrium; the least-norm adjoint leaves it out
+            lam[idx] = np.linalg.lstsq(sub, dF_dq[idx], rcond=None)[0]
     key_follows_k = key is k
 
     def perturbed(which, j, h):

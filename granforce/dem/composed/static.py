@@ -159,7 +159,8 @@ def static_state(scene: ComposedScene, k: np.ndarray, *, key: np.ndarray | None 
                  handover: float = HANDOVER, max_fire: int = MAX_FIRE, max_newton: int = MAX_NEWTON,
                  start: np.ndarray | None = None) -> ComposedState:
     """The static state of one design (per-particle stiffness ``k``, units of k_soft) from the
-    scene's start (or ``start``). ``key`` is what the ``equal_same`` rule compares (the
+    scene's start (by FIRE, then Newton), or from ``start`` (by Newton first, FIRE where Newton
+    does not reach a minimum). ``key`` is what the ``equal_same`` rule compares (the
     vibration scene's integer tenths); by default k itself."""
     from granforce.dem.compile_note import note_kernels
 
@@ -172,6 +173,13 @@ def static_state(scene: ComposedScene, k: np.ndarray, *, key: np.ndarray | None 
     dofs = free_dofs(scene)
     scale = force_scale(scene, k)
     pairs = np.empty((max(8 * scene.n, 16), 2), dtype=np.int64)
+    if start is not None:
+        # a start that is an equilibrium of nearby stiffnesses (a step of a switch in place): Newton
+        # from it follows the state the step leads to, with none of FIRE's inertia; where it does
+        # not reach a minimum, FIRE relaxes from the start as from any other
+        state = _newton_only(scene, q.copy(), k, key, pairs, dofs, scale, tol, max_newton)
+        if state is not None:
+            return state
     fire_steps, pairs, n_pairs, ref, status = _fire(scene, q, k, key, pairs, dofs, handover * scale, max_fire)
     newton_steps = 0
     if status in (st.CONVERGED, st.STALLED):
@@ -194,6 +202,19 @@ def static_state(scene: ComposedScene, k: np.ndarray, *, key: np.ndarray | None 
             status = st.SADDLE
     return _state(scene, q, k, key, pairs, n_pairs, dofs, status, scale, rattler, zero_modes, fire_steps,
                   newton_steps)
+
+
+def _newton_only(scene, q, k, key, pairs, dofs, scale, tol, max_newton):
+    """The state Newton reaches from q, where it is a converged minimum; else None."""
+    pairs, n_pairs, ref = pair_list(scene, q, pairs)
+    q, pairs, n_pairs, status, steps = _newton(scene, q, k, key, pairs, n_pairs, ref, dofs, tol * scale, max_newton)
+    if status != st.CONVERGED:
+        return None
+    pairs, n_pairs, ref = pair_list(scene, q, pairs)
+    saddle, zero_modes, rattler = _stability(scene, q, k, key, pairs, n_pairs, dofs)
+    if saddle:
+        return None
+    return _state(scene, q, k, key, pairs, n_pairs, dofs, status, scale, rattler, zero_modes, 0, steps)
 
 
 def _state(scene, q, k, key, pairs, n_pairs, dofs, status, scale, rattler, zero_modes, fire_steps, newton_steps):

@@ -125,7 +125,8 @@ def summarise(runs: list, theirs: dict) -> list:
                     e["best"] = max(values)
                     e["median"] = statistics.median(values)
                     e["at_their_median"] = sum(v >= row["their_median"] for v in values)
-                    e["reaches_their_best"] = e["best"] >= row["their_best"]
+                    # equal to their best within the solves' resolution counts as reaching it
+                    e["reaches_their_best"] = e["best"] >= row["their_best"] - 1e-9
             rows.append(row)
     return rows
 

@@ -106,3 +106,33 @@ def test_gradient_design_and_random_search_on_a_gate(capsys):
     # with four objectives the gradient design needs one named
     assert run_cli(["evolve", SIZE, "--algorithm", "gradient", "--json"]) == 2
     assert "--objective" in capsys.readouterr().err
+
+
+def _their_value(seed: int, gate: str, encoding: str, stiffness: str, size: str) -> float:
+    import csv
+
+    for r in csv.DictReader((ROOT / "tests" / "data" / "welch2025" / "results.csv").open()):
+        if (r["seed"], r["gate"], r["encoding"], r["stiffness"], r["size"]) == (str(seed), gate, encoding, stiffness, size):
+            return float(r["fitness_gen_100"])
+    raise KeyError(seed)
+
+
+def test_their_best_nand_design_has_their_published_value(tmp_path, capsys):
+    """Welch et al.'s best NAND of the size encoding with size genes only (seed 15; its expansions
+    from their notebook, tests/data/README.md): granforce's value equals their table's to 1e-9.
+    It sits at the edge of a state's basin: its expansions rounded to 6 decimals move the value
+    by 6e-7, so they are given to the notebook's last digit."""
+    import yaml
+
+    from granforce.config.load import read_yaml
+
+    cfg = read_yaml((ROOT / "configs" / "welch_size.yaml").read_text())
+    cfg["design"]["stiffness"] = 10.0          # their fixed k where stiffness is no gene
+    path = tmp_path / "size_only.yaml"
+    path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    # their notebook prints each disk's outline width, 200 (D - 1): these are the widths / 200
+    widths = (6.832591520936759, 0.0, 6.912446532882877, 0.0, 8.0, 8.0, 0.0, 8.0, 0.0, 8.0)
+    e = " ".join(repr(w / 200.0) for w in widths)
+    p = _json(capsys, ["simulate", str(path), "--expansion", e, "--json"])
+    assert p["objectives"]["NAND"] == pytest.approx(_their_value(15, "NAND", "size", "False", "True"), abs=1e-9)
+    assert all(c["converged"] for c in p["cases"].values())

@@ -324,6 +324,8 @@ SECTION_USERS = {
     "switch": "switch",
     "executor": KEY_USERS["executor"],
     "photo": "fit-photo",
+    "design": "simulate, evolve and random-search (static gates, docs/gates.md)",
+    "inputs": "simulate, evolve and random-search (static gates, docs/gates.md)",
     "response": "vibrate, evolve and random-search (gate objectives)",
     "thermal": "thermal, fit-thermal, switch and wherever an objective or bound is of kind power",
     "scene.units": "the commands that report newtons or millimetres (simulate, compare, fit-friction, thermal)",
@@ -350,7 +352,8 @@ def scene_kind(cfg: Config) -> str:
 _FRICTION_MD = ("solver.max_newton", "solver.probe", "solver.threads")
 # fit-photo reads images and its photo section: the state's keys, all but scene.units (a section
 # of a purpose: where newtons or millimetres are reported)
-_PHOTO_UNUSED = (*(f"scene.{k}" for k in SceneConfig.model_fields if k != "units"), "solver", "load_cases")
+_PHOTO_UNUSED = (*(f"scene.{k}" for k in SceneConfig.model_fields if k != "units"), "solver", "load_cases", "design",
+                 "inputs")
 # command (as its refusals name it) -> the keys it does not use: a key, or (key, the value it runs
 # with), refused only where a config sets another
 UNUSED_KEYS = {

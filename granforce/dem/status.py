@@ -18,3 +18,15 @@ REASONS = {
     SADDLE: "converged on a saddle point (Hessian not positive definite)",
     STALLED: "Newton iteration stalled (no descent step found)",
 }
+
+
+class HasStatus:
+    """What a solve's status code says of it, for any result that holds one (``status``)."""
+
+    @property
+    def converged(self) -> bool:
+        return self.status == CONVERGED
+
+    @property
+    def reason(self) -> str:
+        return REASONS.get(self.status, f"status {self.status}")

@@ -34,7 +34,7 @@ _NEWTON_OUTCOME = {0: st.CONVERGED, 1: st.MAX_STEPS, 4: st.SADDLE, 5: st.STALLED
 
 
 @dataclass(frozen=True, eq=False)
-class ComposedState:
+class ComposedState(st.HasStatus):
     q: np.ndarray            # (n_dof,) the final state
     status: int              # granforce.dem.status code
     residual: float          # max |F| at q over the free dofs, in the scene's force units
@@ -49,13 +49,6 @@ class ComposedState:
     contact_force: np.ndarray
     overlap_max: float       # the largest disk-disk or disk-wall overlap, units of D
 
-    @property
-    def converged(self) -> bool:
-        return self.status == st.CONVERGED
-
-    @property
-    def reason(self) -> str:
-        return st.REASONS.get(self.status, f"status {self.status}")
 
     def wall_forces(self, wall: int) -> np.ndarray:
         """(n,) each disk's force on wall ``wall`` (granforce.dem.geometry.boundary's code)."""

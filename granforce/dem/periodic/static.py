@@ -37,7 +37,7 @@ PIVOT_FLOOR = 1e-10
 
 
 @dataclass(frozen=True, eq=False)
-class StaticState:
+class StaticState(st.HasStatus):
     q: np.ndarray          # (2n,) positions
     status: int            # granforce.dem.status code
     residual: float        # max |F| at q
@@ -45,13 +45,6 @@ class StaticState:
     fire_steps: int
     newton_steps: int
 
-    @property
-    def converged(self) -> bool:
-        return self.status == st.CONVERGED
-
-    @property
-    def reason(self) -> str:
-        return st.REASONS.get(self.status, f"status {self.status}")
 
 
 @kernel

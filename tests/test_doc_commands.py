@@ -14,7 +14,7 @@ import numpy as np
 
 from tests.conftest import ROOT, run_cli
 
-DOCS = [ROOT / "docs" / "design.md", ROOT / "docs" / "vibration.md"]
+DOCS = [ROOT / "docs" / "design.md", ROOT / "docs" / "vibration.md", ROOT / "docs" / "gates.md"]
 
 
 def test_every_benchmark_the_docs_name_exists_and_is_listed():

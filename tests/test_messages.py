@@ -172,3 +172,13 @@ def test_the_readme_names_configs_that_exist_and_its_genome_file_runs(capsys):
     s = json.loads(_ok(capsys, ["simulate", str(ROOT / "configs/case1.yaml"), "--genomes",
                                 str(ROOT / "configs/patterns.csv"), "--json"]).out)
     assert s["n"] == 5 and s["n_converged"] == 5
+
+
+def test_ctrl_c_in_a_static_gate_search_keeps_the_finished_seeds(tmp_path):
+    """Stopped during its second seed, a gate search says which seed's run file is written and how
+    to go on; the seed in flight leaves no file."""
+    out = tmp_path / "g{seed}.h5"
+    line = _ctrl_c(["evolve", str(ROOT / "configs" / "welch_size.yaml"), "--objective", "AND", "--seeds", "1-3",
+                    "--evaluations", "1000", "--out", str(out), "--json"], "granforce.pipeline.gates.run_seed")
+    assert "interrupted during seed 2; seed 1's run file is written" in line and "--resume" in line
+    assert (tmp_path / "g1.h5").exists() and not (tmp_path / "g2.h5").exists()

@@ -102,9 +102,13 @@ def evolve_gate_cmd(cfg, text: str, config: Path, seed: Optional[int], seeds: Op
             runs.append(_one_seed(cfg, text, s, algorithm, objective, evaluations, p, json_out))
             done.append(s)
     except KeyboardInterrupt:
-        kept = f"seeds {', '.join(map(str, done))} are written" if done and out is not None else "no seed finished"
+        if not done or out is None:
+            kept = "no seed's run file is written" if out is not None else "nothing was kept (no --out run file)"
+        else:
+            kept = (f"seed {done[0]}'s run file is written" if len(done) == 1
+                    else f"the run files of seeds {', '.join(map(str, done))} are written")
         raise Interrupted(f"interrupted during seed {seed_list[len(runs)]}; {kept}"
-                          + (f"; continue with the same command and --resume" if out is not None else "")) from None
+                          + ("; continue with the same command and --resume" if out is not None else "")) from None
     if json_out:
         emit_json(runs[0] if len(runs) == 1 else {"runs": runs})
         return

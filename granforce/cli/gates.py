@@ -93,26 +93,32 @@ def evolve_gate_cmd(cfg, text: str, config: Path, seed: Optional[int], seeds: Op
     for p in paths:
         if p is not None and not (resume and p.exists()):
             check_new_output(p, overwrite)
-    runs, done = [], []
+    runs = []
     try:
         for s, p in zip(seed_list, paths):
             if resume and p is not None and p.exists():
                 runs.append(read_gate_run(p))
                 continue
             runs.append(_one_seed(cfg, text, s, algorithm, objective, evaluations, p, json_out))
-            done.append(s)
     except KeyboardInterrupt:
-        if not done or out is None:
-            kept = "no seed's run file is written" if out is not None else "nothing was kept (no --out run file)"
-        else:
-            kept = (f"seed {done[0]}'s run file is written" if len(done) == 1
-                    else f"the run files of seeds {', '.join(map(str, done))} are written")
-        raise Interrupted(f"interrupted during seed {seed_list[len(runs)]}; {kept}"
-                          + ("; continue with the same command and --resume" if out is not None else "")) from None
+        raise Interrupted(_interrupted(seed_list, paths)) from None
     if json_out:
         emit_json(runs[0] if len(runs) == 1 else {"runs": runs})
         return
     _print_runs(runs)
+
+
+def _interrupted(seed_list: list, paths: list) -> str:
+    """What a stopped gate search kept: the run files on disk (a seed's file is written whole when
+    its run ends, so the first seed without one was in flight)."""
+    if paths[0] is None:
+        return "interrupted; nothing was kept (no --out run file)"
+    written = [s for s, p in zip(seed_list, paths) if p.exists()]
+    flight = next(s for s, p in zip(seed_list, paths) if not p.exists()) if len(written) < len(seed_list) else None
+    kept = ("no seed's run file is written" if not written else f"seed {written[0]}'s run file is written"
+            if len(written) == 1 else f"the run files of seeds {', '.join(map(str, written))} are written")
+    where = f" during seed {flight}" if flight is not None else ""
+    return f"interrupted{where}; {kept}; continue with the same command and --resume"
 
 
 def random_gate_cmd(cfg, text: str, config: Path, seed: Optional[int], n: int, out: Optional[Path], overwrite: bool,

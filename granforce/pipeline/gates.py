@@ -165,7 +165,8 @@ def run_seed(cfg, config_text: str, seed: int, algorithm: str, objective: Option
     from granforce.config.composed import static_gate_problem
 
     problem = static_gate_problem(cfg, objective)
-    every = static_gate_problem(cfg)
+    # the best is valued on every gate objective of the config (the search may have had one)
+    every = problem if objective is None else static_gate_problem(cfg)
     n_budget = budget(cfg, evaluations, algorithm)
     rng = np.random.default_rng(seed)
     start = time.perf_counter()

@@ -23,10 +23,10 @@ def _output(scene, q, k, key, radius, a, b):
                            scene.free_top, scene.height if scene.height is not None else 0.0, a, b)
 
 
-def _forces(scene, q, k, key, radius, pairs, n_pairs):
+def _forces(scene, q, k, key, radius, pairs, n_pairs, fext):
     f = np.empty(q.size)
     kn.forces(q, f, k, key, radius, scene.active, pairs, n_pairs, scene.law_code, scene.rule_code, scene.periodic,
-              scene.width, scene.free_top, scene.height if scene.height is not None else 0.0, scene.fext)
+              scene.width, scene.free_top, scene.height if scene.height is not None else 0.0, fext)
     return f
 
 
@@ -60,6 +60,7 @@ def contact_sensitivity(scene: ComposedScene, state: ComposedState, k: np.ndarra
             # set by the equilibrium; the least-norm adjoint leaves it out
             lam[idx] = np.linalg.lstsq(sub, dF_dq[idx], rcond=None)[0]
     key_follows_k = key is k
+    fext = scene.fext   # built once: a property that allocates, called 4n times below
 
     def perturbed(which, j, h):
         if which == "k":
@@ -77,7 +78,8 @@ def contact_sensitivity(scene: ComposedScene, state: ComposedState, k: np.ndarra
             h = H_REL * values[j]
             up, down = perturbed(which, j, h), perturbed(which, j, -h)
             dF = (_output(scene, q, *up, a, b) - _output(scene, q, *down, a, b)) / (2 * h)
-            df = (_forces(scene, q, *up, pairs, n_pairs) - _forces(scene, q, *down, pairs, n_pairs)) / (2 * h)
+            df = (_forces(scene, q, *up, pairs, n_pairs, fext)
+                  - _forces(scene, q, *down, pairs, n_pairs, fext)) / (2 * h)
             out[j] = dF + lam[idx] @ df[idx]
         grads.append(out)
     return float(F), grads[0], grads[1]

@@ -2,7 +2,8 @@
 "Solvers").
 
 Usage: python benchmarks/pack_scene.py [--n 1000] [--seed 1] [--patterns 3] [--flips 1,3,10,30,100,500]
-                                       [--before] [--batch B] [--json FILE]
+                                       [--before] [--batch B] [--in-place K] [--in-place-flips 1,3,10,30,100]
+                                       [--json FILE]
 
 Makes ``granforce pack --n N --seed S`` in a temporary folder and solves it at the file's own
 load: the pattern the file was jammed with (all soft), and PATTERNS seeded patterns
@@ -19,7 +20,16 @@ load: the pattern the file was jammed with (all soft), and PATTERNS seeded patte
   from the uniformly re-compressed file, then md wherever that failed), for the ratio;
 - with --batch B, the wall time of one call on B patterns of half the disks stiff with one
   thread and with two (the large path solves a genome a thread), and whether both give the
-  same bits.
+  same bits;
+- with --in-place K, K seeded patterns (numpy default_rng(S + 200), K / 5 each of 1, 3, 10, 30
+  and 100 stiff disks; --in-place-flips to change them) solved two ways: the file's packing
+  switched to the pattern in place (granforce.dem.static.continuation, from the start state
+  computed once, its CPU time given apart), and today's default (md decides) beside it. For
+  each: CPU time, the steps the continuation took, whether md took a step, and the largest
+  |difference| / F_i of its floor forces from the same switch made in 50 equal steps (each a
+  fresh sparse Newton from the one before; None where a step of those fails to converge).
+
+Also writes the JSON to runs/pack_scene/summary.json.
 
 Prints one JSON object and a markdown table. The machine is shared: quote ratios from one run.
 """
@@ -43,6 +53,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import granforce.dem.static.large as large  # noqa: E402
+from granforce.dem.static import continuation  # noqa: E402
 from granforce.config import parse_config, scene_from_config  # noqa: E402
 from granforce.dem.relax.protocol import precompressed, roundoff_floor  # noqa: E402
 from granforce.dem.solve import SolverSettings, solve  # noqa: E402
@@ -97,6 +108,55 @@ def batch_threads(scene, count: int, seed: int) -> dict:
     return {"count": count, "wall": {t: min(w) for t, w in wall.items()}, "same_bits": bool(same)}
 
 
+def fifty_steps(scene, start, k_to, tol_abs, steps=50):
+    """The slow path's floor forces: ``steps`` equal stiffness steps, each a fresh sparse Newton
+    from the step before; None where a step does not converge to a stable state."""
+    q = start.q.copy()
+    for s in range(1, steps + 1):
+        k = k_to if s == steps else start.k + (k_to - start.k) * (s / steps)
+        pk = large.SparsePacking(scene, k)
+        status, _, _ = large.newton(q, pk, tol_abs, 200, large.max_step(scene.q0))
+        if status != CONVERGED or not large.stability(q, pk):
+            return None
+    return continuation.floor_forces(scene, k_to, q)
+
+
+def in_place(scene, count: int, flips: list[int], seed: int, settings) -> dict:
+    """The in-place protocol against today's default on the same patterns (module doc)."""
+    start, cpu_start = timed(lambda: continuation.file_start(scene, tol=TOL))
+    rng = np.random.default_rng(seed + 200)
+    rows = []
+    for c in range(count):
+        f = flips[c * len(flips) // count]
+        g = np.zeros(scene.n, np.uint8)
+        g[rng.choice(scene.n, f, replace=False)] = 1
+        k = scene.stiffness(g).astype(float)
+        r, cpu = timed(lambda: continuation.switch_file_state(scene, start, k))
+        d, cpu_default = timed(lambda: solve(scene, g[None], settings))
+        slow = fifty_steps(scene, start, k, continuation.tolerance(scene, k, TOL))
+        row = {"stiff": f, "cpu": cpu, "converged": r.converged, "steps": r.steps, "tries": r.tries,
+               "depth": r.depth, "md": r.md, "md_steps": r.md_steps, "iterations": r.iterations,
+               "changed": r.changed,
+               "vs_50_steps": None if slow is None else float(np.abs(r.forces - slow).max()),
+               "default_cpu": cpu_default, "default_converged": bool(d.converged[0]),
+               "vs_default": float(np.abs(r.forces - d.forces[0]).max())}
+        rows.append(row)
+        print(json.dumps({"in_place": row}), flush=True)
+    newton_only = [r["cpu"] for r in rows if not r["md"]]
+    diffs = [r["vs_50_steps"] for r in rows if r["vs_50_steps"] is not None]
+    return {
+        "patterns": count, "flips": flips, "start_cpu": cpu_start, "start_residual": start.residual,
+        "median_cpu": statistics.median(r["cpu"] for r in rows),
+        "median_cpu_without_md": statistics.median(newton_only) if newton_only else None,
+        "default_median_cpu": statistics.median(r["default_cpu"] for r in rows),
+        "one_step": sum(r["steps"] == 1 and not r["md"] for r in rows) / count,
+        "split": sum(r["steps"] > 1 for r in rows) / count,
+        "md": sum(r["md"] for r in rows) / count,
+        "max_vs_50_steps": max(diffs) if diffs else None, "compared_50_steps": len(diffs),
+        "rows": rows,
+    }
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1000)
@@ -107,6 +167,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--json", type=Path)
     ap.add_argument("--batch", type=int, default=0,
                     help="also time a batch of this many patterns of half the disks stiff, threads 1 and 2")
+    ap.add_argument("--in-place", type=int, default=0,
+                    help="also solve this many patterns in place (granforce.dem.static.continuation) beside the default")
+    ap.add_argument("--in-place-flips", default="1,3,10,30,100")
     args = ap.parse_args(argv)
     numba.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
@@ -157,8 +220,29 @@ def main(argv=None) -> dict:
                      f"{out['batch']['wall'][1]:.1f} s wall on one thread, {out['batch']['wall'][2]:.1f} s on two "
                      f"({out['batch']['wall'][1] / out['batch']['wall'][2]:.2f}x), the same bits: "
                      f"{out['batch']['same_bits']}")
+    if args.in_place:
+        ip = out["in_place"] = in_place(scene, args.in_place, [int(x) for x in args.in_place_flips.split(",")],
+                                        args.seed, settings)
+        table.append("\n| in place: stiff disks | patterns | one solve | split | md took a step | median CPU | "
+                     "default (md decides): median CPU | largest difference from 50 steps / F_i |")
+        table.append("|---|---|---|---|---|---|---|---|")
+        for f in ip["flips"]:
+            sel = [r for r in ip["rows"] if r["stiff"] == f]
+            if not sel:
+                continue
+            diffs = [r["vs_50_steps"] for r in sel if r["vs_50_steps"] is not None]
+            table.append(f"| {f} | {len(sel)} | {sum(r['steps'] == 1 and not r['md'] for r in sel)} | "
+                         f"{sum(r['steps'] > 1 for r in sel)} | {sum(r['md'] for r in sel)} | "
+                         f"{statistics.median(r['cpu'] for r in sel):.3g} s | "
+                         f"{statistics.median(r['default_cpu'] for r in sel):.3g} s | "
+                         + (f"{max(diffs):.1e} ({len(diffs)}/{len(sel)})" if diffs else "-") + " |")
+        table.append(f"\nIn place, all {ip['patterns']}: median {ip['median_cpu']:.3g} s a solve "
+                     f"(start state once: {ip['start_cpu']:.3g} s), default {ip['default_median_cpu']:.3g} s")
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
+    summary = ROOT / "runs" / "pack_scene" / "summary.json"
+    summary.parent.mkdir(parents=True, exist_ok=True)
+    summary.write_text(json.dumps(out, indent=1))
     print("\n".join(table))
     return out
 

@@ -198,3 +198,16 @@ def open_figures(monkeypatch):
     yield lambda: [plt.figure(n) for n in plt.get_fignums()]
     monkeypatch.undo()
     plt.close("all")
+
+
+def fig4_packings() -> dict:
+    """The three Fig. 4 packings {name: genome} (C*, Random 1, Random 2) from the reference's
+    fig4_configs.csv, or the same three genomes where a checkout has no ../shared."""
+    import csv
+
+    path = REFERENCE / "experiments" / "fig4_configs.csv"
+    if not path.exists():
+        return {"C*": "00100011001010100110001", "Random 1": "10101110100011111101111",
+                "Random 2": "11001010011110111110111"}
+    with open(path) as f:
+        return {row["name"].replace("best solution ", ""): row["genome"].strip() for row in csv.DictReader(f)}

@@ -79,6 +79,25 @@ def _num(v) -> str:
     return repr(float(v))
 
 
+def residual_commands(drag: float, dt: float) -> list:
+    """LAMMPS lines that make ``v_res`` the largest force or torque / R of the contacts and the
+    external forces alone: total f is theirs minus the drag at the half-step velocity
+    v - dt/2 f/m, which these undo exactly."""
+    b = drag
+    return [
+        "compute spin all property/atom omegaz tqz",
+        f"variable rfx atom abs(fx*(1-{_num(b * dt / 2)})+{_num(b)}*mass*vx)",
+        f"variable rfy atom abs(fy*(1-{_num(b * dt / 2)})+{_num(b)}*mass*vy)",
+        f"variable rtq atom abs(c_spin[2]*(1-{_num(b * dt / 2)})+{_num(b)}*v_spindrag*c_spin[1])/radius",
+        "variable rxy atom ternary(v_rfx>v_rfy,v_rfx,v_rfy)",
+        "variable rall atom ternary(v_rxy>v_rtq,v_rxy,v_rtq)",
+        "compute rmax all reduce max v_rall",
+        "variable res equal c_rmax",
+        "thermo 0",
+        "velocity all set 0.0 0.0 0.0",
+    ]
+
+
 def _pair_law(friction: Friction, k: float, mu: float) -> str:
     # the Coulomb cap is mu times the normal force; kt, like k, is per pair (k_eff) or per wall (k_i)
     tangential = "mindlin" if friction.mindlin else "linear_history"
@@ -162,16 +181,7 @@ class LammpsScene:
             "fix flat all enforce2d",
             # the residual of the contact and external forces alone: total f is theirs minus the
             # drag at the half-step velocity v - dt/2 f/m, which this undoes exactly
-            "compute spin all property/atom omegaz tqz",
-            f"variable rfx atom abs(fx*(1-{_num(b * self.dt / 2)})+{_num(b)}*mass*vx)",
-            f"variable rfy atom abs(fy*(1-{_num(b * self.dt / 2)})+{_num(b)}*mass*vy)",
-            f"variable rtq atom abs(c_spin[2]*(1-{_num(b * self.dt / 2)})+{_num(b)}*v_spindrag*c_spin[1])/radius",
-            "variable rxy atom ternary(v_rfx>v_rfy,v_rfx,v_rfy)",
-            "variable rall atom ternary(v_rxy>v_rtq,v_rxy,v_rtq)",
-            "compute rmax all reduce max v_rall",
-            "variable res equal c_rmax",
-            "thermo 0",
-            "velocity all set 0.0 0.0 0.0",
+            *residual_commands(b, self.dt),
         ]
         for line in c:
             lmp.command(line)

@@ -65,10 +65,6 @@ def _config(geometry, boundary, law, friction, folder) -> dict:
                              {"name": "flips", "kind": "flips", "start": "1" * n}]
     if friction and geometry == "lattice":
         scene["friction"] = {"mu": 0.3}
-    if law == "hertz" and boundary == ("walls", "load") and not friction and geometry != "lattice":
-        pass    # the paper's scene: its objectives above
-    elif geometry != "lattice" and not friction:
-        cfg.pop("objectives")   # a composed scene takes gate objectives only (docs/gates.md)
     return cfg
 
 
@@ -90,7 +86,7 @@ def _reason(err: str, folder) -> str:
     line = line.removeprefix("granforce: error: ")
     line = re.sub(r"\S*c\d+\.yaml:? ?", "", line).replace(str(folder) + "/", "")
     # one reason for every combination the same rule refuses: the row says which combination
-    line = re.sub(r"this scene has .*?(: simulate serves it| \(remove)", r"this scene is another combination (its row)\1", line)
+    line = re.sub(r"this scene has .*?(: simulate, evolve| \(remove)", r"this scene is another combination (its row)\1", line)
     line = re.sub(r"; missing: [^(]*\(", "; (", line)
     line = re.sub(r"^(sensitivity|export|thermal) (works|solves) at one load", "this command solves at one load", line)
     return line.strip()

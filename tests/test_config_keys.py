@@ -413,6 +413,10 @@ CASES = [
     Case("gradient.start", "paper", {"gradient": {"start": "soft"}}, users=("evolve --algorithm gradient",)),
     Case("switch.weights", "paper", {"switch": {"weights": [1.0, 0.0]}}, users=("switch",)),
     Case("switch.normalize", "paper", {"switch": {"normalize": "minmax"}}, users=("switch",)),
+    Case("protocol.in_place_from", "paper", {"protocol": {"in_place_from": "C*"}}, users=("evolve", "random-search")),
+    Case("protocol.steps", "paper", {"protocol": {"steps": 5}}, before={"protocol": {"in_place_from": "C*"}},
+         users=("evolve", "random-search")),
+    Case("switch.modulus", "paper", {"switch": {"modulus": [[0.0, 3.0], [0.5, 1.2], [1.0, 1.0]]}}, users=("switch",)),
     Case("executor.kind", "paper", {"executor": {"kind": "dask"}}, users=()),
     Case("executor.address", "paper", {"executor": {"address": "tcp://127.0.0.1:9"}}, users=()),
     # response
@@ -780,7 +784,7 @@ def test_compare_refuses_load_cases_in_one_line(tmp_path, capsys):
         "enumerate, sensitivity, export and thermal")
 
 
-@pytest.mark.parametrize("command", [["export", "--vtk", "x.vtp"], ["thermal"], ["sensitivity"]])
+@pytest.mark.parametrize("command", [["export", "--vtk", "x.vtp"], ["thermal"]])
 def test_the_friction_refusal_names_the_config(tmp_path, capsys, command):
     """Item 10: the refusal began 'key scene.friction' with no config before it."""
     cfg = _write(tmp_path, "scene:\n  friction: {mu: 0.3}\nsolver: {method: md}\n")
@@ -789,7 +793,8 @@ def test_the_friction_refusal_names_the_config(tmp_path, capsys, command):
     assert run_cli(args) == 2
     assert capsys.readouterr().err.strip() == (
         f"granforce: error: {cfg}: key 'scene.friction': this command solves frictionless scenes only; friction "
-        "scenes run in simulate, compare, fit-friction, evolve and random-search (docs/solver.md)")
+        "scenes run in simulate, compare, fit-friction, evolve, random-search, sensitivity and switch --in-place "
+        "(docs/solver.md)")
 
 
 def test_simulate_values_the_objectives_along_a_load_sweep(tmp_path, capsys):
@@ -868,8 +873,8 @@ def test_refuse_unused_keys_names_the_first_key_and_its_users():
     assert set_keys(cfg, "solver") == ["solver.method", "solver.tol"]
     assert set_keys(cfg, "scene.units") == [] and set_keys(cfg, "load_cases") == []
     with pytest.raises(UserError, match=r"^x.yaml: key 'scene.ramp_solver': compare --config of a friction scene "
-                                        r"runs md only, not quasistatic; quasistatic is used by simulate, evolve "
-                                        r"and random-search$"):
+                                        r"runs md only, not quasistatic; quasistatic is used by simulate, evolve, "
+                                        r"random-search, sensitivity and switch --in-place$"):
         refuse_unused_keys(cfg, "compare --config of a friction scene", "x.yaml")
     with pytest.raises(UserError, match=r"^x.yaml: key 'scene.friction': bench does not use it; it is used by "):
         refuse_unused_keys(cfg, "bench", "x.yaml")

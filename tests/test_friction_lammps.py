@@ -20,13 +20,12 @@ One slow case fails on it (RANDOM_GRID below).
 """
 from __future__ import annotations
 
-import csv
 import functools
 
 import numpy as np
 import pytest
 
-from tests.conftest import REFERENCE
+from tests.conftest import fig4_packings
 
 lammps_dem = pytest.importorskip("tests.lammps_dem")
 try:
@@ -46,17 +45,7 @@ FORCE_TOL = 0.01
 SLOPE_TOL = 0.01
 
 
-def _fig4_packings():
-    path = REFERENCE / "experiments" / "fig4_configs.csv"
-    if not path.exists():
-        # the same three genomes, so that a checkout without ../shared still compares them
-        return {"C*": "00100011001010100110001", "Random 1": "10101110100011111101111",
-                "Random 2": "11001010011110111110111"}
-    with open(path) as f:
-        return {row["name"].replace("best solution ", ""): row["genome"].strip() for row in csv.DictReader(f)}
-
-
-FIG4 = _fig4_packings()
+FIG4 = fig4_packings()
 _rng = np.random.default_rng(20261223)
 RANDOM = {f"seeded {i + 1}": "".join(map(str, _rng.integers(0, 2, 23))) for i in range(2)}
 

@@ -51,6 +51,51 @@ def test_one_disk_softened_in_place_follows_hertz():
     assert r.same_state and r.max_difference < 1e-12
 
 
+BOX_H, PUSH = 0.98, 5e-4   # a fixed box 2R - 0.02 high; the point load pressing the disk down
+
+
+def disk_in_a_box(law: str) -> ComposedScene:
+    """A disk of radius 1/2 squeezed between the floor and a fixed top wall BOX_H above it, pressed
+    down by a point load PUSH (the scene's F_i)."""
+    return ComposedScene(radius=np.array([0.5]), positions=np.array([0.5, 0.5]), active=np.array([True]),
+                         boundary=Boundary("walls", "fixed"), laws=Laws(law, "series"), width=1.0, height=BOX_H,
+                         points=np.array([[0.0, -PUSH]]))
+
+
+def box_floor_overlap(law: str, k: float) -> float:
+    """The floor overlap d of the disk in the box at stiffness k: the floor's force less the top's
+    is the load, k g(d) - k g(c - d) = PUSH with c = 1 - BOX_H both overlaps together; linear
+    g(d) = d gives d = (c + PUSH / k) / 2, Hertz g(d) = sqrt(R) d^(3/2) a root of one variable."""
+    from scipy.optimize import brentq
+
+    c = 1.0 - BOX_H
+    if law == "linear":
+        return 0.5 * (c + PUSH / k)
+    g = lambda d: np.sqrt(0.5) * d ** 1.5   # noqa: E731
+    return brentq(lambda d: k * (g(d) - g(c - d)) - PUSH, 0.5 * c, c, xtol=1e-16, rtol=1e-15)
+
+
+@pytest.mark.parametrize("law", ["linear", "hertz"])
+def test_one_disk_in_a_fixed_box_softened_in_place_follows_its_law(law):
+    """Stiff (3) to soft (1) in 8 steps in the fixed box: at every step the disk sits the law's
+    overlap into the floor (its travel down is the change of it), and the floor force is
+    k g(d) / PUSH, both from the law alone (1e-12 D and 1e-9 F_i)."""
+    from granforce.design.in_place import switch_in_place
+
+    r = switch_in_place(disk_in_a_box(law), "1", "0", steps=8)
+    assert not r.failed and not r.split and not r.rearranged and r.same_state
+    y0 = r.path[0].state.q[1]
+    for p in r.path:
+        k = 3.0 - 2.0 * p.step / 8
+        d = box_floor_overlap(law, k)
+        assert abs((0.5 - p.state.q[1]) - d) < 1e-12
+        assert abs((y0 - p.state.q[1]) - (d - box_floor_overlap(law, 3.0))) < 1e-12
+        floor = k * (d if law == "linear" else np.sqrt(0.5) * d ** 1.5) / PUSH
+        assert abs(p.forces[0] - floor) < 1e-9
+    # softer, the disk sinks further under the same push
+    assert r.path[-1].state.q[1] < y0
+
+
 def _contacts_over_fi(i, j, force, f_in):
     return {(min(a, b), max(a, b)): f / f_in for a, b, f in zip(i.tolist(), j.tolist(), force.tolist())}
 
@@ -174,12 +219,14 @@ def _friction_config(tmp_path):
     (["--from", "C*", "--to", "C*", "--in-place"], "needs a target that differs"),
     (["--to", "C2*", "--in-place", "--steps", "0"], "--steps 0: switching in place takes at least one step"),
     (["--to", "C2*", "--in-place", "--steps", "-3"], "--steps -3"),
-    (["--to", "C2*", "--in-place", "--schedule", "thermal"], "the thermal schedule is not yet served"),
     (["--to", "C2*", "--in-place", "--schedule", "cubic"], "--schedule cubic: switching in place serves the linear"),
+    (["--to", "C2*", "--in-place", "--cycles", "0"], "--cycles 0: cycling in place takes at least one cycle"),
+    (["--to", "C2*", "--cycles", "2"], "--cycles 2: it sets the switch in place; add --in-place"),
     (["--to", "C2*", "--steps", "10"], "add --in-place"),
     (["--to", "C2*", "--weights", "0,1"], "--weights 0,1"),
     (["--to", "C2*", "--in-place", "--out", "x.h5"], "--out"),
-    (["FRICTION", "--to", "C2*", "--in-place"], "friction in place is not yet served"),
+    (["FRICTION", "--to", "C2*", "--in-place"], "a switch in place needs its start and target named"),
+    (["FRICTION", "--from", "C*", "--to", "C2*", "--in-place", "--schedule", "thermal"], "takes the linear schedule"),
 ])
 def test_refusals_in_one_line_before_any_solve(args, words, tmp_path, monkeypatch, capsys):
     import granforce.dem.solve as paper_solve

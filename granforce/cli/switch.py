@@ -30,7 +30,9 @@ def switch_cmd(
     in_place: bool = typer.Option(False, "--in-place", help="Also switch in place: from the start's state under "
                                   "load, the stiffnesses stepped to the target's, each step a static solve."),
     steps: Optional[int] = typer.Option(None, "--steps", help="Steps of the switch in place (default 50)."),
-    schedule: Optional[str] = typer.Option(None, "--schedule", help="Stiffness schedule in place: linear (default)."),
+    schedule: Optional[str] = typer.Option(None, "--schedule", help="Stiffness schedule in place: linear (default) "
+                                           "or thermal (each core's k follows the heat model's molten fraction)."),
+    cycles: Optional[int] = typer.Option(None, "--cycles", help="Switch in place A to B to A this many times."),
     weights: Optional[str] = typer.Option(None, "--weights", help="W_FLIPS,W_FORCE for TOPSIS (default: switch.weights, 0.5,0.5)."),
     seed: Optional[int] = typer.Option(None, "--seed", min=0, help="Seed of the search (default: afpo.seed)."),
     population: Optional[int] = typer.Option(None, "--population", min=2, help="Population of the search (default: afpo.population)."),
@@ -48,13 +50,16 @@ def switch_cmd(
     from granforce.config import check_one_load, load_config, start_genome
     from granforce.config.build import refuse_unused_keys
     from granforce.io.switch_h5 import write_switch
-    from granforce.pipeline.switch import (check_switch_request, draw_in_place, draw_switch, heat_plot_path,
-                                           in_place_from_config, refuse_friction_in_place, switch_objectives,
+    from granforce.pipeline.in_place import check_in_place_config, draw_in_place, in_place_from_config
+    from granforce.pipeline.switch import (check_switch_request, draw_switch, heat_plot_path, switch_objectives,
                                            switch_payload)
 
     cfg, text = load_config(config)
-    if in_place:
-        refuse_friction_in_place(cfg, config)
+    check_in_place_config(cfg, config, in_place=in_place, schedule=schedule)
+    if in_place and cfg.scene.friction is not None:
+        return _friction_in_place(cfg, config, from_, to, steps, cycles, plot, overwrite, json_out,
+                                  {"--weights": weights, "--run": run, "--seed": seed, "--population": population,
+                                   "--generations": generations, "--out": out, "--threads": threads})
     refuse_unused_keys(cfg, "switch", config)
     check_one_load(cfg, "switch", config)
     _, flips_obj = switch_objectives(cfg, config)
@@ -64,7 +69,7 @@ def switch_cmd(
     else:
         start = genome_to_str(start_genome(flips_obj, n))
     target = None if to is None else resolve_genome_arg(to, n, "--to")
-    check_switch_request(start, target, in_place=in_place, steps=steps, schedule=schedule, out=out,
+    check_switch_request(start, target, in_place=in_place, steps=steps, schedule=schedule, out=out, cycles=cycles,
                          chooser={"--weights": weights, "--run": run, "--seed": seed, "--population": population,
                                   "--generations": generations})
     w = parse_weights(weights) if weights is not None else tuple(float(v) for v in cfg.switch.weights)
@@ -80,7 +85,7 @@ def switch_cmd(
 
     summary, fronts, used_seed, cfg, text = _plan(cfg, text, config, start, target, w, run, seed, population,
                                                   generations, threads, json_out, from_ is not None)
-    moved = in_place_from_config(cfg, start, summary.plan.target, steps, schedule) if in_place else None
+    moved = in_place_from_config(cfg, summary, steps, schedule, cycles) if in_place else None
     payload = switch_payload(summary, cfg, run, used_seed, population, generations, moved)
     if out is not None:
         write_switch(out, payload, summary.ranking, fronts, text, used_seed)
@@ -90,6 +95,36 @@ def switch_cmd(
         emit_json(payload)
         return
     _print(payload)
+
+
+def _friction_in_place(cfg, config, from_, to, steps, cycles, plot, overwrite, json_out, unused: dict) -> None:
+    """switch --in-place of a friction scene: no search and no heat plan (both are of the
+    frictionless states), the start and the target named, the switch followed with its springs."""
+    from granforce.cli.gates import refuse_flags
+    from granforce.config.build import refuse_unused_keys
+    from granforce.pipeline.in_place import draw_in_place_legs, friction_in_place_from_config, friction_in_place_json
+    from granforce.pipeline.switch import check_switch_request
+
+    refuse_unused_keys(cfg, "switch --in-place of a friction scene", config)
+    refuse_flags(unused, "switch --in-place of a friction scene (docs/switching.md)")
+    n = cfg.scene.n_particles
+    for flag, value in (("--from", from_), ("--to", to)):
+        if value is None:
+            raise UserError(f"{flag}: with scene.friction of {config} a switch in place needs its start and target "
+                            "named (a friction scene has no flips objective, and TOPSIS picks from a frictionless "
+                            "search's front)")
+    start, target = resolve_genome_arg(from_, n, "--from"), resolve_genome_arg(to, n, "--to")
+    check_switch_request(start, target, in_place=True, steps=steps, schedule=None, out=None, cycles=cycles, chooser={})
+    plot = check_new_output(plot, overwrite, figure=True)
+    moved = friction_in_place_from_config(cfg, start, target, steps, cycles)
+    if plot is not None:
+        draw_in_place_legs(plot, moved, outputs=())
+    payload = {"start": start, "target": target, "in_place": friction_in_place_json(moved)}
+    if json_out:
+        emit_json(payload)
+        return
+    out_console.print(f"switch in place {start} -> {target} with friction (mu {cfg.scene.friction.mu:g})")
+    _print_in_place(payload["in_place"])
 
 
 def _plan(cfg, text, config, start, target, w, run, seed, population, generations, threads, quiet, from_given):
@@ -170,12 +205,20 @@ def _print(p: dict) -> None:
 def _print_in_place(m: dict) -> None:
     end = " ".join(f"{v:.6f}" for v in m["forces_end"])
     fresh = " ".join(f"{v:.6f}" for v in m["forces_fresh"])
-    out_console.print(f"in place ({m['steps']} {m['schedule']} steps): F_o,p / F_i at the end {end}; "
+    span = "" if m["path"][-1]["time_s"] is None else f" over {m['path'][-1]['time_s']:.1f} s"
+    out_console.print(f"in place ({m['steps']} {m['schedule']} steps{span}): F_o,p / F_i at the end {end}; "
                       f"the target assembled fresh {fresh}")
     verdict = "the same state as" if m["same_state"] else "not the same state as"
     out_console.print(f"in place ends on {verdict} the target assembled fresh (largest contact force difference "
                       f"{m['max_difference']:.3g} F_i)")
     for what, key in (("contact network changed at", "rearranged"), ("split at", "split"),
-                      ("ended on no minimum at", "failed")):
-        if m[key]:
+                      ("taken by md at", "md_steps"), ("ended on no minimum at", "failed")):
+        if m.get(key):
             out_console.print(f"steps {what}: {', '.join(map(str, m[key]))}")
+    if m.get("slid"):
+        out_console.print("contacts at the Coulomb limit: " + ", ".join(f"{c} at step {s}" for s, c in m["slid"]))
+    for leg in m["cycles"] or ():
+        away = "drift from the start's own state" if leg["leg"] % 2 == 0 else "off the target assembled fresh"
+        out_console.print(f"cycle {(leg['leg'] + 1) // 2}, at {'the start' if leg['leg'] % 2 == 0 else 'the target'}:"
+                          f" F_o,p / F_i {' '.join(f'{v:.6f}' for v in leg['forces_end'])} ({away} "
+                          f"{leg['max_difference']:.3g} F_i)")

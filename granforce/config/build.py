@@ -44,8 +44,8 @@ def scene_from_config(cfg: Config, load: float | None = None):
                         "`granforce vibrate`, not by the paper's Hertz solver")
     if s.is_composed:
         raise UserError(f"this command runs the paper's Hertz contacts under a loaded top wall between side walls; "
-                        f"this scene has {s.composed_label}: simulate serves it, and evolve and random-search with gate objectives "
-                        "(docs/scenes.md)")
+                        f"this scene has {s.composed_label}: simulate, evolve, random-search, enumerate and sensitivity "
+                        "serve it (docs/scenes.md)")
     return base_scene(cfg, load)
 
 
@@ -81,8 +81,14 @@ def case_names(cfg: Config) -> list[str]:
     return [c.name for c in cfg.load_cases] or ["default"]
 
 
-def case_scenes(cfg: Config) -> list:
-    """One kernel scene per load case (the paper's scene where the config has no load_cases)."""
+def case_scenes(cfg: Config, composed: bool = False) -> list:
+    """One kernel scene per load case (the paper's scene where the config has no load_cases).
+    ``composed``: the caller also serves a composed scene (granforce.dem.composed), which has
+    one case; others get scene_from_config's refusal."""
+    if composed and cfg.scene.is_composed and not cfg.is_static_gate:
+        from granforce.config.composed import composed_scene_from_config
+
+        return [composed_scene_from_config(cfg)]
     base = scene_from_config(cfg)
     if not cfg.load_cases:
         return [base]
@@ -214,9 +220,14 @@ def solver_settings(cfg: Config, threads: int | None = None, source: str | None 
         # every caller solves with the frictionless solvers; a frictional state needs its path
         raise UserError(("" if source is None else f"{source}: ")
                         + "key 'scene.friction': this command solves frictionless scenes only; friction scenes "
-                        "run in simulate, compare, fit-friction, evolve and random-search (docs/solver.md)")
+                        "run in simulate, compare, fit-friction, evolve, random-search, sensitivity and "
+                        "switch --in-place (docs/solver.md)")
 
     s = cfg.solver
+    if cfg.scene.is_composed:
+        from granforce.config.composed import composed_settings
+
+        return composed_settings(cfg, threads)
     return SolverSettings(method=s.method, tol=s.tol, max_steps=s.max_steps, max_newton=s.max_newton,
                           probe=s.probe, threads=threads or s.threads)
 
@@ -239,6 +250,11 @@ def problem_from_config(cfg: Config, threads: int | None = None,
     from granforce.design.problems.patterns import PatternProblem
 
     validate_config(cfg, what)
+    if cfg.protocol is not None:
+        # every solve a switch in place from the protocol's start (docs/switching.md)
+        from granforce.config.protocol import in_place_problem
+
+        return in_place_problem(cfg, threads)
     if cfg.scene.is_vibration:
         return gate_problem(cfg)
     if cfg.scene.friction is not None:
@@ -251,7 +267,7 @@ def problem_from_config(cfg: Config, threads: int | None = None,
     names = [s.name for s in specs] + [f"bound {b[0].name}" for b in value_bounds]
     maximize = [s.maximize for s in specs] + [False] * len(value_bounds)
     constraints = check_satisfiable(cfg)
-    return PatternProblem(case_scenes(cfg), solver_settings(cfg, threads), specs, names, maximize,
+    return PatternProblem(case_scenes(cfg, composed=True), solver_settings(cfg, threads), specs, names, maximize,
                           solved[0] if solved else 0, flips[0] if bi else None, cfg.scene.n_particles, len(specs),
                           value_bounds, constraints)
 
@@ -304,9 +320,10 @@ KEY_USERS = {
     **dict.fromkeys(("scene.disks", "scene.width"), "a scene from a file of disks (every command but vibrate and "
                                                     "fit-photo)"),
     **dict.fromkeys(("scene.friction", "scene.ramp_steps"),
-                    "simulate, compare --config, fit-friction, evolve and random-search"),
+                    "simulate, compare --config, fit-friction, evolve, random-search, sensitivity and "
+                    "switch --in-place"),
     "scene.ensemble": "simulate, compare --config, evolve and random-search",
-    "scene.ramp_solver": "simulate, evolve and random-search",
+    "scene.ramp_solver": "simulate, evolve, random-search, sensitivity and switch --in-place",
     "solver": "the force scene's solves (every command but bench, which times every relaxer, vibrate and fit-photo)",
     "solver.method": "the frictionless solves (a friction scene is relaxed by md)",
     "solver.max_newton": "the frictionless solves (a friction ramp is md's)",
@@ -322,6 +339,7 @@ SECTION_USERS = {
     "afpo": "evolve, switch (its search) and random-search (afpo.seed)",
     "gradient": "evolve --algorithm gradient",
     "switch": "switch",
+    "protocol": "evolve and random-search (docs/switching.md, \"In place as a protocol for design\")",
     "executor": KEY_USERS["executor"],
     "photo": "fit-photo",
     "design": "simulate, evolve and random-search (static gates, docs/gates.md)",
@@ -364,11 +382,14 @@ UNUSED_KEYS = {
                                              *_FRICTION_MD),
     "bench": ("scene.friction", "solver", "load_cases"),
     "switch": ("scene.friction", "load_cases"),
+    # A's and B's ramps (md or the return map) and the steps between: solver.tol and max_steps only
+    "switch --in-place of a friction scene": ("load_cases", "scene.ensemble", *_FRICTION_MD),
     # a friction search's ramps take solver.tol and solver.max_steps only
-    "evolve of a friction scene": (("solver.method", "md"), *_FRICTION_MD),
-    "random-search of a friction scene": (("solver.method", "md"), *_FRICTION_MD),
+    "evolve of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "load_cases"),
+    "random-search of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "load_cases"),
     # md's ramp of the scene itself, at the fit's values of mu
-    "fit-friction": ("scene.ensemble", ("scene.ramp_solver", "md"), ("solver.method", "md"), *_FRICTION_MD),
+    "fit-friction": ("scene.ensemble", ("scene.ramp_solver", "md"), ("solver.method", "md"), *_FRICTION_MD,
+                     "load_cases"),
     "fit-photo": _PHOTO_UNUSED,
 }
 # why a command does not use a key, where its name does not say
@@ -377,6 +398,10 @@ UNUSED_WHY = {
     ("compare --config of a friction scene", "load_cases"): "the Fig. 4 packings are ramped as the experiment was, "
                                                             "by the top wall",
     ("switch", "load_cases"): "its plan is solved under scene.load",
+    **{(f"{who} of a friction scene", "load_cases"): "a pattern is valued on the scene's own ramp; simulate "
+                                                      "ramps a friction scene's load cases"
+       for who in ("evolve", "random-search")},
+    ("fit-friction", "load_cases"): "the Fig. 4 packings are ramped as the experiment was, by the top wall",
     **{("fit-photo", key): "it reads the images and the photo section only" for key in _PHOTO_UNUSED},
 }
 

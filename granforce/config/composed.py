@@ -39,6 +39,13 @@ def solve_options(cfg: Config) -> dict:
             "max_newton": cfg.solver.max_newton if "max_newton" in given else MAX_NEWTON}
 
 
+def composed_settings(cfg: Config, threads: int | None = None):
+    """The solver section as the composed batch's settings (granforce.dem.composed.batch)."""
+    from granforce.dem.composed.batch import ComposedSettings
+
+    return ComposedSettings(**solve_options(cfg), threads=threads)
+
+
 def gene_space_from_config(cfg: Config, n: int):
     """The design section as bounds per particle (granforce.design.genes)."""
     from granforce.design.genes import GeneSpace
@@ -81,6 +88,16 @@ def static_gate_problem(cfg: Config, objective: str | None = None):
     from granforce.design.gate_inputs import GateInputs
     from granforce.design.problems.static_gate import StaticGateProblem
 
+    i = cfg.inputs
+    if cfg.design.stiffness == "binary" and not cfg.design.continuous and i is not None and i.encoding == "press":
+        # soft/stiff patterns pressed on the paper's scene, by the paper solver (docs/gates.md,
+        # "Gates on the paper's scene, certified")
+        from granforce.config.build import base_scene, solver_settings
+        from granforce.design.problems.pattern_gate import PatternGateProblem
+
+        return PatternGateProblem(base_scene(cfg), GateInputs(tuple(p - 1 for p in i.particles), i.encoding,
+                                                              float(i.off), float(i.on)),
+                                  gate_objectives(cfg, objective), solver_settings(cfg))
     scene = composed_scene_from_config(cfg)
     if cfg.design.stiffness == "binary" and not cfg.design.continuous:
         raise UserError("a static gate search of soft/stiff patterns is not yet served: give design.stiffness "

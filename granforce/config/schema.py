@@ -135,7 +135,7 @@ class SceneConfig(_Strict):
                 raise ValueError("width sets the side walls of a scene from a file of disks; it needs scene.disks")
             return self
         lattice_keys = [k for k in ("rows", "vacancies", "polydispersity", "seed", "lattice", "compression",
-                                    "friction", "ensemble", "ramp_steps", "ramp_solver")
+                                    "ensemble")
                         if k in self.model_fields_set]
         if lattice_keys:
             raise ValueError(f"scene.disks gives the disks; scene.{lattice_keys[0]} belongs to the lattice scenes "
@@ -434,12 +434,34 @@ class GradientConfig(_Strict):
     start: str = "random"                              # random (from the seed), soft, stiff or a genome
 
 
+class ProtocolConfig(_Strict):
+    """``protocol``: how a search's solves reach their state (docs/switching.md, "In place as a
+    protocol for design"). ``in_place_from``: every candidate is switched in place, under the
+    load, from this pattern's state (a genome or a name, C*, C1*, C1*m, C2*) in ``steps``
+    linear stiffness steps, instead of being assembled afresh (granforce.design.problems.in_place)."""
+
+    in_place_from: str
+    steps: int = Field(10, ge=1, le=10_000)
+
+
 class SwitchConfig(_Strict):
     """``granforce switch``: the TOPSIS choice of a switching plan (its time and energy come
     from the ``thermal`` section's model)."""
 
     weights: _pair("[w_flips, w_force]") = (0.5, 0.5)
     normalize: Literal["vector", "minmax"] = "vector"
+    # the thermal schedule's law in place: [molten fraction, k / k_soft] points (None: the linear law)
+    modulus: Optional[list[_pair("[molten fraction, k / k_soft]")]] = None
+
+    @field_validator("modulus")
+    @classmethod
+    def _modulus_usable(cls, points):
+        from granforce.design.in_place_path import modulus_problem
+
+        problem = None if points is None else modulus_problem(points)
+        if problem:
+            raise ValueError(problem)
+        return points
 
     @field_validator("weights")
     @classmethod
@@ -642,6 +664,19 @@ class Config(_Strict):
     thermal: ThermalConfig = Field(default_factory=ThermalConfig)
     design: DesignConfig = Field(default_factory=DesignConfig)
     inputs: Optional[InputsConfig] = None
+    protocol: Optional[ProtocolConfig] = None
+
+    @model_validator(mode="after")
+    def _protocol_fits_scene(self):
+        """A search in place (``protocol``): refused in one line where it cannot be made."""
+        if self.protocol is None:
+            return self
+        from granforce.config.protocol import protocol_problem
+
+        problem = protocol_problem(self)
+        if problem:
+            raise ValueError(problem)
+        return self
 
     @property
     def is_static_gate(self) -> bool:
@@ -704,6 +739,21 @@ class Config(_Strict):
                 raise ValueError(str(exc).removeprefix("the config: ")) from None
         return self
 
+    def _check_composed_objectives(self) -> None:
+        """A composed scene's solver reports floor forces (granforce.dem.composed.batch): its
+        patterns take the objectives made of those and of the pattern itself."""
+        for o in list(self.objectives) + list(getattr(self.constraints, "bounds", None) or []):
+            wall = o.wall or "bottom"
+            if o.kind in ("contact", "power") or (o.kind == "force" and wall != "bottom"):
+                what = f"kind {o.kind}" + (f" on the {wall} wall" if o.kind == "force" else "")
+                raise ValueError(f"key 'objectives': {what} needs the paper solver's contact report; this scene "
+                                 f"has {self.scene.composed_label}, whose patterns take force (on the bottom wall), "
+                                 "count and flips objectives, or gate objectives with an inputs section "
+                                 "(docs/scenes.md)")
+        if self.constraints.thermal:
+            raise ValueError(f"key 'constraints.thermal': the heat model holds patterns of the paper's scene; this "
+                             f"scene has {self.scene.composed_label}")
+
     def _check_static_gates(self) -> None:
         statics = [isinstance(o, StaticGateObjective) for o in self.objectives]
         scene = self.scene
@@ -729,10 +779,8 @@ class Config(_Strict):
                 raise ValueError("key 'design': continuous genes are searched with gate objectives (kind gate, "
                                  "with an inputs section; docs/gates.md)")
         if not any(statics) and self.inputs is None:
-            if scene.is_composed and self.objectives:
-                raise ValueError(f"key 'objectives': kind {self.objectives[0].kind} runs on the paper's Hertz scene "
-                                 f"under a loaded top wall; this scene has {scene.composed_label}, where a search "
-                                 "takes gate objectives (kind gate with an inputs section, docs/gates.md)")
+            if scene.is_composed:
+                self._check_composed_objectives()
             return
         if self.inputs is None:
             raise ValueError("key 'objectives': a static gate needs an inputs section (its input particles)")
@@ -754,6 +802,21 @@ class Config(_Strict):
         if self.inputs.encoding == "press" and scene.boundary.top == "fixed":
             raise ValueError("key 'inputs.encoding': press adds a load to the packing, and boundary.top: fixed "
                              "holds it in a box of fixed size; a press needs a loaded top wall")
+        if not self.design.continuous:
+            # soft/stiff patterns as gates: presses on the paper's scene, solved by the paper solver
+            # (granforce.design.problems.pattern_gate; docs/gates.md, "Gates on the paper's scene, certified")
+            if self.inputs.encoding != "press" or scene.is_composed:
+                raise ValueError("key 'design.stiffness': binary (soft/stiff patterns) takes gate inputs of "
+                                 "encoding press on the paper's scene (Hertz contacts, side walls, a loaded top); "
+                                 "give design.stiffness {min, max} for " + (f"the {self.inputs.encoding} encoding"
+                                 if self.inputs.encoding != "press" else f"a scene of {scene.composed_label}"))
+            if self.constraints.fixed or self.constraints.bounds or self.constraints.thermal:
+                raise ValueError("key 'constraints': a soft/stiff gate searches and enumerates every pattern; "
+                                 "remove the constraints")
+            for c, o in enumerate(self.objectives):
+                if o.output.contact is not None or (o.output.wall or "bottom") != "bottom":
+                    raise ValueError(f"key 'objectives.{c}.output': a soft/stiff gate's output is a bottom disk's "
+                                     "floor force, {particle: N, wall: bottom}")
         outputs = set()
         for c, o in enumerate(self.objectives):
             a, b = o.output.bodies()
@@ -804,7 +867,8 @@ class Config(_Strict):
         if self.scene.is_composed:
             raise ValueError(f"key 'load_cases': this scene ({self.scene.composed_label}) is solved one case at a "
                              "time; its cases are a gate's inputs (docs/gates.md), or run one config per case")
-        if len(self.scene.loads()) > 1:
+        friction = self.scene.friction is not None
+        if len(self.scene.loads()) > 1 and not friction:
             raise ValueError("key 'load_cases': a scene.load sweep (start/stop/count) cannot be combined with "
                              "load_cases; give each case its 'top' load instead")
         names = [c.name for c in self.load_cases]
@@ -812,6 +876,28 @@ class Config(_Strict):
             raise ValueError(f"key 'load_cases': case names must be unique, got {names}")
         n = self.scene.n_particles
         load = float(self.scene.loads()[0])
+        if friction:
+            # a friction scene's case is a ramp from the sweep's start to its own top (default the
+            # sweep's stop), its presses raised with it (docs/solver.md, "Friction")
+            ramp = self.scene.loads()
+            if ramp.size < 2:
+                raise ValueError("key 'load_cases': a friction scene's case is a ramp from scene.load's start in "
+                                 "its count steps; give scene.load as {start, stop, count}")
+            if self.scene.ensemble is not None:
+                raise ValueError("key 'load_cases': a friction scene's load cases are ramped on the scene itself, "
+                                 "not on the draws of scene.ensemble; remove one of them")
+            for c, o in enumerate(self.objectives):
+                if getattr(o, "kind", None) == "slope":
+                    raise ValueError(f"key 'load_cases': a slope (objectives.{c}) is measured along the scene's own "
+                                     "ramp, and a friction scene with load_cases ramps its cases instead; remove "
+                                     "load_cases to value or search slopes")
+            start, load = float(ramp[0]), float(ramp[-1])
+            for c, case in enumerate(self.load_cases):
+                top = case.top_load(load)
+                if not (top - start) * (load - start) > 0:
+                    raise ValueError(f"key 'load_cases.{c}.top' (case {case.name}): {top:g} must be "
+                                     f"{'above' if load > start else 'below'} the ramp's start, scene.load.start = "
+                                     f"{start:g}: a case is a ramp from there to its top")
         for c, case in enumerate(self.load_cases):
             for p in case.points:
                 if not 1 <= p <= n:
@@ -839,7 +925,9 @@ class Config(_Strict):
             if not (ramp.size >= 2 and ramp[0] - 1e-12 <= lo < hi <= ramp[-1] + 1e-12):
                 raise ValueError(f"key '{key}.loads': [{lo:g}, {hi:g}] must be an increasing range inside the "
                                  f"scene.load sweep ({ramp[0]:g} to {ramp[-1]:g})")
-        elif friction and q.solved:
+        elif friction and q.solved and not (self.protocol is not None and q.kind == "force"
+                                            and q.wall_name == "bottom"):
+            # in place (protocol) a friction scene's end state is read: a force on the bottom wall
             raise ValueError(f"key '{key}': a friction scene's states follow the load path; measure it with "
                              f"kind slope, not {q.kind}")
         if q.over is not None and self.scene.ensemble is None:

@@ -220,8 +220,14 @@ def refuse_crushing_load(scene: Scene, kmat=None) -> None:
 
 
 def solve(scene: Scene, genomes, settings: SolverSettings | None = None) -> SolveResult:
-    """Static force network of each genome (a string, a list of strings or a (g, n) array)."""
+    """Static force network of each genome (a string, a list of strings or a (g, n) array). A
+    composed scene (granforce.dem.composed) is solved by its own solver, with its settings
+    (granforce.dem.composed.batch.ComposedSettings)."""
     g = as_genome_matrix(genomes, scene.n)
+    if not isinstance(scene, Scene):
+        from granforce.dem.composed.batch import solve_patterns
+
+        return solve_patterns(scene, g, settings)
     return solve_stiffness(scene, scene.stiffness(g), settings, g)
 
 

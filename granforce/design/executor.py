@@ -22,7 +22,8 @@ def _concat(parts: Sequence[SolveResult], scene: Scene) -> SolveResult:
     fields = {name: np.concatenate([getattr(p, name) for p in parts]) for name in (
         "genomes", "q", "forces", "alt_forces", "status", "residual", "iterations", "stable", "multistable",
         "doubt", "decided_by_md", "rearranged", "overlap_max")}
-    return SolveResult(load=scene.load, f_in=scene.f_in, **fields)
+    # the parts' own F_i: a composed scene in a fixed box has none, and its forces are in the law's units
+    return SolveResult(load=parts[0].load, f_in=parts[0].f_in, **fields)
 
 
 # a local batch is solved in chunks of this many genomes (about a second on two cores), so that

@@ -152,6 +152,10 @@ class RunFile:
                 raise UserError(f"{path}: output file exists; pass --overwrite to replace it") from None
             raise UserError(f"{path}: cannot create the run file ({exc})") from None
         k = len(objective_names)
+        # the protocol that made the values (a search in place: "in_place_from C*"), beside the config
+        protocol = json.loads(extra["solver"]).get("protocol") if isinstance(extra.get("solver"), str) else None
+        if protocol is not None:
+            extra = {**extra, "protocol": protocol}
         write_provenance(h5, kind, config_text, seed=seed, population=int(population), generations=int(generations),
                          n_particles=int(n), objective_names=json.dumps(list(objective_names)),
                          maximize=json.dumps([bool(m) for m in maximize]), generations_complete=0,

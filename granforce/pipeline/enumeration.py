@@ -191,7 +191,7 @@ def plan_enumeration(cfg, config_text: str, source: str, out: Optional[Path] = N
         raise UserError(f"{source}: key 'constraints.bounds': enumerate takes bounds on counts, flips and power only "
                         "(a bound on a solved force would need its own certification)")
     constraints = check_satisfiable(cfg, source)
-    scenes = case_scenes(cfg)
+    scenes = case_scenes(cfg, composed=True)
     scene = scenes[0]
     settings = solver_settings(cfg, threads)
     if scene.n > MAX_PARTICLES:

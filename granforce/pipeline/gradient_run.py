@@ -31,6 +31,14 @@ def gradient_problem(cfg, threads=None, source: str = "the config"):
     if cfg.scene.is_vibration or cfg.scene.friction is not None:
         raise UserError(f"{source}: --algorithm gradient differentiates the frictionless Hertz scene; "
                         "use --algorithm afpo")
+    if cfg.scene.is_composed:
+        # the greedy adjoint walks the paper solver's relaxed designs (granforce.design.gradient)
+        raise UserError(f"{source}: --algorithm gradient designs soft/stiff patterns on the paper's Hertz scene; this "
+                        f"scene has {cfg.scene.composed_label}: use --algorithm afpo, or continuous genes with gate "
+                        "objectives (docs/gates.md)")
+    if cfg.protocol is not None:
+        raise UserError(f"{source}: key 'protocol': --algorithm gradient differentiates a pattern's state solved "
+                        "afresh; the adjoint of a path in place is not served: use --algorithm afpo")
     from granforce.config import problem_from_config
 
     prob = problem_from_config(cfg, threads, "evolve")

@@ -299,3 +299,89 @@ def simulate_ensemble(cfg, genome: str, progress: Callable[[int, int], None] | N
                                      cfg.solver.max_steps, step, solver=s.ramp_solver))
     return EnsembleSummary(cfg, genome, [s.seed + d for d in range(len(scenes))], ramps, ramp_specs(cfg),
                            time.perf_counter() - t0)
+
+
+def ramp_json(ramp) -> dict:
+    """One friction ramp's steps as JSON: a step that did not converge has no value (null), with
+    its residual; where it broke, ``ramp_tail_json``'s not_converged says why."""
+    return {"n": len(ramp.loads), "n_converged": int(ramp.converged.sum()), "loads": ramp.loads.tolist(),
+            "forces": [row.tolist() if ok else None for row, ok in zip(ramp.forces, ramp.converged)],
+            "converged": ramp.converged.tolist(), "residual": [_num(r) for r in ramp.residual],
+            "rearranged": ramp.rearranged.tolist(), "first_rearranged": ramp.first_rearranged,
+            "top": [_num(t) for t in ramp.top], "sliding": ramp.sliding.tolist(), "md_steps": int(ramp.steps.sum())}
+
+
+def ramp_tail_json(ramp) -> dict:
+    """Which steps the static increment gave (quasistatic ramps), and the step the path broke at."""
+    out = {}
+    if ramp.quasistatic is not None:
+        # md took the others (the switch-on and fallbacks)
+        out["quasistatic"] = ramp.quasistatic.tolist()
+    broken = np.flatnonzero(~ramp.converged)
+    if broken.size:
+        out["not_converged"] = {"step": int(broken[0]), "load": float(ramp.loads[broken[0]]),
+                                "reason": ramp.reason(int(broken[0]))}
+    return out
+
+
+def friction_case_paths(cfg) -> tuple:
+    """(the scene, [(name, loads, point loads per step)]) of a friction scene's load cases: each
+    a ramp from the sweep's start, where no press is on, to the case's top (default the sweep's
+    stop) in the sweep's count steps, its presses raised in proportion to the top load's rise
+    (granforce.dem.friction.ramp.case_path; docs/solver.md, "Friction")."""
+    from granforce.dem.friction.ramp import case_path
+
+    scene, loads = scene_from_config(cfg), cfg.scene.loads()
+    paths = []
+    for case in cfg.load_cases:
+        top = case.top_load(float(loads[-1]))
+        points = scene.with_loads(top, {p - 1: f for p, f in case.points.items()}).points
+        paths.append((case.name, *case_path(loads[0], top, len(loads), points)))
+    return scene, paths
+
+
+@dataclass(frozen=True, eq=False)
+class CaseRampsSummary:
+    """One genome's friction ramp on every load case of the config."""
+    cfg: object
+    genome: str
+    names: list
+    ramps: list                   # granforce.dem.friction.ramp.Ramp, one per case (``points``, ``f_in`` set)
+    specs: list                   # the config's objectives (count, flips: no slope with load_cases)
+    seconds: float
+
+    def case_json(self, c: int) -> dict:
+        ramp, case = self.ramps[c], self.cfg.load_cases[c]
+        points = {str(p): [float(v) for v in f] for p, f in sorted(case.points.items())}
+        return {"top_load": float(ramp.loads[-1]), "points": points, **ramp_json(ramp),
+                "f_in": [float(v) for v in ramp.f_in], **ramp_tail_json(ramp)}
+
+    def to_json(self) -> dict:
+        fr, s = self.ramps[0].friction, self.cfg.scene
+        out = {"genome": self.genome,
+               "friction": {"mu": fr.mu, "mu_wall": fr.mu_wall, "tangential": fr.tangential, "kt_ratio": fr.kt_ratio},
+               "ramp_steps": int(s.ramp_steps), "ramp_solver": s.ramp_solver, "start": float(s.loads()[0]),
+               "cases": {name: self.case_json(c) for c, name in enumerate(self.names)},
+               "md_steps": int(sum(r.steps.sum() for r in self.ramps)), "seconds": self.seconds}
+        if self.specs:
+            out["objectives"] = ramp_objectives(self.specs, self.genome, self.ramps, over_draws=False)
+        return out
+
+
+def simulate_friction_cases(cfg, genome: str, progress: Callable[[int, int], None] | None = None) -> CaseRampsSummary:
+    """The friction ramp of ``genome`` on every load case of the config (friction_case_paths);
+    ``progress(done, total)`` counts the load steps of every case."""
+    from granforce.dem.friction.ramp import frictional_ramp
+
+    s = cfg.scene
+    scene, paths = friction_case_paths(cfg)
+    t0 = time.perf_counter()
+    ramps, total = [], sum(len(loads) for _, loads, _ in paths)
+    done = 0
+    for _, loads, points in paths:
+        step = None if progress is None else (lambda k, _, d=done: progress(d + k, total))
+        ramps.append(frictional_ramp(scene, genome, s.friction.law(), loads, s.ramp_steps, cfg.solver.tol,
+                                     cfg.solver.max_steps, step, solver=s.ramp_solver, points=points))
+        done += len(loads)
+    return CaseRampsSummary(cfg, genome, [name for name, _, _ in paths], ramps, ramp_specs(cfg),
+                            time.perf_counter() - t0)

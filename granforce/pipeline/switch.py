@@ -13,20 +13,19 @@ import numpy as np
 from granforce.config import (config_yaml, objective_specs, scene_from_config, solver_settings,
                               thermal_params)
 from granforce.design.evaluate import simulate_genomes
-from granforce.design.in_place import STEPS, InPlaceSwitch, check_in_place, switch_in_place
+from granforce.design.in_place import STEPS, check_cycles, check_in_place
 from granforce.design.objectives import ObjectiveSpec, evaluate
 from granforce.design.switching import SwitchPlan, switching_plan
 from granforce.errors import UserError
 from granforce.genome import NAMED_GENOMES, genome_to_str, parse_genome, resolve_named
 from granforce.io.switch_h5 import RunFront, load_front
 from granforce.pipeline.evolve import Progress, evolve
+from granforce.pipeline.in_place import IN_PLACE_OPTIONS, in_place_json
 from granforce.search.topsis import FrontRanking, rank_front
 
 # a front value and a fresh solve of the same genome in the same scene agree to the solver
 # tolerance; a larger gap means the run was made with another scene or objective
 FRONT_VALUE_TOL = 1e-6
-# how switch's refusals of a switch in place name the start, the target, the steps and the schedule
-_IN_PLACE_OPTIONS = ("the start (--from)", "the target", "--steps", "--schedule")
 
 
 def switch_objectives(cfg, source) -> tuple:
@@ -184,7 +183,7 @@ def switch_to(cfg, start: str, target: str, threads: Optional[int] = None, sourc
 
 
 def check_switch_request(start: str, target: Optional[str], *, in_place: bool, steps: Optional[int],
-                         schedule: Optional[str], chooser: dict, out) -> None:
+                         schedule: Optional[str], chooser: dict, out, cycles: Optional[int] = None) -> None:
     """Refuse, in one line and before any solve, the options that cannot go together: a target
     named by --to with what picks one by TOPSIS (``chooser``: option -> value given, or None),
     and the in-place options without --in-place or out of what it serves."""
@@ -197,54 +196,15 @@ def check_switch_request(start: str, target: Optional[str], *, in_place: bool, s
             raise UserError(f"--out {out}: the file stores a search's front and its TOPSIS ranking; --to names the "
                             "target without either")
     if not in_place:
-        for flag, value in (("--steps", steps), ("--schedule", schedule)):
+        for flag, value in (("--steps", steps), ("--schedule", schedule), ("--cycles", cycles)):
             if value is not None:
                 raise UserError(f"{flag} {value}: it sets the switch in place; add --in-place")
         return
     if out is not None:
         raise UserError(f"--out {out}: the file does not yet store the switch in place; use --json")
-    check_in_place(start, target, STEPS if steps is None else steps, schedule or "linear", what=_IN_PLACE_OPTIONS)
-
-
-def refuse_friction_in_place(cfg, source) -> None:
-    """A friction scene's state carries its springs' history, which the in-place switch does not follow yet."""
-    if cfg.scene.friction is not None:
-        raise UserError(f"{source}: key 'scene.friction': switch --in-place is frictionless; friction in place is "
-                        "not yet served")
-
-
-def in_place_from_config(cfg, start: str, target: str, steps: Optional[int] = None,
-                         schedule: Optional[str] = None) -> InPlaceSwitch:
-    """The switch from ``start`` to ``target`` in place on the config's scene, built as a composed
-    scene (granforce.design.in_place), with the config's composed solver keys; ``steps`` and
-    ``schedule`` default to STEPS and linear."""
-    from granforce.config.composed import solve_options
-    from granforce.dem.composed.scene import composed_from_scene
-
-    steps, schedule = STEPS if steps is None else steps, schedule or "linear"
-    # a TOPSIS pick is known only now; a pick of the start itself is refused before any solve in place
-    check_in_place(start, target, steps, schedule, what=_IN_PLACE_OPTIONS)
-    return switch_in_place(composed_from_scene(scene_from_config(cfg)), start, target, steps, schedule,
-                           solve_options(cfg))
-
-
-def in_place_json(r: InPlaceSwitch) -> dict:
-    """``switch --in-place --json``'s ``in_place`` object (docs/switching.md)."""
-    return {
-        "steps": r.steps,
-        "schedule": r.schedule,
-        "forces_end": r.forces_end.tolist(),
-        "forces_fresh": r.forces_fresh.tolist(),
-        "same_state": bool(r.same_state),
-        "max_difference": float(r.max_difference),
-        "fresh_status": r.fresh.reason,
-        "rearranged": list(r.rearranged),
-        "split": list(r.split),
-        "failed": list(r.failed),
-        "path": [{"step": p.step, "fraction": p.fraction, "forces": p.forces.tolist(), "converged": p.converged,
-                  "status": p.reason, "residual": p.residual, "changed": p.changed, "split": p.split}
-                 for p in r.path],
-    }
+    check_in_place(start, target, STEPS if steps is None else steps, schedule or "linear", what=IN_PLACE_OPTIONS)
+    if cycles is not None:
+        check_cycles(cycles, "--cycles")
 
 
 def _heat_json(h) -> dict:
@@ -296,8 +256,7 @@ def draw_switch(path: Path, summary: SwitchSummary) -> None:
         switch_heat_figure(heat_plot_path(path), plan.heat_plan, summary.thermal, *groups)
 
 
-def switch_payload(summary: SwitchSummary, cfg, run, seed, population, generations,
-                   in_place: InPlaceSwitch | None = None) -> dict:
+def switch_payload(summary: SwitchSummary, cfg, run, seed, population, generations, in_place=None) -> dict:
     """What ``switch --json`` prints: the plan, where the target came from, and the switch in place."""
     searched = summary.ranking is not None and run is None
     payload = {
@@ -311,11 +270,3 @@ def switch_payload(summary: SwitchSummary, cfg, run, seed, population, generatio
     if in_place is not None:
         payload["in_place"] = in_place_json(in_place)
     return payload
-
-
-def draw_in_place(path: Path, summary: SwitchSummary, switch: InPlaceSwitch) -> None:
-    """The output forces along the switch in place, the force objective's particles bold."""
-    from granforce.plots.switching import in_place_figure
-
-    in_place_figure(path, switch, outputs=summary.spec.particles,
-                    names=(genome_name(switch.start), genome_name(switch.target)))

@@ -126,29 +126,72 @@ def switch_figure(path: str | Path, scene, plan, networks, outputs=(), titles=("
     plt.close(fig)
 
 
-def in_place_figure(path: str | Path, switch, outputs=(), names: tuple | None = None):
-    """F_o,p / F_i against the step of a switch in place (granforce.design.in_place), the
-    objective's particles (``outputs``, 0-based) drawn bold; B assembled fresh as open circles at
-    the end, so that a switch that ends elsewhere shows; dotted: the contact network changed,
-    red: a step that ended on no minimum. ``names``: the start's and the target's labels."""
+def _legs_end_to_end(legs):
+    """(x, forces, molten, leg ends) of the legs one after the other: time where every leg has
+    one (the thermal schedule), else step; a leg's step 0 is the step before's end, drawn once."""
+    timed = all(leg.path[-1].time_s is not None for leg in legs)
+    xs, forces, molten, ends, offset = [], [], [], [], 0.0
+    for c, leg in enumerate(legs):
+        path = leg.path if c == 0 else leg.path[1:]
+        xs += [offset + (p.time_s if timed else p.step) for p in path]
+        forces += [p.forces for p in path]
+        molten += [p.molten for p in path]
+        offset = xs[-1]
+        ends.append(offset)
+    has_molten = all(m is not None for m in molten)
+    return timed, np.array(xs), np.stack(forces), np.stack(molten) if has_molten else None, ends
+
+
+def in_place_figure(path: str | Path, legs, outputs=(), names: tuple | None = None):
+    """F_o,p / F_i along a switch in place (granforce.design.in_place; ``legs``: one switch, or a
+    cycle's legs end to end), against time where the schedule has it (thermal), else the step; the
+    objective's particles (``outputs``, 0-based) bold; B assembled fresh as open circles at the
+    first leg's end, so that a switch that ends elsewhere shows; dotted: the contact network
+    changed, red: a step that ended on no minimum. Where the heat model gives molten fractions,
+    those of the changing particles below, on the same axis. ``names``: the start's and the
+    target's labels."""
+    legs = tuple(legs) if isinstance(legs, (tuple, list)) else (legs,)
+    first = legs[0]
+    timed, x, forces, molten, ends = _legs_end_to_end(legs)
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    steps = np.array([p.step for p in switch.path])
-    forces = np.stack([p.forces for p in switch.path])
-    for c, particle in enumerate(switch.bottom):
+    rows = 2 if molten is not None else 1
+    fig, axes = plt.subplots(rows, 1, figsize=(6.4, 4.2 + 2.2 * (rows - 1)), sharex=True, squeeze=False,
+                             gridspec_kw={"height_ratios": [2, 1][:rows]})
+    ax = axes[0, 0]
+    n_first = len(first.path)
+    for c, particle in enumerate(first.bottom):
         bold = int(particle) in set(outputs)
-        line, = ax.plot(steps, forces[:, c], marker="." if bold else None, lw=2.0 if bold else 1.0,
+        line, = ax.plot(x, forces[:, c], marker="." if bold else None, lw=2.0 if bold else 1.0,
                         alpha=1.0 if bold or not len(outputs) else 0.55, label=f"$F_{{o,{particle + 1}}}$")
-        ax.plot(steps[-1], switch.forces_fresh[c], "o", ms=9, mfc="none", mec=line.get_color(), mew=1.4)
-    for steps_at, style, label in ((switch.rearranged, dict(color="0.5", ls=":", lw=1), "contact network changed"),
-                                   (switch.failed, dict(color="red", lw=1.2), "no minimum reached")):
-        for k, s in enumerate(steps_at):
+        ax.plot(x[n_first - 1], first.forces_fresh[c], "o", ms=9, mfc="none", mec=line.get_color(), mew=1.4)
+    at = {}   # each leg's steps on the common axis
+    for c, leg in enumerate(legs):
+        base = 0 if c == 0 else n_first - 1 + sum(len(g.path) - 1 for g in legs[1:c])
+        at.update({(c, p.step): x[base + p.step] for p in leg.path})
+    for key, style, label in (("rearranged", dict(color="0.5", ls=":", lw=1), "contact network changed"),
+                              ("failed", dict(color="red", lw=1.2), "no minimum reached")):
+        spots = [at[(c, s)] for c, leg in enumerate(legs) for s in getattr(leg, key)]
+        for k, s in enumerate(spots):
             ax.axvline(s, label=label if k == 0 else None, **style)
-    ax.set_xlabel("step (stiffness moved from the start's to the target's)")
+    for e in ends[:-1]:
+        ax.axvline(e, color="black", lw=0.8, alpha=0.6)
+    what = "time (s)" if timed else "step (stiffness moved from the start's to the target's)"
     ax.set_ylabel("$F_{o,p}/F_i$")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, title="o: target assembled fresh", title_fontsize=7)
-    verdict = "the fresh state" if switch.same_state else f"not the fresh state ({switch.max_difference:.2g} $F_i$)"
-    a, b = names or (switch.start, switch.target)
-    ax.set_title(f"in place {a} -> {b}\nends on {verdict}", fontsize=9)
+    ax.legend(fontsize=7, title="o: target assembled fresh", title_fontsize=7, ncol=2)
+    verdict = "the fresh state" if first.same_state else f"not the fresh state ({first.max_difference:.2g} $F_i$)"
+    a, b = names or (first.start, first.target)
+    cycles = f", {len(legs) // 2} cycles A-B-A (thin black: a leg's end)" if len(legs) > 1 else ""
+    ax.set_title(f"in place {a} -> {b}\n{first.schedule} schedule{cycles}; ends on {verdict}", fontsize=8)
+    if molten is not None:
+        mx = axes[1, 0]
+        changing = np.flatnonzero(np.ptp(molten, axis=0) > 0)
+        for p in changing:
+            mx.plot(x, molten[:, p], lw=1.0, label=f"{p + 1}")
+        mx.set_ylabel("molten fraction")
+        mx.set_ylim(-0.05, 1.05)
+        mx.grid(alpha=0.3)
+        if changing.size <= 12:
+            mx.legend(fontsize=6, ncol=6, title="particle", title_fontsize=6)
+    axes[-1, 0].set_xlabel(what)
     save_figure(fig, path)

@@ -58,6 +58,11 @@ class ComposedScene:
         return int(self.radius.size)
 
     @property
+    def n_bottom(self) -> int:
+        """How many particles' floor forces are reported (the paper solver's name for it)."""
+        return int(self.bottom.size)
+
+    @property
     def free_top(self) -> bool:
         return self.boundary.top == "free"
 

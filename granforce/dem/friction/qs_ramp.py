@@ -4,7 +4,8 @@ Converts between frictional_md's FrictionalState (q interleaved x, y per disk th
 springs per candidate pair) and the increment's unknowns (x, y, phi = R theta per disk, then the
 top wall; springs per pair in an (n, n) table), and runs one load step: Newton on the increment
 from the state before to the new load, the springs of the step's start carried, in ``substeps``
-equal parts of the load change where asked.
+equal parts of the load change where asked (the point loads' change with it, where a load
+case's step raises them too).
 """
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ QS_SOFT = 1e-3        # a sliding contact's tangent in the Newton matrix: QS_SOF
 
 
 @kernel
-def _increments(q, pairs, count, xi_list, xiw0_in, fext_q, load0, load, substeps, k, radius, active, width, mu,
+def _increments(q, pairs, count, xi_list, xiw0_in, fext_q0, fext_q, load0, load, substeps, k, radius, active, width, mu,
                 mu_wall, kt_ratio, mindlin, tol_abs, max_iter, max_move, soft, guess, z, xi, xiw):
     n = radius.size
     m = 3 * n + 1
@@ -36,9 +37,6 @@ def _increments(q, pairs, count, xi_list, xiw0_in, fext_q, load0, load, substeps
         xi0[pairs[c, 0], pairs[c, 1]] = xi_list[c]
     xiw0 = xiw0_in.copy()
     fext = np.zeros(m)
-    for i in range(n):
-        fext[3 * i] = fext_q[2 * i]
-        fext[3 * i + 1] = fext_q[2 * i + 1]
     z0 = np.empty(m)
     iters = 0
     status = CONVERGED
@@ -46,6 +44,11 @@ def _increments(q, pairs, count, xi_list, xiw0_in, fext_q, load0, load, substeps
     sliding = 0
     for s in range(1, substeps + 1):
         fext[3 * n] = -(load0 + (load - load0) * s / substeps)
+        for i in range(n):
+            # the point loads from the step's start to its end with the top wall's (the same bits
+            # where they do not change)
+            fext[3 * i] = fext_q0[2 * i] + (fext_q[2 * i] - fext_q0[2 * i]) * s / substeps
+            fext[3 * i + 1] = fext_q0[2 * i + 1] + (fext_q[2 * i + 1] - fext_q0[2 * i + 1]) * s / substeps
         for i in range(n):
             z[3 * i + 2] = 0.0
         for a in range(m):
@@ -70,16 +73,18 @@ def _increments(q, pairs, count, xi_list, xiw0_in, fext_q, load0, load, substeps
 
 def qs_step(scene, k, friction, state: FrictionalState, load: float, tol_abs: float, substeps: int = 1,
             max_iter: int = QS_MAX_ITER, max_move: float = QS_MAX_MOVE, soft: float = QS_SOFT,
-            guess: np.ndarray | None = None):
+            guess: np.ndarray | None = None, points: np.ndarray | None = None):
     """One load step from ``state`` (at rest, in equilibrium at its own load) to ``load``, in
-    ``substeps`` equal increments of the load. Returns (status, iterations, residual, sliding, z,
-    xi, xiw); ``state`` is not touched."""
+    ``substeps`` equal increments of the load; the point loads go from state.fext's to
+    ``points`` ((2n,) or (2n+1,), interleaved like q) with it (None: the scene's, unchanged).
+    Returns (status, iterations, residual, sliding, z, xi, xiw); ``state`` is not touched."""
     n = scene.n
     z = np.empty(3 * n + 1)
     xi = np.zeros((n, n))
     xiw = np.zeros((n, 4))
     status, iters, res, sliding = _increments(
-        state.q, state.pairs, int(state.counts[0]), state.xi, state.xiw, scene.fext, state.load, float(load),
+        state.q, state.pairs, int(state.counts[0]), state.xi, state.xiw, scene.fext if points is None else state.fext,
+        scene.fext if points is None else np.ascontiguousarray(points, dtype=float), state.load, float(load),
         int(substeps), k, scene.radius, scene.active, scene.width, friction.mu, friction.mu_wall, friction.kt_ratio,
         friction.mindlin, float(tol_abs), int(max_iter), float(max_move), float(soft),
         np.zeros(0) if guess is None else np.ascontiguousarray(guess, dtype=float), z, xi, xiw)

@@ -10,7 +10,7 @@ is a state of the whole history, not a solve of its own.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -18,11 +18,12 @@ from granforce.dem.laws.friction import Friction
 from granforce.dem.compile_note import note_kernels
 from granforce.dem.core import require
 from granforce.dem.friction.md import advance, advance_kernel, inertia, sliding_contacts, start_state
-from granforce.dem.relax.md import md_timestep
+from granforce.dem.jit import kernel
+from granforce.dem.relax.md import DRAG, md_timestep
 from granforce.dem.relax.protocol import roundoff_floor
 from granforce.dem.geometry.rearranged import rearranged
 from granforce.dem.scene import Scene
-from granforce.dem.status import CONVERGED, REASONS
+from granforce.dem.status import CONVERGED, MAX_STEPS, REASONS
 
 RAMP_STEPS = 1000
 RAMP_TOL = 1e-8
@@ -67,6 +68,10 @@ class Ramp:
     # first load's switch-on and every step the increment did not converge on); None under md
     quasistatic: np.ndarray | None = None
     iterations: np.ndarray | None = None   # (s,) Newton iterations of the increment (quasistatic)
+    # a load case's ramp (``points`` given): (s, n, 2) each step's point loads and (s,) its F_i
+    # (the top load plus the presses' downward parts); None where the point loads are the scene's
+    points: np.ndarray | None = None
+    f_in: np.ndarray | None = None
 
     def reason(self, step: int) -> str:
         return REASONS.get(int(self.status[step]), f"status {int(self.status[step])}")
@@ -179,15 +184,77 @@ def _nudge(scene: Scene, state, normal: np.ndarray) -> None:
     state.alpha_old[:] = 0.0
 
 
+def case_path(start: float, top: float, count: int, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A load case's path: (loads (count,), point loads (count, n, 2)). The top-wall load goes
+    from the ramp's ``start`` to the case's ``top`` in ``count`` even steps (``np.linspace``,
+    as the scene's sweep: a case at the sweep's stop has its loads to the bit), and the presses
+    (``points``, (n, 2), the case's at its top) rise in proportion to the load's rise: none at
+    the start, which every case shares, all of them at the top."""
+    loads = np.linspace(float(start), float(top), int(count))
+    frac = (loads - loads[0]) / (loads[-1] - loads[0])
+    return loads, frac[:, None, None] * np.asarray(points, dtype=float)[None, :, :]
+
+
+def _symmetric_points(points: np.ndarray, mirror: np.ndarray | None) -> bool:
+    """The point loads map onto themselves in the mirror (fx changes sign)."""
+    return mirror is not None and bool(np.array_equal(points[mirror, 0], -points[:, 0])
+                                       and np.array_equal(points[mirror, 1], points[:, 1]))
+
+
+@kernel
+def _pressed_ramp(q, v, a_old, w, alpha_old, mass, inertia_, k, radius, active, pairs, counts, ref, xi, xiw, width,
+                  fext, mu, mu_wall, kt_ratio, mindlin, load_to, press, ramp_steps, dt, drag, tol_abs, f, tau):
+    """advance_kernel's ramp with the point loads raised too: one md step at a time, fext's point
+    loads and top load each step on the line from the stage's start to (``press``, ``load_to``).
+    Returns (status, steps, residual): MAX_STEPS where the ramp ran through."""
+    m = q.size
+    p0 = fext[:m - 1].copy()
+    load0 = -fext[m - 1]
+    res = np.inf
+    for j in range(1, ramp_steps + 1):
+        for a in range(m - 1):
+            fext[a] = p0[a] + (press[a] - p0[a]) * (j / ramp_steps)
+        status, _, res = advance_kernel(q, v, a_old, w, alpha_old, mass, inertia_, k, radius, active, pairs, counts,
+                                        ref, xi, xiw, width, fext, mu, mu_wall, kt_ratio, mindlin,
+                                        load0 + (load_to - load0) * j / ramp_steps, 1, dt, drag, tol_abs, 0, f, tau)
+        if status != MAX_STEPS:   # a non-finite state or a full candidate list
+            return status, j, res
+    for a in range(m - 1):
+        fext[a] = press[a]
+    return MAX_STEPS, ramp_steps, res
+
+
+def _advance_pressed(scene, k, friction, state, load, press, ramp_steps, dt, tol_abs, max_steps, rot):
+    """advance's stage with the point loads too raised linearly, from state.fext's to ``press``
+    (2n,) over the same ``ramp_steps`` md steps as the top wall's load, then the relaxation at
+    the stage's loads."""
+    f = np.empty_like(state.q)
+    tau = np.empty(scene.n)
+    status, used, res = _pressed_ramp(state.q, state.v, state.a_old, state.w, state.alpha_old, scene.mass, rot, k,
+                                      scene.radius, scene.active, state.pairs, state.counts, state.ref, state.xi,
+                                      state.xiw, scene.width, state.fext, friction.mu, friction.mu_wall,
+                                      friction.kt_ratio, friction.mindlin, float(load),
+                                      np.ascontiguousarray(press, dtype=float), int(ramp_steps), float(dt),
+                                      float(DRAG), float(tol_abs), f, tau)
+    if status != MAX_STEPS:
+        return int(status), int(used), float(res)
+    status, more, res = advance(scene, k, friction, state, load, 0, dt, tol_abs, max_steps, inertia_=rot)
+    return status, int(used) + more, res
+
+
 def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_steps: int = RAMP_STEPS,
                     tol: float = RAMP_TOL, max_steps: int = RAMP_MAX_STEPS, progress=None,
-                    solver: str = "md") -> Ramp:
+                    solver: str = "md", points=None) -> Ramp:
     """The protocol above at ``loads`` (increasing or not: an unloading is a ramp down).
 
     ``solver`` "md" runs every step with md; "quasistatic" runs every step after the first as
     one static increment from the state before (granforce.dem.friction.qs_ramp), history carried, and
     falls back to md's ramp for a step where the increment does not converge (QS_TRIES: 1, 4
-    or 16 load substeps): the step's ``quasistatic`` is then False and its state is md's."""
+    or 16 load substeps): the step's ``quasistatic`` is then False and its state is md's.
+
+    ``points``: (s, n, 2) each step's point loads (a load case's, ``case_path``), each stage
+    raising them linearly with the top wall's load, and each step's F_i its own (``f_in``);
+    None: the scene's point loads at every step, on from the switch-on."""
     from granforce.genome import parse_genome
 
     if solver not in RAMP_SOLVERS:
@@ -201,6 +268,8 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
         note_kernels("the quasi-static ramp's kernels", "about 10 s", (solve_increment,))
 
     note_kernels("the frictional md kernels", "about 10 s", (advance_kernel,))
+    if points is not None:
+        note_kernels("the load cases' md ramp", "about 10 s", (_pressed_ramp,))
     require(scene, "granforce.dem.friction.md", friction)
     loads = np.asarray(loads, dtype=float).reshape(-1)
     g = parse_genome(genome, scene.n)
@@ -215,14 +284,25 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
     if quasi:
         out["quasistatic"] = np.zeros(s, bool)
         out["iterations"] = np.zeros(s, np.int64)
+    pressed = points is not None
+    if pressed:
+        points = np.array(points, dtype=float).reshape(s, scene.n, 2)
+        out["points"] = points
+        out["f_in"] = np.full(s, np.nan)
+        mirror_at = _mirror_of(replace(scene, points=None))   # the geometry's; a step's presses decide
     rng = np.random.default_rng(0)   # the nudges off a saddle, seeded: the same ramp every run
     down = float(scene.points[:, 1].sum())
     rot = inertia(scene)
     mirror = _mirror_of(scene)
-    state = start_state(scene, k, friction, loads[0])
+    state = start_state(replace(scene, points=points[0]) if pressed else scene, k, friction, loads[0])
     predictor, prev_load = None, None   # the last increment and the load it started from
     for step, load in enumerate(loads):
         f_in = float(float(load) - down)   # scene.with_load(load).f_in, without a new scene a step
+        if pressed:
+            press = points[step].reshape(-1)
+            f_in = float(load) - float(points[step][:, 1].sum())
+            moving = not np.array_equal(state.fext[:-1], press)
+            mirror = mirror_at if _symmetric_points(points[step], mirror_at) else None
         # as the frictionless relaxers: no tolerance below what double precision resolves
         tol_abs = max(tol * f_in, roundoff_floor(f_in, k, scene.radius, scene.n_bottom, scene.width, scene.q0[-1]))
         done = False
@@ -236,7 +316,7 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
                     # increments are nearly alike): Newton starts close; retries start from zero
                     guess = predictor * ((load - state.load) / (state.load - prev_load))
                 status, it, res, _, z, xi, xiw = qs_step(scene, k, friction, state, load, tol_abs, substeps,
-                                                         soft=soft, guess=guess)
+                                                         soft=soft, guess=guess, points=press if pressed else None)
                 iters += it
                 if status == CONVERGED:
                     z_start = np.empty_like(z)
@@ -248,6 +328,8 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
                     predictor = z - z_start
                     prev_load = state.load
                     state.fext[-1] = -float(load)
+                    if pressed:
+                        state.fext[:-1] = press
                     store(scene, k, friction, state, z, xi, xiw, rot)
                     used, done = 0, True
                     out["quasistatic"][step] = True
@@ -260,7 +342,8 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
             status, used, res = advance(scene, k, friction, state, load, 0, dt, QS_SWITCH_ON_TOL * f_in, max_steps,
                                         inertia_=rot)
             if status == CONVERGED:
-                status, it, res, _, z, xi, xiw = qs_step(scene, k, friction, state, load, tol_abs)
+                status, it, res, _, z, xi, xiw = qs_step(scene, k, friction, state, load, tol_abs,
+                                                         points=press if pressed else None)
                 out["iterations"][step] = it
                 if status == CONVERGED:
                     store(scene, k, friction, state, z, xi, xiw, rot)
@@ -268,7 +351,11 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
             if not done:
                 status, more, res = advance(scene, k, friction, state, load, 0, dt, tol_abs, max_steps, inertia_=rot)
                 used, done = used + more, True
-        if not done:
+        if not done and pressed and moving:
+            status, used, res = _advance_pressed(scene, k, friction, state, load, press, ramp_steps, dt, tol_abs,
+                                                 max_steps, rot)
+            predictor = None
+        elif not done:
             status, used, res = advance(scene, k, friction, state, load, 0 if step == 0 else ramp_steps, dt,
                                         tol_abs, max_steps, inertia_=rot)
             predictor = None
@@ -293,6 +380,8 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
         out["q"][step] = state.q
         out["forces"][step] = bottom_forces(scene, k, state.q, f_in)
         out["top"][step] = state.q[-1]
+        if pressed:
+            out["f_in"][step] = f_in
         out["sliding"][step] = _sliding(scene, k, friction, state)
         if progress is not None:
             progress(step + 1, s)

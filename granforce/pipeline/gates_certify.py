@@ -1,0 +1,392 @@
+"""Gates on the paper's own scene, certified (docs/gates.md; ``make gates-certify``): every
+soft/stiff pattern solved in the input cases of a press gate (configs/gates_paper.yaml), the best
+pattern of AND, OR, XOR, NAND, NOR and XNOR by margin at every bottom disk, certified by md, and
+AFPO's runs to those optima with the evaluations each took.
+
+The cases are load cases of the paper scene (granforce.design.problems.pattern_gate): "00" no
+press, "10" and "01" a press on one input, "11" on both. They are enumerated by
+granforce.design.exhaustive.enumerate_cases in the order 00, 10, 01, 11, so that with mirror-image
+inputs case 01 is read off case 10's table (pattern i of 01 is mirror(i) of 10, the floor forces
+reversed) and only three cases are solved, mirror pairs once where a case is its own mirror image.
+Every solved chunk is kept in ``OUT/enumerate.progress`` (granforce.io.enumerate_progress), so a
+killed run continues with --resume; the folder goes once summary.json is written.
+
+Margins are in k_soft D^2: each case's F/F_i times its F_i. A pattern where any case is not
+usable has no margin. The best of each gate x output is re-solved by md (from the touching
+lattice, tol 1e-12) with every pattern within CERTIFY_MARGIN of it and every pattern that was not
+usable in some case; the certified value is md's.
+
+    python -m granforce.pipeline.gates_certify configs/gates_paper.yaml --out runs/gates_certify
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+from granforce.design.gate_measures import gate_value, truth_table
+from granforce.errors import UserError
+
+GATES = ("AND", "OR", "XOR", "NAND", "NOR", "XNOR")
+ENUMERATION_ORDER = ("00", "10", "01", "11")
+# the default solver agrees with md to about 1e-10 F_i: a pattern within this (k_soft D^2) of
+# the best is re-solved by md, and a tie is within TIE
+CERTIFY_MARGIN = 1e-8
+TIE = 1e-12
+# an AFPO run has reached a certified optimum within this (the default solver against md)
+REACHED = 1e-9
+
+
+def load_problem(config: str | Path, objective: Optional[str] = None):
+    from granforce.config import load_config
+    from granforce.config.composed import static_gate_problem
+    from granforce.design.problems.pattern_gate import PatternGateProblem
+
+    cfg, text = load_config(Path(config))
+    if not cfg.is_static_gate:
+        raise UserError(f"{config}: no gate objectives and inputs (docs/gates.md)")
+    problem = static_gate_problem(cfg, objective)
+    if not isinstance(problem, PatternGateProblem):
+        raise UserError(f"{config}: certify enumerates soft/stiff patterns; give design.stiffness: binary and "
+                        "inputs.encoding: press (docs/gates.md)")
+    if len(problem.inputs.particles) != 2:
+        raise UserError(f"{config}: the six named gates take two inputs")
+    return cfg, text, problem
+
+
+def gate_problem(problem, gate: str, particle: int):
+    """The same scene and inputs with one objective: ``gate`` by margin at bottom ``particle`` (0-based)."""
+    from granforce.design.problems.pattern_gate import PatternGateProblem
+    from granforce.design.problems.static_gate import StaticGateSpec
+
+    return PatternGateProblem(problem.scene, problem.inputs, [StaticGateSpec(gate, gate, "margin", (particle, -3))],
+                              problem.settings)
+
+
+def enumeration_scenes(problem) -> list:
+    return [problem.scenes[c] for c in ENUMERATION_ORDER]
+
+
+def estimate(problem, threads: int) -> tuple[float, list]:
+    """(seconds, solved case names) of the whole enumeration on ``threads`` threads."""
+    from granforce.design.exhaustive import estimate_seconds, mirror_symmetric, solved_cases
+
+    scenes = enumeration_scenes(problem)
+    solved = solved_cases(scenes)
+    total = 0.0
+    for c in solved:
+        total += estimate_seconds(scenes[c], problem.settings, threads) * (1 if mirror_symmetric(scenes[c]) else 2)
+    return total, [ENUMERATION_ORDER[c] for c in solved]
+
+
+def case_tables(problem, out: Optional[Path] = None, config_text: str = "", resume: bool = False,
+                progress: Optional[Callable[[int, int], None]] = None, chunk: Optional[int] = None,
+                overwrite: bool = False):
+    """({case: granforce.design.exhaustive.Enumeration} of every input case, the mirror-image case
+    read off its twin; the progress store or None). With ``out``, each solved chunk is kept in its
+    progress folder; ``resume`` continues the chunks kept there, ``overwrite`` throws them away."""
+    from granforce.design import exhaustive
+    from granforce.io.enumerate_progress import EnumerationProgress, discard, progress_path
+
+    scenes = enumeration_scenes(problem)
+    store = None
+    done = {}
+    if out is not None:
+        folder = progress_path(out)
+        if resume:
+            store = EnumerationProgress.reopen(out, config_text, str(out))
+            done = {c: store.solved(c) for c in range(len(scenes))}
+        elif folder.exists():
+            if not overwrite:
+                raise UserError(f"{folder}: holds an interrupted certification; pass --resume to continue it, or "
+                                "--overwrite to start over")
+            discard(folder)
+    chunk = store.chunk if store else (chunk or exhaustive.CHUNK)
+    box = [store]
+
+    def keep(case, start, rows):
+        if out is None:
+            return
+        if box[0] is None:
+            box[0] = EnumerationProgress.start(out, config_text, chunk)
+        box[0].keep(case, start, rows)
+
+    enums = exhaustive.enumerate_cases(scenes, [], problem.settings, progress, chunk=chunk, done=done, keep=keep)
+    return {c: e for c, e in zip(ENUMERATION_ORDER, enums)}, box[0]
+
+
+def absolute_outputs(problem, tables: dict, column: int) -> tuple[np.ndarray, np.ndarray]:
+    """(floor force of bottom position ``column`` in every case (2^n, 4), k_soft D^2; usable (2^n,))."""
+    outs = np.column_stack([tables[c].forces[:, column] * problem.scenes[c].f_in for c in problem.cases])
+    ok = np.all(np.column_stack([tables[c].converged for c in problem.cases]), axis=1)
+    return outs, ok
+
+
+def md_outputs(problem, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(every bottom disk's floor force in every case (m, 4, n_bottom), k_soft D^2; usable (m,)) by md."""
+    from granforce.dem.solve import solve
+    from granforce.design.exhaustive import genomes_of
+
+    genomes = genomes_of(np.asarray(indices, np.int64), problem.n)
+    md = replace(problem.settings, method="md", tol=1e-12, probe=False)
+    forces, ok = [], np.ones(len(genomes), bool)
+    for c in problem.cases:
+        r = solve(problem.scenes[c], genomes, md)
+        forces.append(r.forces * r.f_in)
+        ok &= r.usable
+    return np.stack(forces, axis=1), ok
+
+
+def certify_gates(problem, tables: dict, gates=GATES) -> dict:
+    """For every gate and every bottom disk: the best pattern by margin, md-certified."""
+    from granforce.design.exhaustive import genomes_of, mirror_indices
+    from granforce.genome import genome_to_str
+
+    scene = problem.scene
+    bottom = np.arange(scene.n_bottom) if scene.bottom is None else np.asarray(scene.bottom)
+    total = 1 << problem.n
+    usable = np.all(np.column_stack([tables[c].converged for c in problem.cases]), axis=1)
+    unusable = np.flatnonzero(~usable)
+    found = {}
+    for column, particle in enumerate(bottom):
+        outs, ok = absolute_outputs(problem, tables, column)
+        for gate in gates:
+            m = np.where(ok, gate_value("margin", truth_table(gate, problem.cases), outs), -np.inf)
+            best = float(m.max())
+            close = np.flatnonzero(m >= best - CERTIFY_MARGIN)
+            found[(gate, column)] = (m, best, close, int((m > 0).sum()))
+    # one md solve of every candidate of every gate and disk, and of every unusable pattern
+    cand = np.unique(np.concatenate([unusable] + [f[2] for f in found.values()])).astype(np.int64)
+    md_f, md_ok = md_outputs(problem, cand)
+    out = {}
+    for gate in gates:
+        targets = truth_table(gate, problem.cases)
+        per = {}
+        for column, particle in enumerate(bottom):
+            m, best, close, positive = found[(gate, column)]
+            md_m = np.where(md_ok, gate_value("margin", targets, md_f[:, :, column]), -np.inf)
+            top = float(md_m.max())
+            winners = cand[md_m >= top - TIE]
+            win = int(winners.min())
+            at = int(np.flatnonzero(cand == win)[0])
+            near = np.isin(cand, close) & md_ok
+            diff = float(np.abs(md_m[near] - m[cand[near]]).max()) if near.any() else 0.0
+            mirror = int(mirror_indices(np.array([win]), scene.rows)[0])
+            per[str(int(particle) + 1)] = {
+                "margin": top, "genome": genome_to_str(genomes_of([win], problem.n)[0]),
+                "mirror": genome_to_str(genomes_of([mirror], problem.n)[0]), "default_margin": float(m[win]),
+                "outputs": {c: float(md_f[at, k, column]) for k, c in enumerate(problem.cases)},
+                "ties": int(winners.size), "candidates": int(close.size), "md_max_difference": diff,
+                "positive": positive, "possible": bool(top > 0)}
+        best_p = max(per, key=lambda p: per[p]["margin"])
+        out[gate] = {"outputs": per, "best": {"particle": int(best_p), **{k: per[best_p][k] for k in
+                                                                             ("margin", "genome", "outputs")}},
+                     "possible": any(v["possible"] for v in per.values())}
+    return {"gates": out, "impossible": [g for g in gates if not out[g]["possible"]],
+            "md_resolved": int(cand.size), "unusable": int(unusable.size), "patterns": total}
+
+
+def afpo_run(problem, cfg, budget: int, rng):
+    """AFPO with the config's population and mutation rate, stopped before the generation that
+    would pass ``budget`` patterns (as evolve --evaluations does): (genomes, values, feasible) in
+    evaluation order."""
+    P = int(cfg.afpo.population)
+    if budget < P:
+        raise UserError(f"--evaluations {budget}: AFPO's first generation alone is afpo.population = {P} patterns")
+    algo = problem.afpo(P, rng, float(cfg.afpo.mutation_rate))
+    algo.initial()
+    while algo.cache.solves + P <= budget:
+        algo.step()
+    genes, values, feasible, _, _ = algo.cache.arrays()
+    return genes, values, feasible
+
+
+def afpo_to_optimum(cfg, problem, gate: str, particle: int, optimum: Optional[float], seeds, evaluations: int) -> dict:
+    """AFPO (the config's population and mutation rate) on ``gate`` at
+    bottom ``particle`` (1-based), seed by seed: its best margin, and the evaluations it took to
+    reach ``optimum`` (None: not reached)."""
+    from granforce.genome import genome_to_str
+
+    runs = []
+    for seed in seeds:
+        prob = gate_problem(problem, gate, particle - 1)
+        start = time.perf_counter()
+        genes, values, feasible = afpo_run(prob, cfg, int(evaluations), np.random.default_rng(seed))
+        v = np.where(feasible, values[:, 0], -np.inf)
+        at = int(np.argmax(v))
+        hit = None if optimum is None else np.flatnonzero(v >= optimum - REACHED)
+        runs.append({"seed": int(seed), "best": float(v[at]), "genome": genome_to_str(np.asarray(genes[at], np.uint8)),
+                     "evaluations": int(len(genes)), "evaluations_to_best": int(np.flatnonzero(v >= v[at])[0]) + 1,
+                     "evaluations_to_optimum": None if hit is None or hit.size == 0 else int(hit[0]) + 1,
+                     "seconds": round(time.perf_counter() - start, 2)})
+    return {"particle": int(particle), "optimum": optimum, "reached": sum(r["evaluations_to_optimum"] is not None
+                                                                           for r in runs), "seeds": runs}
+
+
+def simulate(problem, genome: str) -> dict:
+    """One pattern's floor force at the config's output in every case and each gate's margin."""
+    from granforce.genome import parse_genome
+
+    bits = parse_genome(genome, problem.n)
+    cases = problem.outcomes(bits)
+    feasible = all(c.state.converged for c in cases)
+    values = problem.values_of(np.array([c.output for c in cases]))
+    return {"genome": genome, "units": "k_soft D^2", "output": problem.output[0] + 1,
+            "objectives": {n: (float(v) if feasible else None) for n, v in zip(problem.names, values)},
+            "cases": {c.case: {"output": c.output, "usable": c.state.converged, "status": c.state.reason,
+                               "f_in": c.state.force_scale} for c in cases}}
+
+
+def run(config, out: Path, resume: bool = False, overwrite: bool = False, max_minutes: float = 60.0, threads: Optional[int] = None,
+        seeds=(1, 2, 3, 4, 5), evaluations: int = 2000, quiet: bool = False, chunk: Optional[int] = None) -> dict:
+    """The whole certification; writes OUT/summary.json and returns it."""
+    import numba
+
+    from granforce.pipeline.durations import human_duration
+
+    cfg, text, problem = load_problem(config)
+    if threads:
+        numba.set_num_threads(int(threads))
+    cores = numba.get_num_threads()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    table = out / "enumerate.h5"        # the name whose progress folder keeps the chunks
+    started = time.perf_counter()
+    seconds, solved = estimate(problem, cores)
+    if resume:
+        from granforce.io.enumerate_progress import EnumerationProgress
+
+        store = EnumerationProgress.reopen(table, text, str(config))
+        scenes = enumeration_scenes(problem)
+        from granforce.design.exhaustive import solving_order
+
+        have = sum((store.solved(c).count if store.solved(c) is not None else 0) for c in range(len(scenes)))
+        need = sum(solving_order(scenes[c])[0].size for c in range(len(scenes)) if ENUMERATION_ORDER[c] in solved)
+        seconds *= max(0.0, 1.0 - have / max(1, need))
+    if seconds > max_minutes * 60:
+        raise UserError(f"{config}: 2^{problem.n} patterns in {len(solved)} cases would take about "
+                        f"{human_duration(seconds)} on {cores} cores (limit --max-minutes {max_minutes:g})")
+    say = (lambda *a: None) if quiet else (lambda msg: print(msg, file=sys.stderr, flush=True))
+    say(f"{1 << problem.n:,} patterns, cases {', '.join(solved)} solved ({ENUMERATION_ORDER[2]} read off "
+        f"{ENUMERATION_ORDER[1]} where mirror images), about {human_duration(seconds)} on {cores} cores")
+    last = [0.0]
+
+    def progress(done, total):
+        if time.perf_counter() - last[0] > 30 or done == total:
+            last[0] = time.perf_counter()
+            say(f"  {done:,} / {total:,} of a case, {time.perf_counter() - started:.0f} s")
+
+    tables, store = case_tables(problem, table, text, resume, progress, chunk, overwrite)
+    solve_seconds = time.perf_counter() - started
+    cert = certify_gates(problem, tables)
+    summary = {"config": str(config), "units": "k_soft D^2", "scene": f"{problem.n} disks, rows {list(problem.scene.rows)}, "
+               f"top load {problem.scene.load:g}",
+               "inputs": {"particles": [p + 1 for p in problem.inputs.particles], "encoding": "press",
+                          "off": problem.inputs.off, "on": problem.inputs.on},
+               "cases": {c: {"f_in": problem.scenes[c].f_in, "solved": int(tables[c].solved),
+                             "read_off": None if tables[c].solved or c not in ("01",) else "10",
+                             "usable": int(tables[c].converged.sum()), "doubt": int(tables[c].flagged.sum()),
+                             "multistable": int(tables[c].multistable.sum())} for c in problem.cases},
+               "solves": int(sum(t.solved for t in tables.values())), "estimate_seconds": round(seconds, 1),
+               "solve_seconds": round(solve_seconds, 1), "threads": cores, **cert}
+    summary["afpo"] = {}
+    for gate in GATES:
+        best = summary["gates"][gate]["best"]
+        summary["afpo"][gate] = afpo_to_optimum(cfg, problem, gate, best["particle"], best["margin"], seeds,
+                                                evaluations)
+    from granforce.design.problems.pattern_gate import GRADIENT_REFUSAL
+
+    summary["gradient"] = GRADIENT_REFUSAL
+    summary["seconds"] = round(time.perf_counter() - started, 1)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    if store is not None:
+        store.remove()
+    return summary
+
+
+def search_only(config, seeds, evaluations: int, particles=None) -> dict:
+    """AFPO alone (no enumeration): every gate at every bottom disk (or ``particles``, 1-based),
+    the best margin found, its pattern re-solved by md (a margin > 0 there is a gate the scene
+    makes; a margin <= 0 proves nothing)."""
+    from granforce.design.exhaustive import index_of
+    from granforce.genome import parse_genome
+
+    cfg, _, problem = load_problem(config)
+    scene = problem.scene
+    bottom = np.arange(scene.n_bottom) if scene.bottom is None else np.asarray(scene.bottom)
+    chosen = [int(p) + 1 for p in bottom] if particles is None else list(particles)
+    out = {}
+    for gate in GATES:
+        out[gate] = {}
+        for p in chosen:
+            a = afpo_to_optimum(cfg, problem, gate, p, None, seeds, evaluations)
+            top = max(a["seeds"], key=lambda r: r["best"])
+            f, ok = md_outputs(problem, np.array([index_of(parse_genome(top["genome"], problem.n))]))
+            column = bottom_column(problem, p - 1)
+            a["best"] = {"genome": top["genome"], "margin": top["best"],
+                         "md_margin": float(gate_value("margin", truth_table(gate, problem.cases), f[0, :, column]))
+                         if ok[0] else None,
+                         "outputs": {c: float(f[0, k, column]) for k, c in enumerate(problem.cases)}}
+            out[gate][str(p)] = a
+    return out
+
+
+def bottom_column(problem, particle: int) -> int:
+    from granforce.design.problems.pattern_gate import bottom_position
+
+    return bottom_position(problem.scene, particle)
+
+
+def _seeds(text: str) -> list[int]:
+    out = []
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        out += list(range(int(lo), int(hi or lo) + 1))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m granforce.pipeline.gates_certify", description=__doc__.split("\n\n")[0])
+    ap.add_argument("config")
+    ap.add_argument("--out", default="runs/gates_certify", help="folder of summary.json and the progress of the solves")
+    ap.add_argument("--resume", action="store_true", help="continue the solves kept in OUT/enumerate.h5.progress")
+    ap.add_argument("--overwrite", action="store_true", help="start over, throwing away kept solves")
+    ap.add_argument("--max-minutes", type=float, default=60.0, help="refuse when the estimate exceeds this")
+    ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--seeds", default="1-5", help="AFPO seeds run to each certified optimum")
+    ap.add_argument("--evaluations", type=int, default=2000, help="AFPO's budget a seed, in patterns")
+    ap.add_argument("--genome", help="simulate this pattern in every case instead (JSON)")
+    ap.add_argument("--search-only", action="store_true", help="AFPO alone at every gate and bottom disk (JSON)")
+    ap.add_argument("--particles", default=None, help="--search-only: these bottom disks only, e.g. 1-3")
+    a = ap.parse_args(argv)
+    try:
+        if a.genome:
+            _, _, problem = load_problem(a.config)
+            print(json.dumps(simulate(problem, a.genome), indent=1))
+        elif a.search_only:
+            found = search_only(a.config, _seeds(a.seeds), a.evaluations, a.particles and _seeds(a.particles))
+            if a.out:
+                Path(a.out).mkdir(parents=True, exist_ok=True)
+                (Path(a.out) / "search.json").write_text(json.dumps(found, indent=1))
+            print(json.dumps({g: {p: v["best"] for p, v in per.items()} for g, per in found.items()}, indent=1))
+        else:
+            s = run(a.config, Path(a.out), a.resume, a.overwrite, a.max_minutes, a.threads, _seeds(a.seeds), a.evaluations)
+            print(json.dumps({g: s["gates"][g]["best"] for g in GATES} | {"impossible": s["impossible"]}, indent=1))
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"interrupted; the solved chunks are kept in {a.out}/enumerate.h5.progress: continue with --resume",
+              file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

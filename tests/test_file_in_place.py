@@ -1,0 +1,139 @@
+"""A file scene's packing switched to a pattern in place, frictionless (issue 34, item 4;
+granforce.dem.static.continuation), against paths computed here independently: 50 equal
+stiffness steps, each a fresh sparse Newton from the step before, and the paper solver's own
+solve (md from the file's positions decides) where it ends in the same contact network."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from granforce.config import parse_config, scene_from_config
+from granforce.dem.pack import pack, write_packing
+from granforce.dem.solve import SolverSettings, solve
+from granforce.dem.static import continuation as cont
+from granforce.dem.static.large import SparsePacking, newton, stability
+from granforce.dem.status import CONVERGED
+
+TOL = 1e-12
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    path = tmp_path_factory.mktemp("file_in_place") / "p100.csv"
+    p = pack(100, 2)
+    write_packing(path, p, 2, None)
+    return scene_from_config(parse_config(f"scene:\n  disks: {path}\n  load: {p.load!r}\n", str(path)))
+
+
+@pytest.fixture(scope="module")
+def start(scene):
+    return cont.file_start(scene, tol=TOL)
+
+
+def _genome(scene, seed, flips):
+    g = np.zeros(scene.n, np.uint8)
+    g[np.random.default_rng(seed).choice(scene.n, flips, replace=False)] = 1
+    return g
+
+
+def _floor_force_sum(scene, k, q):
+    """Every disk's Hertz force on the floor, from the positions alone (k sqrt(R) d^1.5)."""
+    n, r = scene.n, scene.radius
+    d = np.maximum(r - q[1:2 * n:2], 0.0)
+    return float(np.sum(k * np.sqrt(r) * d ** 1.5))
+
+
+def _fifty_steps(scene, start, k_to, steps=50):
+    """The slow path: ``steps`` equal stiffness steps, each a fresh sparse Newton (its own
+    candidate list and factorisation) from the step before, each checked converged and stable."""
+    q = start.q.copy()
+    for s in range(1, steps + 1):
+        k = k_to if s == steps else start.k + (k_to - start.k) * (s / steps)
+        pk = SparsePacking(scene, k)
+        status, _, _ = newton(q, pk, TOL * scene.f_in, 200)
+        assert status == CONVERGED and stability(q, pk), f"the 50-step path fails at step {s}"
+    return q, cont.floor_forces(scene, k_to, q)
+
+
+def test_start_is_force_balanced(scene, start):
+    assert start.status == CONVERGED and start.stable
+    assert start.residual <= 1e-11
+    # no gravity: the floor carries the top wall's load exactly
+    assert abs(_floor_force_sum(scene, start.k, start.q) / scene.f_in - 1.0) <= 1e-9
+    assert abs(start.forces.sum() - 1.0) <= 1e-9   # and the floor forces are the bottom disks'
+
+
+@pytest.mark.parametrize("seed,flips", [(1, 3), (0, 10)])
+def test_one_shot_equals_fifty_steps(scene, start, seed, flips):
+    k = scene.stiffness(_genome(scene, seed, flips)).astype(float)
+    r = cont.switch_file_state(scene, start, k)
+    assert r.converged and r.stable and not r.md
+    _, forces = _fifty_steps(scene, start, k)
+    assert np.abs(r.forces - forces).max() <= 1e-9
+    assert abs(_floor_force_sum(scene, k, r.q) / scene.f_in - 1.0) <= 1e-9
+
+
+def test_a_big_switch_splits_and_still_equals_fifty_steps(scene, start):
+    # half the disks stiff: the whole change in one Newton opens and closes loaded contacts
+    k = scene.stiffness(_genome(scene, 0, 50)).astype(float)
+    r = cont.switch_file_state(scene, start, k)
+    assert r.converged and r.stable and not r.md
+    assert r.steps > 1 and r.depth >= 1 and r.tries > r.steps
+    _, forces = _fifty_steps(scene, start, k)
+    assert np.abs(r.forces - forces).max() <= 1e-9
+
+
+def test_md_takes_a_snap_and_says_so(scene, start):
+    # half the disks stiff, another draw: a step where even 1/32 of the change has no minimum
+    k = scene.stiffness(_genome(scene, 1, 50)).astype(float)
+    r = cont.switch_file_state(scene, start, k)
+    assert r.md and r.md_steps > 0 and r.split
+    assert r.converged and r.stable and r.residual <= 1e-11
+    assert abs(_floor_force_sum(scene, k, r.q) / scene.f_in - 1.0) <= 1e-9
+    refused = cont.switch_file_state(scene, start, k, md=False)
+    assert not refused.md and not refused.converged
+
+
+def test_no_split_where_the_network_holds(scene, start):
+    r = cont.switch_file_state(scene, start, scene.stiffness(_genome(scene, 1, 3)).astype(float))
+    assert (r.steps, r.tries, r.depth, r.changed) == (1, 1, 0, 0)
+
+
+def test_a_network_change_rejects_the_one_shot(scene, start):
+    k = scene.stiffness(_genome(scene, 0, 3)).astype(float)
+    trace = []
+    r = cont.switch_file_state(scene, start, k, trace=trace)
+    assert trace[0][:2] == (0.0, 1.0) and trace[0][2] == CONVERGED and trace[0][5] > 0   # converged, but changed
+    assert r.steps > 1
+    assert np.abs(r.forces - _fifty_steps(scene, start, k)[1]).max() <= 1e-9
+
+
+def test_the_paper_solver_agrees_where_it_reaches_the_same_network(scene, start):
+    """md from the file's positions (solve's protocol on a file scene): where it ends in the
+    in-place state's contact network, the two are one state, to the solver's tolerance."""
+    genomes = np.array([_genome(scene, 1, 3), _genome(scene, 2, 10), _genome(scene, 0, 10)])
+    fresh = solve(scene, genomes, SolverSettings(tol=TOL))
+    mine = cont.file_in_place(scene, genomes, start)
+    compared = 0
+    for row, g in enumerate(genomes):
+        k = scene.stiffness(g).astype(float)
+        assert fresh.converged[row] and mine.converged[row]
+        pk_a, pk_b = SparsePacking(scene, k), SparsePacking(scene, k)
+        pk_a.rebuild(fresh.q[row])
+        pk_b.rebuild(mine.q[row])
+        keys_a, f_a = cont.network(scene, pk_a, fresh.q[row])
+        keys_b, f_b = cont.network(scene, pk_b, mine.q[row])
+        carried = 1e-6 * scene.f_in
+        if np.array_equal(keys_a[f_a > carried], keys_b[f_b > carried]):
+            compared += 1
+            assert np.abs(fresh.forces[row] - mine.forces[row]).max() <= 1e-9
+    assert compared >= 2
+
+
+def test_the_batch_is_a_solve_result(scene, start):
+    genomes = np.array([np.zeros(scene.n, np.uint8), _genome(scene, 1, 3)])
+    r = cont.file_in_place(scene, genomes, start)
+    assert r.q.shape == (2, scene.n_dof) and r.forces.shape == (2, scene.n_bottom)
+    assert r.usable.all() and not r.decided_by_md.any() and np.isnan(r.alt_forces).all()
+    # the file's own pattern switched to itself is the start
+    assert np.array_equal(r.q[0], start.q)

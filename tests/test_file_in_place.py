@@ -137,3 +137,29 @@ def test_the_batch_is_a_solve_result(scene, start):
     assert r.usable.all() and not r.decided_by_md.any() and np.isnan(r.alt_forces).all()
     # the file's own pattern switched to itself is the start
     assert np.array_equal(r.q[0], start.q)
+
+
+def test_a_search_in_place_from_the_file_values_each_pattern_by_its_switch(tmp_path, capsys):
+    """``protocol: {in_place_from: file}``: random-search's values are the continuation's switch of
+    the file's own packing (the start relaxed once), and the output says which protocol made them."""
+    import json
+
+    from granforce.config import load_config
+    from granforce.config.build import base_scene
+    from tests.conftest import run_cli
+
+    p = pack(40, 3)
+    write_packing(tmp_path / "p40.csv", p, 3, None)
+    cfg_path = tmp_path / "file.yaml"
+    cfg_path.write_text("scene: {disks: p40.csv}\nobjectives:\n  - {name: F, kind: force, particles: [2]}\n"
+                        "protocol: {in_place_from: file}\nafpo: {seed: 4}\n")
+    capsys.readouterr()
+    assert run_cli(["random-search", str(cfg_path), "--n", "3", "--json"]) == 0
+    best = json.loads(capsys.readouterr().out)["best"]
+    assert best["protocol"] == "in_place_from file"
+    cfg, _ = load_config(cfg_path)
+    sc = base_scene(cfg)
+    g = np.frombuffer(best["genome"].encode(), np.uint8) - 48
+    r = cont.switch_file_state(sc, cont.file_start(sc), sc.stiffness(g).astype(float))
+    assert r.converged
+    assert abs(best["objectives"]["F"] - r.forces[1]) < 1e-12

@@ -133,3 +133,32 @@ def test_press_inputs_on_a_loaded_lattice_against_the_energy():
     for outcome in outcomes:
         presses = 0.01 * outcome.case.count("1")
         assert outcome.state.wall_forces(2).sum() == pytest.approx(0.01 + presses, rel=1e-10)
+
+
+def test_the_gradient_design_maps_a_wide_stiffness_range_logarithmically():
+    """gene_map: u = 0 and 1 are the bounds to the bit; a stiffness gene over [0.5, 10] is
+    geometric in u (its midpoint sqrt(0.5 * 10)), an expansion linear; the slope is the
+    derivative of the map (central differences, 1e-8 relative)."""
+    from granforce.config.load import parse_config
+    from granforce.config.composed import static_gate_problem
+    from granforce.design.gene_gradient import gene_map
+
+    from tests.conftest import ROOT
+
+    problem = static_gate_problem(parse_config((ROOT / "configs" / "welch_size.yaml").read_text()), "AND")
+    space = problem.space
+    to_genes, slope = gene_map(space)
+    ns = space.stiffness_genes.size
+    assert np.array_equal(to_genes(np.zeros(space.size)), space.lower)
+    assert np.array_equal(to_genes(np.ones(space.size)), space.upper)
+    mid = to_genes(np.full(space.size, 0.5))
+    assert np.allclose(mid[:ns], np.sqrt(space.lower[:ns] * space.upper[:ns]), rtol=1e-14)
+    assert np.allclose(mid[ns:], 0.5 * (space.lower[ns:] + space.upper[ns:]), rtol=1e-14)
+    u = np.random.default_rng(2).uniform(0.1, 0.9, space.size)
+    h = 1e-6
+    for i in range(space.size):
+        up, down = u.copy(), u.copy()
+        up[i] += h
+        down[i] -= h
+        fd = (to_genes(up)[i] - to_genes(down)[i]) / (2 * h)
+        assert abs(slope(to_genes(u))[i] - fd) < 1e-8 * abs(fd)

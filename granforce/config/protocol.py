@@ -10,6 +10,7 @@ from granforce.errors import UserError
 from granforce.genome import genome_to_str, parse_genome, resolve_named
 
 KEY = "protocol.in_place_from"
+FILE = "file"   # in_place_from's word for a file scene's own pattern
 # the objectives a state in place gives: its floor forces, and the pattern's own counts and flips
 SERVED = "force (on the bottom wall), count and flips"
 
@@ -17,6 +18,11 @@ SERVED = "force (on the bottom wall), count and flips"
 def start_of(cfg) -> str:
     """The start pattern's bits (a name resolved as the command line resolves it)."""
     text = cfg.protocol.in_place_from
+    if text == FILE:
+        if cfg.scene.disk_file is None:
+            raise UserError(f"key '{KEY}': {FILE} names the pattern of a scene's file of disks (scene.disks); "
+                            "this scene has none: give a genome")
+        return "0" * cfg.scene.n_particles   # every disk its file's own modulus (scene.stiffness of all soft)
     return genome_to_str(parse_genome(resolve_named(text) or text, cfg.scene.n_particles, what=f"key '{KEY}': genome"))
 
 
@@ -72,7 +78,14 @@ def in_place_problem(cfg, threads: int | None = None):
             raise UserError(f"the config: key '{given[0]}': a search in place follows each step by the composed "
                             "solver's Newton, which takes solver.tol, solver.max_steps and solver.max_newton only; "
                             "remove it")
-    if cfg.scene.friction is None:
+    if cfg.scene.friction is None and cfg.scene.disk_file is not None and not cfg.scene.is_composed:
+        from granforce.config.build import base_scene
+        from granforce.design.problems.in_place import FileOrigin
+
+        # a lab's packing: the file's own state is the start, and the steps are chosen as the
+        # contact network allows (protocol.steps is not read there)
+        origin = FileOrigin(base_scene(cfg), start)
+    elif cfg.scene.friction is None:
         from granforce.config.composed import composed_scene_from_config, solve_options
 
         origin = FrictionlessStart(composed_scene_from_config(cfg), start, p.steps, solve_options(cfg))

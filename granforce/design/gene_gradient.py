@@ -7,6 +7,15 @@ contact the gradient jumps, and a floored Welch output is flat. So each local ru
 probability ``kick``, from the best so far moved by a normal step of ``sigma`` of each gene's
 range (a basin hop). Every evaluation is one design: all its input cases solved and their
 adjoints taken, the same unit as an AFPO evaluation.
+
+The search runs on u in [0, 1] per gene. A stiffness gene whose range spans a factor of
+``LOG_FROM`` or more is mapped logarithmically (k = k_min (k_max / k_min)^u), an expansion
+linearly: a contact's force goes as k, and what decides a gate is how the stiffnesses compare,
+not their differences. Uniform in k, a random start lands below 1.5 k_soft one time in 20 on
+Welch et al.'s range [0.5, 10]; the XOR gate of their stiffness encoding has its best designs
+there (k = 0.86 and 1.52 beside the maximum), and measured on that cell at 2,000 evaluations,
+5 seeds: uniform starts reached 0.2416 at best, logarithmic ones 0.3162 (their best of 30 seeds:
+0.2695), the AND cell unchanged (1.13142).
 """
 from __future__ import annotations
 
@@ -21,6 +30,7 @@ from granforce.search.stop import checkpoint
 LOCAL = 60
 KICK = 0.5
 SIGMA = 0.1
+LOG_FROM = 4.0      # a stiffness range of at least this ratio is searched in log k
 INFEASIBLE = 1e3    # what L-BFGS-B minimises at an infeasible design: far worse than any value
 
 
@@ -45,12 +55,34 @@ class GeneTrace:
         return int(np.argmax(v))
 
 
+def gene_map(space):
+    """(u -> genes, genes -> d genes / d u) of the search's unit cube (module doc)."""
+    lo, hi = space.lower, space.upper
+    logarithmic = np.zeros(space.size, dtype=bool)
+    logarithmic[:space.stiffness_genes.size] = True
+    logarithmic &= (lo > 0.0) & (hi >= LOG_FROM * np.where(lo > 0.0, lo, np.inf))
+    ratio = np.log(np.where(logarithmic, hi / np.where(logarithmic, lo, 1.0), 1.0))
+    span = hi - lo
+
+    def to_genes(u):
+        genes = lo + u * span
+        genes[logarithmic] = lo[logarithmic] * np.exp(u[logarithmic] * ratio[logarithmic])
+        genes[u >= 1.0] = hi[u >= 1.0]   # the ends of the range to the bit
+        genes[u <= 0.0] = lo[u <= 0.0]
+        return genes
+
+    def slope(genes):
+        return np.where(logarithmic, genes * ratio, span)
+
+    return to_genes, slope
+
+
 def gradient_design(problem, budget: int, rng: np.random.Generator, objective: int = 0, local: int = LOCAL,
                     kick: float = KICK, sigma: float = SIGMA,
                     progress: Optional[Callable[[GeneTrace], None]] = None) -> GeneTrace:
     """Maximise ``problem``'s objective ``objective`` over its genes in ``budget`` evaluations."""
     space = problem.space
-    lo, span = space.lower, space.upper - space.lower
+    to_genes, slope = gene_map(space)
     trace = GeneTrace()
     best_u = None
     best_value = -np.inf
@@ -58,7 +90,7 @@ def gradient_design(problem, budget: int, rng: np.random.Generator, objective: i
     def fun(u):
         nonlocal best_u, best_value
         checkpoint()
-        genes = lo + np.clip(u, 0.0, 1.0) * span
+        genes = to_genes(np.clip(u, 0.0, 1.0))
         value, grad, ok = problem.value_and_gradient(genes, objective)
         trace.genes.append(genes)
         trace.values.append(value if ok else np.nan)
@@ -69,7 +101,7 @@ def gradient_design(problem, budget: int, rng: np.random.Generator, objective: i
             return INFEASIBLE, np.zeros_like(u)
         if value > best_value:
             best_value, best_u = value, u.copy()
-        return -value, -grad * span
+        return -value, -grad * slope(genes)
 
     while trace.evaluations < budget:
         if best_u is not None and rng.random() < kick:

@@ -112,7 +112,8 @@ def simulate_gate(cfg, stiffness: Optional[str], expansion: Optional[str]) -> Ga
 def check_search(cfg, algorithm: str, objective: Optional[str], source) -> None:
     if algorithm not in ALGORITHMS:
         raise UserError(f"--algorithm {algorithm!r}: expected one of {', '.join(ALGORITHMS)}")
-    if not cfg.design.continuous:
+    pressed_patterns = cfg.inputs is not None and cfg.inputs.encoding == "press"
+    if not cfg.design.continuous and not pressed_patterns:
         raise UserError(f"{source}: a static gate search runs on continuous genes; give the design section "
                         "stiffness or expansion bounds (docs/gates.md)")
     gates = [o.name for o in cfg.objectives]

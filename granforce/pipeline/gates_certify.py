@@ -150,37 +150,38 @@ def certify_gates(problem, tables: dict, gates=GATES) -> dict:
 
     scene = problem.scene
     bottom = np.arange(scene.n_bottom) if scene.bottom is None else np.asarray(scene.bottom)
-    total = 1 << problem.n
     usable = np.all(np.column_stack([tables[c].converged for c in problem.cases]), axis=1)
     unusable = np.flatnonzero(~usable)
     found = {}
-    for column, particle in enumerate(bottom):
+    for column in range(bottom.size):
         outs, ok = absolute_outputs(problem, tables, column)
         for gate in gates:
             m = np.where(ok, gate_value("margin", truth_table(gate, problem.cases), outs), -np.inf)
             best = float(m.max())
-            close = np.flatnonzero(m >= best - CERTIFY_MARGIN)
-            found[(gate, column)] = (m, best, close, int((m > 0).sum()))
+            found[(gate, column)] = (np.flatnonzero(m >= best - CERTIFY_MARGIN), int((m > 0).sum()))
+        del outs, m
     # one md solve of every candidate of every gate and disk, and of every unusable pattern
-    cand = np.unique(np.concatenate([unusable] + [f[2] for f in found.values()])).astype(np.int64)
+    cand = np.unique(np.concatenate([unusable] + [f[0] for f in found.values()])).astype(np.int64)
     md_f, md_ok = md_outputs(problem, cand)
+    default = np.stack([tables[c].forces[cand] * problem.scenes[c].f_in for c in problem.cases], axis=1)
     out = {}
     for gate in gates:
         targets = truth_table(gate, problem.cases)
         per = {}
         for column, particle in enumerate(bottom):
-            m, best, close, positive = found[(gate, column)]
+            close, positive = found[(gate, column)]
             md_m = np.where(md_ok, gate_value("margin", targets, md_f[:, :, column]), -np.inf)
+            dm = np.where(usable[cand], gate_value("margin", targets, default[:, :, column]), -np.inf)
             top = float(md_m.max())
             winners = cand[md_m >= top - TIE]
             win = int(winners.min())
             at = int(np.flatnonzero(cand == win)[0])
             near = np.isin(cand, close) & md_ok
-            diff = float(np.abs(md_m[near] - m[cand[near]]).max()) if near.any() else 0.0
+            diff = float(np.abs(md_m[near] - dm[near]).max()) if near.any() else 0.0
             mirror = int(mirror_indices(np.array([win]), scene.rows)[0])
             per[str(int(particle) + 1)] = {
                 "margin": top, "genome": genome_to_str(genomes_of([win], problem.n)[0]),
-                "mirror": genome_to_str(genomes_of([mirror], problem.n)[0]), "default_margin": float(m[win]),
+                "mirror": genome_to_str(genomes_of([mirror], problem.n)[0]), "default_margin": float(dm[at]),
                 "outputs": {c: float(md_f[at, k, column]) for k, c in enumerate(problem.cases)},
                 "ties": int(winners.size), "candidates": int(close.size), "md_max_difference": diff,
                 "positive": positive, "possible": bool(top > 0)}
@@ -189,7 +190,7 @@ def certify_gates(problem, tables: dict, gates=GATES) -> dict:
                                                                              ("margin", "genome", "outputs")}},
                      "possible": any(v["possible"] for v in per.values())}
     return {"gates": out, "impossible": [g for g in gates if not out[g]["possible"]],
-            "md_resolved": int(cand.size), "unusable": int(unusable.size), "patterns": total}
+            "md_resolved": int(cand.size), "unusable": int(unusable.size), "patterns": int(usable.size)}
 
 
 def afpo_run(problem, cfg, budget: int, rng):
@@ -243,8 +244,9 @@ def simulate(problem, genome: str) -> dict:
                                "f_in": c.state.force_scale} for c in cases}}
 
 
-def run(config, out: Path, resume: bool = False, overwrite: bool = False, max_minutes: float = 60.0, threads: Optional[int] = None,
-        seeds=(1, 2, 3, 4, 5), evaluations: int = 2000, quiet: bool = False, chunk: Optional[int] = None) -> dict:
+def run(config, out: Path, resume: bool = False, overwrite: bool = False, max_minutes: float = 60.0,
+        threads: Optional[int] = None, seeds=(1, 2, 3, 4, 5), evaluations: int = 2000, quiet: bool = False,
+        chunk: Optional[int] = None) -> dict:
     """The whole certification; writes OUT/summary.json and returns it."""
     import numba
 
@@ -285,12 +287,12 @@ def run(config, out: Path, resume: bool = False, overwrite: bool = False, max_mi
     tables, store = case_tables(problem, table, text, resume, progress, chunk, overwrite)
     solve_seconds = time.perf_counter() - started
     cert = certify_gates(problem, tables)
-    summary = {"config": str(config), "units": "k_soft D^2", "scene": f"{problem.n} disks, rows {list(problem.scene.rows)}, "
-               f"top load {problem.scene.load:g}",
+    summary = {"config": str(config), "units": "k_soft D^2",
+               "scene": f"{problem.n} disks, rows {list(problem.scene.rows)}, top load {problem.scene.load:g}",
                "inputs": {"particles": [p + 1 for p in problem.inputs.particles], "encoding": "press",
                           "off": problem.inputs.off, "on": problem.inputs.on},
                "cases": {c: {"f_in": problem.scenes[c].f_in, "solved": int(tables[c].solved),
-                             "read_off": None if tables[c].solved or c not in ("01",) else "10",
+                             "read_off": "10" if c == "01" and not tables[c].solved else None,
                              "usable": int(tables[c].converged.sum()), "doubt": int(tables[c].flagged.sum()),
                              "multistable": int(tables[c].multistable.sum())} for c in problem.cases},
                "solves": int(sum(t.solved for t in tables.values())), "estimate_seconds": round(seconds, 1),
@@ -310,19 +312,21 @@ def run(config, out: Path, resume: bool = False, overwrite: bool = False, max_mi
     return summary
 
 
-def search_only(config, seeds, evaluations: int, particles=None) -> dict:
+def search_only(config, seeds, evaluations: int, particles=None, gates=GATES, population: Optional[int] = None) -> dict:
     """AFPO alone (no enumeration): every gate at every bottom disk (or ``particles``, 1-based),
     the best margin found, its pattern re-solved by md (a margin > 0 there is a gate the scene
-    makes; a margin <= 0 proves nothing)."""
+    makes; a margin <= 0 proves nothing). ``population``: instead of afpo.population."""
     from granforce.design.exhaustive import index_of
     from granforce.genome import parse_genome
 
     cfg, _, problem = load_problem(config)
+    if population:
+        cfg = cfg.model_copy(update={"afpo": cfg.afpo.model_copy(update={"population": int(population)})})
     scene = problem.scene
     bottom = np.arange(scene.n_bottom) if scene.bottom is None else np.asarray(scene.bottom)
     chosen = [int(p) + 1 for p in bottom] if particles is None else list(particles)
     out = {}
-    for gate in GATES:
+    for gate in gates:
         out[gate] = {}
         for p in chosen:
             a = afpo_to_optimum(cfg, problem, gate, p, None, seeds, evaluations)
@@ -352,7 +356,8 @@ def _seeds(text: str) -> list[int]:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m granforce.pipeline.gates_certify", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m granforce.pipeline.gates_certify",
+                                 description=__doc__.split("\n\n")[0])
     ap.add_argument("config")
     ap.add_argument("--out", default="runs/gates_certify", help="folder of summary.json and the progress of the solves")
     ap.add_argument("--resume", action="store_true", help="continue the solves kept in OUT/enumerate.h5.progress")
@@ -364,19 +369,27 @@ def main(argv=None) -> int:
     ap.add_argument("--genome", help="simulate this pattern in every case instead (JSON)")
     ap.add_argument("--search-only", action="store_true", help="AFPO alone at every gate and bottom disk (JSON)")
     ap.add_argument("--particles", default=None, help="--search-only: these bottom disks only, e.g. 1-3")
+    ap.add_argument("--gates", default=",".join(GATES), help="--search-only: these gates only, e.g. NAND,NOR")
+    ap.add_argument("--population", type=int, default=None, help="--search-only: instead of afpo.population")
+    ap.add_argument("--name", default="search.json", help="--search-only: the file written in OUT")
     a = ap.parse_args(argv)
     try:
         if a.genome:
             _, _, problem = load_problem(a.config)
             print(json.dumps(simulate(problem, a.genome), indent=1))
         elif a.search_only:
-            found = search_only(a.config, _seeds(a.seeds), a.evaluations, a.particles and _seeds(a.particles))
+            gates = [g.strip() for g in a.gates.split(",")]
+            if not set(gates) <= set(GATES):
+                raise UserError(f"--gates {a.gates}: name some of {', '.join(GATES)}")
+            found = search_only(a.config, _seeds(a.seeds), a.evaluations, a.particles and _seeds(a.particles), gates,
+                                a.population)
             if a.out:
                 Path(a.out).mkdir(parents=True, exist_ok=True)
-                (Path(a.out) / "search.json").write_text(json.dumps(found, indent=1))
+                (Path(a.out) / a.name).write_text(json.dumps(found, indent=1))
             print(json.dumps({g: {p: v["best"] for p, v in per.items()} for g, per in found.items()}, indent=1))
         else:
-            s = run(a.config, Path(a.out), a.resume, a.overwrite, a.max_minutes, a.threads, _seeds(a.seeds), a.evaluations)
+            s = run(a.config, Path(a.out), a.resume, a.overwrite, a.max_minutes, a.threads, _seeds(a.seeds),
+                    a.evaluations)
             print(json.dumps({g: s["gates"][g]["best"] for g in GATES} | {"impossible": s["impossible"]}, indent=1))
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)

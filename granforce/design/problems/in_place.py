@@ -28,6 +28,7 @@ from typing import Optional
 
 import numpy as np
 
+from granforce.design.problems.patterns import ValueBounded
 from granforce.genome import genome_to_str, parse_genome
 
 STEPS = 10   # the protocol's default number of linear stiffness steps (protocol.steps)
@@ -83,6 +84,40 @@ class FrictionlessStart:
         return {"scene": "composed", "steps": self.steps, **self.options}
 
 
+class FileOrigin:
+    """A file of disks under the paper's contacts (Hertz, a loaded top between side walls): the
+    file's packing relaxed with the start pattern, once, and every candidate switched from it
+    by the adaptive continuation of granforce.dem.static.continuation (one sparse Newton where
+    the contact network holds, halved steps where it does not, md where even those fail)."""
+
+    def __init__(self, scene, start):
+        from granforce.dem.static.continuation import file_start
+        from granforce.errors import UserError
+
+        self.scene = scene
+        self.genome = genome_to_str(parse_genome(start, scene.n, what="protocol.in_place_from"))
+        self.start = file_start(scene, scene.stiffness(parse_genome(self.genome)).astype(float))
+        if not (self.start.status == 0 and self.start.stable):
+            raise UserError(f"protocol.in_place_from {self.genome}: the file's packing with this pattern reaches "
+                            f"no stable state by Newton from its positions (residual {self.start.residual:.2g} "
+                            "F_i), so there is nothing to switch from")
+        self.forces = self.start.forces
+        # the file's own pattern (every disk its file's modulus) is named as the config names it
+        self.label = "file" if not parse_genome(self.genome).any() else None
+
+    def end_forces(self, genome) -> tuple:
+        from granforce.dem.static.continuation import switch_file_state
+
+        if genome_to_str(genome) == self.genome:
+            return self.forces.copy(), True
+        k = self.scene.stiffness(parse_genome(genome, self.scene.n)).astype(float)
+        r = switch_file_state(self.scene, self.start, k)
+        return r.forces.copy(), bool(r.converged and r.stable)
+
+    def describe(self) -> dict:
+        return {"scene": "file", "steps": "adaptive", "tol": self.start.tol}
+
+
 class FrictionalStart:
     """The start's frictional ramp to the scene's last load, and every candidate switched from
     its end state, springs carried (granforce.design.in_place_friction)."""
@@ -127,7 +162,7 @@ class FrictionalStart:
 
 
 @dataclass
-class InPlaceProblem:
+class InPlaceProblem(ValueBounded):
     """granforce.search.problem.Problem of a search in place: soft/stiff patterns, each valued
     at the end of its switch in place from ``start`` (a FrictionlessStart or FrictionalStart)."""
 
@@ -153,7 +188,7 @@ class InPlaceProblem:
     @property
     def protocol(self) -> str:
         """What made the values, as the run's JSON and file report it."""
-        return f"in_place_from {protocol_name(self.start.genome)}"
+        return f"in_place_from {getattr(self.start, 'label', None) or protocol_name(self.start.genome)}"
 
     @property
     def k(self) -> int:
@@ -172,10 +207,6 @@ class InPlaceProblem:
     def bi_objective(self) -> bool:
         return self.flips is not None
 
-    @property
-    def bound_limits(self) -> list:
-        return [(lo, hi) for _, lo, hi in self.value_bounds]
-
     def evaluator(self, genomes: np.ndarray):
         from granforce.design.objectives import quantity_value
 
@@ -191,18 +222,6 @@ class InPlaceProblem:
         values = np.column_stack([quantity_value(q, genomes, forces) for q in quantities])
         values[~conv] = np.nan
         return values, conv
-
-    def feasible(self, values: np.ndarray) -> np.ndarray:
-        from granforce.search.afpo import bound_violation
-
-        v = np.atleast_2d(values)
-        return ~np.isnan(v).any(axis=1) & (bound_violation(v, self.k, self.bound_limits) <= 0.0)
-
-    def afpo(self, population: int, rng, rate: float):
-        from granforce.search.afpo import Afpo
-
-        return Afpo(self.n, population, self.maximize[:self.k], self.evaluator, rng, rate,
-                    constraints=self.constraints, bounds=self.bound_limits)
 
     def describe(self, genome) -> dict:
         """A design as JSON: its genome and the protocol that valued it."""

@@ -174,10 +174,6 @@ class PatternGateProblem(PlainProblem):
     def k(self) -> int:
         return len(self.specs)
 
-    @property
-    def settings_line(self) -> str:
-        return "the paper solver (granforce.dem.solve)"
-
     def describe(self, genes) -> dict:
         from granforce.genome import genome_to_str
 
@@ -203,11 +199,15 @@ class PatternGateProblem(PlainProblem):
     def values_of(self, outputs: np.ndarray) -> np.ndarray:
         return np.stack([gate_value(s.measure, t, outputs) for s, t in zip(self.specs, self._targets)], axis=-1)
 
-    def evaluator(self, genomes: np.ndarray):
-        """(values (m, k), usable (m,)): every case solved for the whole batch at once."""
+    def evaluator(self, genomes: np.ndarray, progress=None):
+        """(values (m, k), usable (m,)): every case solved for the whole batch at once
+        (``progress(m, m)`` once it is)."""
+        genomes = np.atleast_2d(np.asarray(genomes)).astype(np.uint8)
         outs, ok = self.outputs_of(self.case_results(genomes))
         values = np.atleast_2d(self.values_of(outs))
         values[~ok] = np.nan
+        if progress is not None:
+            progress(genomes.shape[0], genomes.shape[0])
         return values, ok
 
     def outcomes(self, genes) -> list[PatternCase]:

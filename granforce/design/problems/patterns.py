@@ -13,8 +13,28 @@ import numpy as np
 from granforce.search.afpo import Afpo
 
 
+class ValueBounded:
+    """Mixin: AFPO over soft/stiff patterns whose value bounds are decided after the solve. A
+    subclass has ``n``, ``k``, ``maximize``, ``evaluator``, ``constraints`` and ``value_bounds``."""
+
+    @property
+    def bound_limits(self) -> list:
+        return [(lo, hi) for _, lo, hi in self.value_bounds]
+
+    def feasible(self, values: np.ndarray) -> np.ndarray:
+        """Rows within every value bound (pattern constraints hold by construction)."""
+        from granforce.search.afpo import bound_violation
+
+        v = np.atleast_2d(values)
+        return ~np.isnan(v).any(axis=1) & (bound_violation(v, self.k, self.bound_limits) <= 0.0)
+
+    def afpo(self, population: int, rng, rate: float):
+        return Afpo(self.n, population, self.maximize[:self.k], self.evaluator, rng, rate,
+                    constraints=self.constraints, bounds=self.bound_limits)
+
+
 @dataclass
-class PatternProblem:
+class PatternProblem(ValueBounded):
     scenes: list                 # one per load case
     settings: object
     specs: list
@@ -65,18 +85,3 @@ class PatternProblem:
     @property
     def bi_objective(self) -> bool:
         return self.flips is not None
-
-    @property
-    def bound_limits(self) -> list:
-        return [(lo, hi) for _, lo, hi in self.value_bounds]
-
-    def feasible(self, values: np.ndarray) -> np.ndarray:
-        """Rows within every value bound (pattern constraints hold by construction)."""
-        from granforce.search.afpo import bound_violation
-
-        v = np.atleast_2d(values)
-        return ~np.isnan(v).any(axis=1) & (bound_violation(v, self.k, self.bound_limits) <= 0.0)
-
-    def afpo(self, population: int, rng, rate: float):
-        return Afpo(self.n, population, self.maximize[:self.k], self.evaluator, rng, rate,
-                    constraints=self.constraints, bounds=self.bound_limits)

@@ -78,10 +78,10 @@ def test_search_values_are_the_energy_minimum(tmp_path, capsys, name):
         assert abs(best["objectives"]["F"] - _reference_floor(scene, best["genome"])[1]) < 1e-9
 
 
-@pytest.mark.parametrize("name", sorted(SCENES))
-def test_enumeration_optimum_is_the_best_of_every_pattern(tmp_path, capsys, name):
-    """The box against all 256 patterns by scipy; the loaded scene (the same code path) against
-    one in four of them, the optimum among them."""
+@pytest.mark.parametrize("name, every", [("box", 1), ("load", 4), pytest.param("load", 1, marks=pytest.mark.slow)])
+def test_enumeration_optimum_is_the_best_of_every_pattern(tmp_path, capsys, name, every):
+    """The box against all 256 patterns by scipy (6 s on an idle machine); the loaded scene (the
+    same code path) against one in four of them and the optimum, all 256 under -m slow."""
     path = _config(tmp_path, name)
     _, scene = _scene(path)
     r = run_cli(capsys, "enumerate", path, "--json")
@@ -89,7 +89,7 @@ def test_enumeration_optimum_is_the_best_of_every_pattern(tmp_path, capsys, name
     out = json.loads(r.stdout)
     assert out["patterns"] == 256 and out["converged"] == 256
     values = {}
-    indices = range(256) if name == "box" else sorted(set(range(0, 256, 4)) | {int(
+    indices = sorted(set(range(0, 256, every)) | {int(
         sum(int(b) << p for p, b in enumerate(out["optimum"]["genome"])))})
     for index in indices:
         bits = "".join(str((index >> p) & 1) for p in range(scene.n))

@@ -156,7 +156,7 @@ def test_a_search_in_place_from_the_file_values_each_pattern_by_its_switch(tmp_p
     capsys.readouterr()
     assert run_cli(["random-search", str(cfg_path), "--n", "3", "--json"]) == 0
     best = json.loads(capsys.readouterr().out)["best"]
-    assert best["protocol"] == "in_place_from file"
+    assert best["protocol"] == "in_place_from file, adaptive steps"
     cfg, _ = load_config(cfg_path)
     sc = base_scene(cfg)
     g = np.frombuffer(best["genome"].encode(), np.uint8) - 48

@@ -324,4 +324,5 @@ def test_a_frictionless_command_refuses_a_friction_scene(tmp_path, capsys):
     assert run_cli(["enumerate", cfg]) == 2
     assert capsys.readouterr().err.strip() == (
         "granforce: error: key 'scene.friction': this command solves frictionless scenes only; friction scenes "
-        "run in simulate, compare, fit-friction, evolve and random-search (docs/solver.md)")
+        "run in simulate, compare, fit-friction, evolve, random-search, sensitivity and switch --in-place "
+        "(docs/solver.md)")

@@ -224,7 +224,7 @@ def _friction_config(tmp_path):
     (["--to", "C2*", "--cycles", "2"], "--cycles 2: it sets the switch in place; add --in-place"),
     (["--to", "C2*", "--steps", "10"], "add --in-place"),
     (["--to", "C2*", "--weights", "0,1"], "--weights 0,1"),
-    (["--to", "C2*", "--in-place", "--out", "x.h5"], "--out"),
+    (["--to", "C2*", "--out", "x.h5"], "--to names the target without either"),
     (["FRICTION", "--to", "C2*", "--in-place"], "a switch in place needs its start and target named"),
     (["FRICTION", "--from", "C*", "--to", "C2*", "--in-place", "--schedule", "thermal"], "takes the linear schedule"),
 ])
@@ -242,3 +242,27 @@ def test_refusals_in_one_line_before_any_solve(args, words, tmp_path, monkeypatc
     assert run_cli(["switch", *config, *[a for a in args if a != "FRICTION"]]) == 2
     err = capsys.readouterr().err
     assert words in err and err.count("\n") == 1
+
+
+def test_switch_in_place_writes_its_path(tmp_path, capsys):
+    """--out with --in-place and --to: the file's in_place group holds the path the JSON prints
+    (every step's floor forces, to the bit), the plan, the config and no ranking; its table is
+    the path, step by step (granforce info --csv)."""
+    import json
+
+    import h5py
+
+    out = tmp_path / "in_place.h5"
+    capsys.readouterr()
+    assert run_cli(["switch", str(ROOT / "configs" / "case3.yaml"), "--from", "C1*m", "--to", "C2*", "--in-place",
+                    "--steps", "6", "--out", str(out), "--json"]) == 0
+    m = json.loads(capsys.readouterr().out)["in_place"]
+    with h5py.File(out) as h5:
+        g = h5["in_place"]
+        assert np.array_equal(g["forces"][()], np.array([p["forces"] for p in m["path"]]))
+        assert np.array_equal(g["forces_end"][()], np.array(m["forces_end"]))
+        assert bool(g.attrs["same_state"]) == m["same_state"] and "ranking" not in h5 and "plan" in h5
+        assert "scene:" in h5.attrs["config_yaml"]
+    csv_path = tmp_path / "path.csv"
+    assert run_cli(["info", str(out), "--csv", str(csv_path)]) == 0
+    assert len(csv_path.read_text().strip().splitlines()) == 1 + 7

@@ -254,3 +254,19 @@ def test_without_friction_a_cycle_comes_back(tmp_path, capsys):
 def test_the_command_refuses_in_one_line(tmp_path, capsys, extra, says):
     code, _, err = _switch_cli(tmp_path, capsys, 0.3, *extra)
     assert code == 2 and says in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_the_command_writes_a_friction_switch(tmp_path, capsys):
+    """--out of a friction scene's switch: the start, the target and the path the JSON prints."""
+    import json
+
+    import h5py
+
+    out = tmp_path / "f.h5"
+    code, text, err = _switch_cli(tmp_path, capsys, 0.3, "--from", "C*", "--to", FIG4["Random 2"], "--out", str(out))
+    assert code == 0, err
+    m = json.loads(text)["in_place"]
+    with h5py.File(out) as h5:
+        assert h5.attrs["from"] == "00100011001010100110001" and h5.attrs["to"] == FIG4["Random 2"]
+        assert np.array_equal(h5["in_place/forces"][()], np.array([p["forces"] for p in m["path"]]))
+        assert json.loads(h5["in_place"].attrs["friction"])["mu"] == 0.3

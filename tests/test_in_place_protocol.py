@@ -45,7 +45,7 @@ def test_frictionless_values_in_place_are_the_paper_solvers_fresh_values(tmp_pat
     cfg, _ = _config(tmp_path, "objectives:\n" + O0 + "  - {name: O1, kind: force, particles: [1, 3, 5]}\n"
                      "  - {name: O2, kind: force, particles: [2, 4]}\nprotocol: {in_place_from: 'C*'}\n")
     prob = _problem(cfg)
-    assert prob.protocol == "in_place_from C*" and prob.start.steps == 10
+    assert prob.protocol == "in_place_from C*, 10 steps" and prob.start.steps == 10
     rng = np.random.default_rng(11)
     patterns = [parse_genome(NAMED_GENOMES[n]) for n in ("C*", "C2*", "C1*m")] + list(
         rng.integers(0, 2, (4, 23), dtype=np.uint8))
@@ -134,14 +134,14 @@ def test_evolve_and_random_search_say_which_protocol_made_the_values(tmp_path, c
     out = tmp_path / "run.h5"
     assert run_cli(["evolve", path, "--json", "--out", str(out)]) == 0
     best = json.loads(capsys.readouterr().out)["best"]
-    assert best["protocol"] == "in_place_from C*"
+    assert best["protocol"] == "in_place_from C*, 5 steps"
     with h5py.File(out) as h5:
-        assert h5.attrs["protocol"] == "in_place_from C*"
+        assert h5.attrs["protocol"] == "in_place_from C*, 5 steps"
         solver = json.loads(h5.attrs["solver"])
         assert solver["in_place_from"] == NAMED_GENOMES["C*"] and solver["steps"] == 5
         assert "protocol:" in h5.attrs["config_yaml"]
     assert run_cli(["random-search", path, "--n", "3", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["best"]["protocol"] == "in_place_from C*"
+    assert json.loads(capsys.readouterr().out)["best"]["protocol"] == "in_place_from C*, 5 steps"
 
 
 GENOME = "00100011001010100110001"

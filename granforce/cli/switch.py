@@ -57,9 +57,9 @@ def switch_cmd(
     cfg, text = load_config(config)
     check_in_place_config(cfg, config, in_place=in_place, schedule=schedule)
     if in_place and cfg.scene.friction is not None:
-        return _friction_in_place(cfg, config, from_, to, steps, cycles, plot, overwrite, json_out,
+        return _friction_in_place(cfg, text, config, from_, to, steps, cycles, (out, plot), overwrite, json_out,
                                   {"--weights": weights, "--run": run, "--seed": seed, "--population": population,
-                                   "--generations": generations, "--out": out, "--threads": threads})
+                                   "--generations": generations, "--threads": threads})
     refuse_unused_keys(cfg, "switch", config)
     check_one_load(cfg, "switch", config)
     _, flips_obj = switch_objectives(cfg, config)
@@ -97,7 +97,7 @@ def switch_cmd(
     _print(payload)
 
 
-def _friction_in_place(cfg, config, from_, to, steps, cycles, plot, overwrite, json_out, unused: dict) -> None:
+def _friction_in_place(cfg, text, config, from_, to, steps, cycles, files, overwrite, json_out, unused: dict) -> None:
     """switch --in-place of a friction scene: no search and no heat plan (both are of the
     frictionless states), the start and the target named, the switch followed with its springs."""
     from granforce.cli.gates import refuse_flags
@@ -115,11 +115,17 @@ def _friction_in_place(cfg, config, from_, to, steps, cycles, plot, overwrite, j
                             "search's front)")
     start, target = resolve_genome_arg(from_, n, "--from"), resolve_genome_arg(to, n, "--to")
     check_switch_request(start, target, in_place=True, steps=steps, schedule=None, out=None, cycles=cycles, chooser={})
-    plot = check_new_output(plot, overwrite, figure=True)
+    out, plot = check_new_output(files[0], overwrite), check_new_output(files[1], overwrite, figure=True)
+    if out is not None and plot is not None and out.resolve() == plot.resolve():
+        raise UserError(f"--out and --plot are the same file {out}")
     moved = friction_in_place_from_config(cfg, start, target, steps, cycles)
+    payload = {"start": start, "target": target, "in_place": friction_in_place_json(moved)}
+    if out is not None:
+        from granforce.io.switch_h5 import write_in_place_only
+
+        write_in_place_only(out, payload, text)
     if plot is not None:
         draw_in_place_legs(plot, moved, outputs=())
-    payload = {"start": start, "target": target, "in_place": friction_in_place_json(moved)}
     if json_out:
         emit_json(payload)
         return

@@ -95,6 +95,8 @@ def in_place_problem(cfg, threads: int | None = None):
         s = cfg.scene
         origin = FrictionalStart(base_scene(cfg), s.friction.law(), start, s.loads(), p.steps, s.ramp_steps,
                                  cfg.solver.tol, cfg.solver.max_steps, s.ramp_solver)
+    # named as the config names it: the file's own pattern is "file", not its bits
+    origin.label = FILE if p.in_place_from == FILE else None
     specs = objective_specs(cfg)
     solved = [c for c, q in enumerate(specs) if q.solved]
     flips = [c for c, q in enumerate(specs) if q.kind == "flips"]

@@ -91,18 +91,62 @@ def _no_front(path: Path, h5, which: str) -> str:
             "`granforce evolve` on a config with two objectives)")
 
 
+NAMED_TARGET = "none: the target named by --to"
+# the in-place path's table (granforce info --csv): one row a step of the first switch
+IN_PLACE_TABLE = "in_place/step,in_place/fraction,in_place/time_s,in_place/forces,in_place/converged,in_place/residual"
+
+
+def write_in_place(h5, m: dict) -> None:
+    """The switch in place (``switch --in-place --json``'s ``in_place`` object) as the group
+    ``in_place`` (docs/hdf5.md): one row a step of the first switch, its verdict, and the
+    cycles' legs as JSON."""
+    g = h5.create_group("in_place")
+    for key in ("steps", "schedule", "same_state", "max_difference", "fresh_status"):
+        g.attrs[key] = m[key]
+    for key in ("modulus", "cycles", "drift", "friction", "load", "slid"):
+        if key in m:
+            g.attrs[key] = json.dumps(m[key])
+    path = m["path"]
+    g.create_dataset("step", data=np.array([p["step"] for p in path], np.int64))
+    g.create_dataset("fraction", data=np.array([p["fraction"] for p in path], float))
+    g.create_dataset("time_s", data=np.array([np.nan if p.get("time_s") is None else p["time_s"] for p in path]))
+    if all(p.get("molten") is not None for p in path):
+        g.create_dataset("molten", data=np.array([p["molten"] for p in path], float))
+    g.create_dataset("forces", data=np.array([p["forces"] for p in path], float))
+    g.create_dataset("converged", data=np.array([p["converged"] for p in path], bool))
+    g.create_dataset("residual", data=np.array([p["residual"] for p in path], float))
+    g.create_dataset("changed", data=np.array([p["changed"] for p in path], bool))
+    g.create_dataset("forces_end", data=np.asarray(m["forces_end"], float))
+    g.create_dataset("forces_fresh", data=np.asarray(m["forces_fresh"], float))
+    for key in ("rearranged", "split", "failed", "md_steps"):
+        if key in m:
+            g.create_dataset(key, data=np.asarray(m[key], np.int64))
+
+
+def write_in_place_only(path, payload: dict, config_text: str) -> None:
+    """A friction scene's ``switch --in-place --out``: no plan or search (docs/switching.md),
+    the start, the target and the switch in place."""
+    with new_file(path) as h5:
+        write_provenance(h5, "switch", config_text, None, source_run=NAMED_TARGET, main_table=IN_PLACE_TABLE)
+        h5.attrs["from"], h5.attrs["to"] = payload["start"], payload["target"]
+        write_in_place(h5, payload["in_place"])
+
+
 def write_switch(path, payload: dict, ranking, fronts: dict, config_text: str, seed) -> None:
     """``payload``: the plan as ``switch --json`` prints it; ``ranking``: the
-    :class:`granforce.search.topsis.FrontRanking`; ``fronts``: ``{"archive"|"final": front}``."""
+    :class:`granforce.search.topsis.FrontRanking`, None where --to named the target; ``fronts``:
+    ``{"archive"|"final": front}``. With --in-place, its path too (``payload["in_place"]``)."""
     with new_file(path) as h5:
         budget = {k: int(payload[k]) for k in ("population", "generations") if payload.get(k) is not None}
-        write_provenance(h5, "switch", config_text, seed, source_run=payload["run"] or FRESH_SEARCH,
-                         **budget)
+        source = NAMED_TARGET if ranking is None else (payload["run"] or FRESH_SEARCH)
+        table = {"main_table": IN_PLACE_TABLE} if ranking is None and "in_place" in payload else {}
+        write_provenance(h5, "switch", config_text, seed, source_run=source, **budget, **table)
         g = h5.create_group("plan")
+        # with --to there is no ranking: no normalisation and no score ("" and NaN)
         for key in ("from", "to", "objective", "normalize"):
-            g.attrs[key] = payload[key]
+            g.attrs[key] = "" if payload[key] is None else payload[key]
         for key in ("score", "value_before", "value_after"):
-            g.attrs[key] = float(payload[key])
+            g.attrs[key] = np.nan if payload[key] is None else float(payload[key])
         # the heat model's answer (docs/thermal.md); NaN where no schedule makes the switch
         for key in ("energy_J", "duration_s", "molten_s", "solidified_s", "holding_W_before", "holding_W_after"):
             g.attrs[key] = np.nan if payload[key] is None else float(payload[key])
@@ -115,6 +159,10 @@ def write_switch(path, payload: dict, ranking, fronts: dict, config_text: str, s
         g.create_dataset("cool", data=np.asarray(payload["cool"], np.int64))
         g.create_dataset("forces_before", data=np.asarray(payload["forces_before"]))
         g.create_dataset("forces_after", data=np.asarray(payload["forces_after"]))
+        if "in_place" in payload:
+            write_in_place(h5, payload["in_place"])
+        if ranking is None:
+            return
         r = h5.create_group("ranking")
         order = ranking.result.order
         write_strings(r, "genomes", [ranking.genomes[i] for i in order])

@@ -12,6 +12,7 @@ import numpy as np
 from granforce.design.in_place import STEPS, InPlaceCycles, InPlaceSwitch, check_in_place, cycle_in_place, \
     switch_in_place
 from granforce.design.in_place_path import linear_path, modulus_problem, thermal_path
+from granforce.dem.status import REASONS
 from granforce.errors import UserError
 from granforce.genome import parse_genome
 
@@ -169,7 +170,7 @@ def _friction_switch_json(r) -> dict:
         "friction": {"mu": f.mu, "mu_wall": f.mu_wall, "tangential": f.tangential, "kt_ratio": f.kt_ratio},
         "forces_end": r.forces_end.tolist(), "forces_fresh": r.forces_fresh.tolist(),
         "same_state": bool(r.same_state), "max_difference": float(r.max_difference),
-        "md_steps": list(r.md_steps), "rearranged": list(r.rearranged), "slid": [list(s) for s in r.slid],
+        "fresh_status": REASONS.get(r.fresh_status, f"status {r.fresh_status}"), "md_steps": list(r.md_steps), "rearranged": list(r.rearranged), "slid": [list(s) for s in r.slid],
         "failed": list(r.failed),
         "split": [],   # a step that the return map cannot take is md's, not halved
         "path": [{"step": p.step, "fraction": p.fraction, "time_s": None, "forces": p.forces.tolist(),

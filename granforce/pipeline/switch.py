@@ -192,16 +192,14 @@ def check_switch_request(start: str, target: Optional[str], *, in_place: bool, s
         if given:
             raise UserError(f"{given[0]} {chooser[given[0]]}: it serves the front that TOPSIS picks the target from, "
                             f"but --to {target} names it")
-        if out is not None:
+        if out is not None and not in_place:
             raise UserError(f"--out {out}: the file stores a search's front and its TOPSIS ranking; --to names the "
-                            "target without either")
+                            "target without either (with --in-place it stores the switch in place)")
     if not in_place:
         for flag, value in (("--steps", steps), ("--schedule", schedule), ("--cycles", cycles)):
             if value is not None:
                 raise UserError(f"{flag} {value}: it sets the switch in place; add --in-place")
         return
-    if out is not None:
-        raise UserError(f"--out {out}: the file does not yet store the switch in place; use --json")
     check_in_place(start, target, STEPS if steps is None else steps, schedule or "linear", what=IN_PLACE_OPTIONS)
     if cycles is not None:
         check_cycles(cycles, "--cycles")

@@ -102,8 +102,6 @@ class FileOrigin:
                             f"no stable state by Newton from its positions (residual {self.start.residual:.2g} "
                             "F_i), so there is nothing to switch from")
         self.forces = self.start.forces
-        # the file's own pattern (every disk its file's modulus) is named as the config names it
-        self.label = "file" if not parse_genome(self.genome).any() else None
 
     def end_forces(self, genome) -> tuple:
         from granforce.dem.static.continuation import switch_file_state
@@ -188,7 +186,9 @@ class InPlaceProblem(ValueBounded):
     @property
     def protocol(self) -> str:
         """What made the values, as the run's JSON and file report it."""
-        return f"in_place_from {getattr(self.start, 'label', None) or protocol_name(self.start.genome)}"
+        name = getattr(self.start, "label", None) or protocol_name(self.start.genome)
+        steps = getattr(self.start, "steps", None)
+        return f"in_place_from {name}, " + (f"{steps} steps" if steps is not None else "adaptive steps")
 
     @property
     def k(self) -> int:

@@ -211,3 +211,14 @@ def fig4_packings() -> dict:
                 "Random 2": "11001010011110111110111"}
     with open(path) as f:
         return {row["name"].replace("best solution ", ""): row["genome"].strip() for row in csv.DictReader(f)}
+
+
+def packed_scene(folder, n: int, seed: int):
+    """The scene of a ``granforce pack --n N --seed S`` file written in ``folder``, at its own load."""
+    from granforce.config import parse_config, scene_from_config
+    from granforce.dem.pack import pack, write_packing
+
+    path = folder / f"p{n}_{seed}.csv"
+    p = pack(n, seed)
+    write_packing(path, p, seed, None)
+    return scene_from_config(parse_config(f"scene:\n  disks: {path}\n  load: {p.load!r}\n", str(path)))

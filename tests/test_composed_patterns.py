@@ -78,10 +78,12 @@ def test_search_values_are_the_energy_minimum(tmp_path, capsys, name):
         assert abs(best["objectives"]["F"] - _reference_floor(scene, best["genome"])[1]) < 1e-9
 
 
-@pytest.mark.parametrize("name, every", [("box", 1), ("load", 4), pytest.param("load", 1, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("name, every", [("box", 4), ("load", 4), pytest.param("box", 1, marks=pytest.mark.slow),
+                                         pytest.param("load", 1, marks=pytest.mark.slow)])
 def test_enumeration_optimum_is_the_best_of_every_pattern(tmp_path, capsys, name, every):
-    """The box against all 256 patterns by scipy (6 s on an idle machine); the loaded scene (the
-    same code path) against one in four of them and the optimum, all 256 under -m slow."""
+    """Each scene against one in four of its 256 patterns and the optimum, solved by scipy (none
+    beats the optimum, which is scipy's own value); all 256 under -m slow (6 s a scene on an idle
+    machine, measured: nothing beats it)."""
     path = _config(tmp_path, name)
     _, scene = _scene(path)
     r = run_cli(capsys, "enumerate", path, "--json")

@@ -7,22 +7,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from granforce.config import parse_config, scene_from_config
 from granforce.dem.pack import pack, write_packing
 from granforce.dem.solve import SolverSettings, solve
 from granforce.dem.static import continuation as cont
 from granforce.dem.static.large import SparsePacking, newton, stability
 from granforce.dem.status import CONVERGED
+from tests.conftest import packed_scene
 
 TOL = 1e-12
 
 
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
-    path = tmp_path_factory.mktemp("file_in_place") / "p100.csv"
-    p = pack(100, 2)
-    write_packing(path, p, 2, None)
-    return scene_from_config(parse_config(f"scene:\n  disks: {path}\n  load: {p.load!r}\n", str(path)))
+    return packed_scene(tmp_path_factory.mktemp("file_in_place"), 100, 2)
 
 
 @pytest.fixture(scope="module")

@@ -194,8 +194,8 @@ OTHER_PAIRS = [("C*", "Random 1"), ("Random 1", "C*"), ("Random 1", "Random 2"),
 
 
 @needs_lammps
-@pytest.mark.parametrize("a, b", [pytest.param(a, b, marks=() if (a, b) == ("Random 2", "Random 1")
-                                               else pytest.mark.slow) for a, b in OTHER_PAIRS])
+@pytest.mark.slow   # C* to Random 2 runs by default (above); the other five pairs under -m slow
+@pytest.mark.parametrize("a, b", OTHER_PAIRS)
 def test_fig4_pair_in_place_as_lammps_switches_it(a, b):
     """md steps: LAMMPS's path to 1e-4 (measured 2.2e-5 at worst). The return-map steps: within
     the issue's 3e-3 on C* to Random 1 (1.1e-3), Random 1 to C* (6.4e-4) and Random 1 to Random 2

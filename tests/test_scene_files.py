@@ -398,13 +398,9 @@ def test_lammps_reads_the_data_file(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def pack_scene(tmp_path_factory):
     """A 150-disk ``pack`` file (large enough for the sparse default) as a scene at its own load."""
-    from granforce.config import parse_config, scene_from_config
-    from granforce.dem.pack import pack, write_packing
+    from tests.conftest import packed_scene
 
-    path = tmp_path_factory.mktemp("pack") / "p150.csv"
-    p = pack(150, 3)
-    write_packing(path, p, 3, None)
-    return scene_from_config(parse_config(f"scene:\n  disks: {path}\n  load: {p.load!r}\n", str(path)))
+    return packed_scene(tmp_path_factory.mktemp("pack"), 150, 3)
 
 
 def test_a_pack_files_own_pattern_solves_to_the_files_state(pack_scene):

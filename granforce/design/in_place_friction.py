@@ -44,6 +44,7 @@ from granforce.errors import UserError
 from granforce.genome import genome_to_str, mirror_permutation, parse_genome
 
 STEPS = 10
+NOT_SOLVED = -1     # fresh_status where B's own ramp was skipped (``fresh=False``)
 LOAD_STEP = 0.005   # configs/friction_ramp.yaml's Instron ramp: 0.005 a step from 0.005
 
 
@@ -318,13 +319,15 @@ def switch_in_place_frictional(scene: Scene, friction: Friction, genome_a, genom
                                steps: int = STEPS, loads=None, ramp_steps: int = RAMP_STEPS, tol: float = RAMP_TOL,
                                max_steps: int = RAMP_MAX_STEPS, ramp_solver: str = "md",
                                step_solver: str = "quasistatic",
-                               start: FrictionalState | None = None) -> FrictionalInPlaceSwitch:
+                               start: FrictionalState | None = None, fresh: bool = True) -> FrictionalInPlaceSwitch:
     """Switch ``scene`` (a frictional lattice scene, free loaded top wall) from A to B in place
     at ``load`` (module doc). ``loads``: the ramp to ``load`` that makes A's state and B's fresh
     one (default ``default_loads(load)``, ending at ``load``); ``ramp_solver`` that ramp's solver
     (frictional_ramp's ``solver``); ``step_solver`` "quasistatic" (the return map, md where it
     fails) or "md" (md every step, as LAMMPS runs it). ``start``: A's state to switch from (the
-    end of an earlier switch in place, its springs carried) instead of A's ramp."""
+    end of an earlier switch in place, its springs carried) instead of A's ramp. ``fresh``: False
+    skips B's own ramp (a search that reads only the end: ``forces_fresh`` and ``max_difference``
+    are NaN, and ``same_state`` false)."""
     a = parse_genome(genome_a, scene.n, what="start genome")
     b = parse_genome(genome_b, scene.n, what="target genome")
     check_in_place(genome_to_str(a), genome_to_str(b), steps, "linear")
@@ -375,10 +378,14 @@ def switch_in_place_frictional(scene: Scene, friction: Friction, genome_a, genom
         step, contacts = record(s, k, state, status, used, md, iters, buckled, contacts)
         path.append(step)
         k_prev, predictor = k, move   # equal steps: the last move predicts the next
-    fresh, fresh_status = _ramp(proto, k_b, loads, ramp_solver, np.random.default_rng(0))
-    diff = contact_difference(contacts, contact_forces(scene, k_b, friction, fresh)) / f_in
-    return FrictionalInPlaceSwitch(genome_to_str(a), genome_to_str(b), "linear", friction, loads, tuple(path), fresh,
-                                   int(fresh_status), bottom_forces(scene, k_b, fresh.q, f_in),
+    if not fresh:
+        return FrictionalInPlaceSwitch(genome_to_str(a), genome_to_str(b), "linear", friction, loads, tuple(path),
+                                       None, NOT_SOLVED, np.full(np.asarray(scene.bottom).size, np.nan),
+                                       np.asarray(scene.bottom).copy(), f_in, np.nan)
+    fresh_state, fresh_status = _ramp(proto, k_b, loads, ramp_solver, np.random.default_rng(0))
+    diff = contact_difference(contacts, contact_forces(scene, k_b, friction, fresh_state)) / f_in
+    return FrictionalInPlaceSwitch(genome_to_str(a), genome_to_str(b), "linear", friction, loads, tuple(path),
+                                   fresh_state, int(fresh_status), bottom_forces(scene, k_b, fresh_state.q, f_in),
                                    np.asarray(scene.bottom).copy(), f_in, diff)
 
 

@@ -138,13 +138,12 @@ class FrictionalStart:
         self.state, self.forces = first.state, first.forces.copy()
 
     def switch(self, genome):
-        """switch_in_place_frictional from the start's ramped state. Its fresh state of the target
-        is not this protocol's, and not read: it is made at the last load at once (``loads``
-        [load]), the cheapest the function takes (a ramp would cost ten times the switch)."""
+        """switch_in_place_frictional from the start's ramped state; the target's fresh ramp is
+        not this protocol's, and is not made."""
         from granforce.design.in_place_friction import switch_in_place_frictional
 
         return switch_in_place_frictional(self.scene, self.friction, self.genome, genome, self.load, self.steps,
-                                          loads=[self.load], start=self.state, **self.options)
+                                          loads=self.loads, start=self.state, fresh=False, **self.options)
 
     def end_forces(self, genome) -> tuple:
         if genome_to_str(genome) == self.genome:

@@ -162,3 +162,58 @@ def test_the_gradient_design_maps_a_wide_stiffness_range_logarithmically():
         down[i] -= h
         fd = (to_genes(up)[i] - to_genes(down)[i]) / (2 * h)
         assert abs(slope(to_genes(u))[i] - fd) < 1e-8 * abs(fd)
+
+
+def _welch_cell(gate: str, encoding: str, genes: str):
+    """A cell of the table (docs/gates.md): benchmarks/gates_welch.py's config of it."""
+    import sys
+
+    from granforce.config.composed import static_gate_problem
+    from granforce.config.load import parse_config
+
+    from tests.conftest import ROOT
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        from gates_welch import cell_config
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    return static_gate_problem(parse_config(cell_config(gate, encoding, genes, "welch")), gate)
+
+
+def test_live_genes_and_mirror_pairs_of_their_scene():
+    """Their rows of 3, 4, 3 (ours 1-3, 4-7, 8-10): the inputs 8 and 10 are read off the cases,
+    so 8 of the 10 size genes are live, and mirror images in x pair 1 with 3, 4 with 7, 5 with 6."""
+    problem = _welch_cell("NAND", "size", "size")
+    assert problem.live_genes().tolist() == [0, 1, 2, 3, 4, 5, 6, 8]
+    assert problem.mirror_gene_pairs() == [(0, 2), (3, 6), (4, 5)]
+    assert problem.size_design()
+    assert not _welch_cell("NAND", "stiffness", "stiffness").size_design()
+
+
+def test_scans_hit_a_window_of_a_twentieth_of_the_range():
+    """gene_scan: a value that is zero except in a window 5% of a gene's range wide, away from
+    every corner and only along the mirror pair moved together, is found by the scans for any
+    seed (POINTS values a scan, spacing 1/20)."""
+    from granforce.design import gene_scan
+
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        centre = rng.uniform(0.1, 0.9)
+
+        def value(u):
+            return float(abs(u[0] - centre) <= 0.025 and abs(u[2] - centre) <= 0.025)
+
+        starts = gene_scan.scan_starts(value, np.zeros(4), np.array([0, 1, 2]), [(0, 2)], rng, lambda: 10 ** 6)
+        assert starts[0][0] == 1.0
+
+
+def test_the_gradient_design_reaches_their_best_size_nand():
+    """The fast sibling of make gates-welch's size-only NAND cell: one seed at 1,100 evaluations (the corners fit in a quarter of it)
+    reaches their best of 30 seeds x 100,000 (0.271971049339631, results.csv), which uniform
+    restarts did not reach in 5 seeds x 2,000 (0.2502)."""
+    from granforce.design.gene_gradient import gradient_design
+
+    trace = gradient_design(_welch_cell("NAND", "size", "size"), 1100, np.random.default_rng(1))
+    assert trace.evaluations == 1100
+    assert trace.values[trace.best()] >= 0.271971049339631

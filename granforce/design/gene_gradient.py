@@ -16,6 +16,15 @@ Welch et al.'s range [0.5, 10]; the XOR gate of their stiffness encoding has its
 there (k = 0.86 and 1.52 beside the maximum), and measured on that cell at 2,000 evaluations,
 5 seeds: uniform starts reached 0.2416 at best, logarithmic ones 0.3162 (their best of 30 seeds:
 0.2695), the AND cell unchanged (1.13142).
+
+A size design (every live gene an expansion, few enough for its corners) first takes the
+structured starts of granforce.design.gene_scan, then local runs from their best, then restarts
+that stay near the best (probability SCAN_KICK, steps of SCAN_SIGMA, SCAN_LOCAL evaluations a
+run): its best values sit on contact edges, reached by small moves. Measured on Welch et al.'s
+size-only cells, 5 seeds at 2,000 evaluations: XOR 0.25673 at best (before: 0.25648; their best
+0.25671), NAND 0.27242 on every seed (before: 0.2502; theirs 0.27197), AND and OR still at or
+above theirs. Stiffness designs keep the uniform restarts: with these starts their XOR cell
+stopped at 0.24156 on every seed, against 0.3163 without.
 """
 from __future__ import annotations
 
@@ -25,6 +34,7 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.optimize import minimize
 
+from granforce.design import gene_scan
 from granforce.search.stop import checkpoint
 
 LOCAL = 60
@@ -32,6 +42,9 @@ KICK = 0.5
 SIGMA = 0.1
 LOG_FROM = 4.0      # a stiffness range of at least this ratio is searched in log k
 INFEASIBLE = 1e3    # what L-BFGS-B minimises at an infeasible design: far worse than any value
+SCAN_KICK = 0.8     # a size design's restarts after its structured starts (module doc)
+SCAN_SIGMA = 0.05
+SCAN_LOCAL = 30
 
 
 @dataclass
@@ -103,13 +116,43 @@ def gradient_design(problem, budget: int, rng: np.random.Generator, objective: i
             best_value, best_u = value, u.copy()
         return -value, -grad * slope(genes)
 
+    def local_run(start, evaluations):
+        minimize(fun, start, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * space.size,
+                 options={"maxfun": min(evaluations, budget - trace.evaluations), "ftol": 1e-12, "gtol": 1e-10})
+
+    def value_only(u):
+        """One evaluation without the adjoint: the scans need only the value."""
+        nonlocal best_u, best_value
+        checkpoint()
+        genes = to_genes(np.clip(u, 0.0, 1.0))
+        values, feasible = problem.evaluator(genes[None, :])
+        ok = bool(feasible[0])
+        value = float(values[0, objective]) if ok else np.nan
+        trace.genes.append(genes)
+        trace.values.append(value)
+        trace.feasible.append(ok)
+        if progress is not None:
+            progress(trace)
+        if ok and value > best_value:
+            best_value, best_u = value, u.copy()
+        return value if ok else -np.inf
+
+    live = problem.live_genes() if hasattr(problem, "live_genes") else np.arange(space.size)
+    if getattr(problem, "size_design", lambda: False)() and gene_scan.fits(live, budget):
+        kick, sigma, local = SCAN_KICK, SCAN_SIGMA, SCAN_LOCAL
+        starts = gene_scan.scan_starts(value_only, rng.random(space.size), live, problem.mirror_gene_pairs(), rng,
+                                       lambda: budget - trace.evaluations)
+        for _, start in starts:
+            if trace.evaluations < budget:
+                trace.restarts += 1
+                local_run(start, local)
+
     while trace.evaluations < budget:
         if best_u is not None and rng.random() < kick:
             start = np.clip(best_u + sigma * rng.standard_normal(space.size), 0.0, 1.0)
         else:
             start = rng.random(space.size)
         trace.restarts += 1
-        minimize(fun, start, jac=True, method="L-BFGS-B", bounds=[(0.0, 1.0)] * space.size,
-                 options={"maxfun": min(local, budget - trace.evaluations), "ftol": 1e-12, "gtol": 1e-10})
+        local_run(start, local)
     del trace.genes[budget:], trace.values[budget:], trace.feasible[budget:]
     return trace

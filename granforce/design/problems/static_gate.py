@@ -95,6 +95,38 @@ class StaticGateProblem(PlainProblem):
         k, e = self.space.decode(np.asarray(genes, dtype=float))
         return {"stiffness": [float(v) for v in k], "expansion": [float(v) for v in e]}
 
+    def gene_owners(self) -> list:
+        """(gene kind "stiffness" or "expansion", particle) of every gene, in the genes' order."""
+        return ([("stiffness", int(i)) for i in self.space.stiffness_genes]
+                + [("expansion", int(i)) for i in self.space.expansion_genes])
+
+    def live_genes(self) -> np.ndarray:
+        """The genes some input case reads: an input's encoded gene is overridden in every case."""
+        dead = {(what, int(i)) for what in ("stiffness", "expansion") for i in self.inputs.overrides(what)}
+        return np.array([g for g, owner in enumerate(self.gene_owners()) if owner not in dead], dtype=np.int64)
+
+    def mirror_gene_pairs(self) -> list:
+        """(g, h) of live genes of one kind on mirror-image particles (x about the packing's
+        middle, the same y), g < h."""
+        scene = self.scene
+        x, y = scene.positions[0::2], scene.positions[1::2]
+        axis = x[scene.active].min() + x[scene.active].max()
+        owners = self.gene_owners()
+        index = {owners[g]: int(g) for g in self.live_genes()}
+        pairs = set()
+        for (what, i), g in index.items():
+            gap = np.abs(x - (axis - x[i])) + np.abs(y - y[i])
+            j = int(np.argmin(np.where(scene.active, gap, np.inf)))
+            if gap[j] < 1e-9 * max(1.0, axis) and j != i and (what, j) in index:
+                pairs.add(tuple(sorted((g, index[(what, j)]))))
+        return sorted(pairs)
+
+    def size_design(self) -> bool:
+        """Every live gene an expansion (granforce.design.gene_scan's starts serve it)."""
+        owners = self.gene_owners()
+        live = self.live_genes()
+        return live.size > 0 and all(owners[g][0] == "expansion" for g in live)
+
     # ---- evaluation --------------------------------------------------------------------------
     def case_scene_and_k(self, case: str, k: np.ndarray, e: np.ndarray):
         kc, ec, points = self.inputs.apply(case, k, e, self.scene.points)

@@ -226,7 +226,6 @@ def _friction_config(tmp_path):
     (["--to", "C2*", "--weights", "0,1"], "--weights 0,1"),
     (["--to", "C2*", "--out", "x.h5"], "--to names the target without either"),
     (["FRICTION", "--to", "C2*", "--in-place"], "a switch in place needs its start and target named"),
-    (["FRICTION", "--from", "C*", "--to", "C2*", "--in-place", "--schedule", "thermal"], "takes the linear schedule"),
 ])
 def test_refusals_in_one_line_before_any_solve(args, words, tmp_path, monkeypatch, capsys):
     import granforce.dem.solve as paper_solve

@@ -247,7 +247,6 @@ def test_without_friction_a_cycle_comes_back(tmp_path, capsys):
 
 @pytest.mark.parametrize("extra, says", [
     (("--to", "C2*"), "--from: with scene.friction"),
-    (("--from", "C*", "--to", "C2*", "--schedule", "thermal"), "takes the linear schedule"),
     (("--from", "C*", "--to", "C2*", "--seed", "3"), "--seed: switch --in-place of a friction scene"),
     (("--from", "C*", "--to", "C*"), "switching in place needs a target that differs"),
 ])
@@ -270,3 +269,40 @@ def test_the_command_writes_a_friction_switch(tmp_path, capsys):
         assert h5.attrs["from"] == "00100011001010100110001" and h5.attrs["to"] == FIG4["Random 2"]
         assert np.array_equal(h5["in_place/forces"][()], np.array([p["forces"] for p in m["path"]]))
         assert json.loads(h5["in_place"].attrs["friction"])["mu"] == 0.3
+
+
+def test_thermal_schedule_without_friction_is_the_frictionless_thermal_switch(tmp_path, capsys):
+    """--schedule thermal on a friction scene at mu = 0: its heat plan is made on the two ramped
+    frictional states and its steps taken by the return map, yet it is the frictionless switch
+    (static solves, the plan on their networks, Newton steps) step for step: the same times to
+    1e-4 of the switch's duration (the end to 1e-6 relative), the same floor forces to 1e-6 F_i
+    (md's ramp tolerance 1e-8 F_i moves the networks' contact radii by about that), the heat
+    model's time and energy beside it."""
+    import json
+
+    from tests.conftest import run_cli
+
+    code, out, err = _switch_cli(tmp_path, capsys, 0.0, "--from", "C*", "--to", "C2*", "--schedule", "thermal")
+    assert code == 0, err
+    ours = json.loads(out)
+    plain = tmp_path / "plain.yaml"
+    plain.write_text("scene:\n  load: 0.05\nsolver: {method: newton, tol: 1.0e-12}\nobjectives:\n"
+                     "  - {name: O, kind: force, particles: [3]}\n  - {name: F, kind: flips, start: 'C*'}\n")
+    assert run_cli(["switch", str(plain), "--from", "C*", "--to", "C2*", "--in-place", "--steps", "10",
+                    "--schedule", "thermal", "--json"]) == 0
+    theirs = json.loads(capsys.readouterr().out)
+    m, t = ours["in_place"], theirs["in_place"]
+    assert m["schedule"] == t["schedule"] == "thermal" and len(m["path"]) == len(t["path"]) == 11
+    times = np.array([[p["time_s"] for p in x["path"]] for x in (m, t)])
+    assert times[1, -1] > 1.0 and np.all(np.diff(times[0]) > 0)
+    # a step's time is interpolated at equal stiffness travel, steeply where a core's melting
+    # starts or ends: measured 1.6e-5 of the switch at worst (step 7), 1.4e-7 at the end
+    np.testing.assert_allclose(times[0], times[1], rtol=0, atol=1e-4 * times[1, -1])
+    forces = np.array([[p["forces"] for p in x["path"]] for x in (m, t)])
+    assert np.abs(forces[0] - forces[1]).max() < 1e-6
+    # the molten fractions at step 7 move with its time (8e-5 measured); the stiffness the
+    # forces feel is set by the travel, not the time, and agrees far closer
+    np.testing.assert_allclose([p["molten"] for p in m["path"]], [p["molten"] for p in t["path"]], atol=1e-3)
+    assert abs(ours["heat"]["duration_s"] - theirs["duration_s"]) < 1e-6 * theirs["duration_s"]
+    assert abs(ours["heat"]["energy_J"] - theirs["energy_J"]) < 1e-6 * theirs["energy_J"]
+    assert m["same_state"] and not m["md_steps"]

@@ -57,7 +57,8 @@ def switch_cmd(
     cfg, text = load_config(config)
     check_in_place_config(cfg, config, in_place=in_place, schedule=schedule)
     if in_place and cfg.scene.friction is not None:
-        return _friction_in_place(cfg, text, config, from_, to, steps, cycles, (out, plot), overwrite, json_out,
+        return _friction_in_place(cfg, text, config, from_, to, steps, schedule, cycles, (out, plot), overwrite,
+                                  json_out,
                                   {"--weights": weights, "--run": run, "--seed": seed, "--population": population,
                                    "--generations": generations, "--threads": threads})
     refuse_unused_keys(cfg, "switch", config)
@@ -97,9 +98,11 @@ def switch_cmd(
     _print(payload)
 
 
-def _friction_in_place(cfg, text, config, from_, to, steps, cycles, files, overwrite, json_out, unused: dict) -> None:
-    """switch --in-place of a friction scene: no search and no heat plan (both are of the
-    frictionless states), the start and the target named, the switch followed with its springs."""
+def _friction_in_place(cfg, text, config, from_, to, steps, schedule, cycles, files, overwrite, json_out,
+                       unused: dict) -> None:
+    """switch --in-place of a friction scene: no search (a friction scene has no flips
+    objective), the start and the target named, the switch followed with its springs; the
+    thermal schedule's heat plan is made on the two frictional states' contact networks."""
     from granforce.cli.gates import refuse_flags
     from granforce.config.build import refuse_unused_keys
     from granforce.pipeline.in_place import draw_in_place_legs, friction_in_place_from_config, friction_in_place_json
@@ -114,12 +117,17 @@ def _friction_in_place(cfg, text, config, from_, to, steps, cycles, files, overw
                             "named (a friction scene has no flips objective, and TOPSIS picks from a frictionless "
                             "search's front)")
     start, target = resolve_genome_arg(from_, n, "--from"), resolve_genome_arg(to, n, "--to")
-    check_switch_request(start, target, in_place=True, steps=steps, schedule=None, out=None, cycles=cycles, chooser={})
+    check_switch_request(start, target, in_place=True, steps=steps, schedule=schedule, out=None, cycles=cycles,
+                         chooser={})
     out, plot = check_new_output(files[0], overwrite), check_new_output(files[1], overwrite, figure=True)
     if out is not None and plot is not None and out.resolve() == plot.resolve():
         raise UserError(f"--out and --plot are the same file {out}")
-    moved = friction_in_place_from_config(cfg, start, target, steps, cycles)
+    moved, heat = friction_in_place_from_config(cfg, start, target, steps, cycles, schedule)
     payload = {"start": start, "target": target, "in_place": friction_in_place_json(moved)}
+    if heat is not None:
+        from granforce.pipeline.switch import heat_json
+
+        payload["heat"] = heat_json(heat)
     if out is not None:
         from granforce.io.switch_h5 import write_in_place_only
 
@@ -131,6 +139,9 @@ def _friction_in_place(cfg, text, config, from_, to, steps, cycles, files, overw
         return
     out_console.print(f"switch in place {start} -> {target} with friction (mu {cfg.scene.friction.mu:g})")
     _print_in_place(payload["in_place"])
+    if heat is not None:
+        h = payload["heat"]
+        out_console.print(f"heat model on the frictional states: {h['duration_s']:.0f} s, {h['energy_J']:.0f} J")
 
 
 def _plan(cfg, text, config, start, target, w, run, seed, population, generations, threads, quiet, from_given):

@@ -40,6 +40,7 @@ from granforce.dem.relax.protocol import check_minimum, roundoff_floor
 from granforce.dem.scene import Scene
 from granforce.dem.status import CONVERGED, MAX_STEPS, REASONS, HasStatus
 from granforce.design.in_place import PathReport, check_in_place
+from granforce.design.in_place_path import END_TOL, StiffnessPath, linear_path
 from granforce.errors import UserError
 from granforce.genome import genome_to_str, mirror_permutation, parse_genome
 
@@ -88,6 +89,7 @@ class FrictionalInPlaceSwitch(PathReport):
     bottom: np.ndarray         # the particles (0-based) whose floor forces ``forces`` gives
     force_unit: float          # F_i
     max_difference: float      # largest contact force difference (normal or tangential), end vs fresh, / F_i
+    stiffness_path: StiffnessPath | None = None   # what the switch followed
 
     @property
     def fresh_converged(self) -> bool:
@@ -315,11 +317,45 @@ def _residual(proto, k, state):
     return float(residual(f, tau, proto.scene.radius, proto.scene.active))
 
 
+def _checked_loads(loads, load: float) -> np.ndarray:
+    loads = default_loads(load) if loads is None else np.asarray(loads, dtype=float).reshape(-1)
+    if loads.size == 0 or abs(loads[-1] - float(load)) > 1e-12:
+        raise UserError(f"loads end at {loads[-1] if loads.size else 'nothing'}: the ramp to A's state must end "
+                        f"at the load {load}")
+    return loads
+
+
+def _checked_solvers(**solvers) -> None:
+    for name, solver in solvers.items():
+        if solver not in RAMP_SOLVERS:
+            raise UserError(f"{name.replace('_', ' ')} {solver}: choose one of {', '.join(RAMP_SOLVERS)}")
+
+
+def ramped_state(scene: Scene, friction: Friction, genome, load: float, loads=None, ramp_steps: int = RAMP_STEPS,
+                 tol: float = RAMP_TOL, max_steps: int = RAMP_MAX_STEPS,
+                 ramp_solver: str = "md") -> tuple[FrictionalState, int]:
+    """(state, status) of a pattern's frictional ramp to ``load`` from the touching lattice: the
+    state a switch in place starts from, and the fresh one it is set beside (module doc)."""
+    g = parse_genome(genome, scene.n)
+    loads = _checked_loads(loads, load)
+    _checked_solvers(ramp_solver=ramp_solver)
+    require(scene, "granforce.dem.friction.md", friction)
+    proto = _Protocol(scene, friction, int(ramp_steps), float(tol), int(max_steps))
+    return _ramp(proto, scene.stiffness(g).astype(float), loads, ramp_solver, np.random.default_rng(0))
+
+
+def _checked_path(path: StiffnessPath, k_a: np.ndarray, k_b: np.ndarray) -> None:
+    for row, want, what in ((0, k_a, "start"), (-1, k_b, "target")):
+        if path.k.shape[1] != want.size or np.max(np.abs(path.k[row] - want) / want) > END_TOL:
+            raise ValueError(f"the stiffness path does not {what} on the {what} pattern's stiffness")
+
+
 def switch_in_place_frictional(scene: Scene, friction: Friction, genome_a, genome_b, load: float,
                                steps: int = STEPS, loads=None, ramp_steps: int = RAMP_STEPS, tol: float = RAMP_TOL,
                                max_steps: int = RAMP_MAX_STEPS, ramp_solver: str = "md",
                                step_solver: str = "quasistatic",
-                               start: FrictionalState | None = None, fresh: bool = True) -> FrictionalInPlaceSwitch:
+                               start: FrictionalState | None = None, fresh: bool | FrictionalState = True,
+                               path: StiffnessPath | None = None) -> FrictionalInPlaceSwitch:
     """Switch ``scene`` (a frictional lattice scene, free loaded top wall) from A to B in place
     at ``load`` (module doc). ``loads``: the ramp to ``load`` that makes A's state and B's fresh
     one (default ``default_loads(load)``, ending at ``load``); ``ramp_solver`` that ramp's solver
@@ -327,21 +363,24 @@ def switch_in_place_frictional(scene: Scene, friction: Friction, genome_a, genom
     fails) or "md" (md every step, as LAMMPS runs it). ``start``: A's state to switch from (the
     end of an earlier switch in place, its springs carried) instead of A's ramp. ``fresh``: False
     skips B's own ramp (a search that reads only the end: ``forces_fresh`` and ``max_difference``
-    are NaN, and ``same_state`` false)."""
+    are NaN, and ``same_state`` false); a state is B's own ramp, already run (ramped_state).
+    ``path``: the stiffnesses to follow (granforce.design.in_place_path: the thermal schedule's,
+    say); default the linear schedule's ``steps`` equal steps."""
     a = parse_genome(genome_a, scene.n, what="start genome")
     b = parse_genome(genome_b, scene.n, what="target genome")
-    check_in_place(genome_to_str(a), genome_to_str(b), steps, "linear")
-    loads = default_loads(load) if loads is None else np.asarray(loads, dtype=float).reshape(-1)
-    if loads.size == 0 or abs(loads[-1] - float(load)) > 1e-12:
-        raise UserError(f"loads end at {loads[-1] if loads.size else 'nothing'}: the ramp to A's state must end "
-                        f"at the load {load}")
-    for name, solver, allowed in (("ramp solver", ramp_solver, RAMP_SOLVERS), ("step solver", step_solver,
-                                                                                RAMP_SOLVERS)):
-        if solver not in allowed:
-            raise UserError(f"{name} {solver}: choose one of {', '.join(allowed)}")
+    check_in_place(genome_to_str(a), genome_to_str(b), steps if path is None else path.steps,
+                   "linear" if path is None else path.schedule)
+    loads = _checked_loads(loads, load)
+    _checked_solvers(ramp_solver=ramp_solver, step_solver=step_solver)
     require(scene, "granforce.dem.friction.md", friction)
     proto = _Protocol(scene, friction, int(ramp_steps), float(tol), int(max_steps))
     k_a, k_b = scene.stiffness(a).astype(float), scene.stiffness(b).astype(float)
+    if path is None:
+        path_ = linear_path(k_a, k_b, steps)
+    else:
+        _checked_path(path, k_a, k_b)
+        path_ = path
+    steps = path_.steps
     f_in = proto.f_in(load)
     rng = np.random.default_rng(0)   # nudges off a saddle, seeded as the ramp's
     state, status = (_ramp(proto, k_a, loads, ramp_solver, rng) if start is None
@@ -356,16 +395,17 @@ def switch_in_place_frictional(scene: Scene, friction: Friction, genome_a, genom
         slide = int(sliding_contacts(st.q, k, scene.radius, scene.active, st.pairs, int(st.counts[0]), scene.width,
                                      st.xi, st.xiw, friction.mu, friction.mu_wall, friction.kt_ratio,
                                      friction.mindlin))
-        step = FrictionalStep(s, s / steps, bottom_forces(scene, k, st.q, f_in), int(status),
-                              _residual(proto, k, st) / f_in, changed, slide, md, int(used), int(iters), buckled, st)
+        step = FrictionalStep(s, float(path_.fraction[s]), bottom_forces(scene, k, st.q, f_in), int(status),
+                              _residual(proto, k, st) / f_in, changed, slide, md, int(used), int(iters), buckled, st,
+                              None if path_.times_s is None else float(path_.times_s[s]),
+                              None if path_.molten is None else path_.molten[s].copy())
         return step, contacts
 
     first, contacts = record(0, k_a, _copy(state), CONVERGED, 0, False, 0, False, None)
     path = [first]
     k_prev, predictor = k_a, None
     for s in range(1, steps + 1):
-        # B's own k at the end, not k_a + (k_b - k_a) rounded: the end compares with B fresh
-        k = k_b.copy() if s == steps else k_a + (k_b - k_a) * (s / steps)
+        k = path_.k[s].copy()
         if step_solver == "md":
             state = _copy(state)
             tol_abs = proto.tol_abs(k, load)
@@ -378,15 +418,18 @@ def switch_in_place_frictional(scene: Scene, friction: Friction, genome_a, genom
         step, contacts = record(s, k, state, status, used, md, iters, buckled, contacts)
         path.append(step)
         k_prev, predictor = k, move   # equal steps: the last move predicts the next
-    if not fresh:
-        return FrictionalInPlaceSwitch(genome_to_str(a), genome_to_str(b), "linear", friction, loads, tuple(path),
-                                       None, NOT_SOLVED, np.full(np.asarray(scene.bottom).size, np.nan),
-                                       np.asarray(scene.bottom).copy(), f_in, np.nan)
-    fresh_state, fresh_status = _ramp(proto, k_b, loads, ramp_solver, np.random.default_rng(0))
+    if fresh is False:
+        return FrictionalInPlaceSwitch(genome_to_str(a), genome_to_str(b), path_.schedule, friction, loads,
+                                       tuple(path), None, NOT_SOLVED, np.full(np.asarray(scene.bottom).size, np.nan),
+                                       np.asarray(scene.bottom).copy(), f_in, np.nan, path_)
+    if isinstance(fresh, FrictionalState):
+        fresh_state, fresh_status = fresh, check_minimum_status(proto, k_b, fresh, load)
+    else:
+        fresh_state, fresh_status = _ramp(proto, k_b, loads, ramp_solver, np.random.default_rng(0))
     diff = contact_difference(contacts, contact_forces(scene, k_b, friction, fresh_state)) / f_in
-    return FrictionalInPlaceSwitch(genome_to_str(a), genome_to_str(b), "linear", friction, loads, tuple(path),
+    return FrictionalInPlaceSwitch(genome_to_str(a), genome_to_str(b), path_.schedule, friction, loads, tuple(path),
                                    fresh_state, int(fresh_status), bottom_forces(scene, k_b, fresh_state.q, f_in),
-                                   np.asarray(scene.bottom).copy(), f_in, diff)
+                                   np.asarray(scene.bottom).copy(), f_in, diff, path_)
 
 
 def check_minimum_status(proto, k, state: FrictionalState, load: float) -> int:
@@ -404,15 +447,18 @@ class FrictionalCycles:
 
 
 def cycle_in_place_frictional(scene: Scene, friction: Friction, genome_a, genome_b, load: float, cycles: int,
-                              steps: int = STEPS, **options) -> FrictionalCycles:
+                              steps: int = STEPS, paths: tuple | None = None, start: FrictionalState | None = None,
+                              **options) -> FrictionalCycles:
     """``cycles`` switches A to B and back in place, each from the leg before's end state
-    (switch_in_place_frictional's ``options``)."""
+    (switch_in_place_frictional's ``options``). ``paths``: the (A to B, B to A) stiffness paths
+    (default the linear schedule's); ``start``: A's ramped state, where the caller has it."""
     if not (isinstance(cycles, (int, np.integer)) and not isinstance(cycles, bool) and cycles >= 1):
         raise UserError(f"--cycles {cycles}: a cycle is at least one switch there and back")
     legs = []
-    here, there, start = genome_a, genome_b, None
-    for _ in range(2 * cycles):
-        leg = switch_in_place_frictional(scene, friction, here, there, load, steps, start=start, **options)
+    here, there = genome_a, genome_b
+    for leg_number in range(2 * cycles):
+        path = None if paths is None else paths[leg_number % 2]
+        leg = switch_in_place_frictional(scene, friction, here, there, load, steps, start=start, path=path, **options)
         legs.append(leg)
         here, there, start = there, here, leg.path[-1].state
     k_a = scene.stiffness(parse_genome(genome_a, scene.n)).astype(float)

@@ -12,9 +12,9 @@ import numpy as np
 from granforce.design.in_place import STEPS, InPlaceCycles, InPlaceSwitch, check_in_place, cycle_in_place, \
     switch_in_place
 from granforce.design.in_place_path import linear_path, modulus_problem, thermal_path
-from granforce.dem.status import REASONS
+from granforce.dem.status import CONVERGED, REASONS
 from granforce.errors import UserError
-from granforce.genome import parse_genome
+from granforce.genome import genome_to_str, parse_genome
 
 # how switch's refusals of a switch in place name the start, the target, the steps and the schedule
 IN_PLACE_OPTIONS = ("the start (--from)", "the target", "--steps", "--schedule")
@@ -22,11 +22,7 @@ IN_PLACE_OPTIONS = ("the start (--from)", "the target", "--steps", "--schedule")
 
 def check_in_place_config(cfg, source, *, in_place: bool, schedule: Optional[str]) -> None:
     """Refuse, in one line and before any solve, a config the switch in place cannot take: a
-    friction scene (its springs' history is not followed yet), and a ``switch.modulus`` curve
-    that nothing reads or whose solid end is not the scene's k_ratio."""
-    if in_place and cfg.scene.friction is not None and schedule not in (None, "linear"):
-        raise UserError(f"--schedule {schedule}: with scene.friction of {source} a switch in place takes the linear "
-                        "schedule (the heat model's transient is of the frictionless states)")
+    ``switch.modulus`` curve that nothing reads or whose solid end is not the scene's k_ratio."""
     if cfg.switch.modulus is None:
         return
     if not in_place or schedule != "thermal":
@@ -145,22 +141,69 @@ def draw_in_place(path: Path, summary, switch: InPlaceSwitch | InPlaceCycles) ->
 
 
 def friction_in_place_from_config(cfg, start: str, target: str, steps: Optional[int] = None,
-                                  cycles: Optional[int] = None):
+                                  cycles: Optional[int] = None, schedule: Optional[str] = None):
     """The switch in place of a friction scene (granforce.design.in_place_friction): A ramped as
-    the config's ramp (its loads, ramp_steps, ramp_solver, tolerance), then the linear schedule at
-    the ramp's last load, springs carried; ``cycles``: A to B to A that many times."""
+    the config's ramp (its loads, ramp_steps, ramp_solver, tolerance), then the schedule at the
+    ramp's last load, springs carried; ``cycles``: A to B to A that many times. Returns (the
+    switch or cycles, the heat model's SwitchHeat of A to B or None): the thermal schedule's heat
+    plan is made on the networks of A's and B's ramped states."""
     from granforce.config import scene_from_config
     from granforce.design.in_place_friction import cycle_in_place_frictional, switch_in_place_frictional
 
-    steps = STEPS if steps is None else steps
-    check_in_place(start, target, steps, "linear", what=IN_PLACE_OPTIONS)
+    steps, schedule = STEPS if steps is None else steps, schedule or "linear"
+    check_in_place(start, target, steps, schedule, what=IN_PLACE_OPTIONS)
     loads = np.asarray(cfg.scene.loads(), dtype=float)
     options = dict(loads=loads, ramp_steps=cfg.scene.ramp_steps, tol=cfg.solver.tol, max_steps=cfg.solver.max_steps,
                    ramp_solver=cfg.scene.ramp_solver)
     scene, friction = scene_from_config(cfg), cfg.scene.friction.law()
+    load = float(loads[-1])
+    if schedule == "linear":
+        if cycles is None:
+            return switch_in_place_frictional(scene, friction, start, target, load, steps, **options), None
+        return cycle_in_place_frictional(scene, friction, start, target, load, cycles, steps, **options), None
+    states, paths, heat = _frictional_heat_paths(cfg, scene, friction, start, target, steps, options,
+                                                 both=cycles is not None)
     if cycles is None:
-        return switch_in_place_frictional(scene, friction, start, target, float(loads[-1]), steps, **options)
-    return cycle_in_place_frictional(scene, friction, start, target, float(loads[-1]), cycles, steps, **options)
+        return switch_in_place_frictional(scene, friction, start, target, load, start=states[0], fresh=states[1],
+                                          path=paths[0], **options), heat
+    return cycle_in_place_frictional(scene, friction, start, target, load, cycles, paths=paths, start=states[0],
+                                     **options), heat
+
+
+def _frictional_heat_paths(cfg, scene, friction, start: str, target: str, steps: int, options: dict, both: bool):
+    """((A's, B's ramped states), the thermal paths A to B (and B to A where ``both``), the heat
+    plan A to B): the heat model on the contact networks of the two frictional states."""
+    from granforce.config import thermal_params
+    from granforce.design.heat import network_of
+    from granforce.design.in_place_friction import ramped_state
+    from granforce.thermal import plan_switch
+
+    thermal = thermal_params(cfg)
+    load = float(options["loads"][-1])
+    genomes = parse_genome(start, scene.n), parse_genome(target, scene.n)
+    states = []
+    for g, what in zip(genomes, ("start", "target")):
+        state, status = ramped_state(scene, friction, g, load, **options)
+        if status != CONVERGED:
+            raise UserError(f"{what} genome {genome_to_str(g)}: its frictional ramp to {load} does not converge "
+                            f"({REASONS.get(status, status)}), so the heat model has no packing to heat")
+        states.append(state)
+    nets = [network_of(thermal, scene, g, st.q) for g, st in zip(genomes, states)]
+    soft = [(g == 0) & scene.active for g in genomes]
+    k = [scene.stiffness(g).astype(float) for g in genomes]
+    k_soft, k_stiff = scene.stiffness(np.zeros(scene.n)), scene.stiffness(np.ones(scene.n))
+    paths, heats = [], []
+    for back in (False, True)[:1 + both]:
+        order = (1, 0) if back else (0, 1)
+        heat = plan_switch(nets[order[0]], nets[order[1]], thermal, soft[order[0]], soft[order[1]])
+        if not heat.feasible:
+            way = "the way back to the start" if back else "this switch"
+            raise UserError(f"--schedule thermal: the heat model cannot make {way} ({heat.reason}); --schedule "
+                            "linear needs no heat model")
+        paths.append(thermal_path(heat.transient, k[order[0]], k[order[1]], k_soft, k_stiff, steps,
+                                  cfg.switch.modulus, scene.active))
+        heats.append(heat)
+    return states, tuple(paths), heats[0]
 
 
 def _friction_switch_json(r) -> dict:
@@ -173,7 +216,10 @@ def _friction_switch_json(r) -> dict:
         "fresh_status": REASONS.get(r.fresh_status, f"status {r.fresh_status}"), "md_steps": list(r.md_steps), "rearranged": list(r.rearranged), "slid": [list(s) for s in r.slid],
         "failed": list(r.failed),
         "split": [],   # a step that the return map cannot take is md's, not halved
-        "path": [{"step": p.step, "fraction": p.fraction, "time_s": None, "forces": p.forces.tolist(),
+        "modulus": None if r.stiffness_path is None or r.stiffness_path.modulus is None
+        else [list(p) for p in r.stiffness_path.modulus],
+        "path": [{"step": p.step, "fraction": p.fraction, "time_s": p.time_s,
+                  "molten": None if p.molten is None else p.molten.tolist(), "forces": p.forces.tolist(),
                   "converged": p.converged, "status": p.reason, "residual": p.residual, "changed": p.changed,
                   "sliding": p.sliding, "md": p.md, "md_steps": p.md_steps} for p in r.path],
     }

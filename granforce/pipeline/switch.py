@@ -123,7 +123,7 @@ class SwitchSummary:
             "objective": self.spec.name,
             "value_before": self.value_before,
             "value_after": self.value_after,
-            **_heat_json(plan.heat_plan),
+            **heat_json(plan.heat_plan),
             "weights": None if self.weights is None else list(self.weights),
             "normalize": self.normalize,
             "score": None if ranking is None else float(ranking.result.scores[ranking.best]),
@@ -205,7 +205,7 @@ def check_switch_request(start: str, target: Optional[str], *, in_place: bool, s
         check_cycles(cycles, "--cycles")
 
 
-def _heat_json(h) -> dict:
+def heat_json(h) -> dict:
     """The switch in time and energy (granforce.thermal.schedule.SwitchHeat); None where no
     schedule can make it, with the reason."""
     ok = h.feasible

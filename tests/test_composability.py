@@ -57,9 +57,15 @@ def _config(geometry, boundary, law, friction, folder) -> dict:
         cfg["response"] = {"source": 1, "output": 12}
         cfg["objectives"] = [{"name": "g", "kind": "gate", "truth": "NAND", "omega": 10}]
     elif friction:
-        scene.update(load={"start": 0.01, "stop": 0.03, "count": 3}, ramp_steps=50, friction={"mu": 0.3})
-        cfg["solver"] = {"method": "md", "tol": 1e-6}
-        cfg["objectives"] = [{"name": "S", "kind": "slope", "particles": [1], "loads": [0.01, 0.03]}]
+        # Mindlin is Hertz's tangential law; the linear and harmonic laws take the linear history
+        scene["friction"] = {"mu": 0.3} if law == "hertz" else {"mu": 0.3, "tangential": "linear_history"}
+        # the paper's scene names its ramp's solver; a composed one is relaxed by its own md
+        cfg["solver"] = {"method": "md", "tol": 1e-6} if (x, top, law) == ("walls", "load", "hertz") else {"tol": 1e-6}
+        if top == "load":
+            scene.update(load={"start": 0.01, "stop": 0.03, "count": 3}, ramp_steps=50)
+            cfg["objectives"] = [{"name": "S", "kind": "slope", "particles": [1], "loads": [0.01, 0.03]}]
+        else:
+            cfg.pop("objectives", None)   # a box has no ramp to take a slope of, and a force is the ramp's
     else:
         cfg["objectives"] = [{"name": "F", "kind": "force", "particles": [2]},
                              {"name": "flips", "kind": "flips", "start": "1" * n}]
@@ -88,6 +94,8 @@ def _reason(err: str, folder) -> str:
     # one reason for every combination the same rule refuses: the row says which combination
     line = re.sub(r"this scene has .*?(: simulate, evolve| \(remove)", r"this scene is another combination (its row)\1", line)
     line = re.sub(r"; missing: [^(]*\(", "; (", line)
+    line = re.sub(r"does not serve friction on .*?; simulate", "does not serve friction on this combination (its row); "
+                  "simulate", line)
     line = re.sub(r"^(sensitivity|export|thermal) (works|solves) at one load", "this command solves at one load", line)
     return line.strip()
 

@@ -43,10 +43,20 @@ def scene_from_config(cfg: Config, load: float | None = None):
         raise UserError("this config holds the vibration scene (scene.lattice); it is solved by "
                         "`granforce vibrate`, not by the paper's Hertz solver")
     if s.is_composed:
+        refuse_composed_friction(cfg, "this command")
         raise UserError(f"this command runs the paper's Hertz contacts under a loaded top wall between side walls; "
                         f"this scene has {s.composed_label}: simulate, evolve, random-search, enumerate and sensitivity "
                         "serve it (docs/scenes.md)")
     return base_scene(cfg, load)
+
+
+def refuse_composed_friction(cfg: Config, command: str) -> None:
+    """A composed scene with friction (granforce.dem.composed.friction) is relaxed by simulate
+    alone: its searches, sensitivity and switches are the paper scene's frictional ones."""
+    s = cfg.scene
+    if s.is_composed and s.friction is not None:
+        raise UserError(f"key 'scene.friction': {command} does not serve friction on {s.composed_label}; "
+                        "simulate relaxes it (docs/scenes.md, \"Friction on composed scenes\")")
 
 
 def base_scene(cfg: Config, load: float | None = None):
@@ -87,6 +97,8 @@ def case_scenes(cfg: Config, composed: bool = False) -> list:
     one case; others get scene_from_config's refusal."""
     if composed and cfg.scene.is_composed and not cfg.is_static_gate:
         from granforce.config.composed import composed_scene_from_config
+
+        refuse_composed_friction(cfg, "this command")
 
         return [composed_scene_from_config(cfg)]
     base = scene_from_config(cfg)

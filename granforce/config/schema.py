@@ -257,9 +257,10 @@ class SceneConfig(_Strict):
         if b.top == "fixed" and b.height is None and b.compression is None:
             raise ValueError("boundary.top: fixed needs the box: boundary.height, or boundary.compression (the "
                              "packing's height less that many D)")
-        if self.is_composed and self.friction is not None:
-            raise ValueError(f"scene.friction runs on Hertz contacts under a loaded top wall between side walls; "
-                             f"this scene has {self.composed_label} (remove scene.friction)")
+        if self.is_composed and self.friction is not None and self.friction.tangential == "mindlin" \
+                and self.contact != "hertz":
+            raise ValueError(f"scene.friction.tangential: mindlin is Hertz's tangential law (its contact radius is "
+                             f"Hertz's); the {self.contact} law takes tangential: linear_history")
         if b.top == "fixed" and len(self.loads()) > 1:
             raise ValueError("scene.load: a sweep loads the top wall, and boundary.top: fixed holds it in place")
 

@@ -219,6 +219,10 @@ def simulate_patterns(cfg, rows: np.ndarray) -> dict:
     from granforce.dem.geometry.boundary import BOTTOM
     from granforce.genome import genome_to_str
 
+    if cfg.scene.friction is not None:
+        from granforce.pipeline.composed_friction import simulate_composed_friction
+
+        return simulate_composed_friction(cfg, rows)
     scene = composed_scene_from_config(cfg)
     f_in = scene.f_in
     scale = 1.0 if f_in is None else f_in

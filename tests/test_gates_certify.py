@@ -94,6 +94,39 @@ def test_best_margins_equal_brute_force(brute, certified):
     assert summary["cases"]["01"]["solved"] == 0 and summary["cases"]["01"]["read_off"] == "10"
 
 
+def test_a_best_that_md_moves_gives_way_to_the_next(tmp_path, brute):
+    """Where the enumeration's table holds another state than md's for its best pattern (as the
+    2^23 run found for XOR at disk 1: 2e-4 apart), the certified best is the best after md, over
+    every pattern, not over the patterns md happened to re-solve: the table's best is raised
+    here above every other, md (the brute-force solves) says otherwise, and the certified margin
+    is the brute-force best."""
+    from dataclasses import replace as dc_replace
+
+    from granforce.pipeline.gates_certify import case_tables, certify_gates, load_problem
+
+    genomes, forces, ok = brute
+    config = tmp_path / "gates.yaml"
+    config.write_text(CONFIG)
+    _, _, problem = load_problem(config)
+    tables, _ = case_tables(problem)
+    truth = TRUTH["AND"]
+    m = _margin(forces[:, :, 1], truth)
+    worst = int(np.argmin(m))
+    # the worst pattern's state in case 11, as a table that went to another state would hold it
+    raised = tables["11"].forces.copy()
+    raised[worst, 1] += 1.0
+    tables = {**tables, "11": dc_replace(tables["11"], forces=raised)}
+
+    def md(indices):
+        return forces[indices], ok[indices]
+
+    got = certify_gates(problem, tables, gates=("AND",), md=md)["gates"]["AND"]["outputs"]["2"]
+    assert got["margin"] == pytest.approx(m.max(), abs=1e-12)
+    assert got["default_margin"] == pytest.approx(m.max(), abs=1e-9)
+    # the raised case-11 force, 1.0 F_i with F_i = 0.014 there, is the table's error md undid
+    assert got["md_max_difference"] == pytest.approx(1.0 * (LOAD + 2 * PRESS), abs=1e-12) and got["candidates"] >= 2
+
+
 def test_afpo_reaches_each_optimum(certified):
     _, summary = certified
     for gate in TRUTH:

@@ -143,54 +143,76 @@ def md_outputs(problem, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.stack(forces, axis=1), ok
 
 
-def certify_gates(problem, tables: dict, gates=GATES) -> dict:
-    """For every gate and every bottom disk: the best pattern by margin, md-certified."""
+def certify_gates(problem, tables: dict, gates=GATES, md=None) -> dict:
+    """For every gate and every bottom disk: the best pattern by margin, md-certified.
+
+    Each pattern's margin is md's where md re-solved it, else the table's. The best, and every
+    pattern within CERTIFY_MARGIN of it, are re-solved by md (with every pattern not usable in
+    some case, once); where md moves the best below another pattern that md has not seen, that
+    one is re-solved in its turn, until the best is md's own value. ``md``: (indices) -> (floor
+    forces (m, 4, n_bottom), usable (m,)), md_outputs by default (a test's stand-in)."""
     from granforce.design.exhaustive import genomes_of, mirror_indices
     from granforce.genome import genome_to_str
 
+    md = md or (lambda indices: md_outputs(problem, indices))
     scene = problem.scene
     bottom = np.arange(scene.n_bottom) if scene.bottom is None else np.asarray(scene.bottom)
     usable = np.all(np.column_stack([tables[c].converged for c in problem.cases]), axis=1)
     unusable = np.flatnonzero(~usable)
-    found = {}
-    for column in range(bottom.size):
+    resolved: dict = {}          # pattern index -> (md floor forces (4, n_bottom), md usable)
+
+    def resolve(indices) -> None:
+        new = np.array(sorted(set(int(i) for i in indices) - resolved.keys()), dtype=np.int64)
+        if new.size:
+            f, ok = md(new)
+            for i, fi, oi in zip(new, f, ok):
+                resolved[int(i)] = (fi, bool(oi))
+
+    resolve(unusable)
+    out = {gate: {} for gate in gates}
+    for column, particle in enumerate(bottom):
         outs, ok = absolute_outputs(problem, tables, column)
         for gate in gates:
-            m = np.where(ok, gate_value("margin", truth_table(gate, problem.cases), outs), -np.inf)
-            best = float(m.max())
-            found[(gate, column)] = (np.flatnonzero(m >= best - CERTIFY_MARGIN), int((m > 0).sum()))
-        del outs, m
-    # one md solve of every candidate of every gate and disk, and of every unusable pattern
-    cand = np.unique(np.concatenate([unusable] + [f[0] for f in found.values()])).astype(np.int64)
-    md_f, md_ok = md_outputs(problem, cand)
-    default = np.stack([tables[c].forces[cand] * problem.scenes[c].f_in for c in problem.cases], axis=1)
-    out = {}
-    for gate in gates:
-        targets = truth_table(gate, problem.cases)
-        per = {}
-        for column, particle in enumerate(bottom):
-            close, positive = found[(gate, column)]
-            md_m = np.where(md_ok, gate_value("margin", targets, md_f[:, :, column]), -np.inf)
-            dm = np.where(usable[cand], gate_value("margin", targets, default[:, :, column]), -np.inf)
-            top = float(md_m.max())
-            winners = cand[md_m >= top - TIE]
+            targets = truth_table(gate, problem.cases)
+            m = np.where(ok, gate_value("margin", targets, outs), -np.inf)
+            table = m.copy()
+            positive = int((m > 0).sum())
+            seen_close = set()
+            while True:
+                for i, (f, good) in resolved.items():
+                    m[i] = gate_value("margin", targets, f[None, :, column])[0] if good else -np.inf
+                best = float(m.max())
+                close = np.flatnonzero(m >= best - CERTIFY_MARGIN)
+                seen_close.update(int(i) for i in close)
+                if all(int(i) in resolved for i in close):
+                    break
+                resolve(close)
+            winners = close[m[close] >= best - TIE]
             win = int(winners.min())
-            at = int(np.flatnonzero(cand == win)[0])
-            near = np.isin(cand, close) & md_ok
-            diff = float(np.abs(md_m[near] - dm[near]).max()) if near.any() else 0.0
+            # every pattern md decided here: the table's own near-best (some md may have re-solved
+            # for another gate or disk already) and those the loop met
+            seen_close.update(int(i) for i in np.flatnonzero(table >= best - CERTIFY_MARGIN))
+            near = np.array(sorted(i for i in seen_close if resolved.get(i, (None, False))[1] and usable[i]),
+                            dtype=np.int64)
+            diff = float(np.abs(m[near] - table[near]).max()) if near.size else 0.0
             mirror = int(mirror_indices(np.array([win]), scene.rows)[0])
-            per[str(int(particle) + 1)] = {
-                "margin": top, "genome": genome_to_str(genomes_of([win], problem.n)[0]),
-                "mirror": genome_to_str(genomes_of([mirror], problem.n)[0]), "default_margin": float(dm[at]),
-                "outputs": {c: float(md_f[at, k, column]) for k, c in enumerate(problem.cases)},
-                "ties": int(winners.size), "candidates": int(close.size), "md_max_difference": diff,
-                "positive": positive, "possible": bool(top > 0)}
+            f_win = resolved[win][0]
+            out[gate][str(int(particle) + 1)] = {
+                "margin": best, "genome": genome_to_str(genomes_of([win], problem.n)[0]),
+                "mirror": genome_to_str(genomes_of([mirror], problem.n)[0]), "default_margin": float(table[win]),
+                "outputs": {c: float(f_win[k, column]) for k, c in enumerate(problem.cases)},
+                "ties": int(winners.size), "candidates": len(seen_close), "md_max_difference": diff,
+                "positive": positive, "possible": bool(best > 0)}
+        del outs
+    result = {}
+    for gate in gates:
+        per = out[gate]
         best_p = max(per, key=lambda p: per[p]["margin"])
-        out[gate] = {"outputs": per, "best": {"particle": int(best_p), **{k: per[best_p][k] for k in
-                                                                             ("margin", "genome", "outputs")}},
-                     "possible": any(v["possible"] for v in per.values())}
-    return {"gates": out, "impossible": [g for g in gates if not out[g]["possible"]],
-            "md_resolved": int(cand.size), "unusable": int(unusable.size), "patterns": int(usable.size)}
+        result[gate] = {"outputs": per, "best": {"particle": int(best_p), **{k: per[best_p][k] for k in
+                                                                                ("margin", "genome", "outputs")}},
+                        "possible": any(v["possible"] for v in per.values())}
+    return {"gates": result, "impossible": [g for g in gates if not result[g]["possible"]],
+            "md_resolved": len(resolved), "unusable": int(unusable.size), "patterns": int(usable.size)}
 
 
 def afpo_run(problem, cfg, budget: int, rng):

@@ -74,6 +74,23 @@ def import_lammps():
     return lammps
 
 
+def lammps_missing() -> str | None:
+    """Why LAMMPS cannot run here, or None: the reason a test that needs it skips with."""
+    try:
+        import_lammps()
+    except ImportError as e:
+        return str(e)
+    return None
+
+
+def needs_lammps():
+    """A pytest mark: skip, saying why, where LAMMPS is not available (CI installs it)."""
+    import pytest
+
+    missing = lammps_missing()
+    return pytest.mark.skipif(missing is not None, reason=f"LAMMPS is not available: {missing}")
+
+
 def _num(v) -> str:
     """A float as LAMMPS reads it, to the last bit."""
     return repr(float(v))

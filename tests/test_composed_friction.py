@@ -16,23 +16,13 @@ from granforce.dem.geometry.boundary import BOTTOM, Boundary
 from granforce.dem.laws import Laws
 from granforce.dem.laws.friction import Friction
 from granforce.errors import UserError
+from tests import lammps_dem
 from tests.conftest import ROOT, run_cli
 
 LINEAR = Friction(mu=0.3, mu_wall=0.3, tangential="linear_history", kt_ratio=1.0)
 
 
-def _lammps_missing():
-    try:
-        from tests.lammps_dem import import_lammps
-
-        import_lammps()
-    except ImportError as e:
-        return str(e)
-    return None
-
-
-LAMMPS_MISSING = _lammps_missing()
-needs_lammps = pytest.mark.skipif(LAMMPS_MISSING is not None, reason=f"LAMMPS is not available: {LAMMPS_MISSING}")
+needs_lammps = lammps_dem.needs_lammps()
 
 
 def _welch_box(law: str = "linear", x: str = "walls") -> ComposedScene:

@@ -30,6 +30,7 @@ from granforce.dem.scene import paper_scene
 from granforce.design.in_place_friction import default_loads, switch_in_place_frictional
 from granforce.errors import UserError
 from granforce.genome import parse_genome
+from tests import lammps_dem
 from tests.conftest import fig4_packings
 
 LOAD = 0.05
@@ -40,18 +41,7 @@ LAMMPS_MU = Friction(mu=0.3, mu_wall=0.0)   # a redefined fix wall/gran forgets 
 FIG4 = fig4_packings()
 
 
-def _lammps_missing():
-    try:
-        from tests.lammps_dem import import_lammps
-
-        import_lammps()
-    except ImportError as e:
-        return str(e)
-    return None
-
-
-LAMMPS_MISSING = _lammps_missing()
-needs_lammps = pytest.mark.skipif(LAMMPS_MISSING is not None, reason=f"LAMMPS is not available: {LAMMPS_MISSING}")
+needs_lammps = lammps_dem.needs_lammps()
 
 
 @functools.lru_cache(maxsize=None)

@@ -289,6 +289,45 @@ def test_export_vtk_reads_back_with_the_solved_contacts(tmp_path, capsys):
     assert np.all(np.where(code == 1, on[:, 0] == 0, True)) and np.all(np.where(code == 3, on[:, 1] == 0, True))
 
 
+def test_export_vtk_of_a_harmonic_box(tmp_path, capsys):
+    """export --vtk of a composed scene (rows 3, 4, 3, harmonic, a lid 0.02 D into the packing):
+    every contact line's force is the harmonic law at the overlap the file's own positions give
+    (k_ij / (R_i + R_j)^2 d between disks, k_i / R_i^2 d at a wall), in k_soft D (a box has no
+    F_i), and every disk is in force balance (the line forces along the lines sum to zero, 1e-12);
+    --lammps is refused in one line (its input is the paper scene's model)."""
+    meshio = pytest.importorskip("meshio")
+    path = config(tmp_path, "scene:\n  rows: [3, 4, 3]\n  contact: harmonic\n"
+                            "  boundary: {x: walls, top: fixed, compression: 0.02}\n")
+    genome = "0110100110"
+    vtu = tmp_path / "box.vtu"
+    assert run_cli(["export", path, "--genome", genome, "--vtk", str(vtu), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["units"] == "k_soft D" and summary["residual"] < 1e-12
+    mesh = meshio.read(vtu)
+    pts, lines = mesh.points[:, :2], mesh.cells_dict["line"]
+    force, wall = mesh.cell_data_dict["force"]["line"], mesh.point_data["wall"]
+    radius, k = mesh.point_data["radius"], mesh.point_data["stiffness"]
+    np.testing.assert_array_equal(k[:10], np.where(np.array([int(b) for b in genome]) == 1, 3.0, 1.0))
+    net = np.zeros((10, 2))
+    for (a, b), f in zip(lines, force):
+        gap = pts[b] - pts[a]
+        r = float(np.hypot(*gap))
+        if wall[b] == 0:
+            s = radius[a] + radius[b]
+            law = k[a] * k[b] / (k[a] + k[b]) / s ** 2 * (s - r)
+        else:
+            law = k[a] / radius[a] ** 2 * (radius[a] - r)
+        assert abs(f - law) < 1e-12 * max(1.0, law), (a, b)
+        net[a] -= f * gap / r
+        if wall[b] == 0:
+            net[b] += f * gap / r
+    assert np.abs(net).max() < 1e-12
+    capsys.readouterr()
+    assert run_cli(["export", path, "--genome", genome, "--lammps", str(tmp_path / "b.data")]) == 2
+    err = capsys.readouterr().err
+    assert "export it with --vtk" in err and len(err.strip().splitlines()) == 1
+
+
 def test_export_vtp_is_the_same_state_as_the_vtu(tmp_path, capsys):
     """The .vtp (PolyData, granforce's own writer) read with the standard library's XML parser
     holds what meshio reads from the .vtu of the same export, bit for bit."""

@@ -60,6 +60,8 @@ def export_cmd(
         import meshio  # noqa: F401
     except ImportError:   # pragma: no cover - a dependency; a broken install says so in one line
         raise UserError("export needs meshio (a granforce dependency): pip install meshio") from None
+    if cfg.scene.is_composed:
+        return _export_composed(cfg, config, bits, lammps_out, vtk_out, json_out)
     settings = solver_settings(cfg, source=config)
     scene = case_scenes(cfg)[index]
     g = (np.frombuffer(bits.encode("ascii"), np.uint8) - 48)[None, :]
@@ -87,3 +89,21 @@ def export_cmd(
     written = ", ".join(str(p) for p in (lammps_out, lammps_in, vtk_out) if p is not None)
     out_console.print(f"{written}: {scene.n} disks, {summary['contacts']} contacts ({summary['wall_contacts']} with "
                       f"walls), residual {summary['residual']:.1e} F_i", highlight=False)
+
+
+def _export_composed(cfg, config, bits: str, lammps_out, vtk_out, json_out: bool) -> None:
+    from granforce.config.build import refuse_composed_friction
+    from granforce.pipeline.export_composed import composed_vtk
+
+    refuse_composed_friction(cfg, "export")
+    if lammps_out is not None:
+        raise UserError(f"--lammps {lammps_out}: the LAMMPS input written is the paper scene's model (Hertz pairs, side "
+                        f"walls, a loaded top); {config} has {cfg.scene.composed_label}: export it with --vtk")
+    done = composed_vtk(cfg, config, bits, vtk_out)
+    summary = {"genome": bits, "case": "default", "n": cfg.scene.n_particles, **done, "lammps": None,
+               "lammps_input": None, "vtk": str(vtk_out)}
+    if json_out:
+        emit_json(summary)
+        return
+    out_console.print(f"{vtk_out}: {summary['n']} disks, {summary['contacts']} contacts ({summary['wall_contacts']} "
+                      f"with walls), forces in {summary['units']}, residual {summary['residual']:.1e}", highlight=False)

@@ -45,8 +45,8 @@ def scene_from_config(cfg: Config, load: float | None = None):
     if s.is_composed:
         refuse_composed_friction(cfg, "this command")
         raise UserError(f"this command runs the paper's Hertz contacts under a loaded top wall between side walls; "
-                        f"this scene has {s.composed_label}: simulate, evolve, random-search, enumerate and sensitivity "
-                        "serve it (docs/scenes.md)")
+                        f"this scene has {s.composed_label}: simulate, evolve, random-search, enumerate, sensitivity and "
+                        "export --vtk serve it (docs/scenes.md)")
     return base_scene(cfg, load)
 
 

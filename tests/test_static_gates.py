@@ -141,7 +141,7 @@ def test_the_gradient_design_maps_a_wide_stiffness_range_logarithmically():
     derivative of the map (central differences, 1e-8 relative)."""
     from granforce.config.load import parse_config
     from granforce.config.composed import static_gate_problem
-    from granforce.design.gene_gradient import gene_map
+    from granforce.design.continuous.gene_gradient import gene_map
 
     from tests.conftest import ROOT
 
@@ -195,7 +195,7 @@ def test_scans_hit_a_window_of_a_twentieth_of_the_range():
     """gene_scan: a value that is zero except in a window 5% of a gene's range wide, away from
     every corner and only along the mirror pair moved together, is found by the scans for any
     seed (POINTS values a scan, spacing 1/20)."""
-    from granforce.design import gene_scan
+    from granforce.design.continuous import gene_scan
 
     for seed in range(20):
         rng = np.random.default_rng(seed)
@@ -212,7 +212,7 @@ def test_the_gradient_design_reaches_their_best_size_nand():
     """The fast sibling of make gates-welch's size-only NAND cell: one seed at 1,100 evaluations (the corners fit in a quarter of it)
     reaches their best of 30 seeds x 100,000 (0.271971049339631, results.csv), which uniform
     restarts did not reach in 5 seeds x 2,000 (0.2502)."""
-    from granforce.design.gene_gradient import gradient_design
+    from granforce.design.continuous.gene_gradient import gradient_design
 
     trace = gradient_design(_welch_cell("NAND", "size", "size"), 1100, np.random.default_rng(1))
     assert trace.evaluations == 1100

@@ -92,9 +92,10 @@ def export_cmd(
 
 
 def _export_composed(cfg, config, bits: str, lammps_out, vtk_out, json_out: bool) -> None:
-    from granforce.config.build import refuse_composed_friction
+    from granforce.config.build import refuse_composed_friction, refuse_static_gate
     from granforce.pipeline.export_composed import composed_vtk
 
+    refuse_static_gate(cfg)
     refuse_composed_friction(cfg, "export")
     if lammps_out is not None:
         raise UserError(f"--lammps {lammps_out}: the LAMMPS input written is the paper scene's model (Hertz pairs, side "

@@ -150,7 +150,7 @@ def _afpo_run(problem, cfg, n_budget: int, rng, progress):
 
 
 def _gradient_run(problem, n_budget: int, rng, progress, objective_column: int):
-    from granforce.design.gene_gradient import gradient_design
+    from granforce.design.continuous.gene_gradient import gradient_design
 
     trace = gradient_design(problem, n_budget, rng, objective_column,
                             progress=(lambda t: progress(t.evaluations, n_budget)) if progress else None)

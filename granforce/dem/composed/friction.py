@@ -95,7 +95,7 @@ def contact_forces(q, vh, wh, k, key, radius, active, pairs, npairs, law, rule, 
     for c in range(npairs):
         i = pairs[c, 0]
         j = pairs[c, 1]
-        dx, dy = kn._separation(q, i, j, periodic, width)
+        dx, dy = kn.separation(q, i, j, periodic, width)
         s = radius[i] + radius[j]
         r2 = dx * dx + dy * dy
         if r2 >= s * s:
@@ -128,8 +128,8 @@ def contact_forces(q, vh, wh, k, key, radius, active, pairs, npairs, law, rule, 
         if not active[i]:
             continue
         ri = radius[i]
-        for w in range(kn._walls_of(periodic), 4):
-            d = kn._wall_overlap(w, ri, q[2 * i], q[2 * i + 1], width, top)
+        for w in range(kn.walls_of(periodic), 4):
+            d = kn.wall_overlap(w, ri, q[2 * i], q[2 * i + 1], width, top)
             if d <= 0.0:
                 xiw[i, w] = 0.0
                 continue
@@ -522,10 +522,10 @@ def _on_a_saddle(scene, k, friction, state, load, dt, tol_abs, max_steps, mirror
     and relaxed; it was a saddle if the copy settles SADDLE_MOVE away (granforce.dem.friction.ramp
     probes the paper scene's states the same way)."""
     if friction.mu == 0.0 and friction.mu_wall == 0.0:
-        from granforce.dem.composed.static import _stability, free_dofs, pair_list
+        from granforce.dem.composed.static import stability, free_dofs, pair_list
 
         pairs, n_pairs, _ = pair_list(scene, state.q, np.empty((max(8 * scene.n, 16), 2), dtype=np.int64))
-        return bool(_stability(scene, state.q, k, k, pairs, n_pairs, free_dofs(scene))[0])
+        return bool(stability(scene, state.q, k, k, pairs, n_pairs, free_dofs(scene))[0])
     if not _mirror_symmetric(scene, k, state, mirror):
         return False
     probe = state.copy()

@@ -24,7 +24,7 @@ SKIN = 0.3
 
 
 @inlined_kernel
-def _separation(q, i, j, periodic, width):
+def separation(q, i, j, periodic, width):
     dx = q[2 * j] - q[2 * i]
     if periodic:
         dx -= np.rint(dx / width) * width
@@ -40,7 +40,7 @@ def _top(q, n, free_top, height):
 
 
 @inlined_kernel
-def _wall_overlap(w, ri, x, y, width, top):
+def wall_overlap(w, ri, x, y, width, top):
     if w == LEFT:
         return ri - x
     if w == RIGHT:
@@ -54,7 +54,7 @@ def _wall_overlap(w, ri, x, y, width, top):
 def _pair_contact(q, i, j, k, key, radius, law, rule, periodic, width):
     """(overlap d, dx, dy, r, force, energy, dF/dd) of pair (i, j); d <= 0 where apart (the
     rest then unset)."""
-    dx, dy = _separation(q, i, j, periodic, width)
+    dx, dy = separation(q, i, j, periodic, width)
     s = radius[i] + radius[j]
     r2 = dx * dx + dy * dy
     if r2 >= s * s:
@@ -65,7 +65,7 @@ def _pair_contact(q, i, j, k, key, radius, law, rule, periodic, width):
 
 
 @inlined_kernel
-def _walls_of(periodic):
+def walls_of(periodic):
     """The first wall a disk can meet: left under side walls, bottom under a periodic x."""
     return BOTTOM if periodic else LEFT
 
@@ -84,7 +84,7 @@ def build_pairs(q, radius, active, periodic, width, pairs, ref):
         for j in range(i + 1, n):
             if not active[j]:
                 continue
-            dx, dy = _separation(q, i, j, periodic, width)
+            dx, dy = separation(q, i, j, periodic, width)
             cut = (radius[i] + radius[j]) * (1.0 + SKIN)
             if dx * dx + dy * dy < cut * cut:
                 if count < pairs.shape[0]:
@@ -137,8 +137,8 @@ def forces(q, f, k, key, radius, active, pairs, n_pairs, law, rule, periodic, wi
         ri = radius[i]
         x = q[2 * i]
         y = q[2 * i + 1]
-        for w in range(_walls_of(periodic), 4):
-            d = _wall_overlap(w, ri, x, y, width, top)
+        for w in range(walls_of(periodic), 4):
+            d = wall_overlap(w, ri, x, y, width, top)
             if d > 0.0:
                 fm, e, _ = wall_law(law, k[i], ri, d)
                 energy += e
@@ -184,8 +184,8 @@ def hessian(q, H, k, key, radius, active, pairs, n_pairs, law, rule, periodic, w
         ri = radius[i]
         x = q[2 * i]
         y = q[2 * i + 1]
-        for w in range(_walls_of(periodic), 4):
-            d = _wall_overlap(w, ri, x, y, width, top)
+        for w in range(walls_of(periodic), 4):
+            d = wall_overlap(w, ri, x, y, width, top)
             if d > 0.0:
                 _, _, kn = wall_law(law, k[i], ri, d)
                 a = 2 * i if w < BOTTOM else 2 * i + 1
@@ -217,8 +217,8 @@ def contact_list(q, k, key, radius, active, pairs, n_pairs, law, rule, periodic,
     for i in range(n):
         if not active[i]:
             continue
-        for w in range(_walls_of(periodic), 4):
-            d = _wall_overlap(w, radius[i], q[2 * i], q[2 * i + 1], width, top)
+        for w in range(walls_of(periodic), 4):
+            d = wall_overlap(w, radius[i], q[2 * i], q[2 * i + 1], width, top)
             if d > 0.0:
                 fm, _, _ = wall_law(law, k[i], radius[i], d)
                 bi[c] = i
@@ -314,7 +314,7 @@ def output_force(q, k, key, radius, law, rule, periodic, width, free_top, height
     n = radius.size
     if b < 0:
         w = -1 - b
-        d = _wall_overlap(w, radius[a], q[2 * a], q[2 * a + 1], width, _top(q, n, free_top, height))
+        d = wall_overlap(w, radius[a], q[2 * a], q[2 * a + 1], width, _top(q, n, free_top, height))
         if d <= 0.0:
             return 0.0
         fm, _, _ = wall_law(law, k[a], radius[a], d)

@@ -132,7 +132,7 @@ def _newton(scene, q, k, key, pairs, n_pairs, ref, dofs, tol_abs, max_newton):
         pairs, n_pairs, ref = pair_list(scene, q, np.empty((2 * n_pairs, 2), dtype=np.int64))
 
 
-def _stability(scene, q, k, key, pairs, n_pairs, dofs):
+def stability(scene, q, k, key, pairs, n_pairs, dofs):
     """(saddle, zero modes, rattlers) of a converged state: a Cholesky first, and only where it
     fails the eigenvalues, to tell a saddle from a zero mode."""
     _, H, _, solve, rattler = system(scene, q, k, key, pairs, n_pairs, dofs)
@@ -190,7 +190,7 @@ def static_state(scene: ComposedScene, k: np.ndarray, *, key: np.ndarray | None 
     zero_modes = 0
     rattler = np.zeros(scene.n, dtype=np.bool_)
     if status == st.CONVERGED:
-        saddle, zero_modes, rattler = _stability(scene, q, k, key, pairs, n_pairs, dofs)
+        saddle, zero_modes, rattler = stability(scene, q, k, key, pairs, n_pairs, dofs)
         if saddle:
             status = st.SADDLE
     return _state(scene, q, k, key, pairs, n_pairs, dofs, status, scale, rattler, zero_modes, fire_steps,
@@ -204,7 +204,7 @@ def _newton_only(scene, q, k, key, pairs, dofs, scale, tol, max_newton):
     if status != st.CONVERGED:
         return None
     pairs, n_pairs, ref = pair_list(scene, q, pairs)
-    saddle, zero_modes, rattler = _stability(scene, q, k, key, pairs, n_pairs, dofs)
+    saddle, zero_modes, rattler = stability(scene, q, k, key, pairs, n_pairs, dofs)
     if saddle:
         return None
     return _state(scene, q, k, key, pairs, n_pairs, dofs, status, scale, rattler, zero_modes, 0, steps)

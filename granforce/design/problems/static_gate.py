@@ -122,7 +122,7 @@ class StaticGateProblem(PlainProblem):
         return sorted(pairs)
 
     def size_design(self) -> bool:
-        """Every live gene an expansion (granforce.design.gene_scan's starts serve it)."""
+        """Every live gene an expansion (granforce.design.continuous.gene_scan's starts serve it)."""
         owners = self.gene_owners()
         live = self.live_genes()
         return live.size > 0 and all(owners[g][0] == "expansion" for g in live)

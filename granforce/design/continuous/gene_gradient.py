@@ -18,7 +18,7 @@ there (k = 0.86 and 1.52 beside the maximum), and measured on that cell at 2,000
 0.2695), the AND cell unchanged (1.13142).
 
 A size design (every live gene an expansion, few enough for its corners) first takes the
-structured starts of granforce.design.gene_scan, then local runs from their best, then restarts
+structured starts of granforce.design.continuous.gene_scan, then local runs from their best, then restarts
 that stay near the best (probability SCAN_KICK, steps of SCAN_SIGMA, SCAN_LOCAL evaluations a
 run): its best values sit on contact edges, reached by small moves. Measured on Welch et al.'s
 size-only cells, 5 seeds at 2,000 evaluations: XOR 0.25673 at best (before: 0.25648; their best
@@ -34,7 +34,7 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.optimize import minimize
 
-from granforce.design import gene_scan
+from granforce.design.continuous import gene_scan
 from granforce.search.stop import checkpoint
 
 LOCAL = 60

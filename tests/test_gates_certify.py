@@ -67,7 +67,7 @@ def certified(tmp_path_factory):
     folder = tmp_path_factory.mktemp("certify")
     config = folder / "gates.yaml"
     config.write_text(CONFIG)
-    summary = run(config, folder / "out", seeds=(1, 2, 3), evaluations=200, quiet=True)
+    summary = run(config, folder / "out", seeds=(1, 2, 3), evaluations=200, quiet=True, gradient_evaluations=80)
     assert json.loads((folder / "out" / "summary.json").read_text())["gates"] == summary["gates"]
     assert not (folder / "out" / "enumerate.h5.progress").exists()
     return config, summary
@@ -138,6 +138,39 @@ def test_afpo_reaches_each_optimum(certified):
             assert r["evaluations"] <= 200 and r["best"] <= a["optimum"] + 1e-9
 
 
+def test_the_gradient_design_reaches_each_optimum(certified, brute):
+    """The pattern gradient design of a press gate (greedy flips ranked by the margin's
+    first-order model over the four cases, granforce.design.gate_gradient), as the certifier
+    runs it to each optimum: some seed reaches the brute-force best of every gate at its best
+    disk within 80 evaluations, adjoints counted (measured: 5-60), and every seed's best is a
+    real pattern's margin."""
+    genomes, forces, _ = brute
+    _, summary = certified
+    for gate, truth in TRUTH.items():
+        g = summary["gradient"][gate]
+        disk = g["particle"]
+        assert g["optimum"] == summary["gates"][gate]["best"]["margin"]
+        assert g["optimum"] == pytest.approx(_margin(forces[:, :, disk - 1], truth).max(), abs=1e-9)
+        assert g["reached"] >= 1, (gate, g["seeds"])
+        for r in g["seeds"]:
+            at = int(r["genome"][::-1], 2)
+            assert r["best"] == pytest.approx(_margin(forces[at:at + 1, :, disk - 1], truth)[0], abs=1e-9)
+            assert r["evaluations"] <= 80 and r["evaluations_to_best"] <= r["evaluations"]
+
+
+def test_evolve_runs_the_gradient_design_of_a_press_gate(tmp_path, brute):
+    from granforce.pipeline.gates import run_seed
+
+    _, forces, _ = brute
+    config = tmp_path / "gates.yaml"
+    config.write_text(CONFIG)
+    cfg, text = load_config(config)
+    runs = [run_seed(cfg, text, seed, "gradient", "AND", 100) for seed in (1, 2, 3)]
+    assert max(r["best"]["objectives"]["AND"] for r in runs) == pytest.approx(_margin(forces[:, :, 1],
+                                                                                      TRUTH["AND"]).max(), abs=1e-9)
+    assert all(r["evaluations"] <= 100 and r["evaluations_to_best"] <= r["evaluations"] for r in runs)
+
+
 def test_afpo_of_evolve_reaches_the_optimum(tmp_path, brute):
     """The search `granforce evolve CONFIG --objective AND` runs (granforce.pipeline.gates.run_seed)."""
     from granforce.pipeline.gates import run_seed
@@ -202,9 +235,6 @@ def test_refusals(tmp_path):
     config = tmp_path / "gates.yaml"
     config.write_text(CONFIG)
     cfg, text = load_config(config)
-    with pytest.raises(UserError, match="gradient") as exc:
-        run_seed(cfg, text, 1, "gradient", "AND", 20)
-    assert "\n" not in str(exc.value)
     with pytest.raises(UserError, match="max-minutes"):
         run(config, tmp_path / "out", max_minutes=1e-9, quiet=True)
     for bad, key in ((CONFIG.replace("encoding: press, off: 0.0", "encoding: size, off: 0.0"), "design.stiffness"),

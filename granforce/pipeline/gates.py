@@ -171,13 +171,23 @@ def run_seed(cfg, config_text: str, seed: int, algorithm: str, objective: Option
     n_budget = budget(cfg, evaluations, algorithm)
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
+    counts = None
     if algorithm == "afpo":
         genes, values, feasible = _afpo_run(problem, cfg, n_budget, rng, progress)
     elif algorithm == "random":
         genes = problem.space.sample(rng, n_budget)
         values, feasible = problem.evaluator(genes, progress=progress)
     else:
-        genes, values, feasible = _gradient_run(problem, n_budget, rng, progress, 0)
+        from granforce.design.problems.pattern_gate import PatternGateProblem
+
+        if isinstance(problem, PatternGateProblem):
+            from granforce.design.gate_gradient import gate_gradient_run
+
+            genes, values, feasible, counts = gate_gradient_run(problem, n_budget, rng)
+        else:
+            genes, values, feasible = _gradient_run(problem, n_budget, rng, progress, 0)
+    # the evaluation count at each design's solve (the pattern gradient design also counts its adjoints)
+    counts = np.arange(1, len(genes) + 1) if counts is None else np.asarray(counts)
     seconds = time.perf_counter() - start
     primary = np.where(feasible, values[:, 0], -np.inf)
     if not np.isfinite(primary).any():
@@ -191,12 +201,12 @@ def run_seed(cfg, config_text: str, seed: int, algorithm: str, objective: Option
             "objectives": sim.values(), "outputs": {c.case: c.output for c in outcomes},
             "perfect": perfect_gate(every, outcomes)}
     # the first evaluation that reached the final best: the budget it took
-    reached = int(np.flatnonzero(primary >= primary[at])[0]) + 1
+    reached = int(counts[np.flatnonzero(primary >= primary[at])[0]])
     running = np.maximum.accumulate(primary)
     steps = np.flatnonzero(np.diff(np.concatenate([[-np.inf], running])) > 0)
     summary = {"seed": int(seed), "algorithm": algorithm, "objective": problem.names[0] if problem.k == 1 else None,
-               "evaluations": int(len(genes)), "evaluations_to_best": reached, "seconds": round(seconds, 2),
-               "best": best, "improvements": [[int(i) + 1, float(running[i])] for i in steps],
+               "evaluations": int(counts[-1]), "evaluations_to_best": reached, "seconds": round(seconds, 2),
+               "best": best, "improvements": [[int(counts[i]), float(running[i])] for i in steps],
                "out": None if out is None else str(out)}
     if out is not None:
         from granforce.io.gates_h5 import write_gate_run

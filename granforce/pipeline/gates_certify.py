@@ -252,6 +252,29 @@ def afpo_to_optimum(cfg, problem, gate: str, particle: int, optimum: Optional[fl
                                                                            for r in runs), "seeds": runs}
 
 
+def gradient_to_optimum(problem, gate: str, particle: int, optimum: Optional[float], seeds, evaluations: int) -> dict:
+    """The pattern gradient design of a press gate (granforce.design.gate_gradient) on ``gate`` at
+    bottom ``particle`` (1-based), seed by seed, as afpo_to_optimum reports AFPO's runs (an
+    evaluation: one pattern solved in every case, or its adjoints in every case)."""
+    from granforce.design.gate_gradient import gate_gradient_run
+    from granforce.genome import genome_to_str
+
+    runs = []
+    for seed in seeds:
+        start = time.perf_counter()
+        genes, values, feasible, counts = gate_gradient_run(gate_problem(problem, gate, particle - 1), int(evaluations),
+                                                            np.random.default_rng(seed))
+        v = np.where(feasible, values[:, 0], -np.inf)
+        at = int(np.argmax(v))
+        hit = None if optimum is None else np.flatnonzero(v >= optimum - REACHED)
+        runs.append({"seed": int(seed), "best": float(v[at]), "genome": genome_to_str(np.asarray(genes[at], np.uint8)),
+                     "evaluations": int(counts[-1]), "evaluations_to_best": int(counts[np.flatnonzero(v >= v[at])[0]]),
+                     "evaluations_to_optimum": None if hit is None or hit.size == 0 else int(counts[hit[0]]),
+                     "seconds": round(time.perf_counter() - start, 2)})
+    return {"particle": int(particle), "optimum": optimum, "reached": sum(r["evaluations_to_optimum"] is not None
+                                                                           for r in runs), "seeds": runs}
+
+
 def simulate(problem, genome: str) -> dict:
     """One pattern's floor force at the config's output in every case and each gate's margin."""
     from granforce.genome import parse_genome
@@ -268,8 +291,9 @@ def simulate(problem, genome: str) -> dict:
 
 def run(config, out: Path, resume: bool = False, overwrite: bool = False, max_minutes: float = 60.0,
         threads: Optional[int] = None, seeds=(1, 2, 3, 4, 5), evaluations: int = 2000, quiet: bool = False,
-        chunk: Optional[int] = None) -> dict:
-    """The whole certification; writes OUT/summary.json and returns it."""
+        chunk: Optional[int] = None, gradient_evaluations: Optional[int] = None) -> dict:
+    """The whole certification; writes OUT/summary.json and returns it. ``evaluations``: AFPO's
+    budget a seed, and the gradient design's unless ``gradient_evaluations`` is given."""
     import numba
 
     from granforce.pipeline.durations import human_duration
@@ -324,9 +348,10 @@ def run(config, out: Path, resume: bool = False, overwrite: bool = False, max_mi
         best = summary["gates"][gate]["best"]
         summary["afpo"][gate] = afpo_to_optimum(cfg, problem, gate, best["particle"], best["margin"], seeds,
                                                 evaluations)
-    from granforce.design.problems.pattern_gate import GRADIENT_REFUSAL
-
-    summary["gradient"] = GRADIENT_REFUSAL
+    summary["gradient"] = {gate: gradient_to_optimum(problem, gate, summary["gates"][gate]["best"]["particle"],
+                                                     summary["gates"][gate]["best"]["margin"], seeds,
+                                                     gradient_evaluations or evaluations)
+                           for gate in GATES}
     summary["seconds"] = round(time.perf_counter() - started, 1)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     if store is not None:

@@ -10,10 +10,10 @@ those forces times F_i, in k_soft D^2, so that the cases compare. A pattern is i
 any case is not usable (not converged on a stable state, or past the contact law's range), as a
 pattern is for the paper's objectives.
 
-AFPO searches the patterns with its usual bit mutation (granforce.search.afpo). The pattern
-gradient design (granforce.design.gradient) is not served: it ranks flips by the adjoint of one
-force in one load case, and a gate's margin is a min over the on-cases less a max over the
-off-cases of four cases' states.
+AFPO searches the patterns with its usual bit mutation (granforce.search.afpo); the pattern
+gradient design ranks flips by the margin's first-order model over the four cases
+(granforce.design.gate_gradient). The continuous gradient design's value_and_gradient is not
+served: a bit has no derivative.
 """
 from __future__ import annotations
 
@@ -29,10 +29,8 @@ from granforce.design.gate_measures import gate_value, truth_table
 from granforce.design.problems.plain import PlainProblem
 from granforce.errors import UserError
 
-GRADIENT_REFUSAL = ("--algorithm gradient: the pattern gradient design ranks flips by the adjoint of one force in "
-                    "one load case (granforce.design.gradient), and a press gate's margin is the smallest on-case "
-                    "output less the largest off-case output over four cases' states, which it cannot rank; use "
-                    "--algorithm afpo (docs/gates.md)")
+GRADIENT_REFUSAL = ("a soft/stiff gate's genes are bits, which have no derivative: its gradient design flips them "
+                    "(granforce.design.gate_gradient)")
 
 
 def case_scenes(base: Scene, inputs: GateInputs) -> dict:

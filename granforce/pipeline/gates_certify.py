@@ -394,6 +394,38 @@ def bottom_column(problem, particle: int) -> int:
     return bottom_position(problem.scene, particle)
 
 
+def markdown(summary: dict) -> str:
+    """docs/gates.md's certified tables from a summary.json: every gate's md-certified best margin
+    at each bottom disk (k_soft D^2; the mirror disks are equal), and each search's seeds to
+    the gate's optimum."""
+    disks = sorted(next(iter(summary["gates"].values()))["outputs"], key=int)
+    half = disks[:(len(disks) + 1) // 2]
+    lines = ["| gate | " + " | ".join(f"disk {d}" for d in half) + " | best pattern (disk) | made by the scene |",
+             "|---|" + "---|" * (len(half) + 2)]
+    for gate, g in summary["gates"].items():
+        cells = []
+        for d in half:
+            o = g["outputs"][d]
+            mark = "**" if int(d) == g["best"]["particle"] or str(len(disks) + 1 - int(d)) == str(g["best"]["particle"]) else ""
+            cells.append(f"{mark}{o['margin']:.4e}{mark} ({o['positive']:,} > 0)")
+        lines.append(f"| {gate} | " + " | ".join(cells) + f" | `{g['best']['genome']}` ({g['best']['particle']}) | "
+                     + ("yes" if g["possible"] else "**no**: margin <= 0 for every pattern at every disk") + " |")
+    lines += ["", "| gate | optimum | " + " | ".join(f"{name}: seeds at it, evaluations each took"
+                                                    for name in ("AFPO", "gradient")) + " |", "|---|---|---|---|"]
+    for gate in summary["gates"]:
+        cells = []
+        for name in ("afpo", "gradient"):
+            a = summary.get(name, {}).get(gate) if isinstance(summary.get(name), dict) else None
+            if a is None:
+                cells.append("-")
+                continue
+            steps = ", ".join("-" if r["evaluations_to_optimum"] is None else f"{r['evaluations_to_optimum']:,}"
+                              for r in a["seeds"])
+            cells.append(f"{a['reached']}/{len(a['seeds'])}: {steps}")
+        lines.append(f"| {gate} | {summary['gates'][gate]['best']['margin']:.4e} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def _seeds(text: str) -> list[int]:
     out = []
     for part in text.split(","):
@@ -419,9 +451,12 @@ def main(argv=None) -> int:
     ap.add_argument("--gates", default=",".join(GATES), help="--search-only: these gates only, e.g. NAND,NOR")
     ap.add_argument("--population", type=int, default=None, help="--search-only: instead of afpo.population")
     ap.add_argument("--name", default="search.json", help="--search-only: the file written in OUT")
+    ap.add_argument("--table", action="store_true", help="print docs/gates.md's tables of OUT/summary.json")
     a = ap.parse_args(argv)
     try:
-        if a.genome:
+        if a.table:
+            print(markdown(json.loads((Path(a.out) / "summary.json").read_text())))
+        elif a.genome:
             _, _, problem = load_problem(a.config)
             print(json.dumps(simulate(problem, a.genome), indent=1))
         elif a.search_only:

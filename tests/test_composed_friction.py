@@ -190,3 +190,13 @@ def test_the_commands_refuse_in_one_line(tmp_path, capsys, text, args, says):
     code = run_cli([args[0], str(path), *args[1:]])
     err = capsys.readouterr().err
     assert code == 2 and says in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_relaxation_that_runs_out_of_steps_says_so():
+    """Five md steps cannot relax the box: the stage is not converged, its status the step cap's
+    (granforce.dem.status.MAX_STEPS), its residual far above the tolerance, and the run's flag false."""
+    from granforce.dem.status import MAX_STEPS
+
+    run = cf.relax(_welch_box(), np.ones(10), LINEAR, max_steps=5)
+    stage = run.stages[-1]
+    assert not run.converged and stage.status == MAX_STEPS and stage.residual > 1e-6

@@ -14,7 +14,7 @@ def relax_options(cfg) -> dict:
     s = cfg.scene
     return {"ramp_steps": s.ramp_steps if "ramp_steps" in s.model_fields_set else cf.RAMP_STEPS,
             "tol": cfg.solver.tol if "tol" in given else cf.TOL,
-            "max_steps": cfg.solver.max_steps if "max_steps" in given else cf.MAX_STEPS}
+            "max_steps": cfg.solver.max_steps if "max_steps" in given else cf.MAX_MD_STEPS}
 
 
 def simulate_composed_friction(cfg, rows: np.ndarray, progress=None) -> dict:

@@ -49,12 +49,12 @@ from granforce.dem.laws.friction import Friction
 from granforce.dem.laws.normal import HERTZ, pair_law, pair_stiffness, reduced_radius, wall_law
 from granforce.dem.laws.tangential import coulomb_spring
 from granforce.dem.relax.md import DRAG, md_timestep
-from granforce.dem.status import CAPACITY, CONVERGED, MAX_STEPS, NON_FINITE, REASONS, SADDLE, HasStatus
+from granforce.dem.status import CAPACITY, CONVERGED, MAX_STEPS, NON_FINITE, SADDLE, HasStatus
 from granforce.errors import UserError
 
 RAMP_STEPS = 1000
 TOL = 1e-8
-MAX_STEPS = 2_000_000
+MAX_MD_STEPS = 2_000_000   # md steps a stage may take past its ramp
 # a nudged copy of a mirror-symmetric state that settles farther than this (D) was on a saddle
 SADDLE_MOVE = 1e-4
 
@@ -373,103 +373,82 @@ def advance(scene: ComposedScene, k: np.ndarray, friction: Friction, state: Comp
     return int(status), int(steps), float(res)
 
 
+@kernel
+def contact_report(q, k, key, radius, active, pairs, npairs, law, rule, periodic, width, free_top, height, mu,
+                   mu_wall, kt_ratio, mindlin, xi, xiw, bi, bj, bn, bt):
+    """Every touching contact of a state into (bi, bj, bn, bt): its bodies (a wall w as j = n + w),
+    normal force and tangential force, by contact_forces's own laws; returns their count."""
+    n = radius.size
+    c_out = 0
+    top = q[2 * n] if free_top else height
+    for c in range(npairs):
+        i = pairs[c, 0]
+        j = pairs[c, 1]
+        dx, dy = kn.separation(q, i, j, periodic, width)
+        s = radius[i] + radius[j]
+        r2 = dx * dx + dy * dy
+        if r2 >= s * s:
+            continue
+        d = s - np.sqrt(r2)
+        kij = pair_stiffness(key[i], key[j], k[i], k[j], rule)
+        fn, _, kn_ = pair_law(law, kij, radius[i], radius[j], d)
+        ft = 0.0
+        if mu > 0.0:
+            ft = -_tangential_stiffness(law, mindlin, kt_ratio, kij, kn_, reduced_radius(radius[i], radius[j]),
+                                        d) * xi[c]
+        bi[c_out], bj[c_out], bn[c_out], bt[c_out] = i, j, fn, ft
+        c_out += 1
+    for i in range(n):
+        if not active[i]:
+            continue
+        for w in range(kn.walls_of(periodic), 4):
+            d = kn.wall_overlap(w, radius[i], q[2 * i], q[2 * i + 1], width, top)
+            if d <= 0.0:
+                continue
+            fn, _, kn_ = wall_law(law, k[i], radius[i], d)
+            ft = 0.0
+            if mu_wall > 0.0:
+                ft = -_tangential_stiffness(law, mindlin, kt_ratio, k[i], kn_, radius[i], d) * xiw[i, w]
+            bi[c_out], bj[c_out], bn[c_out], bt[c_out] = i, n + w, fn, ft
+            c_out += 1
+    return c_out
+
+
+def _report(scene: ComposedScene, k, friction: Friction, state: ComposedFrictionalState):
+    """(i, j, F_n, F_t) arrays of every touching contact (a wall w as j = n + w)."""
+    k = np.ascontiguousarray(k, dtype=np.float64)
+    cap = int(state.counts[0]) + 4 * scene.n
+    bi, bj = np.empty(cap, np.int64), np.empty(cap, np.int64)
+    bn, bt = np.empty(cap), np.empty(cap)
+    m = contact_report(state.q, k, k, scene.radius, scene.active, state.pairs, int(state.counts[0]), *_args(scene),
+                       friction.mu, friction.mu_wall, friction.kt_ratio, friction.mindlin, state.xi, state.xiw,
+                       bi, bj, bn, bt)
+    return bi[:m], bj[:m], bn[:m], bt[:m]
+
+
 def sliding_contacts(scene: ComposedScene, k: np.ndarray, friction: Friction, state: ComposedFrictionalState) -> int:
     """Contacts at the Coulomb limit, |F_t| >= (1 - 1e-9) mu F_n (the slack takes a spring cut
     back to the cap at round-off)."""
-    count = 0
-    for (fn, ft), mu in _contact_pairs(scene, k, friction, state):
-        if mu > 0.0 and abs(ft) >= (1.0 - 1e-9) * mu * fn:
-            count += 1
-    return count
-
-
-def _contact_pairs(scene, k, friction, state):
-    """((F_n, F_t), mu) of every touching contact, from one force evaluation per contact."""
-    out = []
-    for (i, j), (fn, ft) in contact_forces_of(scene, k, friction, state).items():
-        out.append(((fn, ft), friction.mu if j < scene.n else friction.mu_wall))
-    return out
+    _, j, fn, ft = _report(scene, k, friction, state)
+    mu = np.where(j < scene.n, friction.mu, friction.mu_wall)
+    return int(np.sum((mu > 0.0) & (np.abs(ft) >= (1.0 - 1e-9) * mu * fn)))
 
 
 def contact_forces_of(scene: ComposedScene, k: np.ndarray, friction: Friction,
                       state: ComposedFrictionalState) -> dict:
     """{(i, j): (F_n, F_t)} of every touching contact, a wall w as j = n + w."""
-    n = scene.n
-    out = {}
-    q, radius = state.q, scene.radius
-    top = q[2 * n] if scene.free_top else scene.height
-    for c in range(int(state.counts[0])):
-        i, j = int(state.pairs[c, 0]), int(state.pairs[c, 1])
-        dx, dy = _minimum_image(q, i, j, scene)
-        s = radius[i] + radius[j]
-        r = float(np.hypot(dx, dy))
-        if r >= s:
-            continue
-        kij = _pair_k(scene, k, i, j)
-        fn, _, kn_ = _pair_law(scene, kij, radius[i], radius[j], s - r)
-        kt = _kt(scene, friction, kij, kn_, radius[i] * radius[j] / s, s - r)
-        out[(i, j)] = (fn, -kt * state.xi[c] if friction.mu > 0.0 else 0.0)
-    walls = (BOTTOM, TOP) if scene.periodic else (LEFT, RIGHT, BOTTOM, TOP)
-    for i in np.flatnonzero(scene.active):
-        for w in walls:
-            d = _wall_gap(w, radius[i], q[2 * i], q[2 * i + 1], scene.width, top)
-            if d <= 0.0:
-                continue
-            fn, _, kn_ = _wall_law(scene, k[i], radius[i], d)
-            kt = _kt(scene, friction, k[i], kn_, radius[i], d)
-            out[(int(i), n + w)] = (fn, -kt * state.xiw[i, w] if friction.mu_wall > 0.0 else 0.0)
-    return out
-
-
-def _minimum_image(q, i, j, scene):
-    dx = q[2 * j] - q[2 * i]
-    if scene.periodic:
-        dx -= np.rint(dx / scene.width) * scene.width
-    return dx, q[2 * j + 1] - q[2 * i + 1]
-
-
-def _pair_k(scene, k, i, j):
-    return float(_pair_stiffness_of(k[i], k[j], k[i], k[j], scene.rule_code))
-
-
-def _pair_law(scene, kij, ri, rj, d):
-    return _pair_law_of(scene.law_code, kij, ri, rj, d)
-
-
-def _wall_law(scene, ki, ri, d):
-    return _wall_law_of(scene.law_code, ki, ri, d)
-
-
-def _kt(scene, friction, kij, kn_, r_eff, d):
-    if friction.mindlin:
-        return friction.kt_ratio * kij * np.sqrt(r_eff * d)
-    return friction.kt_ratio * (kij if scene.laws.normal == "hertz" else kn_)
-
-
-def _wall_gap(w, ri, x, y, width, top):
-    return {LEFT: ri - x, RIGHT: x + ri - width, BOTTOM: ri - y, TOP: y + ri - top}[w]
-
-
-@kernel
-def _pair_stiffness_of(ti, tj, ki, kj, rule):
-    return pair_stiffness(ti, tj, ki, kj, rule)
-
-
-@kernel
-def _pair_law_of(law, kij, ri, rj, d):
-    return pair_law(law, kij, ri, rj, d)
-
-
-@kernel
-def _wall_law_of(law, ki, ri, d):
-    return wall_law(law, ki, ri, d)
+    i, j, fn, ft = _report(scene, k, friction, state)
+    return {(int(a), int(b)): (float(f), float(t)) for a, b, f, t in zip(i, j, fn, ft)}
 
 
 def floor_forces(scene: ComposedScene, k: np.ndarray, friction: Friction, state: ComposedFrictionalState,
                  scale: float) -> np.ndarray:
     """The bottom particles' normal forces on the floor, over ``scale``."""
-    contacts = contact_forces_of(scene, k, friction, state)
-    return np.array([contacts.get((int(i), scene.n + BOTTOM), (0.0, 0.0))[0] for i in scene.bottom]) / scale
+    i, j, fn, _ = _report(scene, k, friction, state)
+    out = np.zeros(scene.n)
+    on = j == scene.n + BOTTOM
+    np.add.at(out, i[on], fn[on])
+    return out[scene.bottom] / scale
 
 
 # ---- saddles -----------------------------------------------------------------------------------
@@ -537,7 +516,7 @@ def _on_a_saddle(scene, k, friction, state, load, dt, tol_abs, max_steps, mirror
 # ---- the protocol ------------------------------------------------------------------------------
 
 def relax(scene: ComposedScene, k, friction: Friction, loads=None, ramp_steps: int = RAMP_STEPS, tol: float = TOL,
-          max_steps: int = MAX_STEPS, progress=None) -> ComposedFrictionalRun:
+          max_steps: int = MAX_MD_STEPS, progress=None) -> ComposedFrictionalRun:
     """The frictional state of per-particle stiffness ``k`` on ``scene`` (module doc): under a
     free top, the Instron ramp over ``loads`` (default the scene's load alone); in a fixed box,
     one relaxation. A stage that does not converge ends the run (the path is broken there)."""
@@ -606,6 +585,3 @@ def units(scene: ComposedScene) -> str:
         return "F_i"
     return "k_soft D^2" if scene.laws.normal == "hertz" else "k_soft D"
 
-
-def reason(status: int) -> str:
-    return REASONS.get(int(status), f"status {int(status)}")

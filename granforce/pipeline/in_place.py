@@ -56,14 +56,19 @@ def in_place_paths(cfg, summary, scene, steps: int, schedule: str, both: bool) -
     k_soft, k_stiff = scene.stiffness(np.zeros(scene.n)), scene.stiffness(np.ones(scene.n))
     paths = []
     for back in (False, True)[:1 + both]:
-        heat = _heat_of(summary, back)
-        if not heat.feasible:
-            way = "the way back to the start" if back else "this switch"
-            raise UserError(f"--schedule thermal: the heat model cannot make {way} ({heat.reason}); --schedule "
-                            "linear needs no heat model")
         ends = (k_b, k_a) if back else (k_a, k_b)
-        paths.append(thermal_path(heat.transient, *ends, k_soft, k_stiff, steps, cfg.switch.modulus, scene.active))
+        paths.append(_thermal_leg(_heat_of(summary, back), back, ends, k_soft, k_stiff, steps, cfg.switch.modulus,
+                                  scene.active))
     return tuple(paths)
+
+
+def _thermal_leg(heat, back: bool, ends, k_soft, k_stiff, steps: int, modulus, follows):
+    """One leg's stiffness path along the heat model's transient, refused where it cannot make it."""
+    if not heat.feasible:
+        way = "the way back to the start" if back else "this switch"
+        raise UserError(f"--schedule thermal: the heat model cannot make {way} ({heat.reason}); --schedule "
+                        "linear needs no heat model")
+    return thermal_path(heat.transient, *ends, k_soft, k_stiff, steps, modulus, follows)
 
 
 def in_place_from_config(cfg, summary, steps: Optional[int] = None, schedule: Optional[str] = None,
@@ -196,12 +201,8 @@ def _frictional_heat_paths(cfg, scene, friction, start: str, target: str, steps:
     for back in (False, True)[:1 + both]:
         order = (1, 0) if back else (0, 1)
         heat = plan_switch(nets[order[0]], nets[order[1]], thermal, soft[order[0]], soft[order[1]])
-        if not heat.feasible:
-            way = "the way back to the start" if back else "this switch"
-            raise UserError(f"--schedule thermal: the heat model cannot make {way} ({heat.reason}); --schedule "
-                            "linear needs no heat model")
-        paths.append(thermal_path(heat.transient, k[order[0]], k[order[1]], k_soft, k_stiff, steps,
-                                  cfg.switch.modulus, scene.active))
+        paths.append(_thermal_leg(heat, back, (k[order[0]], k[order[1]]), k_soft, k_stiff, steps, cfg.switch.modulus,
+                                  scene.active))
         heats.append(heat)
     return states, tuple(paths), heats[0]
 

@@ -100,20 +100,24 @@ def gradient_design(problem, budget: int, rng: np.random.Generator, objective: i
     best_u = None
     best_value = -np.inf
 
-    def fun(u):
+    def record(u, genes, value, ok: bool) -> None:
+        """One evaluation into the trace, and the best so far."""
         nonlocal best_u, best_value
+        trace.genes.append(genes)
+        trace.values.append(value if ok else np.nan)
+        trace.feasible.append(ok)
+        if progress is not None:
+            progress(trace)
+        if ok and value > best_value:
+            best_value, best_u = value, u.copy()
+
+    def fun(u):
         checkpoint()
         genes = to_genes(np.clip(u, 0.0, 1.0))
         value, grad, ok = problem.value_and_gradient(genes, objective)
-        trace.genes.append(genes)
-        trace.values.append(value if ok else np.nan)
-        trace.feasible.append(bool(ok))
-        if progress is not None:
-            progress(trace)
+        record(u, genes, value, bool(ok))
         if not ok:
             return INFEASIBLE, np.zeros_like(u)
-        if value > best_value:
-            best_value, best_u = value, u.copy()
         return -value, -grad * slope(genes)
 
     def local_run(start, evaluations):
@@ -122,19 +126,12 @@ def gradient_design(problem, budget: int, rng: np.random.Generator, objective: i
 
     def value_only(u):
         """One evaluation without the adjoint: the scans need only the value."""
-        nonlocal best_u, best_value
         checkpoint()
         genes = to_genes(np.clip(u, 0.0, 1.0))
         values, feasible = problem.evaluator(genes[None, :])
         ok = bool(feasible[0])
         value = float(values[0, objective]) if ok else np.nan
-        trace.genes.append(genes)
-        trace.values.append(value)
-        trace.feasible.append(ok)
-        if progress is not None:
-            progress(trace)
-        if ok and value > best_value:
-            best_value, best_u = value, u.copy()
+        record(u, genes, value, ok)
         return value if ok else -np.inf
 
     live = problem.live_genes() if hasattr(problem, "live_genes") else np.arange(space.size)

@@ -86,6 +86,9 @@ def predict(network: ThermalNetwork, params: ThermalParams, log: ThermalLog) -> 
     return out
 
 
+LOG_STEP = 1e-6   # the finite-difference step of each fitted constant's log
+
+
 def fit_logs(logs, networks, params: ThermalParams, keys=None) -> ThermalFit:
     """Fit ``keys`` (default: every one of FIT_KEYS the logs can tell apart) of ``params``
     to the logs, each run on its own network."""
@@ -110,8 +113,29 @@ def fit_logs(logs, networks, params: ThermalParams, keys=None) -> ThermalFit:
         r = np.concatenate(res)
         return np.where(np.isnan(r), 0.0, r)
 
+    last = {}
+
+    def cached(x):
+        key = x.tobytes()
+        if key not in last:
+            last.clear()
+            last[key] = residuals(x)
+        return last[key]
+
+    def jacobian(x):
+        # forward differences of LOG_STEP in each log-constant: scipy's relative diff_step is
+        # relative to |x|, which vanishes for a constant near 1 (log near 0) and leaves a step
+        # below the integration's own noise (a fit stopped 1% off on noise-free logs)
+        f0 = cached(x)
+        jac = np.empty((f0.size, x.size))
+        for i in range(x.size):
+            xi = x.copy()
+            xi[i] += LOG_STEP
+            jac[:, i] = (residuals(xi) - f0) / LOG_STEP
+        return jac
+
     x0 = _coarse_start(residuals, x0, keys)
-    sol = least_squares(residuals, x0, method="trf", x_scale=1.0, diff_step=1e-6, xtol=1e-10, ftol=1e-10)
+    sol = least_squares(cached, x0, jac=jacobian, method="trf", x_scale=1.0, xtol=1e-10, ftol=1e-10)
     values = {k: float(np.exp(v)) for k, v in zip(keys, sol.x)}
     fitted = _usable(with_x(sol.x), values)
     r = sol.fun

@@ -5,16 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def relax_options(cfg) -> dict:
-    """The solver and ramp keys the composed frictional md takes."""
-    from granforce.dem.composed import friction as cf
-
-    given = cfg.solver.model_fields_set
-    s = cfg.scene
-    return {"ramp_steps": s.ramp_steps if "ramp_steps" in s.model_fields_set else cf.RAMP_STEPS,
-            "tol": cfg.solver.tol if "tol" in given else cf.TOL,
-            "max_steps": cfg.solver.max_steps if "max_steps" in given else cf.MAX_MD_STEPS}
+from granforce.config.composed import relax_options
 
 
 def simulate_composed_friction(cfg, rows: np.ndarray, progress=None) -> dict:
@@ -30,11 +21,22 @@ def simulate_composed_friction(cfg, rows: np.ndarray, progress=None) -> dict:
     friction = cfg.scene.friction.law()
     loads = np.asarray(cfg.scene.loads(), dtype=float) if scene.free_top else None
     options = relax_options(cfg)
+    problem = None
+    if cfg.objectives:
+        from granforce.config.build import composed_friction_problem
+
+        problem = composed_friction_problem(cfg)
     out = []
     for r, bits in enumerate(rows):
         run = cf.relax(scene, scene.stiffness(bits), friction, loads, **options)
         last = run.stages[-1]
-        out.append({"genome": genome_to_str(bits), "forces": last.floor.tolist(), "converged": run.converged,
+        values = {}
+        if problem is not None:
+            # the searches' own values of this relaxation (None where they would exclude it)
+            row, why = problem.values(bits, run)
+            values = {"objectives": {s.name: (None if why or not np.isfinite(v) else float(v))
+                                     for s, v in zip(problem.specs, row)}}
+        out.append({"genome": genome_to_str(bits), **values, "forces": last.floor.tolist(), "converged": run.converged,
                     "status": last.reason, "residual": last.residual, "sliding": last.sliding,
                     "md_steps": sum(s.md_steps for s in run.stages),
                     "stages": [{"load": s.load, "forces": s.floor.tolist(), "converged": s.converged,
@@ -47,3 +49,19 @@ def simulate_composed_friction(cfg, rows: np.ndarray, progress=None) -> dict:
             "units": cf.units(scene), "bottom": (scene.bottom + 1).tolist(),
             "friction": {"mu": f.mu, "mu_wall": f.mu_wall, "tangential": f.tangential, "kt_ratio": f.kt_ratio},
             "loads": None if loads is None else loads.tolist(), **options, "results": out}
+
+
+def sensitivity_of(cfg, spec, bits: str):
+    """(scene, pattern, moduli, relaxation, granforce.design.sensitivity.composed_friction's result)
+    of one pattern: its relaxation as simulate's, differentiated at its final state through the
+    sticking tangent."""
+    from granforce.config.composed import composed_scene_from_config
+    from granforce.dem.composed import friction as cf
+    from granforce.design.sensitivity.composed_friction import composed_frictional_sensitivity
+
+    scene = composed_scene_from_config(cfg)
+    g = np.frombuffer(bits.encode("ascii"), np.uint8) - np.uint8(48)
+    k = scene.stiffness(g).astype(float)
+    loads = np.asarray(cfg.scene.loads(), dtype=float) if scene.free_top else None
+    run = cf.relax(scene, k, cfg.scene.friction.law(), loads, **relax_options(cfg))
+    return scene, g, k, run, composed_frictional_sensitivity(run, spec)

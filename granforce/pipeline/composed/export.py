@@ -1,0 +1,128 @@
+"""``granforce export`` of a composed scene (docs/scenes.md): the pattern solved by the composed
+static solver, written by granforce.io.export's VTK writer (forces over F_i under a load, else
+in the law's units: a box has no F_i; the top wall's contact points at its solved height (free)
+or at the box's (fixed)) and by granforce.io.lammps_composed as a LAMMPS data file and input.
+With friction the pattern is relaxed by granforce.dem.composed.friction, and the LAMMPS files
+are that relaxation's start and protocol (its end is where the path leads)."""
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from granforce.errors import UserError
+
+
+def _title(cfg, config, bits: str) -> str:
+    s = cfg.scene
+    text = f"granforce export {config} --genome {bits}; {s.composed_label}"
+    if s.friction is not None:
+        f = s.friction
+        text += f", friction mu {f.mu!r}, mu_wall {f.mu_wall!r} ({f.tangential}, kt_ratio {f.kt_ratio!r})"
+    if s.boundary.top == "load":
+        text += f"; top wall load {float(s.loads()[0])!r}"
+    return text
+
+
+def solve_composed(cfg, config, bits: str):
+    """(scene, k, state) of ``bits`` on the config's composed scene, frictionless; refused where
+    the solve does not reach a stable state."""
+    from granforce.config.composed import composed_scene_from_config, solve_options
+    from granforce.dem.composed.static import static_state
+
+    scene = composed_scene_from_config(cfg)
+    g = np.frombuffer(bits.encode("ascii"), np.uint8) - 48
+    k = scene.stiffness(g).astype(float)
+    state = static_state(scene, k, **solve_options(cfg))
+    if not state.converged:
+        raise UserError(f"{config}: the solve of {bits} did not reach a stable state ({state.reason}); nothing was "
+                        "written")
+    return scene, k, state
+
+
+def composed_export(cfg, config, bits: str, lammps_out, vtk_out) -> dict:
+    """Solve ``bits`` (frictionless) and write the LAMMPS files and/or the VTK file."""
+    from granforce.dem.composed import friction as cf
+    from granforce.io.export import write_pair
+    from granforce.io.lammps_composed import composed_data, composed_input
+
+    scene, k, state = solve_composed(cfg, config, bits)
+    n = scene.n
+    top = float(state.q[2 * n]) if scene.free_top else float(scene.height)
+    if lammps_out is not None:
+        from granforce.io.export import lammps_input_path
+
+        title = _title(cfg, config, bits)
+        note = (f"the state: granforce's solved static state (the composed static solver, residual "
+                f"{float(state.residual / state.force_scale):.1e} of the force scale {state.force_scale!r})")
+        write_pair(lammps_out, composed_data(scene, k, state.q, top, title, lammps_input_path(lammps_out).name,
+                                             note=note),
+                   composed_input(scene, k, top, lammps_out.name, title, cf.md_step(scene, k)))
+    if vtk_out is not None:
+        _write_vtk(scene, k, state, top, vtk_out)
+    return {"contacts": int(state.contact_i.size), "wall_contacts": int((state.contact_j < 0).sum()),
+            "residual": float(state.residual / state.force_scale),
+            "units": cf.units(scene)}
+
+
+def composed_vtk(cfg, config, bits: str, path) -> dict:
+    """Solve ``bits`` on the config's composed scene and write ``path`` (.vtp, .vtu, .vtk)."""
+    return composed_export(cfg, config, bits, None, path)
+
+
+def _write_vtk(scene, k, state, top: float, path) -> None:
+    from granforce.io.export import write_vtk
+
+    n = scene.n
+    unit = scene.f_in or 1.0
+    q = np.empty(2 * n + 1)
+    q[:2 * n] = state.q[:2 * n]
+    q[2 * n] = top
+    force = state.contact_force / unit
+    contacts = SimpleNamespace(i=state.contact_i, j=state.contact_j, force=force)
+    per_disk = np.zeros(n)
+    np.add.at(per_disk, state.contact_i, force)
+    pairs = state.contact_j >= 0
+    np.add.at(per_disk, state.contact_j[pairs], force[pairs])
+    view = SimpleNamespace(n=n, radius=scene.radius, width=scene.width, active=scene.active, points=scene.points,
+                           f_in=unit)
+    write_vtk(path, view, q, k, contacts, SimpleNamespace(contact_sum=per_disk[None, :]))
+
+
+def composed_friction_lammps(cfg, config, bits: str, lammps_out) -> dict:
+    """Relax ``bits`` on the config's composed scene with friction (as simulate does) and write
+    the LAMMPS files of that relaxation: its start in the data file, its protocol in the input."""
+    from granforce.config.composed import composed_scene_from_config
+    from granforce.dem.composed import friction as cf
+    from granforce.io.export import lammps_input_path, write_pair
+    from granforce.io.lammps_composed import composed_data, composed_input, refuse_buckled
+    from granforce.config.composed import relax_options
+
+    scene = composed_scene_from_config(cfg)
+    friction = cfg.scene.friction.law()
+    g = np.frombuffer(bits.encode("ascii"), np.uint8) - 48
+    k = scene.stiffness(g).astype(float)
+    options = relax_options(cfg)
+    run = cf.relax(scene, k, friction, None, **options)
+    last = run.stages[-1]
+    if not run.converged:
+        raise UserError(f"{config}: the relaxation of {bits} did not converge ({last.reason}); nothing was written")
+    refuse_buckled(run, config, bits)
+    dt = cf.md_step(scene, k)
+    tol_abs = options["tol"] * cf.force_scale(scene, k)
+    top = float(scene.top_start) if scene.free_top else float(scene.height)
+    title = _title(cfg, config, bits)
+    n = scene.n
+    end = ("top y " + repr(float(last.state.q[2 * n])) + ", ") if scene.free_top else ""
+    note = (f"the state: the start of granforce's frictional relaxation (at rest, every spring unstretched); the "
+            f"input relaxes it, as granforce.dem.composed.friction.relax does in {last.md_steps} md steps of "
+            f"{dt!r} to {end}residual {last.residual:.1e} of the force scale {cf.force_scale(scene, k)!r}")
+    write_pair(lammps_out, composed_data(scene, k, scene.q0, top, title, lammps_input_path(lammps_out).name, friction,
+                                         note),
+               composed_input(scene, k, top, lammps_out.name, title, dt, friction,
+                              {"tol_abs": tol_abs, "max_steps": options["max_steps"]}))
+    contacts = cf.contact_forces_of(scene, k, friction, last.state)
+    return {"contacts": len(contacts), "wall_contacts": sum(j >= n for _, j in contacts),
+            "residual": float(last.residual),
+            "units": run.units, "md_steps": int(last.md_steps), "sliding": int(last.sliding),
+            "forces": last.floor.tolist()}

@@ -1,0 +1,75 @@
+"""``granforce thermal`` and ``granforce switch`` (the plan) on a composed scene (docs/scenes.md):
+another contact law, a fixed top, a periodic x. The patterns are solved by the composed static
+solver (granforce.dem.composed), and the heat model (granforce.design.heat) takes its contacts
+from the solved state's contact list, the walls it touches included: the floor, the side walls
+where there are any, the top wall, loaded or fixed. Forces under a loaded top are over F_i; in
+a box of fixed size there is no F_i, and they are in the law's units (k_soft D, or k_soft D^2
+under Hertz), as ``simulate`` reports them."""
+from __future__ import annotations
+
+import numpy as np
+
+from granforce.errors import UserError
+
+
+def composed_scene(cfg, command: str):
+    """The config's composed scene; a static gate config and friction are refused in one line."""
+    from granforce.config.build import refuse_composed_friction, refuse_static_gate
+    from granforce.config.composed import composed_scene_from_config
+
+    refuse_static_gate(cfg)
+    refuse_composed_friction(cfg, command)
+    return composed_scene_from_config(cfg)
+
+
+def units(scene) -> str:
+    """What a composed scene's floor forces are in: F_i under a load, else the law's unit."""
+    if scene.f_in is not None:
+        return "F_i"
+    return "k_soft D^2" if scene.laws.normal == "hertz" else "k_soft D"
+
+
+def scene_keys(scene) -> dict:
+    """The keys a composed scene's JSON adds (as ``simulate``'s): the scene and the force unit."""
+    from granforce.pipeline.gates import scene_label
+
+    return {"scene": scene_label(scene), "units": units(scene)}
+
+
+def composed_network(cfg, genome: str, source):
+    """(scene, genome bits, q, thermal network) of a pattern solved by the composed static
+    solver; a state that is no converged minimum is refused (its contacts are no equilibrium's)."""
+    from granforce.config import thermal_params
+    from granforce.config.composed import composed_settings
+    from granforce.dem.solve import solve
+    from granforce.design.heat import network_of
+
+    scene = composed_scene(cfg, "thermal")
+    res = solve(scene, [genome], composed_settings(cfg))
+    if not res.converged[0]:
+        raise UserError(f"{source}: genome {genome}: the composed solver reaches no stable state "
+                        f"({res.reason(0)}); its contacts are no equilibrium's")
+    bits = res.genomes[0]
+    return scene, bits, res.q[0], network_of(thermal_params(cfg), scene, bits, res.q[0])
+
+
+def refuse_plot(cfg, plot, command: str) -> None:
+    """A figure drawn by the paper scene's plots, refused where it would misdraw the scene."""
+    if plot is None or not cfg.scene.is_composed:
+        return
+    if command == "thermal":
+        if cfg.scene.boundary.x == "periodic":
+            raise UserError(f"--plot {plot}: the figure draws the packing between side walls; this scene has a "
+                            "periodic x (read the temperatures with --json)")
+        return
+    raise UserError(f"--plot {plot}: the figure draws the paper solver's packings (its Hertz contact network, "
+                    f"forces over F_i); this scene has {cfg.scene.composed_label} (read the plan with --json)")
+
+
+def drawn_state(scene, q: np.ndarray) -> np.ndarray:
+    """q as the paper scene's figures read it: the disks, then the top wall's y (a fixed top's
+    height where the state has no top dof)."""
+    out = np.empty(2 * scene.n + 1)
+    out[:2 * scene.n] = q[:2 * scene.n]
+    out[2 * scene.n] = q[2 * scene.n] if scene.free_top else scene.height
+    return out

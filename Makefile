@@ -209,7 +209,7 @@ gates-welch: install ## docs/gates.md: Welch et al. 2025's static gates, every g
 	$(PY) benchmarks/gates_welch.py --out runs/gates_welch --jobs 2 --figure docs/img/gates_welch.png
 
 .PHONY: gates-certify
-gates-certify: install ## docs/gates.md "Gates on the paper's scene, certified": all 2^23 patterns in the press cases of configs/gates_paper.yaml (3 solved, 01 read off 10), the md-certified best AND, OR, XOR, NAND, NOR, XNOR by margin at every bottom disk, AFPO and the gradient design seeds 1-5 to each (74 min of solves on 2 cores, measured 2026-12-24, plus about 15 min of gradient runs; not in make reproduce; a rerun after a kill continues it)
+gates-certify: install ## docs/gates.md "Gates on the paper's scene, certified": all 2^23 patterns in the press cases of configs/gates_paper.yaml (3 solved, 01 read off 10), the md-certified best AND, OR, XOR, NAND, NOR, XNOR by margin at every bottom disk, AFPO and the gradient design seeds 1-5 to each, over the mirror-symmetric patterns too where the optimum is symmetric, at 10x the budget where no seed reaches it (74 min of solves on 2 cores, measured 2026-12-24, plus about 30 min of searches on one core; not in make reproduce; a rerun after a kill continues it)
 	mkdir -p runs/gates_certify
 	$(PY) -m granforce.pipeline.gates_certify configs/gates_paper.yaml --out runs/gates_certify $(call resume_if_killed,runs/gates_certify/enumerate.h5) --max-minutes 300
 

@@ -158,6 +158,45 @@ def test_the_gradient_design_reaches_each_optimum(certified, brute):
             assert r["evaluations"] <= 80 and r["evaluations_to_best"] <= r["evaluations"]
 
 
+def _symmetric(genomes: np.ndarray) -> np.ndarray:
+    """Which rows of (m, 8) are their own mirror image on rows [3, 2, 3] (written out here)."""
+    image = genomes[:, [2, 1, 0, 4, 3, 7, 6, 5]]
+    return (image == genomes).all(axis=1)
+
+
+def test_mirror_searches_reach_the_symmetric_optima(certified, brute):
+    """Where a gate's optimum is its own mirror image (AND and OR at disk 2 on this lattice), the
+    searches over mirror-symmetric patterns run beside the others; each seed's best is a
+    symmetric pattern's brute-force margin and some seed reaches the optimum."""
+    genomes, forces, _ = brute
+    _, summary = certified
+    for name in ("afpo_mirror", "gradient_mirror"):
+        assert set(summary[name]) == {"AND", "OR"}
+        for gate, g in summary[name].items():
+            disk = g["particle"]
+            assert g["mirror"] and g["reached"] >= 1
+            for r in g["seeds"]:
+                bits = np.array([[int(c) for c in r["genome"]]], np.uint8)
+                assert _symmetric(bits)[0]
+                at = int(r["genome"][::-1], 2)
+                assert r["best"] == pytest.approx(_margin(forces[at:at + 1, :, disk - 1], TRUTH[gate])[0], abs=1e-9)
+
+
+def test_a_search_of_a_space_smaller_than_its_budget_ends(certified, brute):
+    """A mirror AFPO on this lattice has 5 orbit genes, 32 patterns: given 1,000 evaluations it
+    ends having solved at most those 32, not waiting for patterns that do not exist, its best
+    the brute-force best over the symmetric patterns."""
+    from granforce.pipeline.gates_certify import afpo_to_optimum, load_problem
+
+    genomes, forces, _ = brute
+    config, _ = certified
+    cfg, _, problem = load_problem(config)
+    r = afpo_to_optimum(cfg, problem, "AND", 2, None, [1], 1000, mirror=True)["seeds"][0]
+    assert r["evaluations"] <= 32
+    best = _margin(forces[_symmetric(genomes), :, 1], TRUTH["AND"]).max()
+    assert r["best"] == pytest.approx(best, abs=1e-9)
+
+
 def test_evolve_runs_the_gradient_design_of_a_press_gate(tmp_path, brute):
     from granforce.pipeline.gates import run_seed
 

@@ -24,6 +24,11 @@ import numpy as np
 from granforce.design.gradient import GreedyAdjoint, Step
 
 IDLE_STEPS = 50     # steps in a row that solve nothing new end a run before its budget
+# kicks in a row without a new best before the run starts again from a random pattern: a gate's
+# margin has isolated peaks (the paper scene's best XOR is one of two patterns with a positive
+# margin, its every neighbour below a common local optimum), which kicks from the best alone
+# never leave (docs/gates.md: 0 of 5 seeds at 2,000 evaluations without restarts)
+RESTART_KICKS = 10
 
 
 @dataclass(frozen=True)
@@ -66,6 +71,7 @@ class GateGreedyAdjoint(GreedyAdjoint):
         super().__init__(problem, rng, budget, **options)
         # moves() reads the moduli a flip gives off a case's scene; every case has the same
         self.spec = SimpleNamespace(case=problem.cases[0])
+        self.fruitless = 0   # kicks in a row without a new best
 
     def _cases(self, genome: np.ndarray):
         prob = self.prob
@@ -85,6 +91,29 @@ class GateGreedyAdjoint(GreedyAdjoint):
         self.archive.add(genome, row, ok, self.generation, self.evaluations)
         return row, states
 
+    def step(self) -> Step:
+        """GreedyAdjoint's step; after RESTART_KICKS kicks in a row without a new best, the next
+        pattern is a random one (unsolved, its own adjoint), the archive and the best kept."""
+        before = self.best_obj
+        step = super().step()
+        if self.best_obj is not before and (before is None or self.better(self.best_obj, before)):
+            self.fruitless = 0
+        elif step.kicked:
+            self.fruitless += 1
+            if self.fruitless >= RESTART_KICKS and self.left > 2:
+                self.fruitless = 0
+                self._restart(step)
+        return step
+
+    def _restart(self, step: Step) -> None:
+        g = self._random()
+        if self.archive.get(g) is not None:
+            return
+        obj, states = self._solve(g, step)
+        if states is not None:
+            self.current, self.current_obj, self.current_q = g, obj, states
+            self.model = self._adjoint(g, states, step)
+
     def _solve_again(self, genome, step: Step):
         _, _, states = self._cases(genome)
         self.evaluations += 1
@@ -98,10 +127,27 @@ class GateGreedyAdjoint(GreedyAdjoint):
         return margin_model(self.prob, genome, states)
 
 
+class MirrorGateGreedyAdjoint(GateGreedyAdjoint):
+    """The same design over a mirror search's orbit genes (granforce.design.problems.mirror_gate):
+    the states and adjoints are the whole pattern's, and an orbit's derivative is the sum of its
+    disks' (both change together when its gene flips)."""
+
+    def _adjoint(self, genome: np.ndarray, states, step: Step):
+        self.evaluations += 1
+        self.adjoints += 1
+        step.adjoints += 1
+        prob = self.prob
+        m = margin_model(prob.inner, prob.expand(genome), states)
+        return None if m is None else MarginModel(m.values, m.dk @ prob.incidence, m.on)
+
+
 def gate_gradient_run(problem, budget: int, rng: np.random.Generator):
     """A gradient design of ``budget`` evaluations: (patterns, values, feasible, evaluation count at
-    each pattern's solve), in the order solved."""
-    run = GateGreedyAdjoint(problem, rng, budget)
+    each pattern's solve), in the order solved; a mirror search's patterns are its orbit genes."""
+    from granforce.design.problems.mirror_gate import MirrorPatternGate
+
+    run = (MirrorGateGreedyAdjoint if isinstance(problem, MirrorPatternGate) else GateGreedyAdjoint)(problem, rng,
+                                                                                                    budget)
     run.initial(None)
     idle = 0
     while not run.done and idle < IDLE_STEPS:

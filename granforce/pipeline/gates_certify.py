@@ -219,28 +219,43 @@ def afpo_run(problem, cfg, budget: int, rng):
     """AFPO with the config's population and mutation rate, stopped before the generation that
     would pass ``budget`` patterns (as evolve --evaluations does): (genomes, values, feasible) in
     evaluation order."""
+    from granforce.search.afpo import run_to_budget
+
     P = int(cfg.afpo.population)
     if budget < P:
         raise UserError(f"--evaluations {budget}: AFPO's first generation alone is afpo.population = {P} patterns")
     algo = problem.afpo(P, rng, float(cfg.afpo.mutation_rate))
     algo.initial()
-    while algo.cache.solves + P <= budget:
-        algo.step()
+    run_to_budget(algo, budget, 1 << problem.n if problem.n < 62 else None)
     genes, values, feasible, _, _ = algo.cache.arrays()
     return genes, values, feasible
 
 
-def afpo_to_optimum(cfg, problem, gate: str, particle: int, optimum: Optional[float], seeds, evaluations: int) -> dict:
+def search_problem(problem, gate: str, particle: int, mirror: bool = False):
+    """gate_problem, or its mirror-symmetric patterns (granforce.design.problems.mirror_gate)."""
+    from granforce.design.problems.mirror_gate import MirrorPatternGate
+
+    prob = gate_problem(problem, gate, particle)
+    return MirrorPatternGate(prob) if mirror else prob
+
+
+def _patterns(prob, genes) -> np.ndarray:
+    return prob.expand(genes) if hasattr(prob, "expand") else np.asarray(genes, np.uint8)
+
+
+def afpo_to_optimum(cfg, problem, gate: str, particle: int, optimum: Optional[float], seeds, evaluations: int,
+                    mirror: bool = False) -> dict:
     """AFPO (the config's population and mutation rate) on ``gate`` at
     bottom ``particle`` (1-based), seed by seed: its best margin, and the evaluations it took to
-    reach ``optimum`` (None: not reached)."""
+    reach ``optimum`` (None: not reached). ``mirror``: over the mirror-symmetric patterns."""
     from granforce.genome import genome_to_str
 
     runs = []
     for seed in seeds:
-        prob = gate_problem(problem, gate, particle - 1)
+        prob = search_problem(problem, gate, particle - 1, mirror)
         start = time.perf_counter()
         genes, values, feasible = afpo_run(prob, cfg, int(evaluations), np.random.default_rng(seed))
+        genes = _patterns(prob, genes)
         v = np.where(feasible, values[:, 0], -np.inf)
         at = int(np.argmax(v))
         hit = None if optimum is None else np.flatnonzero(v >= optimum - REACHED)
@@ -248,11 +263,12 @@ def afpo_to_optimum(cfg, problem, gate: str, particle: int, optimum: Optional[fl
                      "evaluations": int(len(genes)), "evaluations_to_best": int(np.flatnonzero(v >= v[at])[0]) + 1,
                      "evaluations_to_optimum": None if hit is None or hit.size == 0 else int(hit[0]) + 1,
                      "seconds": round(time.perf_counter() - start, 2)})
-    return {"particle": int(particle), "optimum": optimum, "reached": sum(r["evaluations_to_optimum"] is not None
-                                                                           for r in runs), "seeds": runs}
+    return {"particle": int(particle), "optimum": optimum, "evaluations": int(evaluations), "mirror": bool(mirror),
+            "reached": sum(r["evaluations_to_optimum"] is not None for r in runs), "seeds": runs}
 
 
-def gradient_to_optimum(problem, gate: str, particle: int, optimum: Optional[float], seeds, evaluations: int) -> dict:
+def gradient_to_optimum(problem, gate: str, particle: int, optimum: Optional[float], seeds, evaluations: int,
+                        mirror: bool = False) -> dict:
     """The pattern gradient design of a press gate (granforce.design.gate_gradient) on ``gate`` at
     bottom ``particle`` (1-based), seed by seed, as afpo_to_optimum reports AFPO's runs (an
     evaluation: one pattern solved in every case, or its adjoints in every case)."""
@@ -262,8 +278,9 @@ def gradient_to_optimum(problem, gate: str, particle: int, optimum: Optional[flo
     runs = []
     for seed in seeds:
         start = time.perf_counter()
-        genes, values, feasible, counts = gate_gradient_run(gate_problem(problem, gate, particle - 1), int(evaluations),
-                                                            np.random.default_rng(seed))
+        prob = search_problem(problem, gate, particle - 1, mirror)
+        genes, values, feasible, counts = gate_gradient_run(prob, int(evaluations), np.random.default_rng(seed))
+        genes = _patterns(prob, genes)
         v = np.where(feasible, values[:, 0], -np.inf)
         at = int(np.argmax(v))
         hit = None if optimum is None else np.flatnonzero(v >= optimum - REACHED)
@@ -271,8 +288,60 @@ def gradient_to_optimum(problem, gate: str, particle: int, optimum: Optional[flo
                      "evaluations": int(counts[-1]), "evaluations_to_best": int(counts[np.flatnonzero(v >= v[at])[0]]),
                      "evaluations_to_optimum": None if hit is None or hit.size == 0 else int(counts[hit[0]]),
                      "seconds": round(time.perf_counter() - start, 2)})
-    return {"particle": int(particle), "optimum": optimum, "reached": sum(r["evaluations_to_optimum"] is not None
-                                                                           for r in runs), "seeds": runs}
+    return {"particle": int(particle), "optimum": optimum, "evaluations": int(evaluations), "mirror": bool(mirror),
+            "reached": sum(r["evaluations_to_optimum"] is not None for r in runs), "seeds": runs}
+
+
+# the searches run to each certified optimum: a mirror search only where the optimum is its own
+# mirror image on a problem that is (granforce.design.problems.mirror_gate)
+SEARCHES = {"afpo": (afpo_to_optimum, False), "gradient": (gradient_to_optimum, False),
+            "afpo_mirror": (afpo_to_optimum, True), "gradient_mirror": (gradient_to_optimum, True)}
+SEARCH_TITLES = (("afpo", "AFPO"), ("gradient", "gradient"), ("afpo_mirror", "AFPO, mirror genes"),
+                 ("gradient_mirror", "gradient, mirror genes"))
+# a search that reaches an optimum with no seed at the budget runs again at this many times it
+ESCALATE = 10
+
+
+def mirror_applies(problem, gate: str, best: dict) -> bool:
+    from granforce.design.problems.mirror_gate import refuse_asymmetric
+    from granforce.genome import mirror_genome
+
+    if best["genome"] != mirror_genome(best["genome"], problem.scene.rows):
+        return False
+    try:
+        refuse_asymmetric(gate_problem(problem, gate, best["particle"] - 1))
+    except UserError:
+        return False
+    return True
+
+
+def searches(cfg, problem, summary: dict, seeds, evaluations: int, escalate: int = ESCALATE, say=None,
+             gradient_evaluations: Optional[int] = None, done: Optional[dict] = None, on_result=None) -> dict:
+    """Every search of SEARCHES to every gate's certified optimum, seed by seed, at ``evaluations``
+    a seed (the gradient design's ``gradient_evaluations`` where given), and at ``escalate`` times
+    that where no seed reached it: {search: {gate: result}}. ``done``: results kept from a killed
+    run, not searched again; ``on_result(out)`` after each gate, so a kill loses one search."""
+    out = {name: dict((done or {}).get(name, {})) for name in SEARCHES}
+    for name, (to_optimum, mirror) in SEARCHES.items():
+        budget = evaluations if to_optimum is afpo_to_optimum else (gradient_evaluations or evaluations)
+        for gate in GATES:
+            if gate in out[name]:
+                continue
+            best = summary["gates"][gate]["best"]
+            if mirror and not mirror_applies(problem, gate, best):
+                continue
+            args = (problem, gate, best["particle"], best["margin"], seeds)
+            if to_optimum is afpo_to_optimum:
+                args = (cfg, *args)
+            r = to_optimum(*args, budget, mirror=mirror)
+            if r["reached"] == 0 and escalate > 1:
+                r = to_optimum(*args, budget * escalate, mirror=mirror)
+            out[name][gate] = r
+            if on_result is not None:
+                on_result(out)
+            if say is not None:
+                say(f"  {name} {gate}: {r['reached']}/{len(seeds)} seeds at {r['evaluations']:,} evaluations")
+    return out
 
 
 def simulate(problem, genome: str) -> dict:
@@ -293,7 +362,8 @@ def run(config, out: Path, resume: bool = False, overwrite: bool = False, max_mi
         threads: Optional[int] = None, seeds=(1, 2, 3, 4, 5), evaluations: int = 2000, quiet: bool = False,
         chunk: Optional[int] = None, gradient_evaluations: Optional[int] = None) -> dict:
     """The whole certification; writes OUT/summary.json and returns it. ``evaluations``: AFPO's
-    budget a seed, and the gradient design's unless ``gradient_evaluations`` is given."""
+    budget a seed, and the gradient design's unless ``gradient_evaluations`` is given (each
+    ESCALATE times it where no seed reaches an optimum)."""
     import numba
 
     from granforce.pipeline.durations import human_duration
@@ -343,19 +413,36 @@ def run(config, out: Path, resume: bool = False, overwrite: bool = False, max_mi
                              "multistable": int(tables[c].multistable.sum())} for c in problem.cases},
                "solves": int(sum(t.solved for t in tables.values())), "estimate_seconds": round(seconds, 1),
                "solve_seconds": round(solve_seconds, 1), "threads": cores, **cert}
-    summary["afpo"] = {}
-    for gate in GATES:
-        best = summary["gates"][gate]["best"]
-        summary["afpo"][gate] = afpo_to_optimum(cfg, problem, gate, best["particle"], best["margin"], seeds,
-                                                evaluations)
-    summary["gradient"] = {gate: gradient_to_optimum(problem, gate, summary["gates"][gate]["best"]["particle"],
-                                                     summary["gates"][gate]["best"]["margin"], seeds,
-                                                     gradient_evaluations or evaluations)
-                           for gate in GATES}
+    summary.update(searches(cfg, problem, summary, seeds, evaluations, say=say, gradient_evaluations=gradient_evaluations))
     summary["seconds"] = round(time.perf_counter() - started, 1)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     if store is not None:
         store.remove()
+    return summary
+
+
+def rerun_searches(config, out: Path, seeds, evaluations: int, resume: bool = False) -> dict:
+    """The searches of a finished certification (OUT/summary.json) run again and stored in it,
+    each gate's as it ends; ``resume`` keeps the searches a killed rerun had stored."""
+    path = Path(out) / "summary.json"
+    if not path.is_file():
+        raise UserError(f"{path}: no certification to search to (run it first, without --searches)")
+    summary = json.loads(path.read_text())
+    cfg, _, problem = load_problem(config)
+    done = {name: summary.get(name, {}) for name in SEARCHES} if resume else None
+    for name in SEARCHES:
+        summary.pop(name, None)
+    started = time.perf_counter()
+
+    def keep(found):
+        summary.update(found)
+        summary["search_seconds"] = round(time.perf_counter() - started, 1)
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(summary, indent=1))
+        tmp.replace(path)
+
+    keep(searches(cfg, problem, summary, seeds, evaluations, say=lambda msg: print(msg, file=sys.stderr, flush=True),
+                  done=done, on_result=keep))
     return summary
 
 
@@ -410,20 +497,21 @@ def markdown(summary: dict) -> str:
             cells.append(f"{mark}{o['margin']:.4e}{mark} ({o['positive']:,} > 0)")
         lines.append(f"| {gate} | " + " | ".join(cells) + f" | `{g['best']['genome']}` ({g['best']['particle']}) | "
                      + ("yes" if g["possible"] else "**no**: margin <= 0 for every pattern at every disk") + " |")
-    lines += ["", "| gate | optimum | " + " | ".join(f"{name}: seeds at it, evaluations each took"
-                                                    for name in ("AFPO", "gradient")) + " |", "|---|---|---|---|"]
+    present = [(name, title) for name, title in SEARCH_TITLES if isinstance(summary.get(name), dict)]
+    lines += ["", "| gate | optimum | " + " | ".join(title for _, title in present) + " |",
+              "|---|---|" + "---|" * len(present)]
     for gate in summary["gates"]:
         cells = []
-        for name in ("afpo", "gradient"):
-            a = summary.get(name, {}).get(gate) if isinstance(summary.get(name), dict) else None
+        for name, _ in present:
+            a = summary[name].get(gate)
             if a is None:
-                cells.append("-")
+                cells.append("n/a" if name.endswith("_mirror") else "-")
                 continue
             steps = ", ".join("-" if r["evaluations_to_optimum"] is None else f"{r['evaluations_to_optimum']:,}"
                               for r in a["seeds"])
-            cells.append(f"{a['reached']}/{len(a['seeds'])}: {steps}")
+            cells.append(f"{a['reached']}/{len(a['seeds'])} ({a['evaluations']:,}): {steps}")
         lines.append(f"| {gate} | {summary['gates'][gate]['best']['margin']:.4e} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    return "\n".join(lines) + "\n"
 
 
 def _seeds(text: str) -> list[int]:
@@ -452,10 +540,14 @@ def main(argv=None) -> int:
     ap.add_argument("--population", type=int, default=None, help="--search-only: instead of afpo.population")
     ap.add_argument("--name", default="search.json", help="--search-only: the file written in OUT")
     ap.add_argument("--table", action="store_true", help="print docs/gates.md's tables of OUT/summary.json")
+    ap.add_argument("--searches", action="store_true",
+                    help="run the searches to OUT/summary.json's certified optima again (no enumeration) and store them")
     a = ap.parse_args(argv)
     try:
         if a.table:
             print(markdown(json.loads((Path(a.out) / "summary.json").read_text())))
+        elif a.searches:
+            rerun_searches(a.config, Path(a.out), _seeds(a.seeds), a.evaluations, a.resume)
         elif a.genome:
             _, _, problem = load_problem(a.config)
             print(json.dumps(simulate(problem, a.genome), indent=1))

@@ -18,7 +18,7 @@ run bitwise. The rules (each one written down in docs/afpo.md):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -390,3 +390,24 @@ def best_index(objectives: np.ndarray, ids: np.ndarray, maximize: Sequence[bool]
     keys = [ids] + [objectives[:, c] * (-1.0 if maximize[c] else 1.0) for c in reversed(list(tie_costs))]
     keys.append(objectives[:, primary] * sign)
     return int(np.lexsort(keys)[0])
+
+
+# generations in a row that solve no new genome end a budgeted run: a small space (a mirror
+# search's 2^13 patterns, a test's 2^8) can hold fewer genomes than the budget
+IDLE_GENERATIONS = 50
+
+
+def run_to_budget(algo: "Afpo", budget: int, space: Optional[int] = None, progress=None) -> None:
+    """Step an initialised ``algo`` until the next generation would pass ``budget`` solves, every
+    one of a finite ``space``'s genomes is solved, or IDLE_GENERATIONS generations solve nothing
+    new. ``progress(solves, budget)`` after each generation."""
+    P = algo.size
+    idle = 0
+    if progress:
+        progress(algo.cache.solves, budget)
+    while algo.cache.solves + P <= budget and (space is None or algo.cache.solves < space) and idle < IDLE_GENERATIONS:
+        before = algo.cache.solves
+        algo.step()
+        idle = idle + 1 if algo.cache.solves == before else 0
+        if progress:
+            progress(algo.cache.solves, budget)

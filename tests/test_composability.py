@@ -65,7 +65,8 @@ def _config(geometry, boundary, law, friction, folder) -> dict:
             scene.update(load={"start": 0.01, "stop": 0.03, "count": 3}, ramp_steps=50)
             cfg["objectives"] = [{"name": "S", "kind": "slope", "particles": [1], "loads": [0.01, 0.03]}]
         else:
-            cfg.pop("objectives", None)   # a box has no ramp to take a slope of, and a force is the ramp's
+            # a box has no ramp to take a slope of: its one relaxation's floor force is the objective
+            cfg["objectives"] = [{"name": "F", "kind": "force", "particles": [2]}]
     else:
         cfg["objectives"] = [{"name": "F", "kind": "force", "particles": [2]},
                              {"name": "flips", "kind": "flips", "start": "1" * n}]

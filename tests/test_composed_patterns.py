@@ -18,7 +18,7 @@ import yaml
 from granforce.config import load_config
 from granforce.config.build import case_scenes, objective_specs, solver_settings
 from granforce.dem.composed.static import static_state
-from granforce.design.composed_sensitivity import composed_sensitivity
+from granforce.design.sensitivity.composed import composed_sensitivity
 from granforce.genome import parse_genome
 from tests.conftest import run_cli as run_in_process
 from tests.energy_reference import minimise, wall_force

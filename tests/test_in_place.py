@@ -56,7 +56,7 @@ BOX_H, PUSH = 0.98, 5e-4   # a fixed box 2R - 0.02 high; the point load pressing
 
 def disk_in_a_box(law: str) -> ComposedScene:
     """A disk of radius 1/2 squeezed between the floor and a fixed top wall BOX_H above it, pressed
-    down by a point load PUSH (the scene's F_i)."""
+    down by a point load PUSH."""
     return ComposedScene(radius=np.array([0.5]), positions=np.array([0.5, 0.5]), active=np.array([True]),
                          boundary=Boundary("walls", "fixed"), laws=Laws(law, "series"), width=1.0, height=BOX_H,
                          points=np.array([[0.0, -PUSH]]))
@@ -79,7 +79,8 @@ def box_floor_overlap(law: str, k: float) -> float:
 def test_one_disk_in_a_fixed_box_softened_in_place_follows_its_law(law):
     """Stiff (3) to soft (1) in 8 steps in the fixed box: at every step the disk sits the law's
     overlap into the floor (its travel down is the change of it), and the floor force is
-    k g(d) / PUSH, both from the law alone (1e-12 D and 1e-9 F_i)."""
+    k g(d), in the law's units as every force in a box (it has no F_i), both from the law alone
+    (1e-12 D and 1e-12 k_soft D^p)."""
     from granforce.design.in_place import switch_in_place
 
     r = switch_in_place(disk_in_a_box(law), "1", "0", steps=8)
@@ -90,8 +91,8 @@ def test_one_disk_in_a_fixed_box_softened_in_place_follows_its_law(law):
         d = box_floor_overlap(law, k)
         assert abs((0.5 - p.state.q[1]) - d) < 1e-12
         assert abs((y0 - p.state.q[1]) - (d - box_floor_overlap(law, 3.0))) < 1e-12
-        floor = k * (d if law == "linear" else np.sqrt(0.5) * d ** 1.5) / PUSH
-        assert abs(p.forces[0] - floor) < 1e-9
+        floor = k * (d if law == "linear" else np.sqrt(0.5) * d ** 1.5)
+        assert abs(p.forces[0] - floor) < 1e-12
     # softer, the disk sinks further under the same push
     assert r.path[-1].state.q[1] < y0
 

@@ -323,9 +323,7 @@ def test_export_vtk_of_a_harmonic_box(tmp_path, capsys):
             net[b] += f * gap / r
     assert np.abs(net).max() < 1e-12
     capsys.readouterr()
-    assert run_cli(["export", path, "--genome", genome, "--lammps", str(tmp_path / "b.data")]) == 2
-    err = capsys.readouterr().err
-    assert "export it with --vtk" in err and len(err.strip().splitlines()) == 1
+    assert run_cli(["export", path, "--genome", genome, "--lammps", str(tmp_path / "b.data")]) == 0
 
 
 def test_export_vtp_is_the_same_state_as_the_vtu(tmp_path, capsys):

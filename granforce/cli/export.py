@@ -92,19 +92,30 @@ def export_cmd(
 
 
 def _export_composed(cfg, config, bits: str, lammps_out, vtk_out, json_out: bool) -> None:
-    from granforce.config.build import refuse_composed_friction, refuse_static_gate
-    from granforce.pipeline.export_composed import composed_vtk
+    from granforce.config.build import refuse_static_gate
+    from granforce.io.export import lammps_input_path
+    from granforce.pipeline.composed.export import composed_export, composed_friction_lammps
 
     refuse_static_gate(cfg)
-    refuse_composed_friction(cfg, "export")
-    if lammps_out is not None:
-        raise UserError(f"--lammps {lammps_out}: the LAMMPS input written is the paper scene's model (Hertz pairs, side "
-                        f"walls, a loaded top); {config} has {cfg.scene.composed_label}: export it with --vtk")
-    done = composed_vtk(cfg, config, bits, vtk_out)
-    summary = {"genome": bits, "case": "default", "n": cfg.scene.n_particles, **done, "lammps": None,
-               "lammps_input": None, "vtk": str(vtk_out)}
+    s = cfg.scene
+    if s.friction is not None:
+        if vtk_out is not None:
+            raise UserError(f"key 'scene.friction': export --vtk does not serve friction on {s.composed_label}; "
+                            "simulate relaxes it and export --lammps writes its relaxation for LAMMPS (docs/scenes.md, "
+                            "\"Friction on composed scenes\")")
+        done = composed_friction_lammps(cfg, config, bits, lammps_out)
+    else:
+        done = composed_export(cfg, config, bits, lammps_out, vtk_out)
+    lammps_in = lammps_input_path(lammps_out) if lammps_out is not None else None
+    summary = {"genome": bits, "case": "default", "n": cfg.scene.n_particles, **done,
+               "lammps": str(lammps_out) if lammps_out else None,
+               "lammps_input": str(lammps_in) if lammps_in else None, "vtk": str(vtk_out) if vtk_out else None}
     if json_out:
         emit_json(summary)
         return
-    out_console.print(f"{vtk_out}: {summary['n']} disks, {summary['contacts']} contacts ({summary['wall_contacts']} "
-                      f"with walls), forces in {summary['units']}, residual {summary['residual']:.1e}", highlight=False)
+    written = ", ".join(str(p) for p in (lammps_out, lammps_in, vtk_out) if p is not None)
+    what = (f"the start of a relaxation of {summary['md_steps']} md steps, whose end has " if s.friction is not None
+            else "")
+    out_console.print(f"{written}: {summary['n']} disks, {what}{summary['contacts']} contacts "
+                      f"({summary['wall_contacts']} with walls), forces in {summary['units']}, residual "
+                      f"{summary['residual']:.1e}", highlight=False)

@@ -31,7 +31,10 @@ def simulate_static_cmd(config, cfg, genome, genomes, stiffness, expansion, json
     if (genome is None) == (genomes is None):
         raise UserError("give exactly one of --genome BITS or --genomes FILE")
     refuse_flags(unused, "simulate of a composed scene (docs/scenes.md)")
-    simulate_patterns_cmd(cfg, genome_rows(genome, genomes, cfg.scene.n_particles), json_out)
+    rows = genome_rows(genome, genomes, cfg.scene.n_particles)
+    if cfg.scene.friction is None and len(cfg.scene.loads()) > 1 and len(rows) != 1:
+        raise UserError(f"{config}: a load sweep (scene.load with start/stop/count) takes a single --genome")
+    simulate_patterns_cmd(cfg, rows, json_out)
 
 
 def simulate_patterns_cmd(cfg, rows, json_out: bool) -> None:
@@ -41,13 +44,38 @@ def simulate_patterns_cmd(cfg, rows, json_out: bool) -> None:
     if json_out:
         emit_json(payload)
         return
-    t = Table(title=f"granforce simulate  {payload['scene']}  (floor forces in {payload['units']})")
+    if "loads" in payload and "results" not in payload:
+        return _print_composed_sweep(payload)
+    cases = payload.get("cases")
+    units = payload["units"] + (", each case's own" if cases and payload["units"] == "F_i" else "")
+    t = Table(title=f"granforce simulate  {payload['scene']}  (floor forces in {units})")
     t.add_column("genome")
+    if cases:
+        t.add_column("case")
     for p in payload["bottom"]:
         t.add_column(f"F_{p}", justify="right")
     t.add_column("status")
     for r in payload["results"]:
-        t.add_row(r["genome"], *(f"{f:.6g}" for f in r["forces"]), r["status"])
+        if not cases:
+            t.add_row(r["genome"], *(f"{f:.6g}" for f in r["forces"]), r["status"])
+            continue
+        for name, c in r["cases"].items():
+            t.add_row(r["genome"], name, *(f"{f:.6g}" for f in c["forces"]), c["status"])
+    out_console.print(t)
+
+
+def _print_composed_sweep(payload: dict) -> None:
+    t = Table(title=f"load sweep {payload['genome']}  {payload['scene']}  (floor forces over F_i; {payload['path']})")
+    t.add_column("F_i", justify="right")
+    for p in payload["bottom"]:
+        t.add_column(f"F_{p}", justify="right")
+    t.add_column("status")
+    t.add_column("residual", justify="right")
+    for s, load in enumerate(payload["loads"]):
+        forces = payload["forces"][s]
+        t.add_row(f"{load:.4g}", *(f"{f:.6g}" for f in forces) if forces is not None else ["-"] * len(payload["bottom"]),
+                  payload["status"][s] + (" (contacts changed)" if s in payload["network_changed"] else ""),
+                  f"{payload['residual'][s]:.1e}" if payload["residual"][s] is not None else "-")
     out_console.print(t)
 
 

@@ -1,6 +1,6 @@
 """granforce sensitivity: an objective's derivative with respect to every particle's modulus,
 by the adjoint of the converged equilibrium (granforce.dem.static.adjoint; a composed scene's,
-granforce.design.composed_sensitivity; a friction scene's ramp's last state through its sticking
+granforce.design.sensitivity.composed; a friction scene's ramp's last state through its sticking
 tangent, granforce.dem.friction.sensitivity)."""
 from __future__ import annotations
 
@@ -40,7 +40,7 @@ def _sensitivity(scene, k, q, spec, settings):
 
         return sensitivity(scene, k, q, spec)
     from granforce.dem.composed.static import static_state
-    from granforce.design.composed_sensitivity import composed_sensitivity
+    from granforce.design.sensitivity.composed import composed_sensitivity
 
     return composed_sensitivity(scene, static_state(scene, k, **settings.options()), k, spec)
 
@@ -67,6 +67,8 @@ def sensitivity_cmd(
         raise UserError(f"{config}: sensitivity works at one load, but scene.load is a sweep (start/stop/count)")
     spec = _objective(config, objective_specs(cfg), objective)
     bits = resolve_genome_arg(genome, cfg.scene.n_particles)
+    if cfg.scene.friction is not None and cfg.scene.is_composed:
+        return _composed_friction_sensitivity(config, cfg, spec, bits, plot, json_out)
     if cfg.scene.friction is not None:
         return _friction_sensitivity(config, cfg, spec, bits, check_new_output(plot, overwrite, figure=True), json_out)
     if plot is not None and cfg.scene.is_composed:
@@ -141,6 +143,30 @@ def _friction_sensitivity(config, cfg, spec, bits: str, plot, json_out: bool) ->
     _emit(payload, s, scene, q, g, k, spec, bits, plot, json_out)
 
 
+def _composed_friction_sensitivity(config, cfg, spec, bits: str, plot, json_out: bool) -> None:
+    """A composed scene with friction: its relaxation's final state differentiated through its
+    sticking tangent (granforce.pipeline.composed.friction.sensitivity_of)."""
+    from granforce.cli.simulate_ramp import check_friction_run
+    from granforce.config.build import check_composed_ramp_solver
+    from granforce.pipeline.composed.friction import sensitivity_of
+
+    check_friction_run(config, cfg, [bits])
+    check_composed_ramp_solver(cfg)
+    if spec.kind == "slope":
+        raise UserError(f"{config}: objective {spec.name} is a slope of the ramp's forces over F_i {spec.loads[0]:g}-"
+                        f"{spec.loads[1]:g}: sensitivity differentiates a force of the ramp's last state (a force "
+                        "objective on the bottom wall), not a fit along the path")
+    if plot is not None:
+        raise UserError(f"--plot {plot}: draws the paper solver's state; this scene has {cfg.scene.composed_label} "
+                        "(read the derivatives with --json)")
+    scene, g, k, run, sens = sensitivity_of(cfg, spec, bits)
+    if sens.sliding:
+        raise UserError(f"genome {bits}: {sens.reason}")
+    payload = {"genome": bits, "objective": spec.name, "load": sens.load, "units": sens.units, **_derivatives(sens),
+               "sliding": int(sens.sliding), "md_steps": int(sum(st.md_steps for st in run.stages)), "k": k.tolist()}
+    _emit(payload, sens, scene, None, g, k, spec, bits, None, json_out)
+
+
 def _emit(payload, s, scene, q, genome, k, spec, bits, plot, json_out: bool) -> None:
     """The figure where asked, then the JSON object or the table."""
     if plot is not None:
@@ -157,7 +183,7 @@ def _emit(payload, s, scene, q, genome, k, spec, bits, plot, json_out: bool) -> 
         out_console.print(f"{spec.name}: no derivative: {s.reason}")
         return
     t = Table(title=f"granforce sensitivity: {spec.name} = {s.value:.8f} of {bits if scene.n <= 40 else 'the pattern'}"
-              + (f" at the ramp's last load, F_i = {payload['load']:g}" if "load" in payload else ""))
+              + (f" at the ramp's last load, F_i = {payload['load']:g}" if payload.get("load") is not None else ""))
     for col in ("particle", "k", f"d{spec.name}/dk"):
         t.add_column(col, justify="right")
     for p in range(scene.n):

@@ -64,6 +64,8 @@ def switch_cmd(
     refuse_unused_keys(cfg, "switch", config)
     check_one_load(cfg, "switch", config)
     _, flips_obj = switch_objectives(cfg, config)
+    if cfg.scene.is_composed:
+        _refuse_composed(cfg, config, in_place, plot)
     n = cfg.scene.n_particles
     if from_ is not None:
         start = resolve_genome_arg(from_, n, "--from")
@@ -96,6 +98,17 @@ def switch_cmd(
         emit_json(payload)
         return
     _print(payload)
+
+
+def _refuse_composed(cfg, config, in_place: bool, plot) -> None:
+    """What the plan of a composed scene does not serve, refused before any search or solve: the
+    plan's figure (the paper solver's packings and network; the switch in place draws its own)."""
+    from granforce.config.build import refuse_static_gate
+    from granforce.pipeline.composed.thermal import refuse_plot
+
+    refuse_static_gate(cfg)
+    if not in_place:
+        refuse_plot(cfg, plot, "switch")
 
 
 def _friction_in_place(cfg, text, config, from_, to, steps, schedule, cycles, files, overwrite, json_out,
@@ -191,13 +204,15 @@ def _print(p: dict) -> None:
 
     picked = "target named by --to" if p["weights"] is None else \
         f"W = [{p['weights'][0]:g}, {p['weights'][1]:g}] ({p['normalize']})"
-    t = Table(title=f"switching plan  {picked}")
+    t = Table(title=f"switching plan  {picked}" + (f"  ({p['scene']})" if "scene" in p else ""))
     t.add_column("")
     t.add_column("before", justify="right")
     t.add_column("after", justify="right")
     t.add_row("genome", genome_name(p["from"]), genome_name(p["to"]))
+    # a composed scene's forces in a box are in the law's units (p["units"]), else over F_i
+    unit = p.get("units", "F_i")
     for i, (a, b) in enumerate(zip(p["forces_before"], p["forces_after"])):
-        t.add_row(f"F_o,{i + 1} / F_i", f"{a:.6f}", f"{b:.6f}")
+        t.add_row(f"F_o,{i + 1} / F_i" if unit == "F_i" else f"F_o,{i + 1} ({unit})", f"{a:.6f}", f"{b:.6f}")
     t.add_row(p["objective"], f"{p['value_before']:.6f}", f"{p['value_after']:.6f}")
     out_console.print(t)
     heat = ", ".join(map(str, p["heat"])) or "none"
@@ -206,7 +221,7 @@ def _print(p: dict) -> None:
     out_console.print(f"let cool (soft -> stiff): {cool}")
     out_console.print(f"changes: {p['changes']}" + ("" if p["score"] is None else f"   TOPSIS score: {p['score']:.6f}"))
     if "in_place" in p:
-        _print_in_place(p["in_place"])
+        _print_in_place(p["in_place"], p.get("units", "F_i"))
     if not p["thermal_feasible"]:
         out_console.print(f"the heat model cannot make this switch: {p['thermal_reason']}")
         return
@@ -219,15 +234,15 @@ def _print(p: dict) -> None:
                       + ("-" if peak is None else f"{peak:.1f} C"))
 
 
-def _print_in_place(m: dict) -> None:
+def _print_in_place(m: dict, unit: str = "F_i") -> None:
     end = " ".join(f"{v:.6f}" for v in m["forces_end"])
     fresh = " ".join(f"{v:.6f}" for v in m["forces_fresh"])
     span = "" if m["path"][-1]["time_s"] is None else f" over {m['path'][-1]['time_s']:.1f} s"
-    out_console.print(f"in place ({m['steps']} {m['schedule']} steps{span}): F_o,p / F_i at the end {end}; "
+    out_console.print(f"in place ({m['steps']} {m['schedule']} steps{span}): F_o,p {'/ F_i' if unit == 'F_i' else f'({unit})'} at the end {end}; "
                       f"the target assembled fresh {fresh}")
     verdict = "the same state as" if m["same_state"] else "not the same state as"
     out_console.print(f"in place ends on {verdict} the target assembled fresh (largest contact force difference "
-                      f"{m['max_difference']:.3g} F_i)")
+                      f"{m['max_difference']:.3g} {unit})")
     for what, key in (("contact network changed at", "rearranged"), ("split at", "split"),
                       ("taken by md at", "md_steps"), ("ended on no minimum at", "failed")):
         if m.get(key):

@@ -107,6 +107,9 @@ def thermal_cmd(
             raise UserError(f"--seconds {seconds:g}: expected a finite number of seconds > 0")
         if out is not None and len(powers) != 1:
             raise UserError("--log writes one transient: give one --power")
+    if cfg.scene.is_composed:
+        return _composed(cfg, config, params, bits, heated if heat is not None else None,
+                         powers if heat is not None else None, float(seconds), out, plot, overwrite, json_out)
     log = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite, figure=True)
 
@@ -117,6 +120,24 @@ def thermal_cmd(
         _hold(cfg, params, scene, genome_bits, q, network, bits, plot, json_out, case)
         return
     _transient(params, network, bits, heated, powers, float(seconds), log, plot, json_out, case)
+
+
+def _composed(cfg, config, params, bits: str, heated, powers, seconds: float, out, plot, overwrite: bool,
+              json_out: bool) -> None:
+    """thermal of a composed scene (granforce.pipeline.composed.thermal): the pattern solved by the
+    composed static solver, the heat model on its contacts; the JSON names the scene."""
+    from granforce.pipeline.composed.thermal import composed_network, drawn_state, refuse_plot, scene_keys
+
+    if heated is None:
+        refuse_plot(cfg, plot, "thermal")   # the holding figure draws the packing; a transient's does not
+    log = check_new_output(out, overwrite)
+    plot = check_new_output(plot, overwrite, figure=True)
+    scene, genome_bits, q, network = composed_network(cfg, bits, config)
+    label = {"scene": scene_keys(scene)["scene"]}
+    if heated is None:
+        _hold(cfg, params, scene, genome_bits, drawn_state(scene, q), network, bits, plot, json_out, label)
+        return
+    _transient(params, network, bits, heated, powers, seconds, log, plot, json_out, label)
 
 
 def _constants(params) -> dict:

@@ -45,14 +45,16 @@ def scene_from_config(cfg: Config, load: float | None = None):
     if s.is_composed:
         refuse_composed_friction(cfg, "this command")
         raise UserError(f"this command runs the paper's Hertz contacts under a loaded top wall between side walls; "
-                        f"this scene has {s.composed_label}: simulate, evolve, random-search, enumerate, sensitivity and "
-                        "export --vtk serve it (docs/scenes.md)")
+                        f"this scene has {s.composed_label}: simulate, evolve, random-search, enumerate, sensitivity, "
+                        "export, thermal and switch serve it (docs/scenes.md)")
     return base_scene(cfg, load)
 
 
 def refuse_composed_friction(cfg: Config, command: str) -> None:
-    """A composed scene with friction (granforce.dem.composed.friction) is relaxed by simulate
-    alone: its searches, sensitivity and switches are the paper scene's frictional ones."""
+    """A composed scene with friction (granforce.dem.composed.friction) is served by simulate,
+    evolve, random-search (granforce.design.problems.composed_friction) and sensitivity
+    (granforce.design.sensitivity.composed.composed_frictional_sensitivity); every other
+    command that reaches it is refused here."""
     s = cfg.scene
     if s.is_composed and s.friction is not None:
         raise UserError(f"key 'scene.friction': {command} does not serve friction on {s.composed_label}; "
@@ -93,14 +95,11 @@ def case_names(cfg: Config) -> list[str]:
 
 def case_scenes(cfg: Config, composed: bool = False) -> list:
     """One kernel scene per load case (the paper's scene where the config has no load_cases).
-    ``composed``: the caller also serves a composed scene (granforce.dem.composed), which has
-    one case; others get scene_from_config's refusal."""
+    ``composed``: the caller also serves a composed scene (granforce.dem.composed), one
+    ComposedScene per case (composed_case_scenes); others get scene_from_config's refusal."""
     if composed and cfg.scene.is_composed and not cfg.is_static_gate:
-        from granforce.config.composed import composed_scene_from_config
-
         refuse_composed_friction(cfg, "this command")
-
-        return [composed_scene_from_config(cfg)]
+        return composed_case_scenes(cfg)
     base = scene_from_config(cfg)
     if not cfg.load_cases:
         return [base]
@@ -110,6 +109,31 @@ def case_scenes(cfg: Config, composed: bool = False) -> list:
         top = case.top_load(load)
         out.append(base.with_loads(top, {p - 1: f for p, f in case.points.items()}) if case.points
                    else base.with_load(top))
+    return out
+
+
+def composed_case_scenes(cfg: Config) -> list:
+    """A frictionless composed scene's load cases, one granforce.dem.composed.scene.ComposedScene
+    each, all from the same start: under a free top each with its own top load (``top``, default
+    the scene's load) and its own point loads; in a box (boundary.top: fixed, which holds the top)
+    each with its own point loads only. Without load_cases, the scene itself."""
+    from dataclasses import replace
+
+    from granforce.config.composed import composed_scene_from_config
+
+    base = composed_scene_from_config(cfg)
+    if not cfg.load_cases:
+        return [base]
+    load = float(cfg.scene.loads()[0])
+    out = []
+    for c, case in enumerate(cfg.load_cases):
+        if not base.free_top and case.top is not None:   # the schema refuses it first
+            raise UserError(f"key 'load_cases.{c}.top' (case {case.name}): the box holds the top "
+                            "(boundary.top: fixed); a case in a box is its point loads")
+        points = np.zeros((base.n, 2))
+        for p, f in case.points.items():
+            points[p - 1] = f
+        out.append(replace(base, load=case.top_load(load) if base.free_top else 0.0, points=points))
     return out
 
 
@@ -297,9 +321,37 @@ def ensemble_scenes(cfg: Config) -> list:
 def friction_problem(cfg: Config) -> FrictionProblem:
     from granforce.design.problems.friction import FrictionProblem
 
+    if cfg.scene.is_composed:
+        return composed_friction_problem(cfg)
     return FrictionProblem(ensemble_scenes(cfg), cfg.scene.friction.law(), cfg.scene.loads(), cfg.scene.ramp_steps,
                            cfg.solver.tol, cfg.solver.max_steps, objective_specs(cfg), check_satisfiable(cfg),
                            cfg.scene.n_particles, ramp_solver=cfg.scene.ramp_solver)
+
+
+def check_composed_ramp_solver(cfg: Config) -> None:
+    s = cfg.scene
+    if s.ramp_solver != "md":
+        raise UserError(f"key 'scene.ramp_solver': {s.composed_label} with friction is relaxed by its own md "
+                        f"(granforce.dem.composed.friction), not {s.ramp_solver}; the quasi-static ramp is the "
+                        "paper scene's")
+
+
+def composed_friction_problem(cfg: Config):
+    """The search problem of a composed scene with friction (granforce.design.problems.composed_friction):
+    each pattern relaxed by the composed frictional md as simulate relaxes it."""
+    from granforce.config.composed import composed_scene_from_config
+    from granforce.design.problems.composed_friction import ComposedFrictionProblem
+    from granforce.config.composed import relax_options
+
+    s = cfg.scene
+    if s.ensemble is not None:
+        raise UserError(f"key 'scene.ensemble': a search of {s.composed_label} with friction relaxes one scene, "
+                        f"not an ensemble of {s.ensemble.size} draws (the paper scene's frictional searches take one)")
+    check_composed_ramp_solver(cfg)
+    scene = composed_scene_from_config(cfg)
+    loads = np.asarray(s.loads(), dtype=float) if scene.free_top else None
+    return ComposedFrictionProblem(scene, s.friction.law(), loads, **relax_options(cfg), specs=objective_specs(cfg),
+                                   constraints=check_satisfiable(cfg), n=s.n_particles)
 
 
 def gate_problem(cfg: Config) -> GateProblem:
@@ -404,6 +456,9 @@ UNUSED_KEYS = {
                      "load_cases"),
     "fit-photo": _PHOTO_UNUSED,
 }
+# the commands that solve a composed scene as it is (granforce.config.composed.composed_scene_from_config),
+# not case by case: load_cases there would be read silently as no cases at all
+COMPOSED_ONE_CASE = ("export", "thermal", "switch", "switch --in-place of a friction scene")
 # why a command does not use a key, where its name does not say
 UNUSED_WHY = {
     ("compare", "load_cases"): "the Fig. 4 packings are compared under the experiment's own loading, the top wall's",
@@ -454,6 +509,10 @@ def refuse_unused_keys(cfg: Config, command: str, source) -> None:
     ``command`` (UNUSED_KEYS) does not use."""
     refuse_scene_unused(cfg, source)
     _refuse(cfg, command, UNUSED_KEYS.get(command, ()), source)
+    if cfg.scene.is_composed and cfg.load_cases and command in COMPOSED_ONE_CASE:
+        raise UserError(f"{source}: key 'load_cases': {command} of {cfg.scene.composed_label} solves the scene "
+                        "without load cases; simulate, evolve, random-search, enumerate and sensitivity serve "
+                        "its cases (docs/scenes.md)")
 
 
 def refuse_scene_unused(cfg: Config, source) -> None:

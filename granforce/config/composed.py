@@ -106,3 +106,14 @@ def static_gate_problem(cfg: Config, objective: str | None = None):
     i = cfg.inputs
     inputs = GateInputs(tuple(p - 1 for p in i.particles), i.encoding, float(i.off), float(i.on))
     return StaticGateProblem(scene, space, inputs, gate_objectives(cfg, objective), solve_options=solve_options(cfg))
+
+
+def relax_options(cfg) -> dict:
+    """The solver and ramp keys the composed frictional md takes."""
+    from granforce.dem.composed import friction as cf
+
+    given = cfg.solver.model_fields_set
+    s = cfg.scene
+    return {"ramp_steps": s.ramp_steps if "ramp_steps" in s.model_fields_set else cf.RAMP_STEPS,
+            "tol": cfg.solver.tol if "tol" in given else cf.TOL,
+            "max_steps": cfg.solver.max_steps if "max_steps" in given else cf.MAX_MD_STEPS}

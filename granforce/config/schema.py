@@ -865,10 +865,20 @@ class Config(_Strict):
     def _check_load_cases(self) -> None:
         if not self.load_cases:
             return
-        if self.scene.is_composed:
-            raise ValueError(f"key 'load_cases': this scene ({self.scene.composed_label}) is solved one case at a "
-                             "time; its cases are a gate's inputs (docs/gates.md), or run one config per case")
         friction = self.scene.friction is not None
+        composed = self.scene.is_composed
+        box = composed and self.scene.boundary.top == "fixed"
+        if composed and friction:
+            # granforce.dem.composed.friction relaxes the scene's own ramp (or the box's one relaxation);
+            # a ramp per case, each to its own top with its own presses, is the paper scene's alone
+            raise ValueError(f"key 'load_cases': {self.scene.composed_label} with friction relaxes the scene's own "
+                             "load path only (one ramp, or the box's one relaxation); load cases run on it "
+                             "frictionless, or on the paper's scene with friction")
+        if box:
+            for c, case in enumerate(self.load_cases):
+                if case.top is not None:
+                    raise ValueError(f"key 'load_cases.{c}.top' (case {case.name}): the box holds the top "
+                                     "(boundary.top: fixed); a case in a box is its point loads")
         if len(self.scene.loads()) > 1 and not friction:
             raise ValueError("key 'load_cases': a scene.load sweep (start/stop/count) cannot be combined with "
                              "load_cases; give each case its 'top' load instead")
@@ -905,7 +915,8 @@ class Config(_Strict):
                     raise ValueError(f"key 'load_cases.{c}.points.{p}': {p} is not a particle number 1..{n}")
                 if p in self.scene.vacancies:
                     raise ValueError(f"key 'load_cases.{c}.points.{p}': particle {p} is a vacancy (scene.vacancies)")
-            if not case.f_in(load) > 0:
+            # in a box there is no F_i: its forces are in the law's units (docs/scenes.md)
+            if not box and not case.f_in(load) > 0:
                 raise ValueError(f"key 'load_cases.{c}' (case {case.name}): F_i = top - sum of the points' fy = "
                                  f"{case.f_in(load):g} must be positive")
 
@@ -926,9 +937,10 @@ class Config(_Strict):
             if not (ramp.size >= 2 and ramp[0] - 1e-12 <= lo < hi <= ramp[-1] + 1e-12):
                 raise ValueError(f"key '{key}.loads': [{lo:g}, {hi:g}] must be an increasing range inside the "
                                  f"scene.load sweep ({ramp[0]:g} to {ramp[-1]:g})")
-        elif friction and q.solved and not (self.protocol is not None and q.kind == "force"
-                                            and q.wall_name == "bottom"):
-            # in place (protocol) a friction scene's end state is read: a force on the bottom wall
+        elif friction and q.solved and not ((self.protocol is not None or self.scene.is_composed)
+                                            and q.kind == "force" and q.wall_name == "bottom"):
+            # in place (protocol), or a composed scene's relaxation (its ramp's last state, or the
+            # box's one state), a friction scene's end state is read: a force on the bottom wall
             raise ValueError(f"key '{key}': a friction scene's states follow the load path; measure it with "
                              f"kind slope, not {q.kind}")
         if q.over is not None and self.scene.ensemble is None:

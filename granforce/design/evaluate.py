@@ -151,7 +151,10 @@ def simulate_genomes(scene, genomes, settings: SolverSettings | None = None,
     bvals[~conv] = np.nan
     network = None
     ratt = np.zeros(0, dtype=np.int64)
-    if with_network and len(result) == 1:
+    from granforce.dem.composed.scene import ComposedScene
+
+    # a composed state lists its own contacts (ComposedState.contact_*); the network reads the paper's q
+    if with_network and len(result) == 1 and not isinstance(scenes[0], ComposedScene):
         k = scenes[0].stiffness(result.genomes[0])
         network = contact_network(result.q[0], k, scenes[0].radius, scenes[0].active, scenes[0].width)
         ratt = rattlers(network, scenes[0].active)

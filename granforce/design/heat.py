@@ -4,6 +4,11 @@ A Hertz contact of overlap d between disks of effective radius R* is sqrt(R* d) 
 either side of its centre (the contact radius of LAMMPS's ``tangential mindlin``); its
 overlap follows from its force, F = k* sqrt(R*) d^1.5 (granforce.dem.forces). Lengths of the
 solver are in units of D, so a half-width in mm is a * diameter_mm.
+
+A composed scene (granforce.dem.composed: another law, a fixed top, a periodic x) takes its
+contacts from the composed static solver's contact list at the solved state, each with the
+overlap d of its positions (whatever law made that overlap), and the same half-width
+sqrt(R* d): the disks are the same silicone shells, the law is the model of their force.
 """
 from __future__ import annotations
 
@@ -29,7 +34,10 @@ class PackingContacts:
 
 def packing_contacts(scene, genomes, q) -> PackingContacts:
     from granforce.dem.geometry.network import contact_list, input_force
+    from granforce.dem.scene import Scene
 
+    if not isinstance(scene, Scene):
+        return composed_contacts(scene, genomes, q)
     genomes = np.atleast_2d(genomes)
     contacts, _ = contact_list(scene, genomes, q)
     k = scene.stiffness(genomes)
@@ -46,6 +54,41 @@ def packing_contacts(scene, genomes, q) -> PackingContacts:
     force = contacts.force * input_force(scene)
     overlap = (force / (k_eff * np.sqrt(r_eff))) ** (2.0 / 3.0)
     return PackingContacts(contacts.offsets, i, j, np.sqrt(r_eff * overlap))
+
+
+def composed_contacts(scene, genomes, q) -> PackingContacts:
+    """Every contact of g solved states of a composed scene (granforce.dem.composed.scene), from
+    the composed solver's own contact list at each state (pairs across a periodic x included,
+    walls as -1 - w: the same codes as the paper scene's), each half-width sqrt(R* d) of its
+    overlap d at the state (R* = R_i at a wall)."""
+    from granforce.dem.composed import kernels as kn
+    from granforce.dem.composed.static import pair_list
+
+    genomes = np.atleast_2d(genomes)
+    q = np.atleast_2d(np.asarray(q, dtype=np.float64))
+    offsets, ii, jj, half = [0], [], [], []
+    pairs = np.empty((max(8 * scene.n, 16), 2), dtype=np.int64)
+    for row in range(genomes.shape[0]):
+        k = np.ascontiguousarray(scene.stiffness(genomes[row]), dtype=np.float64)
+        qr = np.ascontiguousarray(q[row])
+        pairs, n_pairs, _ = pair_list(scene, qr, pairs)
+        cap = n_pairs + 4 * scene.n
+        bi, bj = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
+        bf, bd = np.empty(cap), np.empty(cap)
+        c = kn.contact_list(qr, k, k, scene.radius, scene.active, pairs, n_pairs, scene.law_code, scene.rule_code,
+                            scene.periodic, scene.width, scene.free_top,
+                            scene.height if scene.height is not None else 0.0, bi, bj, bf, bd)
+        i, j, d = bi[:c], bj[:c], bd[:c]
+        ri = scene.radius[i]
+        rj = scene.radius[np.where(j >= 0, j, 0)]
+        r_eff = np.where(j >= 0, ri * rj / (ri + rj), ri)
+        ii.append(i.copy())
+        jj.append(j.copy())
+        half.append(np.sqrt(r_eff * d))
+        offsets.append(offsets[-1] + c)
+    cat = (lambda parts, dtype: np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype))
+    return PackingContacts(np.asarray(offsets, dtype=np.int64), cat(ii, np.int64), cat(jj, np.int64),
+                           cat(half, np.float64))
 
 
 def networks(params: ThermalParams, n: int, contacts: PackingContacts):

@@ -22,7 +22,8 @@ import numpy as np
 
 from granforce.dem import status as st
 from granforce.dem.composed.scene import ComposedScene
-from granforce.dem.composed.static import ComposedState, force_scale, static_state
+from granforce.dem.composed.batch import force_unit
+from granforce.dem.composed.static import ComposedState, static_state
 from granforce.dem.geometry.boundary import BOTTOM
 from granforce.design.in_place_path import StiffnessPath, linear_path
 from granforce.errors import UserError
@@ -234,8 +235,8 @@ def switch_in_place(scene: ComposedScene, genome_a, genome_b, steps: int = STEPS
         if not (np.array_equal(path.k[0], k_a) and np.array_equal(path.k[-1], k_b)):
             raise ValueError("the stiffness path must start on A's k and end on B's")
     options = dict(solve_options or {})
-    # one unit for the whole path: F_i under a load; in a box, the stiffer end's force scale
-    unit = force_scale(scene, np.maximum(k_a, k_b))
+    # one unit for the whole path: F_i under a load; in a box the law's units, as simulate reports
+    unit = force_unit(scene)
     state = _solve_start(scene, k_a, genome_to_str(a), options) if start is None else start
     steps_done = follow_path(scene, path, first_step(scene, path, state, unit), unit, solve_options=options)
     fresh = static_state(scene, k_b, **options) if fresh is None else fresh

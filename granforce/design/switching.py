@@ -45,9 +45,23 @@ def particle_changes(start, target) -> tuple[list[int], list[int]]:
     return heat, cool
 
 
+def not_converged(scene, what: str, genome: str, reason) -> str:
+    """Why a plan has no packing to switch: the paper solver's words, or, on a composed scene
+    (granforce.dem.composed), that its solver reached no stable state (a saddle is no packing)."""
+    from granforce.dem.scene import Scene
+
+    if isinstance(scene, Scene):
+        return f"{what} genome {genome}: the simulator did not converge ({reason})"
+    return (f"{what} genome {genome}: the composed solver reaches no stable state from the scene's start ({reason}); "
+            "a switch needs both packings' equilibria")
+
+
 def switching_plan(scene, start, target, settings=None, thermal=None) -> SwitchPlan:
     """Solve both packings with the simulator and put together the plan; ``thermal``: the
-    heat model's constants (granforce.thermal.params.ThermalParams, its defaults by default)."""
+    heat model's constants (granforce.thermal.params.ThermalParams, its defaults by default).
+    A composed scene (granforce.dem.composed.scene.ComposedScene) is solved by the composed
+    static solver, its forces over F_i under a load and in the law's units in a fixed box, and
+    the heat model takes the composed state's contacts (granforce.design.heat)."""
     from granforce.dem.solve import solve
     from granforce.design.heat import network_of
     from granforce.thermal import ThermalParams, plan_switch
@@ -59,8 +73,7 @@ def switching_plan(scene, start, target, settings=None, thermal=None) -> SwitchP
     res = solve(scene, np.stack([a, b]), settings)
     for row, what in ((0, "start"), (1, "target")):
         if not res.converged[row]:
-            raise UserError(f"{what} genome {genome_to_str(res.genomes[row])}: the simulator did not converge "
-                            f"({res.reason(row)})")
+            raise UserError(not_converged(scene, what, genome_to_str(res.genomes[row]), res.reason(row)))
     nets = [network_of(thermal, scene, g, res.q[row]) for row, g in enumerate((a, b))]
     active = scene.active
     plan = plan_switch(nets[0], nets[1], thermal, (a == 0) & active, (b == 0) & active)

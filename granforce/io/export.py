@@ -206,8 +206,15 @@ def write_lammps(path: str | Path, scene, q, genome, title: str) -> Path:
     """The data file and its input (lammps_input_path), both or neither; returns the input's path."""
     path = Path(path)
     companion = lammps_input_path(path)
-    texts = [(path, lammps_data(scene, q, genome, title, companion.name)),
-             (companion, lammps_input(scene, q, path.name, title))]
+    return write_pair(path, lammps_data(scene, q, genome, title, companion.name),
+                      lammps_input(scene, q, path.name, title))
+
+
+def write_pair(path: str | Path, data: str, deck: str) -> Path:
+    """A data file and its input (lammps_input_path) written both or neither; returns the input's path."""
+    path = Path(path)
+    companion = lammps_input_path(path)
+    texts = [(path, data), (companion, deck)]
     done = []
     try:
         for target, text in texts:

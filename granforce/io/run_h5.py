@@ -308,8 +308,10 @@ class RunFile:
             n = int(h5.attrs["n_particles"])
             q = np.asarray(best["q"])
             b.create_dataset("positions", data=np.stack([q[0:2 * n:2], q[1:2 * n:2]], axis=1))
-            b.attrs["top_wall_y"] = float(q[2 * n])
-            write_network(b.create_group("network"), best["network"])
+            if q.size > 2 * n:   # a fixed box's state has no top wall coordinate
+                b.attrs["top_wall_y"] = float(q[2 * n])
+            if best.get("network") is not None:   # a composed scene's contacts are not the paper network's
+                write_network(b.create_group("network"), best["network"])
         for name, fr in (fronts or {}).items():
             grp = h5.create_group(name)
             if "flips" not in fr:

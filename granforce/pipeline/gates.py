@@ -133,18 +133,16 @@ def budget(cfg, evaluations: Optional[int], algorithm: str) -> int:
 def _afpo_run(problem, cfg, n_budget: int, rng, progress):
     """AFPO (granforce.search.afpo) with the genes' mutation, stopped before the generation that
     would pass the budget. Returns (genes, values, feasible) in evaluation order."""
+    from granforce.search.afpo import run_to_budget
+
     P = int(cfg.afpo.population)
     if n_budget < P:
         raise UserError(f"--evaluations {n_budget}: AFPO's first generation alone is afpo.population = {P} "
                         "designs; give more, or a smaller population")
     algo = problem.afpo(P, rng, float(cfg.afpo.mutation_rate))
     algo.initial()
-    if progress:
-        progress(algo.cache.solves, n_budget)
-    while algo.cache.solves + P <= n_budget:
-        algo.step()
-        if progress:
-            progress(algo.cache.solves, n_budget)
+    binary = np.dtype(algo.cache.dtype) == np.uint8
+    run_to_budget(algo, n_budget, 1 << problem.n if binary and problem.n < 62 else None, progress)
     genes, values, feasible, _, _ = algo.cache.arrays()
     return genes, values, feasible
 
@@ -223,26 +221,17 @@ def run_seed(cfg, config_text: str, seed: int, algorithm: str, objective: Option
 
 def simulate_patterns(cfg, rows: np.ndarray) -> dict:
     """The floor forces of soft/stiff patterns on a composed scene (docs/scenes.md): over F_i
-    where the scene has a load, else in the law's units (k_soft D, or k_soft D^2 under Hertz)."""
-    from granforce.config.composed import composed_scene_from_config, solve_options
-    from granforce.dem.composed.static import static_state
-    from granforce.dem.geometry.boundary import BOTTOM
-    from granforce.genome import genome_to_str
+    where the scene has a load, else in the law's units (k_soft D, or k_soft D^2 under Hertz); in
+    every load case (each over its own F_i), or at every load of a scene.load sweep (one pattern,
+    each load from the state before: granforce.pipeline.composed.cases)."""
+    from granforce.pipeline.composed.cases import simulate_cases, simulate_composed_sweep
 
     if cfg.scene.friction is not None:
-        from granforce.pipeline.composed_friction import simulate_composed_friction
+        from granforce.pipeline.composed.friction import simulate_composed_friction
 
         return simulate_composed_friction(cfg, rows)
-    scene = composed_scene_from_config(cfg)
-    f_in = scene.f_in
-    scale = 1.0 if f_in is None else f_in
-    units = "F_i" if f_in is not None else ("k_soft D^2" if scene.laws.normal == "hertz" else "k_soft D")
-    out = []
-    for bits in rows:
-        state = static_state(scene, scene.stiffness(bits), **solve_options(cfg))
-        floor = state.wall_forces(BOTTOM)[scene.bottom] / scale
-        out.append({"genome": genome_to_str(bits), "forces": floor.tolist(), "converged": state.converged,
-                    "status": state.reason, "residual": state.residual / state.force_scale,
-                    "rattlers": int(state.rattlers.sum()), "zero_modes": state.zero_modes,
-                    "overlap_max": state.overlap_max, "energy": state.energy})
-    return {"scene": scene_label(scene), "units": units, "bottom": (scene.bottom + 1).tolist(), "results": out}
+    if len(cfg.scene.loads()) > 1:
+        if len(rows) != 1:
+            raise UserError("a load sweep (scene.load with start/stop/count) takes a single --genome")
+        return simulate_composed_sweep(cfg, rows[0])
+    return simulate_cases(cfg, rows)

@@ -77,13 +77,14 @@ def in_place_from_config(cfg, summary, steps: Optional[int] = None, schedule: Op
     composed scene, with the config's composed solver keys; ``cycles``: A to B to A that many
     times instead. ``steps`` and ``schedule`` default to STEPS and linear."""
     from granforce.config.composed import solve_options
-    from granforce.dem.composed.scene import composed_from_scene
+    from granforce.dem.composed.scene import ComposedScene, composed_from_scene
 
     steps, schedule = STEPS if steps is None else steps, schedule or "linear"
     plan = summary.plan
     # a TOPSIS pick is known only now; a pick of the start itself is refused before any solve in place
     check_in_place(plan.start, plan.target, steps, schedule, what=IN_PLACE_OPTIONS)
-    scene = composed_from_scene(summary.scene)
+    # the plan of a composed scene solved it as one already; the paper scene's is built as one
+    scene = summary.scene if isinstance(summary.scene, ComposedScene) else composed_from_scene(summary.scene)
     paths = in_place_paths(cfg, summary, scene, steps, schedule, both=cycles is not None)
     if cycles is None:
         return switch_in_place(scene, plan.start, plan.target, solve_options=solve_options(cfg), path=paths[0])

@@ -15,7 +15,7 @@ from granforce.config import (config_yaml, objective_specs, scene_from_config, s
 from granforce.design.evaluate import simulate_genomes
 from granforce.design.in_place import STEPS, check_cycles, check_in_place
 from granforce.design.objectives import ObjectiveSpec, evaluate
-from granforce.design.switching import SwitchPlan, switching_plan
+from granforce.design.switching import SwitchPlan, not_converged, switching_plan
 from granforce.errors import UserError
 from granforce.genome import NAMED_GENOMES, genome_to_str, parse_genome, resolve_named
 from granforce.io.switch_h5 import RunFront, load_front
@@ -129,12 +129,30 @@ class SwitchSummary:
             "score": None if ranking is None else float(ranking.result.scores[ranking.best]),
             "candidates": None if ranking is None else len(ranking.genomes),
             "start_added": self.start_added,
+            **self._scene_keys(),
         }
+
+    def _scene_keys(self) -> dict:
+        """A composed scene's name and force unit (as simulate's JSON), nothing for the paper scene's."""
+        from granforce.dem.scene import Scene
+
+        if isinstance(self.scene, Scene):
+            return {}
+        from granforce.pipeline.composed.thermal import scene_keys
+
+        return scene_keys(self.scene)
 
 
 def _plan_setting(cfg, threads, source):
-    """(scene, solver settings, the force objective's spec) of a plan."""
-    scene = scene_from_config(cfg)
+    """(scene, solver settings, the force objective's spec) of a plan; a composed scene's is the
+    composed static solver's (granforce.pipeline.composed.thermal), its forces over F_i under a
+    load and in the law's units in a box."""
+    if cfg.scene.is_composed:
+        from granforce.pipeline.composed.thermal import composed_scene
+
+        scene = composed_scene(cfg, "switch")
+    else:
+        scene = scene_from_config(cfg)
     settings = solver_settings(cfg, threads, str(source))
     force_name = next(o.name for o in cfg.objectives if o.kind == "force")
     spec = next(s for s in objective_specs(cfg) if s.name == force_name)
@@ -162,7 +180,7 @@ def switch_from_front(cfg, front: RunFront, start: str, weights, threads: Option
     if start_added:
         sim = simulate_genomes(scene, [start], settings, [spec])
         if not sim.result.converged[0]:
-            raise UserError(f"start genome {start}: the simulator did not converge ({sim.result.reason(0)})")
+            raise UserError(not_converged(scene, "start", start, sim.result.reason(0)))
         genomes, flips, values = [start] + genomes, np.r_[0, flips], np.r_[sim.objectives[0, 0], values]
     ranking = rank_front(genomes, flips, values, weights, cfg.switch.normalize)
     best = ranking.best

@@ -47,8 +47,9 @@ class ComposedSettings:
 
 
 def force_unit(scene: ComposedScene) -> float:
-    """What floor forces are divided by: F_i under a load, 1 (the law's units) in a box."""
-    return 1.0 if scene.f_in is None else float(scene.f_in)
+    """What floor forces are divided by: F_i under a load, 1 (the law's units) in a box, whether
+    or not a load case presses on its disks (a box's walls carry force with no press at all)."""
+    return 1.0 if scene.f_in is None or not scene.free_top else float(scene.f_in)
 
 
 def solve_patterns(scene: ComposedScene, genomes: np.ndarray, settings: ComposedSettings | None = None):

@@ -342,7 +342,7 @@ def _pair_list(scene, q, rows: int | None = None):
         rows = 2 * count
 
 
-def _args(scene: ComposedScene):
+def kernel_args(scene: ComposedScene):
     return (scene.law_code, scene.rule_code, scene.periodic, scene.width, scene.free_top,
             scene.height if scene.height is not None else 0.0)
 
@@ -353,7 +353,7 @@ def state_forces(scene: ComposedScene, k: np.ndarray, friction: Friction,
     f = np.empty(state.q.size)
     tau = np.empty(scene.n)
     contact_forces(state.q, state.v, state.w, k, k, scene.radius, scene.active, state.pairs, int(state.counts[0]),
-                   *_args(scene), state.fext, friction.mu, friction.mu_wall, friction.kt_ratio, friction.mindlin,
+                   *kernel_args(scene), state.fext, friction.mu, friction.mu_wall, friction.kt_ratio, friction.mindlin,
                    state.xi.copy(), state.xiw.copy(), 0.0, f, tau)
     return f, tau
 
@@ -367,7 +367,7 @@ def advance(scene: ComposedScene, k: np.ndarray, friction: Friction, state: Comp
     tau = np.empty(scene.n)
     status, steps, res = advance_kernel(
         state.q, state.v, state.a_old, state.w, state.alpha_old, _mass(scene), _inertia(scene), k, k, scene.radius,
-        scene.active, state.pairs, state.counts, state.ref, state.xi, state.xiw, *_args(scene), state.fext,
+        scene.active, state.pairs, state.counts, state.ref, state.xi, state.xiw, *kernel_args(scene), state.fext,
         friction.mu, friction.mu_wall, friction.kt_ratio, friction.mindlin, float(load), int(ramp_steps), float(dt),
         DRAG, float(tol_abs), int(max_steps), f, tau)
     return int(status), int(steps), float(res)
@@ -414,13 +414,13 @@ def contact_report(q, k, key, radius, active, pairs, npairs, law, rule, periodic
     return c_out
 
 
-def _report(scene: ComposedScene, k, friction: Friction, state: ComposedFrictionalState):
+def frictional_contacts(scene: ComposedScene, k, friction: Friction, state: ComposedFrictionalState):
     """(i, j, F_n, F_t) arrays of every touching contact (a wall w as j = n + w)."""
     k = np.ascontiguousarray(k, dtype=np.float64)
     cap = int(state.counts[0]) + 4 * scene.n
     bi, bj = np.empty(cap, np.int64), np.empty(cap, np.int64)
     bn, bt = np.empty(cap), np.empty(cap)
-    m = contact_report(state.q, k, k, scene.radius, scene.active, state.pairs, int(state.counts[0]), *_args(scene),
+    m = contact_report(state.q, k, k, scene.radius, scene.active, state.pairs, int(state.counts[0]), *kernel_args(scene),
                        friction.mu, friction.mu_wall, friction.kt_ratio, friction.mindlin, state.xi, state.xiw,
                        bi, bj, bn, bt)
     return bi[:m], bj[:m], bn[:m], bt[:m]
@@ -429,7 +429,7 @@ def _report(scene: ComposedScene, k, friction: Friction, state: ComposedFriction
 def sliding_contacts(scene: ComposedScene, k: np.ndarray, friction: Friction, state: ComposedFrictionalState) -> int:
     """Contacts at the Coulomb limit, |F_t| >= (1 - 1e-9) mu F_n (the slack takes a spring cut
     back to the cap at round-off)."""
-    _, j, fn, ft = _report(scene, k, friction, state)
+    _, j, fn, ft = frictional_contacts(scene, k, friction, state)
     mu = np.where(j < scene.n, friction.mu, friction.mu_wall)
     return int(np.sum((mu > 0.0) & (np.abs(ft) >= (1.0 - 1e-9) * mu * fn)))
 
@@ -437,14 +437,14 @@ def sliding_contacts(scene: ComposedScene, k: np.ndarray, friction: Friction, st
 def contact_forces_of(scene: ComposedScene, k: np.ndarray, friction: Friction,
                       state: ComposedFrictionalState) -> dict:
     """{(i, j): (F_n, F_t)} of every touching contact, a wall w as j = n + w."""
-    i, j, fn, ft = _report(scene, k, friction, state)
+    i, j, fn, ft = frictional_contacts(scene, k, friction, state)
     return {(int(a), int(b)): (float(f), float(t)) for a, b, f, t in zip(i, j, fn, ft)}
 
 
 def floor_forces(scene: ComposedScene, k: np.ndarray, friction: Friction, state: ComposedFrictionalState,
                  scale: float) -> np.ndarray:
     """The bottom particles' normal forces on the floor, over ``scale``."""
-    i, j, fn, _ = _report(scene, k, friction, state)
+    i, j, fn, _ = frictional_contacts(scene, k, friction, state)
     out = np.zeros(scene.n)
     on = j == scene.n + BOTTOM
     np.add.at(out, i[on], fn[on])
@@ -539,7 +539,7 @@ def relax(scene: ComposedScene, k, friction: Friction, loads=None, ramp_steps: i
     state = start_state(scene, k, friction, loads[0])
     stages = []
     for s, load in enumerate(loads):
-        scale = force_scale(_with_load(scene, load), k)
+        scale = force_scale(with_load(scene, load), k)
         tol_abs = tol * scale
         status, used, res = advance(scene, k, friction, state, load, 0 if s == 0 else ramp_steps, dt, tol_abs,
                                     max_steps)
@@ -551,7 +551,7 @@ def relax(scene: ComposedScene, k, friction: Friction, loads=None, ramp_steps: i
             used += more
             if status == CONVERGED and _on_a_saddle(scene, k, friction, state, load, dt, tol_abs, max_steps, mirror):
                 status = SADDLE
-        unit = _with_load(scene, load).f_in or 1.0
+        unit = with_load(scene, load).f_in or 1.0
         stages.append(FrictionalStage(float(load), int(status), res / scale, int(used),
                                       floor_forces(scene, k, friction, state, unit),
                                       sliding_contacts(scene, k, friction, state), buckled, state.copy()))
@@ -559,11 +559,11 @@ def relax(scene: ComposedScene, k, friction: Friction, loads=None, ramp_steps: i
             progress(s + 1, loads.size)
         if status != CONVERGED:
             break
-    last = _with_load(scene, loads[len(stages) - 1]).f_in or 1.0
+    last = with_load(scene, loads[len(stages) - 1]).f_in or 1.0
     return ComposedFrictionalRun(scene, friction, k, last, units(scene), tuple(stages))
 
 
-def _with_load(scene: ComposedScene, load: float) -> ComposedScene:
+def with_load(scene: ComposedScene, load: float) -> ComposedScene:
     from dataclasses import replace
 
     return replace(scene, load=float(load)) if scene.free_top else scene

@@ -8,9 +8,15 @@ go soft to stiff (3) and stiff to soft (4); the top wall's dummy is type 5. The 
 one kind share one stiffness at every step of a linear schedule, so a type each is enough.
 
 The protocol: A ramped to the load (lammps_dem's stages, as lammps_ramp runs them); then, at
-each of ``steps`` steps, the pair coefficients of types 3 and 4 re-issued at their new k (and
-their wall fixes redefined with it), ``ramp_steps`` md steps at the load and relaxed to tol F_i:
-the Instron stage with the stiffnesses changed at its start. The springs of the disk-disk
+each of ``steps`` steps, the stiffnesses of types 3 and 4 ramped linearly from the step before's
+to the step's over ``ramp_steps`` md steps, as the Instron stage ramps its load: their pair
+coefficients re-issued (and their wall fixes redefined) every ``every`` md steps (default 10:
+100 sub-increments of 1,000 md steps), each sub-increment at the stiffness of its last md step
+(at every = 1, md step s of the ramp at k_from + (k_to - k_from) s / ramp_steps, the load
+ramp's rule), then relaxed to tol F_i at the step's k. ``every=0`` is the jump: the new
+coefficients at the step's start, ``ramp_steps`` md steps and relaxed (the protocol before
+2026-12-26). granforce's md step with ``stiffness_ramp_every=every`` is the same protocol
+(granforce.design.in_place_friction). The springs of the disk-disk
 contacts are pair granular's history (fix NEIGH_HISTORY), which a new pair_coeff keeps; a
 redefined fix wall/gran starts with no history, so a wall's springs are lost at every step:
 compare at mu_wall = 0.
@@ -77,11 +83,21 @@ class LammpsSwitch(LammpsScene):
         for line in c:
             lmp.command(line)
         self.k = [self.ks, self.kh, self.ks, self.kh]
-        self._coefficients(range(4))
-        self.floor = [f"wy{name}" for name in KINDS]
+        # the walls' forces on the disks, floor (1) and top (2), read as the differences of the
+        # forces stored (fix store/force) before and after their fixes: the wall fixes' own
+        # ``contacts`` output would do, but LAMMPS (2025-07-22) does not free its per-atom array
+        # when such a fix is redefined, 1 MB (16,384 atoms' room) at each of a ramp's thousands of
+        # redefinitions. A fix redefined under its ID keeps its place in this order.
+        self._coefficients(range(4), face="wx")
+        lmp.command("fix sf0 disks store/force")
+        self._coefficients(range(4), face="wy", pairs=False)
+        lmp.command("fix sf1 disks store/force")
+        self._coefficients(range(4), face="wt", pairs=False)
+        lmp.command("fix sf2 disks store/force")
         b_ = DRAG
         reactions = "-".join(f"c_rt{name}" for name in KINDS)
-        c = [f"compute rt{name} {name} reduce sum f_wt{name}[3]" for name in KINDS]
+        c = ["variable ftop atom f_sf2[2]-f_sf1[2]"]
+        c += [f"compute rt{name} {name} reduce sum v_ftop" for name in KINDS]
         c += [
             "variable load equal 0.0",
             f"variable fplate equal -v_load-{reactions}",
@@ -98,22 +114,54 @@ class LammpsSwitch(LammpsScene):
             lmp.command(line)
         self.load = None
 
-    def _coefficients(self, kinds) -> None:
-        """(Re-)issue the pair coefficients of every type pair touching ``kinds`` and (re)define
-        those kinds' wall fixes, at the present moduli ``self.k``."""
+    def _coefficients(self, kinds, face: str | None = None, pairs: bool = True) -> None:
+        """(Re-)issue the pair coefficients of every type pair touching ``kinds`` (``pairs``) and
+        (re)define those kinds' wall fixes (``face`` "wx" the side walls, "wy" the floor, "wt" the
+        top wall; None all three), at the present moduli ``self.k``."""
         f, lmp = self.friction, self.lmp
         kinds = set(kinds)
-        for t in range(4):
-            for u in range(t, 4):
-                if t in kinds or u in kinds:
-                    k_eff = self.k[t] * self.k[u] / (self.k[t] + self.k[u])
-                    lmp.command(f"pair_coeff {t + 1} {u + 1} {_pair_law(f, k_eff, f.mu)}")
+        if pairs:
+            for t in range(4):
+                for u in range(t, 4):
+                    if t in kinds or u in kinds:
+                        k_eff = self.k[t] * self.k[u] / (self.k[t] + self.k[u])
+                        lmp.command(f"pair_coeff {t + 1} {u + 1} {_pair_law(f, k_eff, f.mu)}")
         for t in sorted(kinds):
             name, law = KINDS[t], _pair_law(f, self.k[t], f.mu_wall)
             # a fix redefined under its ID replaces the old one in its place; its history is lost
-            lmp.command(f"fix wx{name} {name} wall/gran granular {law} xplane 0.0 {_num(self.scene.width)}")
-            lmp.command(f"fix wy{name} {name} wall/gran granular {law} yplane 0.0 NULL contacts")
-            lmp.command(f"fix wt{name} {name} wall/gran/region granular {law} region plate contacts")
+            spec = {"wx": f"wall/gran granular {law} xplane 0.0 {_num(self.scene.width)}",
+                    "wy": f"wall/gran granular {law} yplane 0.0 NULL",
+                    "wt": f"wall/gran/region granular {law} region plate"}
+            for which in (("wx", "wy", "wt") if face is None else (face,)):
+                lmp.command(f"fix {which}{name} {name} {spec[which]}")
+
+    def floor_forces(self) -> np.ndarray:
+        """Each bottom-row disk's normal force on the floor: the floor fixes' y force on it."""
+        from lammps import LMP_STYLE_ATOM, LMP_TYPE_ARRAY
+
+        ids = np.asarray(self.lmp.numpy.extract_atom("id"))[:self.dummy]
+        before, after = (np.asarray(self.lmp.numpy.extract_fix(fix, LMP_STYLE_ATOM, LMP_TYPE_ARRAY))[:self.dummy]
+                         for fix in ("sf0", "sf1"))
+        fy = np.zeros(self.dummy)
+        fy[ids - 1] = after[:, 1] - before[:, 1]
+        by_disk = np.zeros(self.scene.n)
+        by_disk[self.disks] = fy[:-1]
+        return by_disk[self.scene.bottom]
+
+    def ramp_fraction(self, start: float, end: float, ramp_steps: int, every: int) -> int:
+        """The changing disks' fraction raised linearly from ``start`` to ``end`` over
+        ``ramp_steps`` md steps, the coefficients re-issued every ``every`` md steps (the last
+        sub-increment shorter where ``every`` does not divide ``ramp_steps``), each sub-increment at
+        the fraction of its last md step; no relaxation. Returns the md steps run."""
+        done = 0
+        while done < ramp_steps:
+            stop = min(done + every, ramp_steps)
+            self.set_fraction(end if stop == ramp_steps else start + (end - start) * (stop / ramp_steps))
+            # pre yes: the new coefficients and the redefined fixes are set up (the pair springs
+            # carried by fix NEIGH_HISTORY, the setup's force call stretching none)
+            self.lmp.command(f"run {int(stop - done)} pre yes post no")
+            done = stop
+        return done
 
     def set_fraction(self, fraction: float) -> None:
         """The rising disks at ks + (kh - ks) fraction, the falling at kh - (kh - ks) fraction
@@ -128,12 +176,16 @@ class LammpsSwitch(LammpsScene):
 
 def lammps_switch(scene: Scene, friction: Friction, genome_a: str, genome_b: str, loads, steps: int,
                   ramp_steps: int = RAMP_STEPS, tol: float = RAMP_TOL, max_steps: int = RAMP_MAX_STEPS,
-                  check_every: int = 10, fresh: bool = True) -> dict:
+                  check_every: int = 10, fresh: bool = True, every: int = 10) -> dict:
     """A ramped over ``loads`` and switched to B in ``steps`` linear steps at the last load
-    (module doc), and B ramped fresh over ``loads`` (``fresh``). Returns forces ((steps + 1,
+    (module doc: each step's stiffnesses ramped over ``ramp_steps`` md steps in sub-increments
+    of ``every`` md steps; ``every=0`` the jump), and B ramped fresh over ``loads`` (``fresh``).
+    Returns forces ((steps + 1,
     n_bottom) F_o,p / F_i, row 0 A's state), converged, md_steps per step, q_end, forces_fresh,
     and seconds: CPU time of the in-place runs (A's ramp and the switch; set-up excluded) and
     of the fresh ramp."""
+    if every < 0:
+        raise ValueError(f"every {every}: md steps per sub-increment, >= 0 (0: the jump)")
     loads = np.asarray(loads, dtype=float).reshape(-1)
     a, b = parse_genome(genome_a, scene.n), parse_genome(genome_b, scene.n)
     ka, kb = scene.stiffness(a).astype(float), scene.stiffness(b).astype(float)
@@ -161,15 +213,20 @@ def lammps_switch(scene: Scene, friction: Friction, genome_a: str, genome_b: str
             frac = s / steps
             k = kb if s == steps else ka + (kb - ka) * frac
             t = time.process_time()
-            model.set_fraction(1.0 if s == steps else frac)
-            status, used[s], _ = model.stage(load, ramp_steps, tol_abs(k, load), max_steps, check_every)
+            if every == 0:
+                model.set_fraction(1.0 if s == steps else frac)
+                status, used[s], _ = model.stage(load, ramp_steps, tol_abs(k, load), max_steps, check_every)
+            else:
+                ramped = model.ramp_fraction((s - 1) / steps, 1.0 if s == steps else frac, ramp_steps, every)
+                status, relaxed, _ = model.stage(load, 0, tol_abs(k, load), max_steps, check_every)
+                used[s] = ramped + relaxed
             cpu += time.process_time() - t
             converged[s] = status == CONVERGED
             forces[s] = model.floor_forces() / f_in
         q_end = model.state()
     finally:
         model.close()
-    out = dict(forces=forces, converged=converged, md_steps=used, q_end=q_end, seconds=cpu)
+    out = dict(forces=forces, converged=converged, md_steps=used, q_end=q_end, seconds=cpu, every=every)
     if fresh:
         ramp = lammps_ramp(scene, genome_b, friction, loads, ramp_steps, tol, max_steps, check_every)
         out.update(forces_fresh=ramp.forces[-1], fresh_converged=bool(ramp.converged.all()),

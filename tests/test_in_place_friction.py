@@ -2,20 +2,26 @@
 it: the frictionless paper solver where friction vanishes, LAMMPS switching the same pattern by
 re-issuing its pair coefficients (tests/lammps_in_place.py), and the issue's own LAMMPS numbers.
 
-Measured (2026-12-25, paper's scene, mu = 0.3, mu_wall = 0, load 0.05 after a ramp from 0.005 in
-10 steps, 10 stiffness steps; benchmarks/in_place_lammps.py gives every ordered Fig. 4 pair):
-* granforce with md taking every step (LAMMPS's protocol: the new moduli at once, 1,000 md steps,
-  relaxed to 1e-8 F_i) is LAMMPS's switch to 2.2e-5 F_i at every step of every pair. The lever arms
-  are LAMMPS's in both (docs/solver.md, "Friction": slip at the full radii, torque at R - d/2), so
-  no convention is left between them; tests/test_friction_lammps.py's docstring still names the
-  old one.
-* granforce's default, one return-map increment a step, is a different protocol (the packing
-  follows each step quasi-statically instead of ringing after a jump in stiffness): 3e-4 to
-  4.4e-3 F_i from LAMMPS over the six pairs at 10 steps (C* to Random 2 8.0e-4; Random 2 to
-  Random 1 4.4e-3, Random 2 to C* 3.0e-3, over the issue's 3e-3). That gap is md's step, not a
-  fault: it halves as the steps double (Random 2 to Random 1: 4.4e-3, 2.3e-3, 0.9e-3 at 10, 20 and
-  50 steps), as the two protocols meet.
-* in place against fresh, in LAMMPS: 0.011-0.051 F_i over the six pairs (C* to Random 2: O0 0.2303
+Measured (2026-12-26, paper's scene, mu = 0.3, mu_wall = 0, load 0.05 after a ramp from 0.005 in
+10 steps, 10 stiffness steps; benchmarks/in_place_lammps.py gives every ordered Fig. 4 pair).
+LAMMPS's step is ramped as the Instron stage ramps its load: the changing types' coefficients
+re-issued every 10 md steps, linearly over 1,000 md steps, then relaxed to 1e-8 F_i
+(tests/lammps_in_place.py; every 5 or every md step moves the ends by 2.5e-7 and 8.8e-8 F_i).
+* granforce's md step ramped the same way (``step_solver="md", stiffness_ramp_every=10``) is
+  LAMMPS's switch to 2.5e-6 F_i at every step of every pair (1.1e-6 at the end). The lever arms
+  are LAMMPS's in both (docs/solver.md, "Friction": slip at the full radii, torque at R - d/2),
+  so no convention is left between them; tests/test_friction_lammps.py's docstring still names
+  the old one.
+* granforce's default, one return-map increment a step, is within the issue's 3e-3 of LAMMPS on
+  five pairs (5.8e-5 to 1.4e-3; C* to Random 2 2.9e-4) and 3.4e-3 off on Random 2 to C*: there the
+  last step changes the contact network, and where it lands depends on how fast it is taken (md
+  ramped over 1,000, 4,000, 16,000 md steps: 3.4e-3, 2.6e-3, 1.8e-3 from the return map; the
+  return map at 50 steps and md over 16,000 meet to 3.9e-4).
+* the jump (LAMMPS's ``every=0`` and granforce's default md step: the new moduli at once, 1,000 md
+  steps, relaxed): the two agree to 2.2e-5 F_i, and the return map is 3e-4 to 4.4e-3 from them
+  (Random 2 to Random 1 4.4e-3, Random 2 to C* 3.0e-3); the ramp moves LAMMPS's ends by 2.2e-4 to
+  3.0e-3, most on Random 2 to Random 1, where the ringing after the jump was the gap.
+* in place against fresh, in LAMMPS: 0.012-0.051 F_i over the six pairs (C* to Random 2: O0 0.2302
   in place, 0.2489 fresh, the issue's 0.230 and 0.249).
 """
 from __future__ import annotations
@@ -36,6 +42,7 @@ from tests.conftest import fig4_packings
 LOAD = 0.05
 STEPS = 10
 LAMMPS_MU = Friction(mu=0.3, mu_wall=0.0)   # a redefined fix wall/gran forgets its springs
+EVERY = 10   # the ramped step's sub-increments: LAMMPS's coefficients re-issued every 10 md steps
 
 
 FIG4 = fig4_packings()
@@ -46,16 +53,18 @@ needs_lammps = lammps_dem.needs_lammps()
 
 @functools.lru_cache(maxsize=None)
 def _ours(a: str, b: str, step_solver: str = "quasistatic", steps: int = STEPS, friction: Friction = LAMMPS_MU,
-          load: float = LOAD):
+          load: float = LOAD, every: int = 0):
     return switch_in_place_frictional(paper_scene(load), friction, FIG4.get(a, a), FIG4.get(b, b), load, steps,
-                                      step_solver=step_solver)
+                                      step_solver=step_solver, stiffness_ramp_every=every)
 
 
 @functools.lru_cache(maxsize=None)
-def _lammps(a: str, b: str):
+def _lammps(a: str, b: str, every: int = EVERY):
+    """LAMMPS's switch, each step ramped in sub-increments of ``every`` md steps (0: the jump)."""
     from tests.lammps_in_place import lammps_switch
 
-    return lammps_switch(paper_scene(LOAD), LAMMPS_MU, FIG4[a], FIG4[b], default_loads(LOAD), STEPS)
+    return lammps_switch(paper_scene(LOAD), LAMMPS_MU, FIG4[a], FIG4[b], default_loads(LOAD), STEPS,
+                         fresh=every == EVERY, every=every)
 
 
 def _path(r) -> np.ndarray:
@@ -70,6 +79,14 @@ def test_refuses_a_switch_it_cannot_make_in_one_line(target, steps, words):
     with pytest.raises(UserError) as e:
         switch_in_place_frictional(paper_scene(LOAD), LAMMPS_MU, FIG4["C*"], FIG4[target], LOAD, steps)
     assert words in str(e.value) and "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("every", [-1, 2.5, True])
+def test_refuses_a_stiffness_ramp_it_cannot_take_in_one_line(every):
+    with pytest.raises(UserError) as e:
+        switch_in_place_frictional(paper_scene(LOAD), LAMMPS_MU, FIG4["C*"], FIG4["Random 2"], LOAD, 2,
+                                   step_solver="md", stiffness_ramp_every=every)
+    assert "stiffness_ramp_every" in str(e.value) and "\n" not in str(e.value)
 
 
 def test_refuses_a_ramp_that_does_not_end_at_the_load():
@@ -152,25 +169,46 @@ def test_the_quasistatic_and_the_md_steps_meet_as_the_steps_shrink():
     assert 3e-3 < gaps[0] < 6e-3 and 0.4 < gaps[1] / gaps[0] < 0.6, gaps
 
 
+def test_the_md_step_jumps_unless_told_to_ramp():
+    """``stiffness_ramp_every=0`` is the md step as it was (bit for bit); a ramped step is another
+    path to a nearby end (C* to Random 2: 6.9e-4 F_i apart in LAMMPS, the same in granforce)."""
+    plain = switch_in_place_frictional(paper_scene(LOAD), LAMMPS_MU, FIG4["C*"], FIG4["Random 2"], LOAD, STEPS,
+                                       step_solver="md", fresh=False)
+    jump, ramped = _ours("C*", "Random 2", "md"), _ours("C*", "Random 2", "md", every=EVERY)
+    np.testing.assert_array_equal(_path(plain), _path(jump))
+    assert all(p.md_steps > 1000 for p in ramped.path[1:])
+    assert 1e-4 < np.abs(ramped.forces_end - jump.forces_end).max() < 2e-3
+
+
+def test_the_quasistatic_step_is_nearer_the_ramped_md_step_than_the_jump():
+    """Random 2 to Random 1, where the jump rings most: the return map is 1.4e-3 F_i from md
+    ramped over the step (4.4e-3 from md jumping)."""
+    qs = _ours("Random 2", "Random 1")
+    ramped = np.abs(qs.forces_end - _ours("Random 2", "Random 1", "md", every=EVERY).forces_end).max()
+    jump = np.abs(qs.forces_end - _ours("Random 2", "Random 1", "md").forces_end).max()
+    assert ramped < 3e-3 and ramped < 0.5 * jump, (ramped, jump)
+
+
 # ---- LAMMPS -------------------------------------------------------------------------------------------
 
 def _against_lammps(a: str, b: str):
-    ours, md, theirs = _ours(a, b), _ours(a, b, "md"), _lammps(a, b)
+    """granforce's return map and its md step ramped as LAMMPS's, against LAMMPS ramped."""
+    ours, md, theirs = _ours(a, b), _ours(a, b, "md", every=EVERY), _lammps(a, b)
     assert theirs["converged"].all() and theirs["fresh_converged"]
     assert not ours.failed and not md.failed
     # LAMMPS probes no saddle: neither may granforce have nudged one
     assert not any(p.buckled for p in ours.path + md.path)
-    # the same protocol (md every step): the same path, every step
-    assert np.abs(_path(md) - theirs["forces"]).max() < 1e-4
+    # the same protocol (md every step, ramped alike): the same path, every step (2.5e-6 measured)
+    assert np.abs(_path(md) - theirs["forces"]).max() < 1e-5
     assert np.abs(ours.forces_fresh - theirs["forces_fresh"]).max() < 1e-4
     return ours, md, theirs
 
 
 @needs_lammps
 def test_c_star_to_random_2_in_place_as_lammps_measures_it():
-    """The issue's pair: granforce's in-place end within 3e-3 F_i of LAMMPS's (measured 8.0e-4; md
-    steps 9e-6), LAMMPS's O0 the issue's 0.230 in place and 0.249 fresh, and in place told from
-    fresh by more than the tolerance on both sides."""
+    """The issue's pair: granforce's in-place end within 3e-3 F_i of LAMMPS's, each step ramped
+    (measured 2.9e-4; md ramped 7.7e-7), LAMMPS's O0 the issue's 0.230 in place and 0.249 fresh,
+    and in place told from fresh by more than the tolerance on both sides."""
     ours, md, theirs = _against_lammps("C*", "Random 2")
     assert np.abs(ours.forces_end - theirs["forces"][-1]).max() < 3e-3
     assert abs(theirs["forces"][-1, 2] - 0.230) < 1e-3 and abs(theirs["forces_fresh"][2] - 0.249) < 1e-3
@@ -179,31 +217,54 @@ def test_c_star_to_random_2_in_place_as_lammps_measures_it():
     assert not ours.same_state and ours.max_difference > 3e-3
 
 
-OTHER_PAIRS = [("C*", "Random 1"), ("Random 1", "C*"), ("Random 1", "Random 2"), ("Random 2", "C*"),
-               ("Random 2", "Random 1")]
+OTHER_PAIRS = [("C*", "Random 1"), ("Random 1", "C*"), ("Random 1", "Random 2"), ("Random 2", "Random 1")]
 
 
 @needs_lammps
 @pytest.mark.slow   # C* to Random 2 runs by default (above); the other five pairs under -m slow
 @pytest.mark.parametrize("a, b", OTHER_PAIRS)
 def test_fig4_pair_in_place_as_lammps_switches_it(a, b):
-    """md steps: LAMMPS's path to 1e-4 (measured 2.2e-5 at worst). The return-map steps: within
-    the issue's 3e-3 on C* to Random 1 (1.1e-3), Random 1 to C* (6.4e-4) and Random 1 to Random 2
-    (3.1e-4), not on Random 2 to C* (3.0e-3) nor Random 2 to Random 1 (4.4e-3): there the protocols
-    differ (test_the_quasistatic_and_the_md_steps_meet_as_the_steps_shrink), so 5e-3 is held."""
+    """md ramped: LAMMPS's path to 1e-5 (measured 2.5e-6 at worst). The return map: within the
+    issue's 3e-3 of LAMMPS ramped (C* to Random 1 1.8e-4, Random 1 to C* 4.6e-4, Random 1 to
+    Random 2 5.8e-5, Random 2 to Random 1 1.4e-3)."""
     ours, md, theirs = _against_lammps(a, b)
-    assert np.abs(ours.forces_end - theirs["forces"][-1]).max() < 5e-3
+    assert np.abs(ours.forces_end - theirs["forces"][-1]).max() < 3e-3
     assert np.abs(theirs["forces"][-1] - theirs["forces_fresh"]).max() > 5e-3
+
+
+@needs_lammps
+@pytest.mark.slow
+def test_random_2_to_c_star_is_the_pair_past_the_issues_bound():
+    """Random 2 to C*: md ramped is LAMMPS ramped (1.1e-6), the return map 3.4e-3 off, over the
+    issue's 3e-3: the last step changes the contact network and its end moves with the rate the
+    step is taken at (module doc), so 5e-3 is held here."""
+    ours, md, theirs = _against_lammps("Random 2", "C*")
+    gap = np.abs(ours.forces_end - theirs["forces"][-1]).max()
+    assert 2e-3 < gap < 5e-3, gap
+    assert np.abs(theirs["forces"][-1] - theirs["forces_fresh"]).max() > 5e-3
+
+
+@needs_lammps
+@pytest.mark.slow
+def test_the_jump_protocol_as_lammps_runs_it():
+    """The old protocol, kept (``every=0``; granforce's default md step): LAMMPS's path to 1e-4
+    (2.2e-5 measured), and 3.0e-3 F_i from the ramped protocol's end in LAMMPS on Random 2 to
+    Random 1, where the return map was 4.4e-3 off the jump and is 1.4e-3 off the ramp."""
+    md, jump, ramped = _ours("Random 2", "Random 1", "md"), _lammps("Random 2", "Random 1", 0), \
+        _lammps("Random 2", "Random 1")
+    assert jump["converged"].all()
+    assert np.abs(_path(md) - jump["forces"]).max() < 1e-4
+    assert 1e-3 < np.abs(jump["forces"][-1] - ramped["forces"][-1]).max() < 5e-3
 
 
 # ---- the command: switch --in-place on a friction scene, and its cycles ------------------------
 
-def _switch_cli(tmp_path, capsys, mu: float, *extra) -> tuple:
+def _switch_cli(tmp_path, capsys, mu: float, *extra, tol: float = 1e-8) -> tuple:
     from tests.conftest import run_cli
 
     path = tmp_path / f"friction_{mu}.yaml"
     path.write_text("scene:\n  load: {start: 0.005, stop: 0.05, count: 10}\n  ramp_steps: 1000\n"
-                    f"  friction: {{mu: {mu}, mu_wall: 0.0}}\nsolver: {{method: md, tol: 1.0e-8}}\n")
+                    f"  friction: {{mu: {mu}, mu_wall: 0.0}}\nsolver: {{method: md, tol: {tol:.1e}}}\n")
     capsys.readouterr()
     code = run_cli(["switch", str(path), "--in-place", "--steps", "10", "--json", *extra])
     got = capsys.readouterr()
@@ -265,8 +326,8 @@ def test_thermal_schedule_without_friction_is_the_frictionless_thermal_switch(tm
     """--schedule thermal on a friction scene at mu = 0: its heat plan is made on the two ramped
     frictional states and its steps taken by the return map, yet it is the frictionless switch
     (static solves, the plan on their networks, Newton steps) step for step: the same times to
-    1e-4 of the switch's duration (the end to 1e-6 relative), the same floor forces to 1e-6 F_i
-    (md's ramp tolerance 1e-8 F_i moves the networks' contact radii by about that), the heat
+    1e-4 of the switch's duration (the end to 1e-6 relative), the same floor forces to 1e-7 F_i
+    at every step but the one where a core starts melting (1e-5 there) and to 1e-9 at the end, the heat
     model's time and energy beside it."""
     import json
 
@@ -289,7 +350,11 @@ def test_thermal_schedule_without_friction_is_the_frictionless_thermal_switch(tm
     # starts or ends: measured 1.6e-5 of the switch at worst (step 7), 1.4e-7 at the end
     np.testing.assert_allclose(times[0], times[1], rtol=0, atol=1e-4 * times[1, -1])
     forces = np.array([[p["forces"] for p in x["path"]] for x in (m, t)])
-    assert np.abs(forces[0] - forces[1]).max() < 1e-6
+    gap = np.abs(forces[0] - forces[1]).max(axis=1)
+    # step 7, where a core's melting starts, carries the time's difference into its moduli:
+    # measured 1.1e-6 (md tol 1e-8) and 3.6e-6 (tol 1e-10); every other step within 2e-8
+    # and the end within 1e-13
+    assert gap[7] < 1e-5 and np.delete(gap, 7).max() < 1e-7 and gap[-1] < 1e-9, gap
     # the molten fractions at step 7 move with its time (8e-5 measured); the stiffness the
     # forces feel is set by the travel, not the time, and agrees far closer
     np.testing.assert_allclose([p["molten"] for p in m["path"]], [p["molten"] for p in t["path"]], atol=1e-3)

@@ -9,7 +9,11 @@ state before with every spring carried: the quasi-static return map first (qs_ra
 tries as the ramp's QS_TRIES, a try's substeps splitting the stiffness increment); where no try
 converges, or the increment ends on a saddle, md takes the step (the new stiffnesses at once,
 then ``ramp_steps`` md steps at the load and relaxed, as an Instron stage is) and the step is
-listed in ``md_steps``.
+listed in ``md_steps``. ``stiffness_ramp_every`` = n > 0 gives md's step the Instron stage's
+ramp instead of the jump: the stiffnesses raised linearly from the step before's to the step's
+over the ``ramp_steps`` md steps, in sub-increments of n md steps (each at the stiffness of its
+last md step: at n = 1, md step s of the ramp at k_from + (k_to - k_from) s / ramp_steps, as the
+load is ramped), then relaxed; tests/lammps_in_place.py's default protocol.
 
 B fresh is B's own ramp to the same load from the touching lattice (the paper's protocol). With
 friction the two need not meet: the springs remember the path.
@@ -178,6 +182,28 @@ class _Protocol:
         return advance(self.scene, k, self.friction, state, load, ramp_steps, self.dt, tol_abs, self.max_steps,
                        inertia_=self.rot)
 
+    def md_step(self, k_from, k_to, state, load, tol_abs, every):
+        """md's stiffness step from ``k_from`` to ``k_to`` at ``load`` (``state`` moved in place).
+        ``every`` 0: ``md`` at k_to (the new stiffnesses at once, ramp_steps md steps, relaxed);
+        ``every`` = n > 0: the stiffnesses ramped linearly over the ramp_steps md steps in
+        sub-increments of n md steps (the last one shorter where n does not divide ramp_steps),
+        each at the stiffness of its last md step, then relaxed at k_to. Returns (status, md steps,
+        residual)."""
+        if every <= 0:
+            return self.md(k_to, state, load, self.ramp_steps, tol_abs)
+        total, done = self.ramp_steps, 0
+        while done < total:
+            end = min(done + every, total)
+            k = k_to if end == total else k_from + (k_to - k_from) * (end / total)
+            # a stage of (end - done) "ramp" steps at the load it is at, no relaxation after
+            status, used, res = advance(self.scene, k, self.friction, state, load, end - done, self.dt, tol_abs, 0,
+                                        inertia_=self.rot)
+            done += used
+            if status not in (CONVERGED, MAX_STEPS):
+                return status, done, res
+        status, used, res = self.md(k_to, state, load, 0, tol_abs)
+        return status, done + used, res
+
     def qs(self, k_from, k_to, state, load, tol_abs, substeps, soft, guess):
         """One try of the increment to (k_to, load) from ``state`` (left as it is): the stiffness
         increment in ``substeps`` equal parts, each a return-map solve from the part before.
@@ -293,8 +319,9 @@ def _ramp(proto: _Protocol, k, loads, solver, rng):
     return state, CONVERGED
 
 
-def _switch_step(proto: _Protocol, k_from, k_to, state, load, predictor, rng):
-    """One stiffness step at ``load``. Returns (state, status, md steps, residual, took md,
+def _switch_step(proto: _Protocol, k_from, k_to, state, load, predictor, rng, ramp_every: int = 0):
+    """One stiffness step at ``load`` (md's, where it takes it, ``proto.md_step``'s with
+    ``ramp_every``). Returns (state, status, md steps, residual, took md,
     iterations, buckled, the increment's move or None)."""
     tol_abs = proto.tol_abs(k_to, load)
     iters = 0
@@ -307,7 +334,7 @@ def _switch_step(proto: _Protocol, k_from, k_to, state, load, predictor, rng):
                 return new, CONVERGED, 0, 0.0, False, iters, False, move
             break   # a saddle is not where the packing goes, and every try would find it again: md's step
     state = _copy(state)
-    status, used, res = proto.md(k_to, state, load, proto.ramp_steps, tol_abs)
+    status, used, res = proto.md_step(k_from, k_to, state, load, tol_abs, ramp_every)
     status, used, res, buckled = proto.settle(k_to, state, load, status, used, res, tol_abs, rng)
     return state, status, used, res, True, iters, buckled, None
 
@@ -355,7 +382,8 @@ def switch_in_place_frictional(scene: Scene, friction: Friction, genome_a, genom
                                max_steps: int = RAMP_MAX_STEPS, ramp_solver: str = "md",
                                step_solver: str = "quasistatic",
                                start: FrictionalState | None = None, fresh: bool | FrictionalState = True,
-                               path: StiffnessPath | None = None) -> FrictionalInPlaceSwitch:
+                               path: StiffnessPath | None = None,
+                               stiffness_ramp_every: int = 0) -> FrictionalInPlaceSwitch:
     """Switch ``scene`` (a frictional lattice scene, free loaded top wall) from A to B in place
     at ``load`` (module doc). ``loads``: the ramp to ``load`` that makes A's state and B's fresh
     one (default ``default_loads(load)``, ending at ``load``); ``ramp_solver`` that ramp's solver
@@ -365,13 +393,22 @@ def switch_in_place_frictional(scene: Scene, friction: Friction, genome_a, genom
     skips B's own ramp (a search that reads only the end: ``forces_fresh`` and ``max_difference``
     are NaN, and ``same_state`` false); a state is B's own ramp, already run (ramped_state).
     ``path``: the stiffnesses to follow (granforce.design.in_place_path: the thermal schedule's,
-    say); default the linear schedule's ``steps`` equal steps."""
+    say); default the linear schedule's ``steps`` equal steps. ``stiffness_ramp_every``: how md
+    takes a stiffness step (every step with ``step_solver="md"``, a failed increment's otherwise):
+    0 (default) the new stiffnesses at once, then ``ramp_steps`` md steps and relaxed; n > 0 the
+    stiffnesses ramped linearly over the ``ramp_steps`` md steps in sub-increments of n md steps,
+    then relaxed, as the Instron stage ramps its load (module doc)."""
     a = parse_genome(genome_a, scene.n, what="start genome")
     b = parse_genome(genome_b, scene.n, what="target genome")
     check_in_place(genome_to_str(a), genome_to_str(b), steps if path is None else path.steps,
                    "linear" if path is None else path.schedule)
     loads = _checked_loads(loads, load)
     _checked_solvers(ramp_solver=ramp_solver, step_solver=step_solver)
+    if (isinstance(stiffness_ramp_every, bool) or not isinstance(stiffness_ramp_every, (int, np.integer))
+            or stiffness_ramp_every < 0):
+        raise UserError(f"stiffness_ramp_every {stiffness_ramp_every!r}: md steps per sub-increment of a stiffness "
+                        f"step's ramp, an integer >= 0 (0: the new stiffnesses at once)")
+    ramp_every = int(stiffness_ramp_every)
     require(scene, "granforce.dem.friction.md", friction)
     proto = _Protocol(scene, friction, int(ramp_steps), float(tol), int(max_steps))
     k_a, k_b = scene.stiffness(a).astype(float), scene.stiffness(b).astype(float)
@@ -409,12 +446,12 @@ def switch_in_place_frictional(scene: Scene, friction: Friction, genome_a, genom
         if step_solver == "md":
             state = _copy(state)
             tol_abs = proto.tol_abs(k, load)
-            status, used, res = proto.md(k, state, load, proto.ramp_steps, tol_abs)
+            status, used, res = proto.md_step(k_prev, k, state, load, tol_abs, ramp_every)
             status, used, res, buckled = proto.settle(k, state, load, status, used, res, tol_abs, rng)
             md, iters, move = True, 0, None
         else:
             state, status, used, res, md, iters, buckled, move = _switch_step(proto, k_prev, k, state, load,
-                                                                               predictor, rng)
+                                                                               predictor, rng, ramp_every)
         step, contacts = record(s, k, state, status, used, md, iters, buckled, contacts)
         path.append(step)
         k_prev, predictor = k, move   # equal steps: the last move predicts the next

@@ -868,12 +868,18 @@ class Config(_Strict):
         friction = self.scene.friction is not None
         composed = self.scene.is_composed
         box = composed and self.scene.boundary.top == "fixed"
+        if box and friction:
+            # granforce.dem.composed.friction relaxes a box once, as it is closed: there is no ramp
+            # along which a case's presses could rise as they do under a free top
+            raise ValueError(f"key 'load_cases': {self.scene.composed_label} with friction relaxes once, as the box "
+                             "is closed; load cases run on it frictionless, or under a free top with friction")
         if composed and friction:
-            # granforce.dem.composed.friction relaxes the scene's own ramp (or the box's one relaxation);
-            # a ramp per case, each to its own top with its own presses, is the paper scene's alone
-            raise ValueError(f"key 'load_cases': {self.scene.composed_label} with friction relaxes the scene's own "
-                             "load path only (one ramp, or the box's one relaxation); load cases run on it "
-                             "frictionless, or on the paper's scene with friction")
+            for c, o in enumerate(self.objectives):
+                if getattr(o, "solved", True):
+                    # granforce.design.problems.composed_friction values one load path
+                    raise ValueError(f"key 'objectives.{c}': a composed frictional scene with load_cases is "
+                                     "simulated case by case; its objectives read one load path (remove "
+                                     "load_cases to value or search them)")
         if box:
             for c, case in enumerate(self.load_cases):
                 if case.top is not None:

@@ -36,7 +36,7 @@ touching disks, stops on force balance alone, as its LAMMPS check does).
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -188,13 +188,14 @@ def _rebuild(q, radius, active, periodic, width, pairs, ref, npairs, xi):
 @kernel
 def advance_kernel(q, v, a_old, w, alpha_old, mass, inertia, k, key, radius, active, pairs, counts, ref, xi, xiw,
                    law, rule, periodic, width, free_top, height, fext, mu, mu_wall, kt_ratio, mindlin, load_to,
-                   ramp_steps, dt, drag, tol_abs, max_steps, f, tau):
+                   ramp_steps, dt, drag, tol_abs, max_steps, f, tau, press_to, pressing):
     m = q.size
     n = radius.size
     half = 0.5 * dt
     vh = np.empty(m)
     wh = np.empty(n)
     load_from = -fext[m - 1] if free_top else 0.0
+    press_from = fext[:2 * n].copy()
     res = np.inf
     steps = 0
     limit = ramp_steps + max_steps
@@ -211,6 +212,13 @@ def advance_kernel(q, v, a_old, w, alpha_old, mass, inertia, k, key, radius, act
                 fext[m - 1] = -(load_from + (load_to - load_from) * steps / ramp_steps)
             else:
                 fext[m - 1] = -load_to
+        if pressing:
+            # a load case's presses rise with the top wall's load, over the same md steps
+            for a in range(2 * n):
+                if ramping:
+                    fext[a] = press_from[a] + (press_to[a] - press_from[a]) * steps / ramp_steps
+                else:
+                    fext[a] = press_to[a]
         contact_forces(q, vh, wh, k, key, radius, active, pairs, counts[0], law, rule, periodic, width, free_top,
                        height, fext, mu, mu_wall, kt_ratio, mindlin, xi, xiw, dt, f, tau)
         res = residual(f, tau, radius, active, m)
@@ -359,17 +367,20 @@ def state_forces(scene: ComposedScene, k: np.ndarray, friction: Friction,
 
 
 def advance(scene: ComposedScene, k: np.ndarray, friction: Friction, state: ComposedFrictionalState, load: float,
-            ramp_steps: int, dt: float, tol_abs: float, max_steps: int) -> tuple[int, int, float]:
+            ramp_steps: int, dt: float, tol_abs: float, max_steps: int, press=None) -> tuple[int, int, float]:
     """One stage in place: a free top's load raised linearly to ``load`` over ``ramp_steps`` md
-    steps, then relaxed to ``tol_abs``. Returns (status, md steps, residual); CAPACITY where the
-    candidate list outgrew its rows (a packing far denser than its start)."""
+    steps, then relaxed to ``tol_abs``. ``press`` ((n, 2), a load case's point loads at this
+    stage): raised with it, from the state's. Returns (status, md steps, residual); CAPACITY where
+    the candidate list outgrew its rows (a packing far denser than its start)."""
     f = np.empty(state.q.size)
     tau = np.empty(scene.n)
+    pressing = press is not None
+    press_to = np.ascontiguousarray(press, dtype=np.float64).reshape(-1) if pressing else np.zeros(2 * scene.n)
     status, steps, res = advance_kernel(
         state.q, state.v, state.a_old, state.w, state.alpha_old, _mass(scene), _inertia(scene), k, k, scene.radius,
         scene.active, state.pairs, state.counts, state.ref, state.xi, state.xiw, *kernel_args(scene), state.fext,
         friction.mu, friction.mu_wall, friction.kt_ratio, friction.mindlin, float(load), int(ramp_steps), float(dt),
-        DRAG, float(tol_abs), int(max_steps), f, tau)
+        DRAG, float(tol_abs), int(max_steps), f, tau, press_to, pressing)
     return int(status), int(steps), float(res)
 
 
@@ -516,10 +527,14 @@ def _on_a_saddle(scene, k, friction, state, load, dt, tol_abs, max_steps, mirror
 # ---- the protocol ------------------------------------------------------------------------------
 
 def relax(scene: ComposedScene, k, friction: Friction, loads=None, ramp_steps: int = RAMP_STEPS, tol: float = TOL,
-          max_steps: int = MAX_MD_STEPS, progress=None) -> ComposedFrictionalRun:
+          max_steps: int = MAX_MD_STEPS, progress=None, points=None) -> ComposedFrictionalRun:
     """The frictional state of per-particle stiffness ``k`` on ``scene`` (module doc): under a
     free top, the Instron ramp over ``loads`` (default the scene's load alone); in a fixed box,
-    one relaxation. A stage that does not converge ends the run (the path is broken there)."""
+    one relaxation. A stage that does not converge ends the run (the path is broken there).
+
+    ``points``: (stages, n, 2) each stage's point loads (a load case's path,
+    granforce.dem.friction.ramp.case_path), raised with the top wall's load over each stage's
+    ramp, each stage's F_i its own; None: the scene's point loads at every stage."""
     from granforce.dem.compile_note import note_kernels
 
     check_friction(scene, friction)
@@ -533,16 +548,22 @@ def relax(scene: ComposedScene, k, friction: Friction, loads=None, ramp_steps: i
         raise UserError("a fixed box has no load to ramp: its one stage relaxes the box as it is closed")
     else:
         loads = np.array([0.0])
+    if points is not None:
+        if not scene.free_top:
+            raise UserError("a fixed box relaxes once, as it is closed: its load cases have no ramp to press along")
+        points = np.asarray(points, dtype=float).reshape(loads.size, scene.n, 2)
     dt = md_step(scene, k)
     mirror = _mirror_of(scene)
     rng = np.random.default_rng(0)   # the nudges off a saddle, seeded: the same run every time
-    state = start_state(scene, k, friction, loads[0])
+    state = start_state(scene if points is None else replace(scene, points=points[0]), k, friction, loads[0])
     stages = []
     for s, load in enumerate(loads):
-        scale = force_scale(with_load(scene, load), k)
+        press = None if points is None else points[s]
+        stage_scene = with_load(scene if press is None else replace(scene, points=press), load)
+        scale = force_scale(stage_scene, k)
         tol_abs = tol * scale
         status, used, res = advance(scene, k, friction, state, load, 0 if s == 0 else ramp_steps, dt, tol_abs,
-                                    max_steps)
+                                    max_steps, press)
         buckled = False
         if status == CONVERGED and _on_a_saddle(scene, k, friction, state, load, dt, tol_abs, max_steps, mirror):
             buckled = True
@@ -551,7 +572,7 @@ def relax(scene: ComposedScene, k, friction: Friction, loads=None, ramp_steps: i
             used += more
             if status == CONVERGED and _on_a_saddle(scene, k, friction, state, load, dt, tol_abs, max_steps, mirror):
                 status = SADDLE
-        unit = with_load(scene, load).f_in or 1.0
+        unit = stage_scene.f_in or 1.0
         stages.append(FrictionalStage(float(load), int(status), res / scale, int(used),
                                       floor_forces(scene, k, friction, state, unit),
                                       sliding_contacts(scene, k, friction, state), buckled, state.copy()))
@@ -559,13 +580,12 @@ def relax(scene: ComposedScene, k, friction: Friction, loads=None, ramp_steps: i
             progress(s + 1, loads.size)
         if status != CONVERGED:
             break
-    last = with_load(scene, loads[len(stages) - 1]).f_in or 1.0
+    at = len(stages) - 1
+    last = with_load(scene if points is None else replace(scene, points=points[at]), loads[at]).f_in or 1.0
     return ComposedFrictionalRun(scene, friction, k, last, units(scene), tuple(stages))
 
 
 def with_load(scene: ComposedScene, load: float) -> ComposedScene:
-    from dataclasses import replace
-
     return replace(scene, load=float(load)) if scene.free_top else scene
 
 

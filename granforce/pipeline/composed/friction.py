@@ -15,12 +15,13 @@ def simulate_composed_friction(cfg, rows: np.ndarray, progress=None) -> dict:
     from granforce.config.composed import composed_scene_from_config
     from granforce.dem.composed import friction as cf
     from granforce.genome import genome_to_str
-    from granforce.pipeline.gates import scene_label
 
     scene = composed_scene_from_config(cfg)
     friction = cfg.scene.friction.law()
     loads = np.asarray(cfg.scene.loads(), dtype=float) if scene.free_top else None
     options = relax_options(cfg)
+    if cfg.load_cases:
+        return _summary(cfg, scene, loads, options, _simulate_cases(cfg, scene, rows, loads, options, progress))
     problem = None
     if cfg.objectives:
         from granforce.config.build import composed_friction_problem
@@ -36,19 +37,66 @@ def simulate_composed_friction(cfg, rows: np.ndarray, progress=None) -> dict:
             row, why = problem.values(bits, run)
             values = {"objectives": {s.name: (None if why or not np.isfinite(v) else float(v))
                                      for s, v in zip(problem.specs, row)}}
-        out.append({"genome": genome_to_str(bits), **values, "forces": last.floor.tolist(), "converged": run.converged,
-                    "status": last.reason, "residual": last.residual, "sliding": last.sliding,
-                    "md_steps": sum(s.md_steps for s in run.stages),
-                    "stages": [{"load": s.load, "forces": s.floor.tolist(), "converged": s.converged,
-                                "status": s.reason, "residual": s.residual, "sliding": s.sliding,
-                                "md_steps": s.md_steps, "buckled": s.buckled} for s in run.stages]})
+        out.append({"genome": genome_to_str(bits), **values, **_run_json(run)})
         if progress is not None:
             progress(r + 1, len(rows))
-    f = friction
+    return _summary(cfg, scene, loads, options, out)
+
+
+def _summary(cfg, scene, loads, options, results: list) -> dict:
+    from granforce.dem.composed import friction as cf
+    from granforce.pipeline.gates import scene_label
+
+    f = cfg.scene.friction.law()
     return {"scene": scene_label(scene) + f", friction mu {f.mu:g}, mu_wall {f.mu_wall:g} ({f.tangential})",
             "units": cf.units(scene), "bottom": (scene.bottom + 1).tolist(),
             "friction": {"mu": f.mu, "mu_wall": f.mu_wall, "tangential": f.tangential, "kt_ratio": f.kt_ratio},
-            "loads": None if loads is None else loads.tolist(), **options, "results": out}
+            "loads": None if loads is None else loads.tolist(), **options, "results": results}
+
+
+def _run_json(run) -> dict:
+    last = run.stages[-1]
+    return {"forces": last.floor.tolist(), "converged": run.converged, "status": last.reason,
+            "residual": last.residual, "sliding": last.sliding, "md_steps": sum(s.md_steps for s in run.stages),
+            "stages": [{"load": s.load, "forces": s.floor.tolist(), "converged": s.converged, "status": s.reason,
+                        "residual": s.residual, "sliding": s.sliding, "md_steps": s.md_steps, "buckled": s.buckled}
+                       for s in run.stages]}
+
+
+def case_paths(cfg, scene) -> list:
+    """[(name, loads, point loads per stage)] of a composed frictional scene's load cases, as the
+    paper scene's (granforce.pipeline.simulate.friction_case_paths): each a ramp from the sweep's
+    start, no press on, to the case's top in the sweep's count stages, its presses raised in
+    proportion to the top load's rise (granforce.dem.friction.ramp.case_path)."""
+    from granforce.dem.friction.ramp import case_path
+
+    loads = cfg.scene.loads()
+    out = []
+    for case in cfg.load_cases:
+        points = np.zeros((scene.n, 2))
+        for p, force in case.points.items():
+            points[p - 1] = force
+        out.append((case.name, *case_path(loads[0], case.top_load(float(loads[-1])), len(loads), points)))
+    return out
+
+
+def _simulate_cases(cfg, scene, rows, loads, options, progress) -> list:
+    """Each pattern ramped along every load case's path: {"genome", "converged", "cases": {name:
+    that case's relaxation, its forces over its own F_i}}."""
+    from granforce.dem.composed import friction as cf
+    from granforce.genome import genome_to_str
+
+    paths = case_paths(cfg, scene)
+    out = []
+    for r, bits in enumerate(rows):
+        k = scene.stiffness(bits)
+        cases = {name: _run_json(cf.relax(scene, k, cfg.scene.friction.law(), case_loads, points=points, **options))
+                 for name, case_loads, points in paths}
+        out.append({"genome": genome_to_str(bits), "converged": all(c["converged"] for c in cases.values()),
+                    "cases": cases})
+        if progress is not None:
+            progress(r + 1, len(rows))
+    return out
 
 
 def sensitivity_of(cfg, spec, bits: str):

@@ -150,13 +150,19 @@ def lammps_data(scene, q: np.ndarray, genome: np.ndarray, title: str, input_name
         head.append(f"# {input_name}: the LAMMPS input that reads this file with the pair_coeff, fix wall/gran and "
                     "fix addforce lines below")
     head += [f"# {c}" for c in _model_comments(scene, top, types)]
-    lines = head + ["", f"{active.size} atoms", f"{types.count} atom types", "",
-                    f"0.0 {format_number(scene.width)} xlo xhi",
+    return data_file_body(head, types.count, scene.width, top, active, scene.radius, x, y, kind)
+
+
+def data_file_body(head: list, type_count: int, width: float, top: float, active, radius, x, y, kind) -> str:
+    """A 2D atom_style sphere data file: ``head`` (title and comments), the counts, the box up to
+    ``top`` and one atom per active disk, of type ``kind[i]`` and unit density (mass 1 in 2D)."""
+    lines = head + ["", f"{len(active)} atoms", f"{type_count} atom types", "",
+                    f"0.0 {format_number(width)} xlo xhi",
                     f"0.0 {format_number(top)} ylo yhi",
                     "-0.5 0.5 zlo zhi", "",
                     "Atoms # sphere", ""]
     for a, i in enumerate(active, 1):
-        r = float(scene.radius[i])
+        r = float(radius[i])
         lines.append(f"{a} {int(kind[i])} {format_number(2 * r)} {format_number(3.0 / (4.0 * np.pi * r ** 3))} "
                      f"{format_number(x[i])} {format_number(y[i])} 0.0")
     return "\n".join(lines) + "\n"

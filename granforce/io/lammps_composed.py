@@ -183,14 +183,9 @@ def composed_data(scene, k, q, top: float, title: str, input_name: str, friction
     if pts:
         head.append(f"# point loads ({_force_unit(scene)}, y up): {len(pts)}")
         head += [f"# point load: particle {p} (atom {a}): fx {_num(fx)} fy {_num(fy)}" for p, a, fx, fy in pts]
-    lines = head + ["", f"{active.size} atoms", f"{types.count} atom types", "",
-                    f"0.0 {_num(scene.width)} xlo xhi", f"0.0 {_num(top)} ylo yhi", "-0.5 0.5 zlo zhi", "",
-                    "Atoms # sphere", ""]
-    for a, i in enumerate(active, 1):
-        r = float(scene.radius[i])
-        lines.append(f"{a} {int(types.of_disk[i])} {_num(2 * r)} {_num(3.0 / (4.0 * np.pi * r ** 3))} "
-                     f"{_num(x[i])} {_num(y[i])} 0.0")
-    return "\n".join(lines) + "\n"
+    from granforce.io.export import data_file_body
+
+    return data_file_body(head, types.count, scene.width, top, active, scene.radius, x, y, types.of_disk)
 
 
 def composed_input(scene, k, top: float, data_name: str, title: str, dt: float, friction=None,

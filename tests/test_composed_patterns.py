@@ -102,6 +102,36 @@ def test_enumeration_optimum_is_the_best_of_every_pattern(tmp_path, capsys, name
 
 
 @pytest.mark.parametrize("name", sorted(SCENES))
+def test_the_gradient_design_reaches_the_enumerations_optimum(tmp_path, capsys, name):
+    """`evolve --algorithm gradient` on a composed scene (its first-order model the composed
+    adjoint, granforce.design.sensitivity.composed): every seed's best is scipy's floor force of
+    its pattern (1e-9), within its budget of 60 evaluations, adjoints counted; the best of three
+    seeds is the enumeration's optimum (which the test above checks against scipy); a run
+    stopped at 30 evaluations and resumed to 60 is the run made at once."""
+    path = _config(tmp_path, name)
+    _, scene = _scene(path)
+    r = run_cli(capsys, "evolve", path, "--algorithm", "gradient", "--seeds", "1-3", "--evaluations", "60", "--json")
+    assert r.returncode == 0, r.stderr
+    runs = json.loads(r.stdout)["runs"]
+    for run in runs:
+        assert run["evaluations"] <= 60 and run["adjoints"] > 0
+        assert abs(run["best"]["objectives"]["F"] - _reference_floor(scene, run["best"]["genome"])[1]) < 1e-9
+    r = run_cli(capsys, "enumerate", path, "--json")
+    optimum = json.loads(r.stdout)["optimum"]["value"]
+    assert abs(max(run["best"]["objectives"]["F"] for run in runs) - optimum) < 1e-9
+    whole, part = tmp_path / "whole.h5", tmp_path / "part.h5"
+    once = run_cli(capsys, "evolve", path, "--algorithm", "gradient", "--evaluations", "60", "--out", str(whole),
+                   "--json")
+    assert run_cli(capsys, "evolve", path, "--algorithm", "gradient", "--evaluations", "30", "--out", str(part),
+                   "--json").returncode == 0
+    again = run_cli(capsys, "evolve", path, "--algorithm", "gradient", "--evaluations", "60", "--out", str(part),
+                    "--resume", "--json")
+    assert again.returncode == 0, again.stderr
+    a, b = json.loads(once.stdout), json.loads(again.stdout)
+    assert (a["best"], a["evaluations"]) == (b["best"], b["evaluations"])
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
 def test_sensitivity_is_the_central_difference(tmp_path, capsys, name):
     path = _config(tmp_path, name, [{"name": "F", "kind": "force", "particles": [1, 2]}])
     cfg, scene = _scene(path)

@@ -13,22 +13,13 @@ import pytest
 import yaml
 
 from tests.conftest import run_cli
+# the lattice (rows 3, 2, 3) as a file of width 3: periodic, each row of 3 touches itself across it
+from tests.test_composability import _disk_file
 
 ROWS = (3, 2, 3)
 N = sum(ROWS)
 MIRROR = [2, 1, 0, 4, 3, 7, 6, 5]   # particle p of rows (3, 2, 3) seen in a mirror at x = width / 2
 A, B = "11111111", "01101011"       # a start and an asymmetric target
-
-
-def _disk_file(folder) -> str:
-    """The lattice's disks (rows 3, 2, 3) as a file of width 3: periodic, each row of 3 touches
-    itself across the period."""
-    lines = ["# width 3.0", "x,y,radius"]
-    for r, count in enumerate(ROWS):
-        for c in range(count):
-            lines.append(f"{c + 0.5 + (0.5 if count == 2 else 0.0)},{0.5 + r * math.sqrt(3) / 2},0.5")
-    (folder / "disks.csv").write_text("\n".join(lines) + "\n")
-    return "disks.csv"
 
 
 def _config(folder, name, *, law="harmonic", x="walls", top="fixed", disks=False, friction=False,

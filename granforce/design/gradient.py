@@ -302,11 +302,21 @@ class GreedyAdjoint:
         return row, (sim.results[self.spec.case].q[0].copy() if conv else None)
 
     def _adjoint(self, genome: np.ndarray, q, step: Step):
-        scene = self.prob.scenes[self.spec.case]
         self.evaluations += 1
         self.adjoints += 1
         step.adjoints += 1
+        return self.model_at(genome, q)
+
+    def model_at(self, genome: np.ndarray, q) -> LinearModel | None:
+        """The first-order model at pattern ``genome``'s state q (uncounted: _adjoint counts it)."""
+        from granforce.dem.composed.scene import ComposedScene
+
+        scene = self.prob.scenes[self.spec.case]
         k = scene.stiffness(genome[None, :])[0].astype(float)
+        if isinstance(scene, ComposedScene):
+            from granforce.design.sensitivity.composed import composed_linear_model
+
+            return composed_linear_model(self.spec, scene, k, q, self.prob.settings.options())
         return linear_model(self.spec, scene, k, q)
 
     def _become(self, genome, obj, q, step: Step) -> None:

@@ -14,7 +14,7 @@ import h5py
 import numpy as np
 
 from granforce.errors import UserError
-from granforce.design.gradient import GreedyAdjoint, evaluations_to_best, linear_model
+from granforce.design.gradient import GreedyAdjoint, evaluations_to_best
 from granforce.pipeline.evolve import EvolveSummary, Progress, settings_json, describe, write_resolved_best
 
 ALGORITHMS = ("afpo", "gradient")
@@ -31,11 +31,6 @@ def gradient_problem(cfg, threads=None, source: str = "the config"):
     if cfg.scene.is_vibration or cfg.scene.friction is not None:
         raise UserError(f"{source}: --algorithm gradient differentiates the frictionless Hertz scene; "
                         "use --algorithm afpo")
-    if cfg.scene.is_composed:
-        # the greedy adjoint walks the paper solver's relaxed designs (granforce.design.gradient)
-        raise UserError(f"{source}: --algorithm gradient designs soft/stiff patterns on the paper's Hertz scene; this "
-                        f"scene has {cfg.scene.composed_label}: use --algorithm afpo, or continuous genes with gate "
-                        "objectives (docs/gates.md)")
     if cfg.protocol is not None:
         raise UserError(f"{source}: key 'protocol': --algorithm gradient differentiates a pattern's state solved "
                         "afresh; the adjoint of a path in place is not served: use --algorithm afpo")
@@ -46,6 +41,10 @@ def gradient_problem(cfg, threads=None, source: str = "the config"):
         names = ", ".join(f"{s.name} ({s.kind})" for s in prob.specs)
         raise UserError(f"{source}: --algorithm gradient designs one force or contact objective, the config has "
                         f"{names}; put counts and flips under constraints.bounds, or use --algorithm afpo")
+    if cfg.scene.is_composed and (prob.specs[0].kind != "force" or prob.specs[0].wall != "bottom"):
+        # granforce.design.sensitivity.composed differentiates floor forces
+        raise UserError(f"{source}: --algorithm gradient on {cfg.scene.composed_label} designs a force on the bottom "
+                        f"wall; {prob.specs[0].name} is a {prob.specs[0].kind}: use --algorithm afpo")
     return prob
 
 
@@ -214,9 +213,7 @@ def _restore(algo: GreedyAdjoint, h5, state) -> None:
     algo.current_q = None if np.isnan(q).any() else q
     if algo.current_q is not None:
         # paid for when the step was made: rebuilt from the stored state, not counted again
-        scene = algo.prob.scenes[algo.spec.case]
-        k = scene.stiffness(algo.current[None, :])[0].astype(float)
-        algo.model = linear_model(algo.spec, scene, k, algo.current_q)
+        algo.model = algo.model_at(algo.current, algo.current_q)
 
 
 def _finish(prob, algo: GreedyAdjoint, writer, seed: int, out_path, best_curve: np.ndarray) -> EvolveSummary:

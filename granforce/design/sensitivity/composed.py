@@ -43,3 +43,20 @@ def composed_sensitivity(scene: ComposedScene, state: ComposedState, k: np.ndarr
         dk[p] = np.nan
         reasons[int(p)] = "a vacancy"
     return Sensitivity(value, dk, reasons, "", [])
+
+
+def composed_linear_model(spec, scene: ComposedScene, k: np.ndarray, q: np.ndarray, options: dict):
+    """granforce.design.gradient's first-order model of a force objective at a composed scene's
+    converged state q (moduli k), or None where it has no derivative (a particle off the floor, a
+    rattler's modulus aside). The state is rebuilt from q by the composed solver's Newton, which
+    stops at once at an equilibrium, so the adjoint is that of q itself."""
+    from granforce.dem.composed.static import static_state
+    from granforce.design.gradient import LinearModel
+
+    state = static_state(scene, k, start=q, **options)
+    if not state.converged:
+        return None
+    s = composed_sensitivity(scene, state, k, spec)
+    if s.reason:
+        return None
+    return LinearModel(np.array([s.value]), np.nan_to_num(s.dk)[None, :])

@@ -224,6 +224,43 @@ def test_thermal_contacts_are_the_composed_states(tmp_path, capsys, kind):
     assert p["scene"].endswith("a fixed top wall")
 
 
+def test_thermal_with_friction_heats_the_relaxed_contacts(tmp_path, capsys):
+    """thermal of a frictional box (mu = 0.3): the heat model runs through the contacts of the
+    pattern's frictional relaxation, as measured here from its positions; at mu = mu_wall = 0
+    the relaxation ends on the frictionless state, and its holding power is the frictionless
+    scene's (1e-9 relative at tol 1e-12)."""
+    import yaml as _yaml
+
+    from granforce.config import load_config, thermal_params
+    from granforce.config.composed import relax_options
+    from granforce.dem.composed import friction as cf
+
+    rough = _config(tmp_path, "rough", friction=True, objectives=False)
+    cfg = load_config(rough)[0]
+    scene, params = _scene(rough), thermal_params(cfg)
+    run = cf.relax(scene, scene.stiffness(np.array([int(c) for c in B], np.uint8)), cfg.scene.friction.law(), None,
+                   **relax_options(cfg))
+    assert run.converged
+    pairs, _ = _measured_network(scene, run.stages[-1].state, params)
+    p = _json(capsys, ["thermal", rough, "--genome", B])
+    assert p["contacts"] == len(pairs) and p["holdable"]
+    still = _yaml.safe_load(open(rough))
+    still["scene"]["friction"].update(mu=0.0, mu_wall=0.0)
+    still["solver"] = {"tol": 1e-12}
+    (tmp_path / "still.yaml").write_text(_yaml.safe_dump(still))
+    plain = _yaml.safe_load(open(_config(tmp_path, "plain", objectives=False)))
+    plain["solver"] = {"tol": 1e-12}
+    (tmp_path / "plain.yaml").write_text(_yaml.safe_dump(plain))
+    a = _json(capsys, ["thermal", str(tmp_path / "still.yaml"), "--genome", B])
+    b = _json(capsys, ["thermal", str(tmp_path / "plain.yaml"), "--genome", B])
+    assert a["contacts"] == b["contacts"]
+    assert a["power_W"] == pytest.approx(b["power_W"], rel=1e-9)     # measured 2.3e-13
+    np.testing.assert_allclose(a["temperatures_C"], b["temperatures_C"], rtol=1e-9)
+    # friction holds the box where md came to rest, with other contact widths: 10.3479 W
+    # against the frictionless 10.3566 (measured)
+    assert abs(p["power_W"] / b["power_W"] - 1) > 1e-4
+
+
 def test_thermal_on_the_paper_scene_composed_is_the_paper_heat_model():
     """The paper's scene built as a composed scene: the composed route's heat network is the
     paper route's, and C*'s holding power the published 48.69 W (docs/switching.md)."""
@@ -278,7 +315,7 @@ def test_refusals(tmp_path, capsys):
     assert "periodic x" in err
     assert not (tmp_path / "p.png").exists() and not (tmp_path / "t.png").exists()
     friction = _config(tmp_path, "friction", friction=True, objectives=False)
-    assert "scene.friction" in _refused(capsys, ["thermal", friction, "--genome", B])
+    assert "scene.friction" in _refused(capsys, ["switch", friction, "--to", B])
 
 
 def test_a_start_with_no_stable_state_is_refused(tmp_path, capsys):

@@ -86,7 +86,8 @@ def thermal_cmd(
         raise UserError(f"{config}: the heat model holds soft/stiff patterns of the paper's scene, not vibration "
                         "designs")
     check_one_load(cfg, "thermal", config)
-    solver_settings(cfg, source=config)   # a friction scene is refused before any other check
+    if not (cfg.scene.is_composed and cfg.scene.friction is not None):   # relaxed by pipeline.composed.thermal
+        solver_settings(cfg, source=config)   # a friction scene is refused before any other check
     n = cfg.scene.n_particles
     bits = resolve_genome_arg(genome, n)
     params = thermal_params(cfg)

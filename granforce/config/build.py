@@ -52,9 +52,9 @@ def scene_from_config(cfg: Config, load: float | None = None):
 
 def refuse_composed_friction(cfg: Config, command: str) -> None:
     """A composed scene with friction (granforce.dem.composed.friction) is served by simulate,
-    evolve, random-search (granforce.design.problems.composed_friction) and sensitivity
-    (granforce.design.sensitivity.composed.composed_frictional_sensitivity); every other
-    command that reaches it is refused here."""
+    evolve, random-search (granforce.design.problems.composed_friction), sensitivity
+    (granforce.design.sensitivity.composed_friction), thermal (granforce.pipeline.composed.thermal)
+    and export --lammps; every other command that reaches it is refused here."""
     s = cfg.scene
     if s.is_composed and s.friction is not None:
         raise UserError(f"key 'scene.friction': {command} does not serve friction on {s.composed_label}; "

@@ -12,13 +12,15 @@ import numpy as np
 from granforce.errors import UserError
 
 
-def composed_scene(cfg, command: str):
-    """The config's composed scene; a static gate config and friction are refused in one line."""
+def composed_scene(cfg, command: str, friction: bool = False):
+    """The config's composed scene; a static gate config, and friction unless ``friction``, are
+    refused in one line."""
     from granforce.config.build import refuse_composed_friction, refuse_static_gate
     from granforce.config.composed import composed_scene_from_config
 
     refuse_static_gate(cfg)
-    refuse_composed_friction(cfg, command)
+    if not friction:
+        refuse_composed_friction(cfg, command)
     return composed_scene_from_config(cfg)
 
 
@@ -38,19 +40,40 @@ def scene_keys(scene) -> dict:
 
 def composed_network(cfg, genome: str, source):
     """(scene, genome bits, q, thermal network) of a pattern solved by the composed static
-    solver; a state that is no converged minimum is refused (its contacts are no equilibrium's)."""
+    solver, or with friction relaxed along the scene's load path (granforce.dem.composed.friction,
+    its last stage's state: the heat runs through the contacts the path left); a state that is no
+    converged minimum is refused (its contacts are no equilibrium's)."""
     from granforce.config import thermal_params
     from granforce.config.composed import composed_settings
     from granforce.dem.solve import solve
     from granforce.design.heat import network_of
 
-    scene = composed_scene(cfg, "thermal")
-    res = solve(scene, [genome], composed_settings(cfg))
-    if not res.converged[0]:
-        raise UserError(f"{source}: genome {genome}: the composed solver reaches no stable state "
-                        f"({res.reason(0)}); its contacts are no equilibrium's")
-    bits = res.genomes[0]
-    return scene, bits, res.q[0], network_of(thermal_params(cfg), scene, bits, res.q[0])
+    scene = composed_scene(cfg, "thermal", friction=True)
+    if cfg.scene.friction is not None:
+        bits, q = _relaxed(cfg, scene, genome, source)
+    else:
+        res = solve(scene, [genome], composed_settings(cfg))
+        if not res.converged[0]:
+            raise UserError(f"{source}: genome {genome}: the composed solver reaches no stable state "
+                            f"({res.reason(0)}); its contacts are no equilibrium's")
+        bits, q = res.genomes[0], res.q[0]
+    return scene, bits, q, network_of(thermal_params(cfg), scene, bits, q)
+
+
+def _relaxed(cfg, scene, genome: str, source) -> tuple:
+    """(bits, q) of the pattern's frictional relaxation, as ``simulate`` relaxes it."""
+    from granforce.config.composed import relax_options
+    from granforce.dem.composed import friction as cf
+    from granforce.genome import parse_genome
+
+    bits = parse_genome(genome, scene.n)
+    loads = np.asarray(cfg.scene.loads(), dtype=float) if scene.free_top else None
+    run = cf.relax(scene, scene.stiffness(bits), cfg.scene.friction.law(), loads, **relax_options(cfg))
+    last = run.stages[-1]
+    if not run.converged:
+        raise UserError(f"{source}: genome {genome}: the frictional relaxation reaches no rest at load "
+                        f"{last.load:g} ({last.reason}); its contacts are no equilibrium's")
+    return bits, last.state.q
 
 
 def refuse_plot(cfg, plot, command: str) -> None:

@@ -374,11 +374,19 @@ def _refused(tmp_path, capsys, args) -> str:
     return err
 
 
-def test_friction_with_vtk_is_refused_before_any_solve(tmp_path, capsys):
+def test_friction_with_lammps_and_vtk_writes_the_start_and_the_end(tmp_path, capsys):
+    """Both outputs of one relaxation: the deck its start (the data file's atoms at the scene's
+    start), the VTK file its end (tests/test_scene_files.py checks that state's balance)."""
+    import xml.etree.ElementTree as ET
+
     path = _config(tmp_path, BOX.format(law="linear", rule="series", extra="", side="", friction=LINEAR_HISTORY))
-    err = _refused(tmp_path, capsys, ["export", str(path), "--genome", "0110100110", "--lammps",
-                                      str(tmp_path / "s.data"), "--vtk", str(tmp_path / "s.vtp")])
-    assert "export --vtk does not serve friction" in err and "export --lammps writes its relaxation" in err
+    capsys.readouterr()
+    assert run_cli(["export", str(path), "--genome", "0110100110", "--lammps", str(tmp_path / "s.data"),
+                    "--vtk", str(tmp_path / "s.vtp"), "--json"]) == 0
+    done = json.loads(capsys.readouterr().out)
+    assert done["vtk"] and done["lammps"] and (tmp_path / "s.data.in").exists()
+    names = {a.get("Name") for a in ET.parse(tmp_path / "s.vtp").getroot().iter("DataArray")}
+    assert {"force", "tangential", "wall"} <= names
 
 
 def test_a_relaxation_that_does_not_converge_writes_nothing(tmp_path, capsys):

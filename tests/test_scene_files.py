@@ -326,6 +326,59 @@ def test_export_vtk_of_a_harmonic_box(tmp_path, capsys):
     assert run_cli(["export", path, "--genome", genome, "--lammps", str(tmp_path / "b.data")]) == 0
 
 
+def test_export_vtk_of_a_frictional_box_balances_with_its_tangential_forces(tmp_path, capsys):
+    """export --vtk of the harmonic box above with friction (mu = 0.3, linear history): the
+    relaxed state, every line's normal force the harmonic law at the file's own positions
+    (1e-12), every tangential force within the Coulomb bound mu F_n, and every disk in balance
+    only with them: F_n along -n and F_t along z x n on a line's first disk (n from it to the
+    other end) sum to zero to md's rest (2.4e-8 measured, tol 1e-8 of the force scale), and
+    without them the balance is off by the tangential forces' size (4e-3). At mu = mu_wall = 0,
+    relaxed to 1e-11, the file is the frictionless export's state: the same lines, forces within
+    1e-9 (1.1e-7 at md's default tol 1e-8)."""
+    meshio = pytest.importorskip("meshio")
+    box = ("scene:\n  rows: [3, 4, 3]\n  contact: harmonic\n  boundary: {x: walls, top: fixed, compression: 0.02}\n")
+    genome = "0110100110"
+
+    def exported(name, text):
+        vtu = tmp_path / f"{name}.vtu"
+        assert run_cli(["export", config(tmp_path, text, name=f"{name}.yaml"), "--genome", genome, "--vtk", str(vtu),
+                        "--json"]) == 0
+        capsys.readouterr()
+        return meshio.read(vtu)
+
+    mesh = exported("rough", box + "  friction: {mu: 0.3, mu_wall: 0.3, tangential: linear_history}\n")
+    pts, lines = mesh.points[:, :2], mesh.cells_dict["line"]
+    force, tangential = mesh.cell_data_dict["force"]["line"], mesh.cell_data_dict["tangential"]["line"]
+    wall, radius, k = mesh.point_data["wall"], mesh.point_data["radius"], mesh.point_data["stiffness"]
+    assert np.abs(tangential).max() > 1e-4
+    net, normal_only = np.zeros((10, 2)), np.zeros((10, 2))
+    for (a, b), f, t in zip(lines, force, tangential):
+        gap = pts[b] - pts[a]
+        r = float(np.hypot(*gap))
+        n = gap / r
+        if wall[b] == 0:
+            s = radius[a] + radius[b]
+            law = k[a] * k[b] / (k[a] + k[b]) / s ** 2 * (s - r)
+        else:
+            law = k[a] / radius[a] ** 2 * (radius[a] - r)
+        assert abs(f - law) < 1e-12 * max(1.0, law), (a, b)
+        assert abs(t) <= 0.3 * f * (1 + 1e-9)
+        on_a = -f * n + t * np.array([-n[1], n[0]])
+        net[a] += on_a
+        normal_only[a] -= f * n
+        if wall[b] == 0:
+            net[b] -= on_a
+            normal_only[b] += f * n
+    assert np.abs(net).max() < 1e-7 and np.abs(normal_only).max() > 1e-3
+    still = exported("still", box + "  friction: {mu: 0.0, mu_wall: 0.0, tangential: linear_history}\n"
+                     "solver: {tol: 1.0e-11}\n")
+    plain = exported("plain", box)
+    np.testing.assert_array_equal(still.cells_dict["line"], plain.cells_dict["line"])
+    np.testing.assert_allclose(still.cell_data_dict["force"]["line"], plain.cell_data_dict["force"]["line"],
+                               rtol=0, atol=1e-9)
+    assert not np.any(still.cell_data_dict["tangential"]["line"])
+
+
 def test_export_vtp_is_the_same_state_as_the_vtu(tmp_path, capsys):
     """The .vtp (PolyData, granforce's own writer) read with the standard library's XML parser
     holds what meshio reads from the .vtu of the same export, bit for bit."""

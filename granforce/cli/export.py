@@ -94,16 +94,12 @@ def export_cmd(
 def _export_composed(cfg, config, bits: str, lammps_out, vtk_out, json_out: bool) -> None:
     from granforce.config.build import refuse_static_gate
     from granforce.io.export import lammps_input_path
-    from granforce.pipeline.composed.export import composed_export, composed_friction_lammps
+    from granforce.pipeline.composed.export import composed_export, composed_friction_export
 
     refuse_static_gate(cfg)
     s = cfg.scene
     if s.friction is not None:
-        if vtk_out is not None:
-            raise UserError(f"key 'scene.friction': export --vtk does not serve friction on {s.composed_label}; "
-                            "simulate relaxes it and export --lammps writes its relaxation for LAMMPS (docs/scenes.md, "
-                            "\"Friction on composed scenes\")")
-        done = composed_friction_lammps(cfg, config, bits, lammps_out)
+        done = composed_friction_export(cfg, config, bits, lammps_out, vtk_out)
     else:
         done = composed_export(cfg, config, bits, lammps_out, vtk_out)
     lammps_in = lammps_input_path(lammps_out) if lammps_out is not None else None
@@ -114,8 +110,8 @@ def _export_composed(cfg, config, bits: str, lammps_out, vtk_out, json_out: bool
         emit_json(summary)
         return
     written = ", ".join(str(p) for p in (lammps_out, lammps_in, vtk_out) if p is not None)
-    what = (f"the start of a relaxation of {summary['md_steps']} md steps, whose end has " if s.friction is not None
-            else "")
+    what = (f"a relaxation of {summary['md_steps']} md steps (the LAMMPS files its start, the VTK file its end), "
+            "whose end has " if s.friction is not None else "")
     out_console.print(f"{written}: {summary['n']} disks, {what}{summary['contacts']} contacts "
                       f"({summary['wall_contacts']} with walls), forces in {summary['units']}, residual "
                       f"{summary['residual']:.1e}", highlight=False)

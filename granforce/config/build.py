@@ -54,7 +54,8 @@ def refuse_composed_friction(cfg: Config, command: str) -> None:
     """A composed scene with friction (granforce.dem.composed.friction) is served by simulate,
     evolve, random-search (granforce.design.problems.composed_friction), sensitivity
     (granforce.design.sensitivity.composed_friction), thermal (granforce.pipeline.composed.thermal)
-    and export --lammps; every other command that reaches it is refused here."""
+    and export (granforce.pipeline.composed.export); every other command that reaches it is
+    refused here."""
     s = cfg.scene
     if s.is_composed and s.friction is not None:
         raise UserError(f"key 'scene.friction': {command} does not serve friction on {s.composed_label}; "

@@ -270,6 +270,10 @@ def vtk_mesh(scene, q: np.ndarray, k: np.ndarray, contacts, loads):
     }
     cell_data = {"force": [loads.contact_sum[0][verts[:, 0]], f.astype(float)],
                  "wall": [np.zeros(verts.shape[0], np.int64), np.where(disk, 0, -j).astype(np.int64)]}
+    tangential = getattr(contacts, "tangential", None)
+    if tangential is not None:
+        # a frictional state: each contact's spring force along its tangent (signed, z x n)
+        cell_data["tangential"] = [np.zeros(verts.shape[0]), np.asarray(tangential, float)]
     return meshio.Mesh(points, [("vertex", verts), ("line", lines)], point_data=point_data, cell_data=cell_data)
 
 

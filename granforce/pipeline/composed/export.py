@@ -71,27 +71,44 @@ def composed_vtk(cfg, config, bits: str, path) -> dict:
 
 
 def _write_vtk(scene, k, state, top: float, path) -> None:
+    _state_vtk(scene, k, state.q, top, state.contact_i, state.contact_j, state.contact_force, None, path)
+
+
+def _state_vtk(scene, k, q, top: float, i, j, force, tangential, path) -> None:
+    """One state for ParaView: each contact's normal force (``force``, over F_i under a load,
+    else in the law's units; a wall w as j = -1 - w) and, with friction, its tangential spring
+    force (``tangential``)."""
     from granforce.io.export import write_vtk
 
     n = scene.n
     unit = scene.f_in or 1.0
-    q = np.empty(2 * n + 1)
-    q[:2 * n] = state.q[:2 * n]
-    q[2 * n] = top
-    force = state.contact_force / unit
-    contacts = SimpleNamespace(i=state.contact_i, j=state.contact_j, force=force)
+    view_q = np.empty(2 * n + 1)
+    view_q[:2 * n] = q[:2 * n]
+    view_q[2 * n] = top
+    force = force / unit
+    contacts = SimpleNamespace(i=i, j=j, force=force, tangential=None if tangential is None else tangential / unit)
     per_disk = np.zeros(n)
-    np.add.at(per_disk, state.contact_i, force)
-    pairs = state.contact_j >= 0
-    np.add.at(per_disk, state.contact_j[pairs], force[pairs])
+    np.add.at(per_disk, i, force)
+    pairs = j >= 0
+    np.add.at(per_disk, j[pairs], force[pairs])
     view = SimpleNamespace(n=n, radius=scene.radius, width=scene.width, active=scene.active, points=scene.points,
                            f_in=unit)
-    write_vtk(path, view, q, k, contacts, SimpleNamespace(contact_sum=per_disk[None, :]))
+    write_vtk(path, view, view_q, k, contacts, SimpleNamespace(contact_sum=per_disk[None, :]))
 
 
-def composed_friction_lammps(cfg, config, bits: str, lammps_out) -> dict:
+def _write_frictional_vtk(scene, k, friction, state, path) -> None:
+    from granforce.dem.composed import friction as cf
+
+    n = scene.n
+    i, j, fn, ft = cf.frictional_contacts(scene, k, friction, state)
+    top = state.q[2 * n] if scene.free_top else scene.height
+    _state_vtk(scene, k, state.q, top, i, np.where(j >= n, -1 - (j - n), j), fn, ft, path)
+
+
+def composed_friction_export(cfg, config, bits: str, lammps_out, vtk_out) -> dict:
     """Relax ``bits`` on the config's composed scene with friction (as simulate does) and write
-    the LAMMPS files of that relaxation: its start in the data file, its protocol in the input."""
+    the LAMMPS files of that relaxation (its start in the data file, its protocol in the input)
+    and/or its relaxed state as VTK."""
     from granforce.config.composed import composed_scene_from_config
     from granforce.dem.composed import friction as cf
     from granforce.io.export import lammps_input_path, write_pair
@@ -108,6 +125,8 @@ def composed_friction_lammps(cfg, config, bits: str, lammps_out) -> dict:
     if not run.converged:
         raise UserError(f"{config}: the relaxation of {bits} did not converge ({last.reason}); nothing was written")
     refuse_buckled(run, config, bits)
+    if vtk_out is not None:
+        _write_frictional_vtk(scene, k, friction, last.state, vtk_out)
     dt = cf.md_step(scene, k)
     tol_abs = options["tol"] * cf.force_scale(scene, k)
     top = float(scene.top_start) if scene.free_top else float(scene.height)
@@ -117,10 +136,11 @@ def composed_friction_lammps(cfg, config, bits: str, lammps_out) -> dict:
     note = (f"the state: the start of granforce's frictional relaxation (at rest, every spring unstretched); the "
             f"input relaxes it, as granforce.dem.composed.friction.relax does in {last.md_steps} md steps of "
             f"{dt!r} to {end}residual {last.residual:.1e} of the force scale {cf.force_scale(scene, k)!r}")
-    write_pair(lammps_out, composed_data(scene, k, scene.q0, top, title, lammps_input_path(lammps_out).name, friction,
-                                         note),
-               composed_input(scene, k, top, lammps_out.name, title, dt, friction,
-                              {"tol_abs": tol_abs, "max_steps": options["max_steps"]}))
+    if lammps_out is not None:
+        write_pair(lammps_out, composed_data(scene, k, scene.q0, top, title, lammps_input_path(lammps_out).name,
+                                             friction, note),
+                   composed_input(scene, k, top, lammps_out.name, title, dt, friction,
+                                  {"tol_abs": tol_abs, "max_steps": options["max_steps"]}))
     contacts = cf.contact_forces_of(scene, k, friction, last.state)
     return {"contacts": len(contacts), "wall_contacts": sum(j >= n for _, j in contacts),
             "residual": float(last.residual),

@@ -289,6 +289,15 @@ def test_export_vtk_reads_back_with_the_solved_contacts(tmp_path, capsys):
     assert np.all(np.where(code == 1, on[:, 0] == 0, True)) and np.all(np.where(code == 3, on[:, 1] == 0, True))
 
 
+def _harmonic_law(a: int, b: int, r: float, wall, radius, k) -> float:
+    """The harmonic law's force of a VTK line of length r: k_ij / (R_i + R_j)^2 d between disks,
+    k_i / R_i^2 d at a wall (b a wall point)."""
+    if wall[b] == 0:
+        s = radius[a] + radius[b]
+        return k[a] * k[b] / (k[a] + k[b]) / s ** 2 * (s - r)
+    return k[a] / radius[a] ** 2 * (radius[a] - r)
+
+
 def test_export_vtk_of_a_harmonic_box(tmp_path, capsys):
     """export --vtk of a composed scene (rows 3, 4, 3, harmonic, a lid 0.02 D into the packing):
     every contact line's force is the harmonic law at the overlap the file's own positions give
@@ -312,11 +321,7 @@ def test_export_vtk_of_a_harmonic_box(tmp_path, capsys):
     for (a, b), f in zip(lines, force):
         gap = pts[b] - pts[a]
         r = float(np.hypot(*gap))
-        if wall[b] == 0:
-            s = radius[a] + radius[b]
-            law = k[a] * k[b] / (k[a] + k[b]) / s ** 2 * (s - r)
-        else:
-            law = k[a] / radius[a] ** 2 * (radius[a] - r)
+        law = _harmonic_law(a, b, r, wall, radius, k)
         assert abs(f - law) < 1e-12 * max(1.0, law), (a, b)
         net[a] -= f * gap / r
         if wall[b] == 0:
@@ -356,11 +361,7 @@ def test_export_vtk_of_a_frictional_box_balances_with_its_tangential_forces(tmp_
         gap = pts[b] - pts[a]
         r = float(np.hypot(*gap))
         n = gap / r
-        if wall[b] == 0:
-            s = radius[a] + radius[b]
-            law = k[a] * k[b] / (k[a] + k[b]) / s ** 2 * (s - r)
-        else:
-            law = k[a] / radius[a] ** 2 * (radius[a] - r)
+        law = _harmonic_law(a, b, r, wall, radius, k)
         assert abs(f - law) < 1e-12 * max(1.0, law), (a, b)
         assert abs(t) <= 0.3 * f * (1 + 1e-9)
         on_a = -f * n + t * np.array([-n[1], n[0]])

@@ -72,6 +72,9 @@ scene:
 {friction}load_cases:
   - {{name: left, points: {{6: [0.0, -0.01]}}}}
   - {{name: heavy, top: 0.035, points: {{7: [0.004, -0.006]}}}}
+objectives:
+  - {{name: FL, kind: force, particles: [2], case: left}}
+  - {{name: FH, kind: force, particles: [1, 3], case: heavy}}
 """
 
 
@@ -89,8 +92,8 @@ def test_simulate_ramps_every_case_and_meets_the_frictionless_cases_at_mu_0(tmp_
     """`granforce simulate` of a harmonic lattice with friction and two load cases: every case
     ramped from the sweep's start to its top; at mu = 0 each case's end is what the frictionless
     scene's load cases give (the static solver, granforce.pipeline.composed.cases) to 1e-7 F_i
-    (measured 2.8e-9 at md's tol 1e-8), and at mu = 0.3 every case converges with its own
-    stages, its forces moved by friction."""
+    (measured 2.8e-9 at md's tol 1e-8), and so are the objectives that read each case; at
+    mu = 0.3 every case converges with its own stages, its forces moved by friction."""
     friction = "  friction: {{mu: {mu}, mu_wall: {mu}, tangential: linear_history}}\n"
     sweep = "{start: 0.01, stop: 0.04, count: 4}"
     plain = _simulate(tmp_path, capsys, "plain", SCENE.format(load=0.04, friction=""))
@@ -101,6 +104,9 @@ def test_simulate_ramps_every_case_and_meets_the_frictionless_cases_at_mu_0(tmp_
         assert set(cases) == {"left", "heavy"} and summary["results"][0]["converged"]
         assert all(len(c["stages"]) == 4 for c in cases.values())
     reference = _frictionless_cases(plain)
+    # each objective off its own case's final stage, as the frictionless scene's read theirs
+    for name, value in plain["results"][0]["objectives"].items():
+        assert abs(still["results"][0]["objectives"][name] - value) < 1e-7, name
     for name, case in still["results"][0]["cases"].items():
         assert np.abs(np.array(case["forces"]) - np.array(reference[name])).max() < 1e-7, name
         # friction is on at mu = 0.3: its path-held springs move the floor forces (measured 0.08 F_i)

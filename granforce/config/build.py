@@ -341,8 +341,8 @@ def composed_friction_problem(cfg: Config):
     """The search problem of a composed scene with friction (granforce.design.problems.composed_friction):
     each pattern relaxed by the composed frictional md as simulate relaxes it."""
     from granforce.config.composed import composed_scene_from_config
+    from granforce.config.composed import case_paths, relax_options
     from granforce.design.problems.composed_friction import ComposedFrictionProblem
-    from granforce.config.composed import relax_options
 
     s = cfg.scene
     if s.ensemble is not None:
@@ -351,8 +351,9 @@ def composed_friction_problem(cfg: Config):
     check_composed_ramp_solver(cfg)
     scene = composed_scene_from_config(cfg)
     loads = np.asarray(s.loads(), dtype=float) if scene.free_top else None
+    cases = case_paths(cfg, scene) if cfg.load_cases else None
     return ComposedFrictionProblem(scene, s.friction.law(), loads, **relax_options(cfg), specs=objective_specs(cfg),
-                                   constraints=check_satisfiable(cfg), n=s.n_particles)
+                                   constraints=check_satisfiable(cfg), n=s.n_particles, cases=cases)
 
 
 def gate_problem(cfg: Config) -> GateProblem:

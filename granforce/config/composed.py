@@ -117,3 +117,20 @@ def relax_options(cfg) -> dict:
     return {"ramp_steps": s.ramp_steps if "ramp_steps" in s.model_fields_set else cf.RAMP_STEPS,
             "tol": cfg.solver.tol if "tol" in given else cf.TOL,
             "max_steps": cfg.solver.max_steps if "max_steps" in given else cf.MAX_MD_STEPS}
+
+
+def case_paths(cfg, scene) -> list:
+    """[(name, loads, point loads per stage)] of a composed frictional scene's load cases, as the
+    paper scene's (granforce.pipeline.simulate.friction_case_paths): each a ramp from the sweep's
+    start, no press on, to the case's top in the sweep's count stages, its presses raised in
+    proportion to the top load's rise (granforce.dem.friction.ramp.case_path)."""
+    from granforce.dem.friction.ramp import case_path
+
+    loads = cfg.scene.loads()
+    out = []
+    for case in cfg.load_cases:
+        points = np.zeros((scene.n, 2))
+        for p, force in case.points.items():
+            points[p - 1] = force
+        out.append((case.name, *case_path(loads[0], case.top_load(float(loads[-1])), len(loads), points)))
+    return out

@@ -873,13 +873,6 @@ class Config(_Strict):
             # along which a case's presses could rise as they do under a free top
             raise ValueError(f"key 'load_cases': {self.scene.composed_label} with friction relaxes once, as the box "
                              "is closed; load cases run on it frictionless, or under a free top with friction")
-        if composed and friction:
-            for c, o in enumerate(self.objectives):
-                if getattr(o, "solved", True):
-                    # granforce.design.problems.composed_friction values one load path
-                    raise ValueError(f"key 'objectives.{c}': a composed frictional scene with load_cases is "
-                                     "simulated case by case; its objectives read one load path (remove "
-                                     "load_cases to value or search them)")
         if box:
             for c, case in enumerate(self.load_cases):
                 if case.top is not None:

@@ -47,6 +47,9 @@ class ComposedFrictionProblem(PlainProblem):
     flips: None = None
     value_bounds: list = field(default_factory=list)
     table: None = None
+    # the load cases' paths, [(name, loads, point loads per stage)] (granforce.config.composed.case_paths):
+    # a force objective reads its ``case``'s relaxation; None: the scene's own ramp
+    cases: list | None = None
     GENOME_KIND = "pattern"
     estimate_sample = 2          # a relaxation costs a while: the up-front estimate times a few
 
@@ -57,6 +60,9 @@ class ComposedFrictionProblem(PlainProblem):
         solved = [c for c, s in enumerate(self.specs) if s.solved]
         self.primary = solved[0] if solved else 0
         for s in self.specs:
+            if self.cases is not None and s.kind == "slope":
+                raise ValueError(f"objective {s.name}: a slope is measured along the scene's own ramp, and with "
+                                 "load_cases each case ramps its own")
             if s.kind == "force" and s.wall != "bottom" or s.kind in ("contact", "power"):
                 raise ValueError(f"objective {s.name}: a composed scene's patterns take force (on the bottom wall), "
                                  "slope, count and flips objectives")
@@ -104,13 +110,24 @@ class ComposedFrictionProblem(PlainProblem):
         return cf.relax(self.scene, self.scene.stiffness(np.asarray(genome)), self.friction, self.loads_needed(),
                         ramp_steps=self.ramp_steps, tol=self.tol, max_steps=self.max_steps)
 
-    def values(self, genome: np.ndarray, run=None) -> tuple[np.ndarray, int]:
+    def relax_case(self, genome: np.ndarray, case: int):
+        """The pattern's relaxation along load case ``case``'s path, as simulate's."""
+        from granforce.dem.composed import friction as cf
+
+        _, loads, points = self.cases[case]
+        return cf.relax(self.scene, self.scene.stiffness(np.asarray(genome)), self.friction, loads,
+                        ramp_steps=self.ramp_steps, tol=self.tol, max_steps=self.max_steps, points=points)
+
+    def values(self, genome: np.ndarray, run=None, runs=None) -> tuple[np.ndarray, int]:
         """(every objective's value (k,), 0 where the relaxation gives them, else why not:
-        NOT_CONVERGED or REARRANGED) of one pattern; ``run`` its relaxation where already made."""
+        NOT_CONVERGED or REARRANGED) of one pattern; ``run`` its relaxation where already made, and
+        with load cases ``runs`` each case's."""
         from granforce.design.objectives import quantity_value
 
         g = np.asarray(genome, dtype=np.uint8)
         out = np.full(self.k, np.nan)
+        if self.cases is not None:
+            return self._case_values(g, runs)
         if any(s.solved for s in self.specs):
             run = self.relax(g) if run is None else run
             stages = run.stages
@@ -133,6 +150,25 @@ class ComposedFrictionProblem(PlainProblem):
         for c, spec in enumerate(self.specs):
             if not spec.solved:
                 out[c] = quantity_value(spec, g[None, :], None)[0]
+        return out, 0
+
+    def _case_values(self, g: np.ndarray, runs=None) -> tuple[np.ndarray, int]:
+        """values() with load cases: each force objective off the final stage of its case's ramp,
+        each case relaxed once (NOT_CONVERGED where a case it reads stops short)."""
+        from granforce.design.objectives import quantity_value
+
+        runs = list(runs) if runs is not None else [None] * len(self.cases)
+        out = np.full(self.k, np.nan)
+        for c, spec in enumerate(self.specs):
+            if not spec.solved:
+                out[c] = quantity_value(spec, g[None, :], None)[0]
+                continue
+            if runs[spec.case] is None:
+                runs[spec.case] = self.relax_case(g, spec.case)
+            run = runs[spec.case]
+            if not run.converged or len(run.stages) < len(self.cases[spec.case][1]):
+                return np.full(self.k, np.nan), NOT_CONVERGED
+            out[c] = quantity_value(spec, g[None, :], run.stages[-1].floor[None, :])[0]
         return out, 0
 
     def slope(self, run, particle: int, lo: float, hi: float) -> float:

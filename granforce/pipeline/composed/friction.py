@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from granforce.config.composed import relax_options
+from granforce.config.composed import case_paths, relax_options
 
 
 def simulate_composed_friction(cfg, rows: np.ndarray, progress=None) -> dict:
@@ -63,23 +63,6 @@ def _run_json(run) -> dict:
                        for s in run.stages]}
 
 
-def case_paths(cfg, scene) -> list:
-    """[(name, loads, point loads per stage)] of a composed frictional scene's load cases, as the
-    paper scene's (granforce.pipeline.simulate.friction_case_paths): each a ramp from the sweep's
-    start, no press on, to the case's top in the sweep's count stages, its presses raised in
-    proportion to the top load's rise (granforce.dem.friction.ramp.case_path)."""
-    from granforce.dem.friction.ramp import case_path
-
-    loads = cfg.scene.loads()
-    out = []
-    for case in cfg.load_cases:
-        points = np.zeros((scene.n, 2))
-        for p, force in case.points.items():
-            points[p - 1] = force
-        out.append((case.name, *case_path(loads[0], case.top_load(float(loads[-1])), len(loads), points)))
-    return out
-
-
 def _simulate_cases(cfg, scene, rows, loads, options, progress) -> list:
     """Each pattern ramped along every load case's path: {"genome", "converged", "cases": {name:
     that case's relaxation, its forces over its own F_i}}."""
@@ -87,13 +70,24 @@ def _simulate_cases(cfg, scene, rows, loads, options, progress) -> list:
     from granforce.genome import genome_to_str
 
     paths = case_paths(cfg, scene)
+    problem = None
+    if cfg.objectives:
+        from granforce.config.build import composed_friction_problem
+
+        problem = composed_friction_problem(cfg)
     out = []
     for r, bits in enumerate(rows):
         k = scene.stiffness(bits)
-        cases = {name: _run_json(cf.relax(scene, k, cfg.scene.friction.law(), case_loads, points=points, **options))
-                 for name, case_loads, points in paths}
-        out.append({"genome": genome_to_str(bits), "converged": all(c["converged"] for c in cases.values()),
-                    "cases": cases})
+        runs = [cf.relax(scene, k, cfg.scene.friction.law(), case_loads, points=points, **options)
+                for _, case_loads, points in paths]
+        values = {}
+        if problem is not None:
+            row, why = problem.values(bits, runs=runs)
+            values = {"objectives": {s.name: (None if why or not np.isfinite(v) else float(v))
+                                     for s, v in zip(problem.specs, row)}}
+        cases = {name: _run_json(run) for (name, _, _), run in zip(paths, runs)}
+        out.append({"genome": genome_to_str(bits), **values,
+                    "converged": all(c["converged"] for c in cases.values()), "cases": cases})
         if progress is not None:
             progress(r + 1, len(rows))
     return out

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from granforce.dem.composed.batch import law_force_unit
 from granforce.dem.disks import format_number as _num
 from granforce.errors import UserError
 
@@ -105,10 +106,6 @@ def _law(scene, kn: float, friction, mu: float) -> str:
             f"{_num(mu)}")
 
 
-def _force_unit(scene) -> str:
-    return "k_soft D^2" if scene.laws.normal == "hertz" else "k_soft D"
-
-
 def _law_comment(scene) -> str:
     rule = ("k_ij = k_i where k_i = k_j, else k_i k_j / (k_i + k_j)" if scene.laws.pair_rule == "equal_same"
             else "k_ij = k_i k_j / (k_i + k_j)")
@@ -139,10 +136,10 @@ def _walls_comment(scene, top: float, friction) -> str:
     if not scene.free_top:
         t = f"top fixed at y = {_num(top)}"
     elif friction is None:
-        t = (f"top y = {_num(top)} (solved) under load {_num(scene.load)} {_force_unit(scene)}, held there in the "
+        t = (f"top y = {_num(top)} (solved) under load {_num(scene.load)} {law_force_unit(scene)}, held there in the "
              "input")
     else:
-        t = (f"top free under load {_num(scene.load)} {_force_unit(scene)} from y = {_num(top)} (mass "
+        t = (f"top free under load {_num(scene.load)} {law_force_unit(scene)} from y = {_num(top)} (mass "
              f"{_num(_top_mass(scene))}), a dummy atom carrying a region plane in the input")
     return f"walls: {x}, floor y = 0, {t}; a wall's k is the disk's own"
 
@@ -181,7 +178,7 @@ def composed_data(scene, k, q, top: float, title: str, input_name: str, friction
     head.append(f"# {_walls_comment(scene, top, friction)}")
     pts = point_loads(scene)
     if pts:
-        head.append(f"# point loads ({_force_unit(scene)}, y up): {len(pts)}")
+        head.append(f"# point loads ({law_force_unit(scene)}, y up): {len(pts)}")
         head += [f"# point load: particle {p} (atom {a}): fx {_num(fx)} fy {_num(fy)}" for p, a, fx, fy in pts]
     from granforce.io.export import data_file_body
 
@@ -201,7 +198,7 @@ def composed_input(scene, k, top: float, data_name: str, title: str, dt: float, 
     mu, mu_w = (0.0, 0.0) if friction is None else (friction.mu, friction.mu_wall)
     c = [f"# LAMMPS input for {data_name}: {title}",
          f"# run it in the folder of {data_name}: lmp -in {Path(data_name).name}.in (or include its lines in your own)",
-         UNITS.format(f=_force_unit(scene)),
+         UNITS.format(f=law_force_unit(scene)),
          "units lj", "dimension 2", "atom_style sphere", f"boundary {'p' if scene.periodic else 'f'} f p",
          "atom_modify map array sort 0 0.0", "comm_modify vel yes",
          f"read_data {data_name}" + (" extra/atom/types 1" if plate else ""), ""]
@@ -245,7 +242,7 @@ def composed_input(scene, k, top: float, data_name: str, title: str, dt: float, 
             c.append(f"fix top{t} t{t} wall/gran granular {law} yplane NULL {_num(top)} contacts")
     pts = point_loads(scene)
     if pts:
-        c += ["", f"# point loads ({_force_unit(scene)}, y up): {len(pts)}"]
+        c += ["", f"# point loads ({law_force_unit(scene)}, y up): {len(pts)}"]
         for p, a, fx, fy in pts:
             c += [f"# particle {p}", f"group point{p} id {a}",
                   f"fix load{p} point{p} addforce {_num(fx)} {_num(fy)} 0.0"]

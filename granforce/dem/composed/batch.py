@@ -52,6 +52,16 @@ def force_unit(scene: ComposedScene) -> float:
     return 1.0 if scene.f_in is None or not scene.free_top else float(scene.f_in)
 
 
+def law_force_unit(scene: ComposedScene) -> str:
+    """The law's own force unit: k_soft D^2 under Hertz, k_soft D under the linear and harmonic laws."""
+    return "k_soft D^2" if scene.laws.normal == "hertz" else "k_soft D"
+
+
+def force_unit_name(scene: ComposedScene) -> str:
+    """What force_unit divides the floor forces into: F_i under a load, else the law's unit."""
+    return "F_i" if scene.free_top and scene.f_in is not None else law_force_unit(scene)
+
+
 def solve_patterns(scene: ComposedScene, genomes: np.ndarray, settings: ComposedSettings | None = None):
     """Every row of ``genomes`` ((g, n) 0/1) solved from the scene's start: a
     granforce.dem.solve.SolveResult whose ``q`` rows are the composed states' (granforce.dem.composed.static)."""

@@ -601,7 +601,7 @@ def md_step(scene: ComposedScene, k) -> float:
 
 def units(scene: ComposedScene) -> str:
     """What the floor forces are in: F_i under a load, else the law's force unit."""
-    if scene.f_in is not None:
-        return "F_i"
-    return "k_soft D^2" if scene.laws.normal == "hertz" else "k_soft D"
+    from granforce.dem.composed.batch import force_unit_name
+
+    return force_unit_name(scene)
 

@@ -20,22 +20,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from granforce.dem.composed.batch import force_unit, force_unit_name
 from granforce.errors import UserError
 
 CONTINUATION = "continuation"   # each load from the state before
 FRESH = "fresh"                 # each load from the scene's start
-
-
-def units_label(scene) -> str:
-    if scene.free_top:
-        return "F_i"
-    return "k_soft D^2" if scene.laws.normal == "hertz" else "k_soft D"
-
-
-def _unit(scene) -> float:
-    from granforce.dem.composed.batch import force_unit
-
-    return force_unit(scene)
 
 
 def state_json(scene, state, genome: str) -> dict:
@@ -44,7 +33,7 @@ def state_json(scene, state, genome: str) -> dict:
     from granforce.dem.geometry.boundary import BOTTOM
     from granforce.dem.solve import OVERLAP_BOUND
 
-    floor = state.wall_forces(BOTTOM)[scene.bottom] / _unit(scene)
+    floor = state.wall_forces(BOTTOM)[scene.bottom] / force_unit(scene)
     return {"genome": genome, "forces": floor.tolist(), "converged": state.converged, "status": state.reason,
             "residual": state.residual / state.force_scale, "rattlers": int(state.rattlers.sum()),
             "zero_modes": state.zero_modes, "overlap_max": state.overlap_max, "energy": state.energy,
@@ -90,7 +79,7 @@ def simulate_cases(cfg, rows: np.ndarray) -> dict:
         if cfg.load_cases:
             row["cases"] = {name: {k: v for k, v in c.items() if k != "genome"} for name, c in zip(names, per_case)}
         results.append(row)
-    out = {"scene": scene_label(scenes[0]), "units": units_label(scenes[0]), "bottom": (scenes[0].bottom + 1).tolist(),
+    out = {"scene": scene_label(scenes[0]), "units": force_unit_name(scenes[0]), "bottom": (scenes[0].bottom + 1).tolist(),
            "results": results}
     if cfg.load_cases:
         out["cases"] = case_info(cfg, scenes)
@@ -172,7 +161,7 @@ def composed_sweep(scene, genome, loads, options: dict | None = None, path: str 
         if state.status != CONVERGED:
             continue
         q[i] = state.q
-        forces[i] = state.wall_forces(BOTTOM)[scene.bottom] / _unit(step)
+        forces[i] = state.wall_forces(BOTTOM)[scene.bottom] / force_unit(step)
         overlaps[i] = state.overlap_max
         keys = _contacts(state)
         ncont[i] = len(keys)

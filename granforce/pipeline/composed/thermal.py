@@ -24,18 +24,13 @@ def composed_scene(cfg, command: str, friction: bool = False):
     return composed_scene_from_config(cfg)
 
 
-def units(scene) -> str:
-    """What a composed scene's floor forces are in: F_i under a load, else the law's unit."""
-    if scene.f_in is not None:
-        return "F_i"
-    return "k_soft D^2" if scene.laws.normal == "hertz" else "k_soft D"
-
-
 def scene_keys(scene) -> dict:
     """The keys a composed scene's JSON adds (as ``simulate``'s): the scene and the force unit."""
     from granforce.pipeline.gates import scene_label
 
-    return {"scene": scene_label(scene), "units": units(scene)}
+    from granforce.dem.composed.batch import force_unit_name
+
+    return {"scene": scene_label(scene), "units": force_unit_name(scene)}
 
 
 def composed_network(cfg, genome: str, source):

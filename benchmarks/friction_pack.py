@@ -2,14 +2,21 @@
 mu = 0.3 on the 1,000-disk file of ``granforce pack --n 1000 --seed 1``, from 0.001 W to 0.04 W
 (W the width), each step ramped over 1,000 md steps and relaxed to 1e-8 F_i, all disks soft.
 
-Usage: python benchmarks/friction_pack.py [--no-lammps] [--n N] [--steps S]
+Usage: python benchmarks/friction_pack.py [--no-lammps] [--slow-md F] [--n N] [--steps S]
+                                         [--in-place K]
 
 Runs, one after the other on one core (numba one thread, OMP_NUM_THREADS=1):
 - granforce's md ramp (granforce.dem.friction.ramp, ``solver="md"``);
 - granforce's quasi-static ramp (``solver="quasistatic"``: one static increment a step, the
   return map carrying the springs, md where it does not converge);
 - LAMMPS's ramp of the same model (tests/lammps_dem.py: pair granular hertz/mindlin, wall/gran
-  walls, the free top wall a dummy atom), where LAMMPS is installed.
+  walls, the free top wall a dummy atom), where LAMMPS is installed;
+- with --slow-md F, granforce's md ramp again with each step ramped over F x 1,000 md steps:
+  how much md's own ending moves with its ramp's rate (the reference's own spread);
+- with --in-place K, instead of the ramps above: the frictional switch in place of this file
+  (granforce.design.in_place_friction, 2 linear steps, the return map, md where it fails) from
+  the end of its quasi-static ramp to K seeded patterns each of 1, 3 and 10 stiff disks, each
+  one's CPU seconds and md steps (the issue-34 target: 0.5 s a pattern).
 
 Prints one JSON object and writes it to runs/friction_pack/summary.json: per route its seconds
 (CPU), md steps, converged steps and rearranged steps; the largest |F_o,p / F_i| difference of
@@ -66,12 +73,16 @@ def main(argv=None) -> dict:
     args.add_argument("--seed", type=int, default=1)
     args.add_argument("--steps", type=int, default=40)
     args.add_argument("--no-lammps", action="store_true")
+    args.add_argument("--slow-md", type=int, default=0)
+    args.add_argument("--in-place", type=int, default=0)
     opts = args.parse_args(argv)
     numba.set_num_threads(1)
     scene = _scene(opts.n, opts.seed)
     loads = np.linspace(0.001, 0.04, opts.steps) * scene.width
     genome = "0" * scene.n
     friction = Friction(mu=0.3, mu_wall=0.3)
+    if opts.in_place:
+        return _in_place(scene, friction, loads, opts.in_place, opts.seed)
     frictional_ramp(scene, genome, friction, loads[:2], 10, TOL)   # compile before timing
     frictional_ramp(scene, genome, friction, loads[:3], 10, TOL, solver="quasistatic")
     out = {"n": scene.n, "width": scene.width, "loads": [float(loads[0]), float(loads[-1]), len(loads)],
@@ -82,6 +93,15 @@ def main(argv=None) -> dict:
         ramps[solver] = frictional_ramp(scene, genome, friction, loads, RAMP_STEPS, TOL, solver=solver)
         out[solver] = _route(ramps[solver], time.process_time() - t)
     md = ramps["md"]
+    qs = ramps["quasistatic"]
+    out["quasistatic"]["newton_iterations"] = int(np.sum(qs.iterations))
+    out["quasistatic_vs_md_per_step"] = np.round(np.nanmax(np.abs(qs.forces - md.forces), axis=1), 6).tolist()
+    if opts.slow_md:
+        t = time.process_time()
+        slow = frictional_ramp(scene, genome, friction, loads, opts.slow_md * RAMP_STEPS, TOL)
+        out[f"md_ramp_x{opts.slow_md}"] = _route(slow, time.process_time() - t)
+        out[f"md_vs_md_ramp_x{opts.slow_md}"] = _largest(md, slow)
+        out[f"quasistatic_vs_md_ramp_x{opts.slow_md}"] = _largest(qs, slow)
     out["mean_floor_force"] = float(np.nanmean(md.forces[md.converged]))
     out["quasistatic_vs_md"] = _largest(ramps["quasistatic"], md)
     out["md_cpu_over_quasistatic"] = out["md"]["seconds"] / max(out["quasistatic"]["seconds"], 1e-9)
@@ -103,6 +123,37 @@ def main(argv=None) -> dict:
     folder = ROOT / "runs" / "friction_pack"
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "summary.json").write_text(json.dumps(out, indent=1) + "\n")
+    print(json.dumps(out, indent=1))
+    return out
+
+
+def _in_place(scene, friction, loads, count: int, seed: int) -> dict:
+    from granforce.design.in_place_friction import ramped_state, switch_in_place_frictional
+
+    n = scene.n
+    t = time.process_time()
+    start, status = ramped_state(scene, friction, "0" * n, float(loads[-1]), loads, RAMP_STEPS, TOL,
+                                 ramp_solver="quasistatic")
+    out = {"n": n, "load": float(loads[-1]), "start_seconds": round(time.process_time() - t, 3),
+           "start_status": int(status), "switches": []}
+    rng = np.random.default_rng(seed + 200)
+    for stiff in (1, 3, 10, 30, 100):
+        for _ in range(count):
+            g = np.zeros(n, int)
+            g[rng.choice(n, stiff, replace=False)] = 1
+            t = time.process_time()
+            sw = switch_in_place_frictional(scene, friction, "0" * n, "".join(map(str, g)), float(loads[-1]), 2,
+                                            loads, RAMP_STEPS, TOL, start=start, fresh=False)
+            out["switches"].append({"stiff": stiff, "seconds": round(time.process_time() - t, 3),
+                                    "md_steps": int(sum(s.md_steps for s in sw.path)),
+                                    "took_md": [s.step for s in sw.path if s.md],
+                                    "converged": bool(all(s.converged for s in sw.path))})
+            print(json.dumps(out["switches"][-1]), flush=True)
+    secs = [s["seconds"] for s in out["switches"]]
+    out["median_seconds"] = float(np.median(secs))
+    folder = ROOT / "runs" / "friction_pack"
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "in_place.json").write_text(json.dumps(out, indent=1) + "\n")
     print(json.dumps(out, indent=1))
     return out
 

@@ -6,7 +6,7 @@ granforce.dem.friction.ramp: switched on at the first load on the touching latti
 load reached from the state before). Then every changing particle's stiffness moves linearly
 from A's modulus to B's in ``steps`` steps (exactly B's at the last), each one increment from the
 state before with every spring carried: the quasi-static return map first (qs_ramp.qs_step, its
-tries as the ramp's QS_TRIES, a try's substeps splitting the stiffness increment); where no try
+tries as the ramp's (qs_tries), a try's substeps splitting the stiffness increment); where no try
 converges, or the increment ends on a saddle, md takes the step (the new stiffnesses at once,
 then ``ramp_steps`` md steps at the load and relaxed, as an Instron stage is) and the step is
 listed in ``md_steps``. ``stiffness_ramp_every`` = n > 0 gives md's step the Instron stage's
@@ -33,8 +33,10 @@ from granforce.dem.forces import pair_constants
 from granforce.dem.friction.md import (FrictionalState, advance, inertia, residual, sliding_contacts, start_state,
                                       state_forces)
 from granforce.dem.friction.qs_ramp import qs_step, store
+from granforce.dem.friction.qs_ramp import SPARSE_FROM
 from granforce.dem.friction.ramp import (PROBE_DT_FACTOR, PROBE_FAST_STEPS, QS_PREDICT, QS_SWITCH_ON_TOL, QS_TRIES,
-                                         RAMP_MAX_STEPS, RAMP_SOLVERS, RAMP_STEPS, RAMP_TOL, bottom_forces)
+                                         RAMP_MAX_STEPS, RAMP_SOLVERS, RAMP_STEPS, RAMP_TOL, bottom_forces,
+                                         md_then_increment, qs_tries)
 from granforce.dem.geometry.boundary import disk_wall_overlap, pair_separation
 from granforce.dem.geometry.contacts import SKIN, build_pairs
 from granforce.dem.laws.friction import Friction, coulomb_spring, tangential_stiffness
@@ -290,7 +292,7 @@ def _ramp(proto: _Protocol, k, loads, solver, rng):
         f_in = proto.f_in(load)
         done, used, status, res = False, 0, CONVERGED, 0.0
         if solver == "quasistatic" and step > 0:
-            for attempt, (substeps, soft) in enumerate(QS_TRIES):
+            for attempt, (substeps, soft) in enumerate(qs_tries(proto.scene.n)):
                 guess = None
                 if QS_PREDICT and attempt == 0 and predictor is not None and state.load != prev_load:
                     guess = predictor * ((load - state.load) / (state.load - prev_load))
@@ -308,7 +310,12 @@ def _ramp(proto: _Protocol, k, loads, solver, rng):
             if not done:
                 status, more, res = proto.md(k, state, load, 0, tol_abs)
                 used, done = used + more, True
-        if not done:
+        if not done and solver == "quasistatic" and step > 0 and proto.scene.n >= SPARSE_FROM:
+            status, used, res, _ = md_then_increment(
+                proto.scene, k, proto.friction, state, load, tol_abs, f_in, proto.rot,
+                lambda first, to: proto.md(k, state, load, proto.ramp_steps if first else 0, to))
+            predictor = None
+        elif not done:
             status, used, res = proto.md(k, state, load, 0 if step == 0 else proto.ramp_steps, tol_abs)
             predictor = None
         status, used, res, buckled = proto.settle(k, state, load, status, used, res, tol_abs, rng)
@@ -325,7 +332,7 @@ def _switch_step(proto: _Protocol, k_from, k_to, state, load, predictor, rng, ra
     iterations, buckled, the increment's move or None)."""
     tol_abs = proto.tol_abs(k_to, load)
     iters = 0
-    for attempt, (substeps, soft) in enumerate(QS_TRIES):
+    for attempt, (substeps, soft) in enumerate(qs_tries(proto.scene.n)):
         guess = predictor if (QS_PREDICT and attempt == 0) else None
         new, it, move = proto.qs(k_from, k_to, state, load, tol_abs, substeps, soft, guess)
         iters += it
@@ -334,7 +341,15 @@ def _switch_step(proto: _Protocol, k_from, k_to, state, load, predictor, rng, ra
                 return new, CONVERGED, 0, 0.0, False, iters, False, move
             break   # a saddle is not where the packing goes, and every try would find it again: md's step
     state = _copy(state)
-    status, used, res = proto.md_step(k_from, k_to, state, load, tol_abs, ramp_every)
+    if proto.scene.n >= SPARSE_FROM:
+        # a large packing: md only until the rearrangement is over, the increment finishes it
+        status, used, res, more = md_then_increment(
+            proto.scene, k_to, proto.friction, state, load, tol_abs, proto.f_in(load), proto.rot,
+            lambda first, to: (proto.md_step(k_from, k_to, state, load, to, ramp_every) if first
+                               else proto.md(k_to, state, load, 0, to)))
+        iters += more
+    else:
+        status, used, res = proto.md_step(k_from, k_to, state, load, tol_abs, ramp_every)
     status, used, res, buckled = proto.settle(k_to, state, load, status, used, res, tol_abs, rng)
     return state, status, used, res, True, iters, buckled, None
 

@@ -15,11 +15,18 @@ from granforce.dem.geometry.contacts import SKIN, build_pairs
 from granforce.dem.friction.md import FrictionalState, contact_forces, inertia
 from granforce.dem.jit import kernel
 from granforce.dem.friction.qs_newton import solve_increment
-from granforce.dem.status import CONVERGED
+from granforce.dem.friction.qs_sparse import solve_increment_sparse
+from granforce.dem.status import CONVERGED, STALLED
 
 QS_MAX_ITER = 60
 QS_MAX_MOVE = 2e-2    # D: the most any unknown moves in one Newton iteration
 QS_SOFT = 1e-3        # a sliding contact's tangent in the Newton matrix: QS_SOFT k_t (qs_kernel)
+# from this many disks the increment's Newton is the sparse one (qs_sparse) on md's candidate
+# list: the dense one's every-pair assembly and (3n + 1)^2 matrix grow as n^2. The two cross
+# near 150 (the 100-disk file's 8-step ramp: dense 0.34 s, sparse 0.64 s; 250 disks, 6 steps:
+# 4.1 s and 2.9 s, md's share included, the same steps and states to 6e-10 F_i)
+SPARSE_FROM = 150
+LIST_REBUILDS = 4   # an increment's candidate list rebuilt at most this often (_sparse_step)
 
 
 @kernel
@@ -79,6 +86,8 @@ def qs_step(scene, k, friction, state: FrictionalState, load: float, tol_abs: fl
     ``points`` ((2n,) or (2n+1,), interleaved like q) with it (None: the scene's, unchanged).
     Returns (status, iterations, residual, sliding, z, xi, xiw); ``state`` is not touched."""
     n = scene.n
+    if n >= SPARSE_FROM:
+        return _sparse_step(scene, k, friction, state, load, tol_abs, substeps, max_iter, max_move, soft, guess, points)
     z = np.empty(3 * n + 1)
     xi = np.zeros((n, n))
     xiw = np.zeros((n, 4))
@@ -89,6 +98,87 @@ def qs_step(scene, k, friction, state: FrictionalState, load: float, tol_abs: fl
         friction.mindlin, float(tol_abs), int(max_iter), float(max_move), float(soft),
         np.zeros(0) if guess is None else np.ascontiguousarray(guess, dtype=float), z, xi, xiw)
     return int(status), int(iters), float(res), int(sliding), z, xi, xiw
+
+
+def _positions(z: np.ndarray, n: int) -> np.ndarray:
+    """The increment's unknowns as md's q (x, y per disk, then the top wall)."""
+    q = np.empty(2 * n + 1)
+    q[0:2 * n:2] = z[0:3 * n:3]
+    q[1:2 * n:2] = z[1:3 * n:3]
+    q[2 * n] = z[3 * n]
+    return q
+
+
+def _candidates(scene, q: np.ndarray, skin: float, capacity: int) -> np.ndarray:
+    pairs = np.empty((capacity, 2), np.int64)
+    count = build_pairs(q, scene.radius, scene.active, skin, pairs, np.empty_like(q))
+    if count < 0:
+        raise RuntimeError("candidate list overflowed in a quasi-static increment")
+    return pairs[:count]
+
+
+def _keys(pairs: np.ndarray, n: int) -> np.ndarray:
+    return pairs[:, 0] * n + pairs[:, 1]
+
+
+def _sparse_step(scene, k, friction, state: FrictionalState, load, tol_abs, substeps, max_iter, max_move, soft,
+                 guess, points):
+    """_increments with the sparse Newton on a candidate list: the same unknowns, the same
+    substeps of the load and the point loads, the same predictor. The list starts as md's
+    (every pair within (R_i + R_j)(1 + SKIN)). A soft packing can travel further in one load
+    step than that list covers, so each converged substep is checked for a touching pair the
+    list lacks; where there is one, the list is rebuilt at the result (a new pair's spring 0,
+    as it was open at the increment's start) and Newton continues from there."""
+    n = scene.n
+    m = 3 * n + 1
+    capacity = state.pairs.shape[0]
+    pairs = state.pairs[:int(state.counts[0])].copy()
+    xi0 = state.xi[:pairs.shape[0]].copy()
+    xiw0 = state.xiw.copy()
+    z = np.empty(m)
+    z[0:3 * n:3] = state.q[0:2 * n:2]
+    z[1:3 * n:3] = state.q[1:2 * n:2]
+    z[3 * n] = state.q[2 * n]
+    fext_start = scene.fext if points is None else state.fext
+    fext_end = scene.fext if points is None else np.ascontiguousarray(points, dtype=float)
+    fext = np.zeros(m)
+    iters, status, res, sliding = 0, CONVERGED, 0.0, 0
+    xi, xiw = xi0, xiw0
+    for s in range(1, int(substeps) + 1):
+        frac = s / substeps
+        fext[3 * n] = -(state.load + (float(load) - state.load) * frac)
+        fext[0:3 * n:3] = fext_start[0:2 * n:2] + (fext_end[0:2 * n:2] - fext_start[0:2 * n:2]) * frac
+        fext[1:3 * n:3] = fext_start[1:2 * n:2] + (fext_end[1:2 * n:2] - fext_start[1:2 * n:2]) * frac
+        z[2:3 * n:3] = 0.0
+        z0 = z.copy()
+        if guess is not None:
+            z += np.asarray(guess, dtype=float) / substeps
+        for _ in range(LIST_REBUILDS + 1):
+            solved = pairs   # the list xi belongs to
+            status, it, res, sliding, xi, xiw = solve_increment_sparse(
+                z, z0, k, scene.radius, scene.active, scene.width, fext, friction.mu, friction.mu_wall,
+                friction.kt_ratio, friction.mindlin, pairs, pairs.shape[0], xi0, xiw0, float(tol_abs),
+                int(max_iter), float(max_move), float(soft))
+            iters += it
+            if status != CONVERGED:
+                break
+            q = _positions(z, n)
+            if np.isin(_keys(_candidates(scene, q, 0.0, capacity), n), _keys(pairs, n)).all():
+                break
+            # a pair the list lacks touches at the result: the list of the result, and on
+            fresh = _candidates(scene, q, SKIN, capacity)
+            where = np.searchsorted(_keys(pairs, n), _keys(fresh, n))
+            where = np.minimum(where, pairs.shape[0] - 1)
+            known = _keys(pairs, n)[where] == _keys(fresh, n)
+            xi0 = np.where(known, xi0[where], 0.0)
+            pairs = fresh
+            status = STALLED
+        if status != CONVERGED:
+            break
+        xi0, xiw0 = xi.copy(), xiw.copy()
+    table = np.zeros((n, n))
+    table[solved[:, 0], solved[:, 1]] = xi
+    return int(status), int(iters), float(res), int(sliding), z, table, np.ascontiguousarray(xiw)
 
 
 @kernel

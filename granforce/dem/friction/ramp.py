@@ -23,6 +23,7 @@ from granforce.dem.relax.md import DRAG, md_timestep
 from granforce.dem.relax.protocol import roundoff_floor
 from granforce.dem.geometry.rearranged import rearranged
 from granforce.dem.scene import Scene
+from granforce.dem.friction.qs_ramp import SPARSE_FROM
 from granforce.dem.status import CONVERGED, MAX_STEPS, REASONS
 
 RAMP_STEPS = 1000
@@ -34,7 +35,14 @@ RAMP_SOLVERS = ("md", "quasistatic")
 # converges; a stiffer tangent converges more slowly but does not cycle where a disk's every
 # contact slides
 QS_TRIES = ((1, 1e-3), (1, 1e-2), (4, 1e-2), (16, 1e-2))
+# from SPARSE_FROM disks (qs_ramp), where md's step is md's only to QS_FINISH_TOL
+# (md_then_increment): on the 1,000-disk file's 40-step ramp the 16-substep try converged on no
+# step and cost about 110 Newton iterations on each of the 12 it was tried on
+QS_TRIES_LARGE = QS_TRIES[:3]
 QS_SWITCH_ON_TOL = 1e-2
+# a large scene's md step (md_then_increment) is md's only until its residual is this many F_i
+QS_FINISH_TOL = 1e-3
+QS_FINISH_FACTOR = 0.1
 QS_PREDICT = True
 # The saddle probe asks whether a nudged copy comes back, not how, so it is relaxed first at 4
 # md steps (md's step is a tenth of a stiff contact's period; the paper's scene at 0.2 F_i has
@@ -242,6 +250,45 @@ def _advance_pressed(scene, k, friction, state, load, press, ramp_steps, dt, tol
     return status, int(used) + more, res
 
 
+def qs_tries(n: int) -> tuple:
+    """The increment's tries before md takes a step: QS_TRIES, or QS_TRIES_LARGE from
+    SPARSE_FROM disks."""
+    return QS_TRIES if n < SPARSE_FROM else QS_TRIES_LARGE
+
+
+def md_then_increment(scene: Scene, k, friction: Friction, state, load: float, tol_abs: float, f_in: float, rot,
+                      md) -> tuple[int, int, float, int]:
+    """A large scene's step that the increment could not take (a yield: the packing flows at
+    this load and rearranges): md's stage only until its residual is QS_FINISH_TOL F_i, then
+    the static increment at the same load from that state (springs carried, at rest) finishes
+    the relaxation, as the switch-on's does. md's slow tail is most of such a stage (147,872 md
+    steps to 1e-8 F_i, 24,003 to 1e-3, at the first rearrangement of the 1,000-disk file); about
+    15 Newton iterations replace it there and end 5e-7 F_i from md's own end. Where the
+    increment does not converge md goes on, to QS_FINISH_FACTOR times the residual, and the
+    increment is tried again, down to ``tol_abs``.
+
+    ``md(first, tol)`` runs md on ``state`` in place to the residual ``tol`` (``first``: the
+    stage itself, its ramp or jump; after it, relaxation only) and returns (status, md steps,
+    residual). Returns (status, md steps, residual, Newton iterations)."""
+    from granforce.dem.friction.qs_ramp import qs_step, store
+
+    used, iterations, first = 0, 0, True
+    finish = QS_FINISH_TOL * f_in
+    while finish > tol_abs:
+        status, more, res = md(first, finish)
+        used, first = used + more, False
+        if status != CONVERGED:
+            return status, used, res, iterations
+        status, it, res, _, z, xi, xiw = qs_step(scene, k, friction, state, load, tol_abs, 1, soft=QS_TRIES[1][1])
+        iterations += it
+        if status == CONVERGED:
+            store(scene, k, friction, state, z, xi, xiw, rot)
+            return status, used, res, iterations
+        finish *= QS_FINISH_FACTOR
+    status, more, res = md(first, tol_abs)
+    return status, used + more, res, iterations
+
+
 def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_steps: int = RAMP_STEPS,
                     tol: float = RAMP_TOL, max_steps: int = RAMP_MAX_STEPS, progress=None,
                     solver: str = "md", points=None) -> Ramp:
@@ -308,7 +355,7 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
         done = False
         if quasi and step > 0:
             iters = 0
-            for attempt, (substeps, soft) in enumerate(QS_TRIES):
+            for attempt, (substeps, soft) in enumerate(qs_tries(scene.n)):
                 guess = None
                 if (QS_PREDICT and attempt == 0 and predictor is not None and prev_load is not None
                         and state.load != prev_load):
@@ -354,6 +401,13 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
         if not done and pressed and moving:
             status, used, res = _advance_pressed(scene, k, friction, state, load, press, ramp_steps, dt, tol_abs,
                                                  max_steps, rot)
+            predictor = None
+        elif not done and quasi and step > 0 and scene.n >= SPARSE_FROM:
+            status, used, res, finished = md_then_increment(
+                scene, k, friction, state, load, tol_abs, f_in, rot,
+                lambda first, to: advance(scene, k, friction, state, load, ramp_steps if first else 0, dt, to,
+                                          max_steps, inertia_=rot))
+            out["iterations"][step] += finished
             predictor = None
         elif not done:
             status, used, res = advance(scene, k, friction, state, load, 0 if step == 0 else ramp_steps, dt,

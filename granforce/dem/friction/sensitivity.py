@@ -40,9 +40,9 @@ import numpy as np
 
 from granforce.dem.friction.md import (FrictionalState, advance, inertia, sliding_contacts, start_state)
 from granforce.dem.friction.qs_kernel import assemble
-from granforce.dem.friction.qs_ramp import QS_SOFT, qs_step, store
-from granforce.dem.friction.ramp import (QS_PREDICT, QS_SWITCH_ON_TOL, QS_TRIES, RAMP_MAX_STEPS, RAMP_STEPS,
-                                         RAMP_TOL, Ramp, bottom_forces, frictional_ramp)
+from granforce.dem.friction.qs_ramp import QS_SOFT, SPARSE_FROM, qs_step, store
+from granforce.dem.friction.ramp import (QS_PREDICT, QS_SWITCH_ON_TOL, RAMP_MAX_STEPS, RAMP_STEPS, RAMP_TOL, Ramp,
+                                         bottom_forces, frictional_ramp, md_then_increment, qs_tries)
 from granforce.dem.laws.friction import Friction
 from granforce.dem.relax.md import md_timestep
 from granforce.dem.relax.protocol import roundoff_floor
@@ -110,8 +110,8 @@ class RampEnd:
 
 
 def _qs_tries(scene, k, friction, state, load, tol_abs, rot, memo):
-    # the ramp's tries of the static increment (QS_TRIES), its predictor kept in ``memo``
-    for attempt, (substeps, soft) in enumerate(QS_TRIES):
+    # the ramp's tries of the static increment (qs_tries), its predictor kept in ``memo``
+    for attempt, (substeps, soft) in enumerate(qs_tries(scene.n)):
         guess = None
         pred, prev_load = memo
         if QS_PREDICT and attempt == 0 and pred is not None and prev_load is not None and state.load != prev_load:
@@ -160,7 +160,12 @@ def ramp_states(scene: Scene, k: np.ndarray, friction: Friction, ramp: Ramp, ram
             if not done:
                 advance(scene, k, friction, state, load, 0, dt, tol_abs, max_steps, inertia_=rot)
                 done = True
-        if not done:
+        if not done and quasi and step > 0 and scene.n >= SPARSE_FROM:
+            md_then_increment(scene, k, friction, state, load, tol_abs, f_in, rot,
+                              lambda first, to: advance(scene, k, friction, state, load, ramp_steps if first else 0,
+                                                        dt, to, max_steps, inertia_=rot))
+            memo[:] = [None, memo[1]]
+        elif not done:
             advance(scene, k, friction, state, load, 0 if step == 0 else ramp_steps, dt, tol_abs, max_steps,
                     inertia_=rot)
             memo[:] = [None, memo[1]]

@@ -47,13 +47,15 @@ def _config(geometry, boundary, law, friction, folder) -> dict:
         scene["disks"] = _disk_file(folder)
     else:
         scene["lattice"] = {"rows": 3, "columns": 4}
+    vibration = _is_vibration(geometry, boundary, law, friction)
+    if vibration:
         scene["compression"] = 0.1
-    if top == "fixed" and geometry != "lattice":
+    elif top == "fixed":
         scene["boundary"]["compression"] = 0.02
     cfg: dict = {"scene": scene, "afpo": {"population": 4, "generations": 1, "seed": 1},
                  "switch": {"weights": [0.0, 1.0]}}
     n = 12 if geometry == "lattice" else sum(ROWS)
-    if geometry == "lattice":
+    if vibration:
         cfg["response"] = {"source": 1, "output": 12}
         cfg["objectives"] = [{"name": "g", "kind": "gate", "truth": "NAND", "omega": 10}]
     elif friction:
@@ -70,9 +72,13 @@ def _config(geometry, boundary, law, friction, folder) -> dict:
     else:
         cfg["objectives"] = [{"name": "F", "kind": "force", "particles": [2]},
                              {"name": "flips", "kind": "flips", "start": "1" * n}]
-    if friction and geometry == "lattice":
-        scene["friction"] = {"mu": 0.3}
     return cfg
+
+
+def _is_vibration(geometry, boundary, law, friction) -> bool:
+    """The vibration lattice's own combination: its row is the vibration scene (scene.compression
+    and a gate objective); every other lattice row is the static lattice of equal disks."""
+    return geometry == "lattice" and boundary == ("periodic", "fixed") and law == "harmonic" and not friction
 
 
 def _args(command, path, n, folder) -> list:

@@ -73,7 +73,8 @@ def base_scene(cfg: Config, load: float | None = None):
         from granforce.dem.disks import disk_scene
 
         disks, width = s.disk_file
-        return disk_scene(disks, width, s.k_ratio, load, s.top_wall_mass)
+        # a static lattice's rows tile their period across x = 0 (SceneConfig._static_lattice)
+        return disk_scene(disks, width, s.k_ratio, load, s.top_wall_mass, walls=s.lattice is None)
     return lattice_scene(rows=tuple(s.rows), k_ratio=s.k_ratio, load=load, polydispersity=s.polydispersity,
                          seed=s.seed, top_wall_mass=s.top_wall_mass, vacancies=tuple(v - 1 for v in s.vacancies))
 
@@ -83,7 +84,7 @@ def vib_scene_from_config(cfg: Config):
     from granforce.vibration.scene import vib_scene
 
     s = cfg.scene
-    if s.lattice is None:
+    if not s.is_vibration:
         raise UserError("this command needs the vibration scene: scene.lattice, boundary {x: periodic, "
                         "top: fixed}, contact: harmonic and compression (see configs/nand.yaml)")
     return vib_scene(s.lattice.rows, s.lattice.columns, s.lattice.spacing, s.compression, s.pair_stiffness)
@@ -381,8 +382,10 @@ KEY_USERS = {
     "scene.rows": PAPER_SCENE, "scene.k_ratio": PAPER_SCENE, "scene.load": PAPER_SCENE,
     "scene.polydispersity": PAPER_SCENE, "scene.seed": PAPER_SCENE, "scene.top_wall_mass": PAPER_SCENE,
     "scene.vacancies": PAPER_SCENE,
-    **dict.fromkeys(("scene.lattice", "scene.boundary", "scene.contact", "scene.pair_stiffness", "scene.compression"),
-                    "the vibration scene (scene.lattice: vibrate, and evolve and random-search of gates)"),
+    **dict.fromkeys(("scene.lattice", "scene.boundary", "scene.contact", "scene.pair_stiffness"),
+                    "the scene model (docs/scenes.md: the vibration scene, the static lattice and the composed "
+                    "scenes)"),
+    "scene.compression": "the vibration scene (scene.lattice: vibrate, and evolve and random-search of gates)",
     **dict.fromkeys(("scene.disks", "scene.width"), "a scene from a file of disks (every command but vibrate and "
                                                     "fit-photo)"),
     **dict.fromkeys(("scene.friction", "scene.ramp_steps"),

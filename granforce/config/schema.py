@@ -51,8 +51,11 @@ class LoadSweep(_Strict):
 
 
 class LatticeConfig(_Strict):
-    """``scene.lattice``: a rows x columns triangular lattice of equal disks (the vibration
-    scene); the paper's ``rows`` list stays the default."""
+    """``scene.lattice``: a rows x columns triangular lattice of equal disks, periodic in x. With
+    ``scene.compression`` (and the rest of its bundle) it is the vibration scene, ``spacing``
+    its length unit; without, a static scene of disks of diameter 1 at spacing 1, its period
+    ``columns`` (docs/scenes.md), composed with any boundary, law and friction. The paper's
+    ``rows`` list stays the default."""
 
     rows: int = Field(ge=2, le=100)
     columns: int = Field(ge=3, le=100)
@@ -133,6 +136,8 @@ class SceneConfig(_Strict):
         if self.disks is None:
             if self.width is not None:
                 raise ValueError("width sets the side walls of a scene from a file of disks; it needs scene.disks")
+            if self.lattice is not None and self.compression is None:
+                self._disk_file = self._static_lattice()
             return self
         lattice_keys = [k for k in ("rows", "vacancies", "polydispersity", "seed", "lattice", "compression",
                                     "ensemble")
@@ -157,9 +162,30 @@ class SceneConfig(_Strict):
         self._disk_file = (disks, float(width))
         return self
 
+    def _static_lattice(self):
+        """The disks of a static ``scene.lattice`` (LatticeConfig): the vibration lattice's sites
+        at spacing 1, diameter 1, the period its columns; (DiskFile, width), as a file's."""
+        from granforce.dem.disks import DiskFile
+        from granforce.dem.periodic.scene import vib_scene
+
+        given = [k for k in ("rows", "vacancies", "polydispersity", "seed", "ensemble") if k in self.model_fields_set]
+        if given:
+            raise ValueError(f"scene.lattice gives the disks; scene.{given[0]} belongs to the paper's lattice "
+                             "(scene.rows): remove it")
+        if "spacing" in self.lattice.model_fields_set:
+            raise ValueError("scene.lattice.spacing is the vibration scene's length unit (with scene.compression); "
+                             "a static lattice's disks have diameter 1 at spacing 1: remove it")
+        lat = self.lattice
+        q = vib_scene(lat.rows, lat.columns, 1.0, 0.1).q0
+        n = lat.rows * lat.columns
+        disks = DiskFile("scene.lattice", q[0::2].copy(), q[1::2].copy(), np.full(n, 0.5), None,
+                         float(lat.columns), np.arange(n) + 1)
+        return disks, float(lat.columns)
+
     @property
     def disk_file(self):
-        """(DiskFile, width) of a scene from a file of disks, else None."""
+        """(DiskFile, width) of a scene from a file of disks or a static ``scene.lattice``, else
+        None."""
         return self._disk_file
 
     @property
@@ -221,7 +247,7 @@ class SceneConfig(_Strict):
 
     @model_validator(mode="after")
     def _one_supported_scene(self):
-        if self.lattice is not None or self.compression is not None:
+        if self.compression is not None:
             vib = (self.lattice is not None, self.boundary.x == "periodic", self.boundary.top == "fixed",
                    self.contact == "harmonic", self.compression is not None)
             if not all(vib):
@@ -235,8 +261,9 @@ class SceneConfig(_Strict):
                     raise ValueError(f"boundary.{key}: the vibration scene's box is set by scene.compression")
         else:
             self._composed_scene_usable()
-        if self.lattice is not None and self.friction is not None:
-            raise ValueError("friction is not supported in the vibration scene (scene.lattice): remove scene.friction")
+        if self.is_vibration and self.friction is not None:
+            raise ValueError("friction is not supported in the vibration scene (scene.lattice with scene.compression): "
+                             "remove scene.friction, or scene.compression for a static lattice")
         if self.ensemble is not None and self.friction is None:
             raise ValueError("ensemble needs scene.friction (its draws are ramps; docs/config.md)")
         if self.ensemble is not None and not self.polydispersity > 0:
@@ -251,7 +278,10 @@ class SceneConfig(_Strict):
     def _composed_scene_usable(self) -> None:
         """The checks of a scene that is not the vibration scene's bundle (docs/scenes.md)."""
         b = self.boundary
-        if b.x == "periodic" and self.disks is None:
+        if self.lattice is not None and b.x == "walls":
+            raise ValueError("boundary.x: walls: scene.lattice's rows tile a period (their first disks sit at x = 0, "
+                             "on a side wall); use boundary.x: periodic, or scene.rows for a lattice between walls")
+        if b.x == "periodic" and self._disk_file is None:
             raise ValueError("boundary.x: periodic: rows of n and n-1 disks do not tile a period; the periodic "
                              "lattice is the vibration scene's (scene.lattice), or give a file of disks (scene.disks)")
         if b.top == "fixed" and b.height is None and b.compression is None:
@@ -266,7 +296,8 @@ class SceneConfig(_Strict):
 
     @property
     def is_vibration(self) -> bool:
-        return self.lattice is not None
+        """The vibration scene: scene.lattice with its bundle (scene.compression and the rest)."""
+        return self.lattice is not None and self.compression is not None
 
     @property
     def is_composed(self) -> bool:

@@ -121,13 +121,13 @@ def read_disks(path: str | Path) -> DiskFile:
     return parse_disks(read_text(path, "disk file"), str(path))
 
 
-def check_disks(disks: DiskFile, width: float) -> None:
-    """Refuse, naming the line(s) and the value, a disk that reaches past a wall or the floor by
-    more than OVERLAP_TOL, two disks that overlap by more than OVERLAP_TOL, and a file with no
-    bottom disk."""
+def check_disks(disks: DiskFile, width: float, walls: bool = True) -> None:
+    """Refuse, naming the line(s) and the value, a disk that reaches past a wall (``walls``: a
+    periodic lattice's rows cross x = 0) or the floor by more than OVERLAP_TOL, two disks that
+    overlap by more than OVERLAP_TOL, and a file with no bottom disk."""
     p, x, y, r, lines = disks.path, disks.x, disks.y, disks.radius, disks.lines
-    for name, past in (("left wall x = 0", r - x), (f"right wall x = {width:g}", x + r - width),
-                       ("floor y = 0", r - y)):
+    sides = (("left wall x = 0", r - x), (f"right wall x = {width:g}", x + r - width)) if walls else ()
+    for name, past in (*sides, ("floor y = 0", r - y)):
         bad = np.flatnonzero(past > OVERLAP_TOL)
         if bad.size:
             i = bad[np.argmax(past[bad])]
@@ -162,11 +162,11 @@ def scene_order(disks: DiskFile) -> tuple[np.ndarray, int]:
 
 
 def disk_scene(disks: DiskFile, width: float, k_ratio: float = 3.0, load: float = 0.01,
-               top_wall_mass: float | None = None) -> Scene:
+               top_wall_mass: float | None = None, walls: bool = True) -> Scene:
     """The kernel's scene of a checked disk file: every disk of mass 1 (as the lattice's), the
     top wall touching the highest disk, of mass ``top_wall_mass`` (default: the width, as the
-    lattice's long row)."""
-    check_disks(disks, width)
+    lattice's long row). ``walls``: check_disks's."""
+    check_disks(disks, width, walls)
     order, nb = scene_order(disks)
     n = disks.n
     x, y, r = disks.x[order], disks.y[order], disks.radius[order]

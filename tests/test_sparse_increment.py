@@ -59,8 +59,11 @@ def relaxed(scene):
 
 
 def _increment(scene, k, state, load, sparse: bool, monkeypatch):
+    """The increment by the sparse or the dense Newton, at the same move bound (the large
+    scenes' own is larger: QS_MAX_MOVE_LARGE), so that the two take the same iterates."""
     monkeypatch.setattr(qs_ramp, "SPARSE_FROM", 0 if sparse else 10 ** 9)
-    return qs_ramp.qs_step(scene, k, FRICTION, state, load, 1e-10 * load, 4, soft=1e-2)
+    return qs_ramp.qs_step(scene, k, FRICTION, state, load, 1e-10 * load, 4, soft=1e-2,
+                           max_move=qs_ramp.QS_MAX_MOVE)
 
 
 def test_the_sparse_increment_is_the_dense_one(scene, relaxed, monkeypatch):

@@ -20,6 +20,10 @@ from granforce.dem.status import CONVERGED, STALLED
 
 QS_MAX_ITER = 60
 QS_MAX_MOVE = 2e-2    # D: the most any unknown moves in one Newton iteration
+# from SPARSE_FROM disks: a soft packing's top wall travels up to a diameter in a load step, which
+# 0.02 D an iteration made the first ten or so iterations of a step (the 1,000-disk ramp: 1,768
+# iterations at 0.05 D for 2,165 at 0.02, the same rearrangements, 13% less CPU)
+QS_MAX_MOVE_LARGE = 5e-2
 QS_SOFT = 1e-3        # a sliding contact's tangent in the Newton matrix: QS_SOFT k_t (qs_kernel)
 # from this many disks the increment's Newton is the sparse one (qs_sparse) on md's candidate
 # list: the dense one's every-pair assembly and (3n + 1)^2 matrix grow as n^2. The two cross
@@ -79,13 +83,15 @@ def _increments(q, pairs, count, xi_list, xiw0_in, fext_q0, fext_q, load0, load,
 
 
 def qs_step(scene, k, friction, state: FrictionalState, load: float, tol_abs: float, substeps: int = 1,
-            max_iter: int = QS_MAX_ITER, max_move: float = QS_MAX_MOVE, soft: float = QS_SOFT,
+            max_iter: int = QS_MAX_ITER, max_move: float | None = None, soft: float = QS_SOFT,
             guess: np.ndarray | None = None, points: np.ndarray | None = None):
     """One load step from ``state`` (at rest, in equilibrium at its own load) to ``load``, in
     ``substeps`` equal increments of the load; the point loads go from state.fext's to
     ``points`` ((2n,) or (2n+1,), interleaved like q) with it (None: the scene's, unchanged).
     Returns (status, iterations, residual, sliding, z, xi, xiw); ``state`` is not touched."""
     n = scene.n
+    if max_move is None:
+        max_move = QS_MAX_MOVE if n < SPARSE_FROM else QS_MAX_MOVE_LARGE
     if n >= SPARSE_FROM:
         return _sparse_step(scene, k, friction, state, load, tol_abs, substeps, max_iter, max_move, soft, guess, points)
     z = np.empty(3 * n + 1)

@@ -425,7 +425,7 @@ SCENE_UNUSED = {
     "the force scene": (),
     # the composed static solver (granforce.dem.composed) relaxes by FIRE with unit masses, then
     # Newton, one state at a time: it takes solver.tol, max_steps (FIRE's) and max_newton
-    "the composed scene": ("scene.top_wall_mass", "scene.units", "solver.method", "solver.probe", "solver.threads",
+    "the composed scene": ("scene.top_wall_mass", "solver.method", "solver.probe", "solver.threads",
                            "executor", "constraints"),
 }
 
@@ -525,6 +525,21 @@ def refuse_scene_unused(cfg: Config, source) -> None:
     (SCENE_UNUSED), whichever command reads it: granforce.config.load_config calls it."""
     scene = scene_kind(cfg)
     _refuse(cfg, scene, SCENE_UNUSED[scene], source)
+    if scene == "the composed scene" and "units" in cfg.scene.model_fields_set:
+        refuse_composed_units(cfg, source)
+
+
+def refuse_composed_units(cfg: Config, source) -> None:
+    """scene.units on a composed scene gives a fixed box's forces (the law's units) in newtons;
+    under a loaded top its forces are over F_i."""
+    s = cfg.scene
+    if s.boundary.top != "fixed":
+        raise UserError(f"{source}: key 'scene.units': under a loaded top a composed scene's forces are over F_i "
+                        "(no unit to convert); scene.units gives a fixed box's forces in newtons")
+    try:
+        s.units.law_force_N(1.0, s.contact)
+    except ValueError as exc:
+        raise UserError(f"{source}: key 'scene.units': {exc}") from None
 
 
 def _refuse(cfg: Config, who: str, entries, source) -> None:

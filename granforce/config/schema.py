@@ -34,11 +34,22 @@ def _pair(what: str):
 class Units(_Strict):
     k_soft_MPa: float = Field(0.34, gt=0)
     diameter_mm: float = Field(12.0, gt=0)
+    # the linear and harmonic laws' k_soft, a spring constant: their force unit is k_soft D
+    k_soft_N_per_m: Optional[float] = Field(None, gt=0)
 
     def force_N(self, reduced: float | np.ndarray) -> float | np.ndarray:
         """Convert a force in units of k_soft D^2 to newtons."""
         d_m = self.diameter_mm * 1e-3
         return reduced * self.k_soft_MPa * 1e6 * d_m**2
+
+    def law_force_N(self, reduced, law: str):
+        """A force in the contact law's own unit (k_soft D^2 under Hertz, k_soft D under the linear
+        and harmonic laws) in newtons; the spring laws need k_soft_N_per_m."""
+        if law == "hertz":
+            return self.force_N(reduced)
+        if self.k_soft_N_per_m is None:
+            raise ValueError(f"the {law} law's forces are in k_soft D: newtons need units.k_soft_N_per_m")
+        return reduced * self.k_soft_N_per_m * self.diameter_mm * 1e-3
 
 
 class LoadSweep(_Strict):

@@ -229,9 +229,37 @@ def simulate_patterns(cfg, rows: np.ndarray) -> dict:
     if cfg.scene.friction is not None:
         from granforce.pipeline.composed.friction import simulate_composed_friction
 
-        return simulate_composed_friction(cfg, rows)
+        return with_newtons(cfg, simulate_composed_friction(cfg, rows))
     if len(cfg.scene.loads()) > 1:
         if len(rows) != 1:
             raise UserError("a load sweep (scene.load with start/stop/count) takes a single --genome")
         return simulate_composed_sweep(cfg, rows[0])
-    return simulate_cases(cfg, rows)
+    return with_newtons(cfg, simulate_cases(cfg, rows))
+
+
+def with_newtons(cfg, payload: dict) -> dict:
+    """Where the config sets scene.units on a box (granforce.config.build.refuse_composed_units),
+    every ``forces`` of the payload, in the law's units, gets a ``forces_N`` beside it."""
+    s = cfg.scene
+    if "units" not in s.model_fields_set or s.boundary.top != "fixed":
+        return payload
+
+    def newtons(value):
+        if isinstance(value, list):
+            return [newtons(v) for v in value]
+        return None if value is None else float(s.units.law_force_N(value, s.contact))
+
+    def walk(node):
+        if isinstance(node, dict):
+            for key in list(node):
+                walk(node[key])
+            if "forces" in node and "forces_N" not in node:
+                node["forces_N"] = newtons(node["forces"])
+        elif isinstance(node, list):
+            for item in node:
+                walk(item)
+
+    walk(payload)
+    payload["units_N"] = {"k_soft_MPa": s.units.k_soft_MPa, "diameter_mm": s.units.diameter_mm,
+                          "k_soft_N_per_m": s.units.k_soft_N_per_m}
+    return payload

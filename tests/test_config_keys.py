@@ -261,6 +261,9 @@ CASES = [
     Case("scene.load", "friction", _scene(load={"start": 0.01, "stop": 0.04, "count": 3})),
     Case("scene.units.k_soft_MPa", "paper", _scene(units={"k_soft_MPa": 0.5}), users=NEWTONS),
     Case("scene.units.diameter_mm", "paper", _scene(units={"diameter_mm": 10.0}), users=MILLIMETRES),
+    # a composed box's forces in newtons under a spring law (docs/scenes.md)
+    Case("scene.units.k_soft_N_per_m", "box", _scene(contact="harmonic", units={"k_soft_N_per_m": 2000.0}),
+         before=_scene(contact="harmonic", units={"k_soft_N_per_m": 1000.0}), users=("simulate",)),
     Case("scene.polydispersity", "paper", _scene(polydispersity=0.05)),
     Case("scene.seed", "poly", _scene(seed=3)),
     Case("scene.top_wall_mass", "paper", _scene(top_wall_mass=2.0)),

@@ -169,13 +169,14 @@ def _sparse_step(scene, k, friction, state: FrictionalState, load, tol_abs, subs
             if status != CONVERGED:
                 break
             q = _positions(z, n)
-            if np.isin(_keys(_candidates(scene, q, 0.0, capacity), n), _keys(pairs, n)).all():
+            listed = _keys(pairs, n)   # sorted: build_pairs lists (i, j) in order
+            if np.isin(_keys(_candidates(scene, q, 0.0, capacity), n), listed).all():
                 break
             # a pair the list lacks touches at the result: the list of the result, and on
             fresh = _candidates(scene, q, SKIN, capacity)
-            where = np.searchsorted(_keys(pairs, n), _keys(fresh, n))
-            where = np.minimum(where, pairs.shape[0] - 1)
-            known = _keys(pairs, n)[where] == _keys(fresh, n)
+            wanted = _keys(fresh, n)
+            where = np.minimum(np.searchsorted(listed, wanted), pairs.shape[0] - 1)
+            known = listed[where] == wanted
             xi0 = np.where(known, xi0[where], 0.0)
             pairs = fresh
             status = STALLED

@@ -270,6 +270,7 @@ def md_then_increment(scene: Scene, k, friction: Friction, state, load: float, t
     ``md(first, tol)`` runs md on ``state`` in place to the residual ``tol`` (``first``: the
     stage itself, its ramp or jump; after it, relaxation only) and returns (status, md steps,
     residual). Returns (status, md steps, residual, Newton iterations)."""
+    # looked up at the call, as frictional_ramp's: benchmarks/friction_tangent.py wraps qs_step
     from granforce.dem.friction.qs_ramp import qs_step, store
 
     used, iterations, first = 0, 0, True

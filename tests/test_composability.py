@@ -81,8 +81,10 @@ def _is_vibration(geometry, boundary, law, friction) -> bool:
     return geometry == "lattice" and boundary == ("periodic", "fixed") and law == "harmonic" and not friction
 
 
-def _args(command, path, n, folder) -> list:
+def _args(command, path, n, folder, friction=False) -> list:
     genome = ("01" * n)[:n]
+    # a friction row's config has no flips objective for TOPSIS to pick a target by: it names both
+    switch = ["switch", path, "--from", "1" * n, "--to", genome, "--json"] if friction else ["switch", path, "--json"]
     return {"simulate": ["simulate", path, "--genome", genome, "--json"],
             "evolve": ["evolve", path, "--json"],
             "random-search": ["random-search", path, "--n", "2", "--json"],
@@ -90,7 +92,7 @@ def _args(command, path, n, folder) -> list:
             "sensitivity": ["sensitivity", path, "--genome", genome, "--json"],
             "export": ["export", path, "--genome", genome, "--vtk", str(folder / "x.vtp"), "--overwrite", "--json"],
             "thermal": ["thermal", path, "--genome", genome, "--json"],
-            "switch": ["switch", path, "--json"],
+            "switch": switch,
             "vibrate": ["vibrate", path, "--stiffness", " ".join(["5"] * n), "--inputs", "6,7", "--json"]}[command]
 
 
@@ -121,7 +123,7 @@ def build_table(folder, capsys) -> str:
         cells = []
         for command in COMMANDS:
             capsys.readouterr()
-            rc = run_cli(_args(command, str(path), n, folder))
+            rc = run_cli(_args(command, str(path), n, folder, friction))
             err = capsys.readouterr().err
             if rc == 0:
                 cells.append("runs")

@@ -796,7 +796,7 @@ def test_the_friction_refusal_names_the_config(tmp_path, capsys, command):
     assert run_cli(args) == 2
     assert capsys.readouterr().err.strip() == (
         f"granforce: error: {cfg}: key 'scene.friction': this command solves frictionless scenes only; friction "
-        "scenes run in simulate, compare, fit-friction, evolve, random-search, sensitivity and switch --in-place "
+        "scenes run in simulate, compare, fit-friction, evolve, random-search, enumerate, sensitivity and switch "
         "(docs/solver.md)")
 
 
@@ -877,7 +877,7 @@ def test_refuse_unused_keys_names_the_first_key_and_its_users():
     assert set_keys(cfg, "scene.units") == [] and set_keys(cfg, "load_cases") == []
     with pytest.raises(UserError, match=r"^x.yaml: key 'scene.ramp_solver': compare --config of a friction scene "
                                         r"runs md only, not quasistatic; quasistatic is used by simulate, evolve, "
-                                        r"random-search, sensitivity and switch --in-place$"):
+                                        r"random-search, enumerate, sensitivity and switch$"):
         refuse_unused_keys(cfg, "compare --config of a friction scene", "x.yaml")
     with pytest.raises(UserError, match=r"^x.yaml: key 'scene.friction': bench does not use it; it is used by "):
         refuse_unused_keys(cfg, "bench", "x.yaml")

@@ -318,11 +318,9 @@ def test_bad_friction_input_gives_one_line(tmp_path, capsys, body, message):
 def test_a_frictionless_command_refuses_a_friction_scene(tmp_path, capsys):
     from tests.conftest import run_cli
 
-    cfg = _config(tmp_path, "scene:\n  load: {start: 0.02, stop: 0.1, count: 5}\n  friction: {mu: 0.3}\n"
-                            "solver: {method: md}\nobjectives:\n"
-                            "  - {name: S, kind: slope, particles: [3], loads: [0.04, 0.1]}\n")
-    assert run_cli(["enumerate", cfg]) == 2
+    cfg = _config(tmp_path, "scene:\n  load: 0.05\n  friction: {mu: 0.3}\nsolver: {method: md}\n")
+    assert run_cli(["export", cfg, "--genome", "C*", "--vtk", str(tmp_path / "x.vtp")]) == 2
     assert capsys.readouterr().err.strip() == (
-        "granforce: error: key 'scene.friction': this command solves frictionless scenes only; friction scenes "
-        "run in simulate, compare, fit-friction, evolve, random-search, sensitivity and switch --in-place "
+        f"granforce: error: {cfg}: key 'scene.friction': this command solves frictionless scenes only; friction "
+        "scenes run in simulate, compare, fit-friction, evolve, random-search, enumerate, sensitivity and switch "
         "(docs/solver.md)")

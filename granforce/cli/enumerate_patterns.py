@@ -51,6 +51,10 @@ def enumerate_cmd(
         raise UserError(f"{out}: already complete; nothing to resume")
     out = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite, figure=True)
+    if cfg.scene.friction is not None:
+        from granforce.pipeline.enumeration_friction import refuse_scheduler
+
+        refuse_scheduler(scheduler)
     plan = plan_enumeration(cfg, text, str(config), out, forces, resume, overwrite, threads, max_minutes)
     if not json_out:
         for line in plan.notes:
@@ -87,8 +91,11 @@ def _print(s, forces) -> None:
     for c in s.certificates:
         t.add_row(c.name, f"{c.value:.10f}", c.genome, c.mirror or "-", str(c.ties), str(c.candidates))
     out_console.print(t)
-    out_console.print(f"converged {s.converged:,}; another equilibrium seen in {s.flagged:,} "
-                      f"({s.multistable:,} with two stable states). {s.certificates[0].how}.")
+    if s.excluded is not None:   # a friction scene: a state is its path's, so there is no second equilibrium to seek
+        out_console.print(f"valued {s.converged:,}: {s.certificates[0].how}.")
+    else:
+        out_console.print(f"converged {s.converged:,}; another equilibrium seen in {s.flagged:,} "
+                          f"({s.multistable:,} with two stable states). {s.certificates[0].how}.")
     if s.front is not None:
         f = Table(title="exact Pareto front" + (f" from {s.start}" if s.start else ""))
         for col in (*s.objective_names, "genome"):

@@ -61,6 +61,11 @@ def switch_cmd(
                                   json_out,
                                   {"--weights": weights, "--run": run, "--seed": seed, "--population": population,
                                    "--generations": generations, "--threads": threads})
+    if cfg.scene.friction is not None:
+        return _friction_plan(cfg, config, from_, to, (out, plot), json_out,
+                              {"--weights": weights, "--run": run, "--seed": seed, "--population": population,
+                               "--generations": generations, "--threads": threads},
+                              {"steps": steps, "schedule": schedule, "cycles": cycles})
     refuse_unused_keys(cfg, "switch", config)
     check_one_load(cfg, "switch", config)
     _, flips_obj = switch_objectives(cfg, config)
@@ -123,13 +128,7 @@ def _friction_in_place(cfg, text, config, from_, to, steps, schedule, cycles, fi
 
     refuse_unused_keys(cfg, "switch --in-place of a friction scene", config)
     refuse_flags(unused, "switch --in-place of a friction scene (docs/switching.md)")
-    n = cfg.scene.n_particles
-    for flag, value in (("--from", from_), ("--to", to)):
-        if value is None:
-            raise UserError(f"{flag}: with scene.friction of {config} a switch in place needs its start and target "
-                            "named (a friction scene has no flips objective, and TOPSIS picks from a frictionless "
-                            "search's front)")
-    start, target = resolve_genome_arg(from_, n, "--from"), resolve_genome_arg(to, n, "--to")
+    start, target = _named_ends(cfg, config, from_, to, "a switch in place")
     check_switch_request(start, target, in_place=True, steps=steps, schedule=schedule, out=None, cycles=cycles,
                          chooser={})
     out, plot = check_new_output(files[0], overwrite), check_new_output(files[1], overwrite, figure=True)
@@ -155,6 +154,59 @@ def _friction_in_place(cfg, text, config, from_, to, steps, schedule, cycles, fi
     if heat is not None:
         h = payload["heat"]
         out_console.print(f"heat model on the frictional states: {h['duration_s']:.0f} s, {h['energy_J']:.0f} J")
+
+
+def _named_ends(cfg, config, from_, to, what: str) -> tuple[str, str]:
+    """A friction scene's start and target, which it needs named: it has no flips objective, and
+    TOPSIS picks from a frictionless search's front."""
+    for flag, value in (("--from", from_), ("--to", to)):
+        if value is None:
+            raise UserError(f"{flag}: with scene.friction of {config} {what} needs its start and target named (a "
+                            "friction scene has no flips objective, and TOPSIS picks from a frictionless search's "
+                            "front)")
+    n = cfg.scene.n_particles
+    return resolve_genome_arg(from_, n, "--from"), resolve_genome_arg(to, n, "--to")
+
+
+def _friction_plan(cfg, config, from_, to, files, json_out, unused: dict, in_place_options: dict) -> None:
+    """The plan of a friction scene (granforce.pipeline.switch_friction): both packings relaxed
+    fresh along the scene's ramp, their forces and objectives, and the heat model's schedule."""
+    from granforce.cli.gates import refuse_flags
+    from granforce.config.build import refuse_unused_keys
+    from granforce.pipeline.switch import check_switch_request
+    from granforce.pipeline.switch_friction import friction_switch_plan
+
+    refuse_unused_keys(cfg, "switch of a friction scene", config)
+    refuse_flags(unused, "the switch plan of a friction scene (docs/switching.md)")
+    for flag, path in zip(("--out", "--plot"), files):
+        if path is not None:
+            raise UserError(f"{flag} {path}: the plan of a friction scene is printed (--json); its file and figure "
+                            "are the frictionless plan's, or the switch in place's (add --in-place)")
+    start, target = _named_ends(cfg, config, from_, to, "the switch plan")
+    check_switch_request(start, target, in_place=False, chooser={}, out=None, **in_place_options)
+    payload = friction_switch_plan(cfg, start, target, config)
+    if json_out:
+        emit_json(payload)
+        return
+    _print_friction_plan(payload, cfg.scene.friction.mu)
+
+
+def _print_friction_plan(p: dict, mu: float) -> None:
+    unit = p.get("units", "F_i")
+    out_console.print(f"switch {p['from']} -> {p['to']} with friction (mu {mu:g}), each packing relaxed fresh "
+                      f"along the scene's ramp: heat {p['heat'] or '-'}, let cool {p['cool'] or '-'}")
+    t = Table()
+    for col in ("", *[f"F_o,{b + 1} / {unit}" for b in range(len(p["forces_before"]))], *p["objectives_before"]):
+        t.add_column(col)
+    for label, forces, objectives in (("before", p["forces_before"], p["objectives_before"]),
+                                      ("after", p["forces_after"], p["objectives_after"])):
+        t.add_row(label, *[f"{f:.4f}" for f in forces],
+                  *["-" if v is None else f"{v:.6g}" for v in objectives.values()])
+    out_console.print(t)
+    if p["thermal_feasible"]:
+        out_console.print(f"heat model on the frictional states: {p['duration_s']:.0f} s, {p['energy_J']:.0f} J")
+    else:
+        out_console.print(f"heat model: {p['thermal_reason']}")
 
 
 def _plan(cfg, text, config, start, target, w, run, seed, population, generations, threads, quiet, from_given):

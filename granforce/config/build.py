@@ -258,8 +258,8 @@ def solver_settings(cfg: Config, threads: int | None = None, source: str | None 
         # every caller solves with the frictionless solvers; a frictional state needs its path
         raise UserError(("" if source is None else f"{source}: ")
                         + "key 'scene.friction': this command solves frictionless scenes only; friction scenes "
-                        "run in simulate, compare, fit-friction, evolve, random-search, sensitivity and "
-                        "switch --in-place (docs/solver.md)")
+                        "run in simulate, compare, fit-friction, evolve, random-search, enumerate, sensitivity and "
+                        "switch (docs/solver.md)")
 
     s = cfg.solver
     if cfg.scene.is_composed:
@@ -389,10 +389,10 @@ KEY_USERS = {
     **dict.fromkeys(("scene.disks", "scene.width"), "a scene from a file of disks (every command but vibrate and "
                                                     "fit-photo)"),
     **dict.fromkeys(("scene.friction", "scene.ramp_steps"),
-                    "simulate, compare --config, fit-friction, evolve, random-search, sensitivity and "
-                    "switch --in-place"),
+                    "simulate, compare --config, fit-friction, evolve, random-search, enumerate, sensitivity and "
+                    "switch"),
     "scene.ensemble": "simulate, compare --config, evolve and random-search",
-    "scene.ramp_solver": "simulate, evolve, random-search, sensitivity and switch --in-place",
+    "scene.ramp_solver": "simulate, evolve, random-search, enumerate, sensitivity and switch",
     "solver": "the force scene's solves (every command but bench, which times every relaxer, vibrate and fit-photo)",
     "solver.method": "the frictionless solves (a friction scene is relaxed by md)",
     "solver.max_newton": "the frictionless solves (a friction ramp is md's)",
@@ -452,10 +452,13 @@ UNUSED_KEYS = {
     "bench": ("scene.friction", "solver", "load_cases"),
     "switch": ("scene.friction", "load_cases"),
     # A's and B's ramps (md or the return map) and the steps between: solver.tol and max_steps only
+    "switch of a friction scene": ("load_cases", "scene.ensemble", *_FRICTION_MD),
     "switch --in-place of a friction scene": ("load_cases", "scene.ensemble", *_FRICTION_MD),
     # a friction search's ramps take solver.tol and solver.max_steps only
     "evolve of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "load_cases"),
     "random-search of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "load_cases"),
+    # every pattern's ramp, one after another in this process
+    "enumerate of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "load_cases", "executor"),
     # md's ramp of the scene itself, at the fit's values of mu
     "fit-friction": ("scene.ensemble", ("scene.ramp_solver", "md"), ("solver.method", "md"), *_FRICTION_MD,
                      "load_cases"),

@@ -69,6 +69,11 @@ class EnumerationProgress:
         arrays = {"forces": rows.forces, "converged": rows.converged, "doubt": rows.doubt,
                   "multistable": rows.multistable, "seconds": np.float64(rows.seconds)}
         arrays.update({f"column:{key}": values for key, values in rows.columns.items()})
+        self.keep_arrays(case, start, arrays)
+
+    def keep_arrays(self, case: int, start: int, arrays: dict) -> None:
+        """Store one chunk of any enumeration's rows (each array one entry a row, ``converged``
+        among them, and a scalar ``seconds``), from row ``start`` of case ``case``'s order."""
         buf = io.BytesIO()
         np.savez(buf, **arrays)
         _write_atomic(self.folder / f"case{case}_{start:012d}.npz", buf.getvalue())
@@ -78,6 +83,16 @@ class EnumerationProgress:
         another (a chunk past a gap, which a kill cannot leave, is not read); None if none."""
         from granforce.design.exhaustive import SolvedRows
 
+        rows = self.solved_arrays(case)
+        if rows is None:
+            return None
+        columns = [k for k in rows if k.startswith("column:")]
+        return SolvedRows(rows["forces"], rows["converged"], rows["doubt"], rows["multistable"],
+                          {k.removeprefix("column:"): rows[k] for k in columns}, rows["seconds"])
+
+    def solved_arrays(self, case: int) -> dict | None:
+        """keep_arrays' chunks of case ``case`` that follow on from row 0, joined ({name: array},
+        ``seconds`` summed); None if none."""
         parts = []
         count = 0
         for path in sorted(self.folder.glob(f"case{case}_*.npz")):
@@ -92,13 +107,9 @@ class EnumerationProgress:
             count += part["converged"].size
         if not parts:
             return None
-        columns = [k for k in parts[0] if k.startswith("column:")]
-        return SolvedRows(np.concatenate([p["forces"] for p in parts]),
-                          np.concatenate([p["converged"] for p in parts]),
-                          np.concatenate([p["doubt"] for p in parts]),
-                          np.concatenate([p["multistable"] for p in parts]),
-                          {k.removeprefix("column:"): np.concatenate([p[k] for p in parts]) for k in columns},
-                          float(sum(float(p["seconds"]) for p in parts)))
+        joined = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k != "seconds"}
+        joined["seconds"] = float(sum(float(p["seconds"]) for p in parts))
+        return joined
 
     def remove(self) -> None:
         discard(self.folder)

@@ -44,9 +44,9 @@ class EnumerationSummary:
     patterns: int                 # the patterns considered: those the constraints and bounds allow
     solved: int                   # solves of this run (0 where the table was read with --forces)
     seconds: float
-    converged: int
-    flagged: int                  # another equilibrium was seen
-    multistable: int
+    converged: int                # of a friction scene: valued (its relaxation converged, and did not rearrange)
+    flagged: Optional[int]        # another equilibrium was seen (None on a friction scene: a state is its path's)
+    multistable: Optional[int]
     certificates: list            # granforce.design.exhaustive.Certificate, one per solved objective
     senses: list                  # "max" or "min", one per certificate
     objective_names: list
@@ -54,6 +54,7 @@ class EnumerationSummary:
     front: Optional[list] = None  # the exact front of two objectives
     start: Optional[str] = None   # a flips front's start
     table: Optional[dict] = None  # a table read with --forces: the patterns, solves and seconds of its run
+    excluded: Optional[dict] = None   # a friction scene's patterns without a value, by reason
 
     def to_json(self) -> dict:
         c0 = self.certificates[0]
@@ -67,6 +68,8 @@ class EnumerationSummary:
                                 "sense": sense}
                        for c, sense in zip(self.certificates, self.senses)},
         }
+        if self.excluded is not None:
+            out["excluded"] = self.excluded
         if self.table:
             out.update({f"table_{k}": v for k, v in self.table.items()})
         if self.front is not None:
@@ -179,7 +182,12 @@ def plan_enumeration(cfg, config_text: str, source: str, out: Optional[Path] = N
                      resume: bool = False, overwrite: bool = False, threads: Optional[int] = None,
                      max_minutes: float = 30.0) -> EnumerationPlan:
     """Refuse an enumeration that cannot be certified or would take longer than ``max_minutes``,
-    before any file is made; ``resume``: continue the chunks kept beside ``out``."""
+    before any file is made; ``resume``: continue the chunks kept beside ``out``. A friction
+    scene's is granforce.pipeline.enumeration_friction's."""
+    if cfg.scene.friction is not None:
+        from granforce.pipeline.enumeration_friction import plan_friction_enumeration
+
+        return plan_friction_enumeration(cfg, config_text, source, out, forces, resume, overwrite, max_minutes)
     started = time.perf_counter()
     specs = objective_specs(cfg)
     if not any(s.solved for s in specs):

@@ -12,9 +12,9 @@ import numpy as np
 from granforce.design.in_place import STEPS, InPlaceCycles, InPlaceSwitch, check_in_place, cycle_in_place, \
     switch_in_place
 from granforce.design.in_place_path import linear_path, modulus_problem, thermal_path
-from granforce.dem.status import CONVERGED, REASONS
+from granforce.dem.status import REASONS
 from granforce.errors import UserError
-from granforce.genome import genome_to_str, parse_genome
+from granforce.genome import parse_genome
 
 # how switch's refusals of a switch in place name the start, the target, the steps and the schedule
 IN_PLACE_OPTIONS = ("the start (--from)", "the target", "--steps", "--schedule")
@@ -155,14 +155,13 @@ def friction_in_place_from_config(cfg, start: str, target: str, steps: Optional[
     plan is made on the networks of A's and B's ramped states."""
     from granforce.config import scene_from_config
     from granforce.design.in_place_friction import cycle_in_place_frictional, switch_in_place_frictional
+    from granforce.pipeline.switch_friction import ramp_options
 
     steps, schedule = STEPS if steps is None else steps, schedule or "linear"
     check_in_place(start, target, steps, schedule, what=IN_PLACE_OPTIONS)
-    loads = np.asarray(cfg.scene.loads(), dtype=float)
-    options = dict(loads=loads, ramp_steps=cfg.scene.ramp_steps, tol=cfg.solver.tol, max_steps=cfg.solver.max_steps,
-                   ramp_solver=cfg.scene.ramp_solver)
+    options = ramp_options(cfg)
     scene, friction = scene_from_config(cfg), cfg.scene.friction.law()
-    load = float(loads[-1])
+    load = float(options["loads"][-1])
     if schedule == "linear":
         if cycles is None:
             return switch_in_place_frictional(scene, friction, start, target, load, steps, **options), None
@@ -181,19 +180,13 @@ def _frictional_heat_paths(cfg, scene, friction, start: str, target: str, steps:
     plan A to B): the heat model on the contact networks of the two frictional states."""
     from granforce.config import thermal_params
     from granforce.design.heat import network_of
-    from granforce.design.in_place_friction import ramped_state
     from granforce.thermal import plan_switch
 
+    from granforce.pipeline.switch_friction import ramped_states
+
     thermal = thermal_params(cfg)
-    load = float(options["loads"][-1])
     genomes = parse_genome(start, scene.n), parse_genome(target, scene.n)
-    states = []
-    for g, what in zip(genomes, ("start", "target")):
-        state, status = ramped_state(scene, friction, g, load, **options)
-        if status != CONVERGED:
-            raise UserError(f"{what} genome {genome_to_str(g)}: its frictional ramp to {load} does not converge "
-                            f"({REASONS.get(status, status)}), so the heat model has no packing to heat")
-        states.append(state)
+    states = ramped_states(scene, friction, genomes, options)
     nets = [network_of(thermal, scene, g, st.q) for g, st in zip(genomes, states)]
     soft = [(g == 0) & scene.active for g in genomes]
     k = [scene.stiffness(g).astype(float) for g in genomes]

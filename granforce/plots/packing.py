@@ -234,18 +234,24 @@ def enumeration_histogram(path, enum, specs, certificates):
     random-search histograms made exact)."""
     from granforce.design.exhaustive import objective_values
 
+    values_histogram(path, [objective_values(spec, enum) for spec in specs], [s.name for s in specs], certificates,
+                     f"all {enum.forces.shape[0]:,} patterns")
+
+
+def values_histogram(path, columns, names, certificates, title: str):
+    """One histogram an objective (``columns``: its value over the patterns, NaN where none),
+    log scale, each certificate's optimum marked."""
     plt = pyplot()
-    fig, axes = plt.subplots(1, len(specs), figsize=(4.5 * len(specs), 3.4), squeeze=False)
-    for ax, spec, cert in zip(axes[0], specs, certificates):
-        v = objective_values(spec, enum)
+    fig, axes = plt.subplots(1, len(columns), figsize=(4.5 * len(columns), 3.4), squeeze=False)
+    for ax, v, name, cert in zip(axes[0], columns, names, certificates):
         v = v[np.isfinite(v)]
         ax.hist(v, bins=200, color="0.55")
         ax.axvline(cert.value, color="C3", lw=1.5, label=f"optimum {cert.value:.4f}")
         ax.set_yscale("log")
-        ax.set_xlabel(spec.name)
+        ax.set_xlabel(name)
         ax.set_ylabel("patterns")
         ax.legend(fontsize=8)
-    fig.suptitle(f"all {enum.forces.shape[0]:,} patterns", fontsize=9)
+    fig.suptitle(title, fontsize=9)
     save_figure(fig, path)
 
 

@@ -57,6 +57,14 @@ def composed_network(cfg, genome: str, source):
 
 def _relaxed(cfg, scene, genome: str, source) -> tuple:
     """(bits, q) of the pattern's frictional relaxation, as ``simulate`` relaxes it."""
+    from granforce.genome import parse_genome
+
+    return parse_genome(genome, scene.n), relaxed_stage(cfg, scene, genome, source).state.q
+
+
+def relaxed_stage(cfg, scene, genome: str, source):
+    """The last stage of the pattern's frictional relaxation, as ``simulate`` relaxes it; one that
+    reaches no rest is refused (its contacts are no equilibrium's)."""
     from granforce.config.composed import relax_options
     from granforce.dem.composed import friction as cf
     from granforce.genome import parse_genome
@@ -68,7 +76,7 @@ def _relaxed(cfg, scene, genome: str, source) -> tuple:
     if not run.converged:
         raise UserError(f"{source}: genome {genome}: the frictional relaxation reaches no rest at load "
                         f"{last.load:g} ({last.reason}); its contacts are no equilibrium's")
-    return bits, last.state.q
+    return last
 
 
 def refuse_plot(cfg, plot, command: str) -> None:

@@ -88,7 +88,7 @@ class _QDLDL:
                 self._solver = qdldl.Solver(matrix, upper=True)
             else:
                 self._solver.update(matrix, upper=True)
-        except ValueError:   # an exactly zero pivot
+        except (ValueError, RuntimeError):   # an exactly zero pivot (qdldl 0.1.9 raises RuntimeError)
             self._solver = None
             return False
         if not check:
@@ -106,13 +106,20 @@ class _CHOLMOD:
         self.size = n
         self.rows = cvx.matrix(pattern.indices.astype(np.int64))
         self.cols = cvx.matrix(np.repeat(np.arange(n, dtype=np.int64), np.diff(pattern.indptr)))
+        self._matrix = None
         self._symbolic = None
         self._ok = False
 
     def factor(self, data, pivot_floor, check) -> bool:
         cvx = self.cvx
-        # CSC order with sorted rows is cvxopt's own, so the values go in as they are
-        matrix = cvx.spmatrix(cvx.matrix(data), self.rows, self.cols, (self.size, self.size))
+        # CSC order with sorted rows is cvxopt's own, so the values go in as they are; the matrix
+        # is built from its triplets once a pattern and refilled after, the same values bit for
+        # bit: building it each time cost half a numeric refactorisation at 1,000 disks
+        if self._matrix is None:
+            self._matrix = cvx.spmatrix(cvx.matrix(data), self.rows, self.cols, (self.size, self.size))
+        else:
+            self._matrix.V = cvx.matrix(data)
+        matrix = self._matrix
         if self._symbolic is None:
             self._symbolic = cvx.cholmod.symbolic(matrix, uplo="U")
         try:

@@ -19,8 +19,9 @@ another branch, a jump the packing does not make quasi-statically. At the finest
 converged, stable state is taken even where a contact changed (the change is then continuous
 at that resolution); where even the finest step ends on no minimum, the path has a snap there
 (an instability, where the packing moves dynamically), and md (granforce.dem.relax.protocol.
-md_decides, the paper's damped dynamics) takes that step from the last good state, polished
-by the Newton and checked stable, and the result says so (``md``).
+md_decides' protocol, the paper's damped dynamics, its creep on the sparse Hessian:
+granforce.dem.static.sparse_flow) takes that step from the last good state, polished by the
+Newton and checked stable, and the result says so (``md``).
 
 Where the target has one stable state and nothing snaps, the end state is the target's static
 state reached from the file's: the same as md from the file's positions wherever md ends in that
@@ -36,9 +37,10 @@ import numpy as np
 from granforce.dem.geometry.contacts import SKIN, list_still_valid
 from granforce.dem.forces import bottom_forces, pair_constants
 from granforce.dem.relax.md import md_timestep
-from granforce.dem.relax.protocol import md_decides, roundoff_floor
+from granforce.dem.relax.protocol import roundoff_floor
 from granforce.dem.scene import Scene
 from granforce.dem.static.large import SparsePacking, max_step, newton, stability
+from granforce.dem.static.sparse_flow import md_decides_sparse
 from granforce.dem.status import CONVERGED, SADDLE
 
 MAX_DEPTH = 5          # halvings of a step: down to 1/32 of the stiffness change
@@ -171,15 +173,14 @@ def file_start(scene: Scene, k: np.ndarray | None = None, tol: float = TOL) -> F
 
 def _md_step(scene: Scene, q, k, tol_abs, packing: _Packing):
     """md from q (the last good state) at k, polished by the Newton: (state or None, md steps,
-    Newton iterations, residual)."""
-    n = scene.n
-    cap = 12 * n + 16
-    pairs, cpair, ref, f = np.zeros((cap, 2), np.int64), np.zeros(cap), np.zeros(scene.n_dof), np.zeros(scene.n_dof)
+    Newton iterations, residual). md_decides' protocol with its creep on the sparse Hessian
+    (sparse_flow): on a disordered packing the band creep was four fifths of a snap's solve."""
     qm = q.copy()
     floor = tolerance(scene, k, 0.0)
-    status, steps, _, _ = md_decides(qm, scene.mass, k, scene.radius, scene.active, scene.width, scene.fext,
-                                     scene.f_in, md_timestep(max(scene.k_ratio, float(k.max()))),
-                                     max(tol_abs, 4.0 * floor), MD_MAX_STEPS, pairs, cpair, ref, f)
+    packing.set_k(k)
+    _, steps, _ = md_decides_sparse(qm, packing.pk, scene.mass, scene.f_in,
+                                    md_timestep(max(scene.k_ratio, float(k.max()))), max(tol_abs, 4.0 * floor),
+                                    MD_MAX_STEPS)
     if not np.all(np.isfinite(qm)):
         return None, steps, 0, np.inf
     packing.pk.rebuild(qm)

@@ -56,15 +56,13 @@ def switch_cmd(
 
     cfg, text = load_config(config)
     check_in_place_config(cfg, config, in_place=in_place, schedule=schedule)
-    if in_place and cfg.scene.friction is not None:
-        return _friction_in_place(cfg, text, config, from_, to, steps, schedule, cycles, (out, plot), overwrite,
-                                  json_out,
-                                  {"--weights": weights, "--run": run, "--seed": seed, "--population": population,
-                                   "--generations": generations, "--threads": threads})
     if cfg.scene.friction is not None:
-        return _friction_plan(cfg, config, from_, to, (out, plot), json_out,
-                              {"--weights": weights, "--run": run, "--seed": seed, "--population": population,
-                               "--generations": generations, "--threads": threads},
+        unused = {"--weights": weights, "--run": run, "--seed": seed, "--population": population,
+                  "--generations": generations, "--threads": threads}
+        if in_place:
+            return _friction_in_place(cfg, text, config, from_, to, steps, schedule, cycles, (out, plot), overwrite,
+                                      json_out, unused)
+        return _friction_plan(cfg, config, from_, to, (out, plot), json_out, unused,
                               {"steps": steps, "schedule": schedule, "cycles": cycles})
     refuse_unused_keys(cfg, "switch", config)
     check_one_load(cfg, "switch", config)

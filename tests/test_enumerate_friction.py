@@ -13,7 +13,7 @@ import pytest
 
 from granforce.config.composed import composed_scene_from_config
 from granforce.config.load import load_config, parse_config
-from granforce.design import exhaustive_friction
+from granforce.design.friction import enumeration
 from granforce.dem.composed import friction as cf
 from tests.conftest import run_cli
 from tests.test_composed_friction_search import SLOPE, _own_slope, _text
@@ -88,10 +88,10 @@ def test_an_interrupted_enumeration_resumes_to_the_same_file(tmp_path, capsys, m
     text = _five(tmp_path, "linear", "fixed", "  - {name: F, kind: force, particles: [2]}\n")
     path = tmp_path / "box.yaml"
     path.write_text(text)
-    monkeypatch.setattr(exhaustive_friction, "CHUNK", 8)
+    monkeypatch.setattr(enumeration, "CHUNK", 8)
     whole = tmp_path / "whole.h5"
     _run(["enumerate", str(path), "--json", "--out", str(whole)], capsys)
-    real, calls = exhaustive_friction.value_patterns, [0]
+    real, calls = enumeration.value_patterns, [0]
 
     def stop_in_the_third_chunk(problem, indices):
         if indices.size > 1:   # a chunk, not the estimate's single patterns
@@ -100,14 +100,14 @@ def test_an_interrupted_enumeration_resumes_to_the_same_file(tmp_path, capsys, m
                 raise KeyboardInterrupt
         return real(problem, indices)
 
-    monkeypatch.setattr(exhaustive_friction, "value_patterns", stop_in_the_third_chunk)
+    monkeypatch.setattr(enumeration, "value_patterns", stop_in_the_third_chunk)
     cut = tmp_path / "cut.h5"
     capsys.readouterr()
     assert run_cli(["enumerate", str(path), "--json", "--out", str(cut)]) == 130
     assert "--resume" in capsys.readouterr().err and not cut.exists()
     assert sorted(p.name for p in (tmp_path / "cut.h5.progress").glob("*.npz")) == [
         "case0_000000000000.npz", "case0_000000000003.npz", "case0_000000000011.npz"]
-    monkeypatch.setattr(exhaustive_friction, "value_patterns", real)
+    monkeypatch.setattr(enumeration, "value_patterns", real)
     _run(["enumerate", str(path), "--json", "--out", str(cut), "--resume"], capsys)
     with h5py.File(whole) as a, h5py.File(cut) as b:
         np.testing.assert_array_equal(a["values"][:], b["values"][:])

@@ -236,6 +236,54 @@ def evaluations_to_best(objectives: np.ndarray, evaluations: np.ndarray, ok: np.
     return int(evaluations[hit[0]]) if hit.size else int(evaluations[-1])
 
 
+class StaticPhysics:
+    """What the design asks of a frictionless problem (granforce.design.problems.patterns): a
+    pattern's solve (every load case) and the adjoint's model at its state q."""
+
+    def __init__(self, problem):
+        self.prob = problem
+        self.spec = problem.specs[problem.primary]
+
+    def solve(self, genome: np.ndarray):
+        """(objectives row, converged, q of the objective's case)."""
+        from granforce.design.evaluate import simulate_genomes
+
+        prob = self.prob
+        sim = simulate_genomes(prob.scenes, genome[None, :], prob.settings, prob.specs, bounds=prob.value_bounds)
+        obj = np.column_stack([sim.objectives, sim.bound_values]) if prob.value_bounds else sim.objectives
+        conv = bool(sim.converged[0])   # converged and within the contact law's range in every case
+        return np.where(conv, obj[0], np.nan), conv, sim.results[self.spec.case].q[0].copy()
+
+    def model(self, genome: np.ndarray, q) -> LinearModel | None:
+        from granforce.dem.composed.scene import ComposedScene
+
+        scene = self.prob.scenes[self.spec.case]
+        k = scene.stiffness(genome[None, :])[0].astype(float)
+        if isinstance(scene, ComposedScene):
+            from granforce.design.sensitivity.composed import composed_linear_model
+
+            return composed_linear_model(self.spec, scene, k, q, self.prob.settings.options())
+        return linear_model(self.spec, scene, k, q)
+
+    def stored(self, q) -> np.ndarray:
+        """The state as the run file keeps it (gradient/q)."""
+        return q
+
+    def restored(self, genome: np.ndarray, q):
+        """The state a resumed run rebuilds its model from: the stored q itself."""
+        return q
+
+
+def physics_of(problem):
+    """The design's physics for ``problem``: a composed scene with friction relaxes along its path
+    (granforce.design.friction.gradient), every other scene solves statically."""
+    if hasattr(problem, "relax"):
+        from granforce.design.friction.gradient import FrictionalPhysics
+
+        return FrictionalPhysics(problem)
+    return StaticPhysics(problem)
+
+
 class GreedyAdjoint:
     """One design run over ``problem`` (granforce.design.problems.patterns.PatternProblem: its scenes, settings, specs,
     value bounds and pattern constraints), advanced a step at a time."""
@@ -259,9 +307,10 @@ class GreedyAdjoint:
         self.generation = -1
         self.current = self.best = None       # uint8 patterns
         self.current_obj = self.best_obj = None
-        self.current_q = None                 # the current pattern's state in the objective's case
+        self.current_q = None                 # the current pattern's state in the objective's case (physics')
         self.model = None
         self.stalls = 0                       # steps since the current pattern last improved
+        self.physics = physics_of(problem)
 
     # ---- comparisons -----------------------------------------------------------------------
 
@@ -285,21 +334,15 @@ class GreedyAdjoint:
         return self.budget - self.evaluations
 
     def _solve(self, genome: np.ndarray, step: Step):
-        """(objectives row, q of the objective's case or None); NaN row where not converged."""
-        from granforce.design.evaluate import simulate_genomes
-
-        prob = self.prob
-        sim = simulate_genomes(prob.scenes, genome[None, :], prob.settings, prob.specs, bounds=prob.value_bounds)
-        obj = np.column_stack([sim.objectives, sim.bound_values]) if prob.value_bounds else sim.objectives
-        conv = bool(sim.converged[0])   # converged and within the contact law's range in every case
-        row = np.where(conv, obj[0], np.nan)
+        """(objectives row, the objective's state or None); NaN row where not converged."""
+        row, conv, state = self.physics.solve(genome)
         self.evaluations += 1
         step.solves += 1
         if not conv:
             self.not_converged += 1
             step.failures += 1
         self.archive.add(genome, row, conv, self.generation, self.evaluations)
-        return row, (sim.results[self.spec.case].q[0].copy() if conv else None)
+        return row, (state if conv else None)
 
     def _adjoint(self, genome: np.ndarray, q, step: Step):
         self.evaluations += 1
@@ -307,17 +350,9 @@ class GreedyAdjoint:
         step.adjoints += 1
         return self.model_at(genome, q)
 
-    def model_at(self, genome: np.ndarray, q) -> LinearModel | None:
-        """The first-order model at pattern ``genome``'s state q (uncounted: _adjoint counts it)."""
-        from granforce.dem.composed.scene import ComposedScene
-
-        scene = self.prob.scenes[self.spec.case]
-        k = scene.stiffness(genome[None, :])[0].astype(float)
-        if isinstance(scene, ComposedScene):
-            from granforce.design.sensitivity.composed import composed_linear_model
-
-            return composed_linear_model(self.spec, scene, k, q, self.prob.settings.options())
-        return linear_model(self.spec, scene, k, q)
+    def model_at(self, genome: np.ndarray, state) -> LinearModel | None:
+        """The first-order model at pattern ``genome``'s state (uncounted: _adjoint counts it)."""
+        return self.physics.model(genome, state)
 
     def _become(self, genome, obj, q, step: Step) -> None:
         self.current, self.current_obj, self.current_q = genome, obj, q
@@ -403,14 +438,10 @@ class GreedyAdjoint:
     def _solve_again(self, genome, step: Step):
         """A solved pattern's state, solved again (counted: it is a solve); the archive keeps
         its first row."""
-        from granforce.design.evaluate import simulate_genomes
-
-        prob = self.prob
-        sim = simulate_genomes(prob.scenes, genome[None, :], prob.settings, prob.specs, bounds=prob.value_bounds)
+        _, _, state = self.physics.solve(genome)
         self.evaluations += 1
         step.solves += 1
-        obj = self.archive.get(genome)
-        return obj, sim.results[self.spec.case].q[0].copy()
+        return self.archive.get(genome), state
 
     @property
     def done(self) -> bool:

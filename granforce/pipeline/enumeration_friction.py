@@ -1,5 +1,5 @@
 """``granforce enumerate`` on a friction scene: every allowed pattern relaxed along its own path
-as the searches relax it (granforce.design.exhaustive_friction), its best certified by being the
+as the searches relax it (granforce.design.friction.enumeration), its best certified by being the
 best of them all, kept chunk by chunk so that a killed run resumes.
 
 The same plan as the frictionless enumeration's (granforce.pipeline.enumeration): decided and
@@ -15,7 +15,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from granforce.design import exhaustive_friction as ef
+from granforce.design.friction import enumeration as ef
 from granforce.design.exhaustive import genomes_of
 from granforce.design.problems.plain import EXCLUDED_REASONS
 from granforce.errors import UserError

@@ -28,9 +28,15 @@ def check_algorithm(name: str) -> str:
 
 def gradient_problem(cfg, threads=None, source: str = "the config"):
     """The search problem, refused where the adjoint has nothing to differentiate."""
-    if cfg.scene.is_vibration or cfg.scene.friction is not None:
-        raise UserError(f"{source}: --algorithm gradient differentiates the frictionless Hertz scene; "
-                        "use --algorithm afpo")
+    if cfg.scene.is_vibration:
+        raise UserError(f"{source}: --algorithm gradient differentiates a static scene's forces, not a vibration "
+                        "design's gains; use --algorithm afpo")
+    if cfg.scene.friction is not None and not cfg.scene.is_composed:
+        # the paper scene's frictional searches value slopes along the ramp: a fit over the path,
+        # whose derivative would need the adjoint of every load step, not of the last state
+        raise UserError(f"{source}: --algorithm gradient with friction designs a floor force of a composed scene's "
+                        "last state (granforce.design.friction.gradient); the paper scene's frictional objectives "
+                        "are slopes along its ramp: use --algorithm afpo")
     if cfg.protocol is not None:
         raise UserError(f"{source}: key 'protocol': --algorithm gradient differentiates a pattern's state solved "
                         "afresh; the adjoint of a path in place is not served: use --algorithm afpo")
@@ -165,7 +171,8 @@ def _write_step(writer, algo: GreedyAdjoint, since: int) -> None:
     pop_g = np.stack([algo.current, algo.best]).astype(np.uint8)
     pop_o = np.stack([algo.current_obj, algo.best_obj])
     ids = np.array([_id(algo, algo.current), _id(algo, algo.best)], np.int64)
-    q = algo.current_q if algo.current_q is not None else np.full(writer.h5["gradient/q"].shape[1], np.nan)
+    q = (algo.physics.stored(algo.current_q) if algo.current_q is not None
+         else np.full(writer.h5["gradient/q"].shape[1], np.nan))
     # the extra rows go in before the commit point that append_generation raises
     append_rows(writer.h5["gradient/q"], g, np.asarray(q)[None, :])
     append_rows(writer.h5["gradient/adjoints"], g, np.array([algo.adjoints]))
@@ -210,7 +217,7 @@ def _restore(algo: GreedyAdjoint, h5, state) -> None:
     algo.not_converged = state.curves["not_converged"]
     algo.adjoints = int(h5["gradient/adjoints"][g - 1])
     q = h5["gradient/q"][g - 1]
-    algo.current_q = None if np.isnan(q).any() else q
+    algo.current_q = None if np.isnan(q).any() else algo.physics.restored(algo.current, q)
     if algo.current_q is not None:
         # paid for when the step was made: rebuilt from the stored state, not counted again
         algo.model = algo.model_at(algo.current, algo.current_q)
@@ -239,6 +246,9 @@ def _finish(prob, algo: GreedyAdjoint, writer, seed: int, out_path, best_curve: 
     if writer is not None:
         writer.set_generations(algo.generation + 1)
         ident = _id(algo, algo.best)
-        write_resolved_best(writer, prob, algo.best, ident, first, algo.best_obj,
-                            (algo.best[None, :], algo.best_obj[None, :], np.array([ident])), None)
+        front = (algo.best[None, :], algo.best_obj[None, :], np.array([ident]))
+        if hasattr(prob, "best_record"):   # a friction scene's state is its path's: no frictionless re-solve
+            writer.write_final(*front, prob.best_record(algo.best, ident, first, algo.best_obj), None)
+        else:
+            write_resolved_best(writer, prob, algo.best, ident, first, algo.best_obj, front, None)
     return summary

@@ -787,16 +787,18 @@ def test_compare_refuses_load_cases_in_one_line(tmp_path, capsys):
         "enumerate, sensitivity, export and thermal")
 
 
-@pytest.mark.parametrize("command", [["export", "--vtk", "x.vtp"], ["thermal"]])
-def test_the_friction_refusal_names_the_config(tmp_path, capsys, command):
-    """Item 10: the refusal began 'key scene.friction' with no config before it."""
-    cfg = _write(tmp_path, "scene:\n  friction: {mu: 0.3}\nsolver: {method: md}\n")
-    args = [command[0], cfg, "--genome", "C*", *[str(tmp_path / a) if a.endswith(".vtp") else a
-                                                  for a in command[1:]]]
-    assert run_cli(args) == 2
-    assert capsys.readouterr().err.strip() == (
-        f"granforce: error: {cfg}: key 'scene.friction': this command solves frictionless scenes only; friction "
-        "scenes run in simulate, compare, fit-friction, evolve, random-search, enumerate, sensitivity and switch "
+def test_the_friction_refusal_names_the_config():
+    """Item 10: the refusal began 'key scene.friction' with no config before it (export and thermal
+    now take a friction scene's ramp: the frictionless solvers' settings still refuse one)."""
+    from granforce.config import parse_config, solver_settings
+    from granforce.errors import UserError
+
+    cfg = parse_config("scene:\n  friction: {mu: 0.3}\nsolver: {method: md}\n")
+    with pytest.raises(UserError) as exc:
+        solver_settings(cfg, source="x.yaml")
+    assert str(exc.value) == (
+        "x.yaml: key 'scene.friction': this command solves frictionless scenes only; friction scenes run in "
+        "simulate, compare, fit-friction, evolve, random-search, enumerate, sensitivity, export, thermal and switch "
         "(docs/solver.md)")
 
 
@@ -877,7 +879,7 @@ def test_refuse_unused_keys_names_the_first_key_and_its_users():
     assert set_keys(cfg, "scene.units") == [] and set_keys(cfg, "load_cases") == []
     with pytest.raises(UserError, match=r"^x.yaml: key 'scene.ramp_solver': compare --config of a friction scene "
                                         r"runs md only, not quasistatic; quasistatic is used by simulate, evolve, "
-                                        r"random-search, enumerate, sensitivity and switch$"):
+                                        r"random-search, enumerate, sensitivity, export, thermal and switch$"):
         refuse_unused_keys(cfg, "compare --config of a friction scene", "x.yaml")
     with pytest.raises(UserError, match=r"^x.yaml: key 'scene.friction': bench does not use it; it is used by "):
         refuse_unused_keys(cfg, "bench", "x.yaml")

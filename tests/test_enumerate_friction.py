@@ -1,4 +1,4 @@
-"""enumerate on friction scenes (granforce.pipeline.enumeration_friction): every allowed pattern
+"""enumerate on friction scenes (granforce.pipeline.friction.enumeration): every allowed pattern
 relaxed along its own path, its optimum the best of them. Checked against each pattern relaxed
 here by granforce.dem.composed.friction.relax (and granforce.dem.friction.ramp.frictional_ramp on
 the paper's scene) and valued by this file's own fit; an interrupted run resumed against the

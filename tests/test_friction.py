@@ -319,8 +319,7 @@ def test_a_frictionless_command_refuses_a_friction_scene(tmp_path, capsys):
     from tests.conftest import run_cli
 
     cfg = _config(tmp_path, "scene:\n  load: 0.05\n  friction: {mu: 0.3}\nsolver: {method: md}\n")
-    assert run_cli(["export", cfg, "--genome", "C*", "--vtk", str(tmp_path / "x.vtp")]) == 2
+    assert run_cli(["bench", cfg]) == 2
     assert capsys.readouterr().err.strip() == (
-        f"granforce: error: {cfg}: key 'scene.friction': this command solves frictionless scenes only; friction "
-        "scenes run in simulate, compare, fit-friction, evolve, random-search, enumerate, sensitivity and switch "
-        "(docs/solver.md)")
+        f"granforce: error: {cfg}: key 'scene.friction': bench does not use it; it is used by simulate, compare "
+        "--config, fit-friction, evolve, random-search, enumerate, sensitivity, export, thermal and switch")

@@ -1,5 +1,5 @@
 """switch --from A --to B (the plan, not in place) on friction scenes
-(granforce.pipeline.switch_friction): each packing relaxed fresh along the scene's ramp. Checked
+(granforce.pipeline.friction.switch): each packing relaxed fresh along the scene's ramp. Checked
 against the ramp itself (granforce.dem.friction.ramp.frictional_ramp, and
 granforce.dem.composed.friction.relax in a box), against the frictionless plan at mu = 0 (the same
 packings, so the same forces to the ramp's tolerance and the same heat plan), and its refusals."""

@@ -52,7 +52,7 @@ def enumerate_cmd(
     out = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite, figure=True)
     if cfg.scene.friction is not None:
-        from granforce.pipeline.enumeration_friction import refuse_scheduler
+        from granforce.pipeline.friction.enumeration import refuse_scheduler
 
         refuse_scheduler(scheduler)
     plan = plan_enumeration(cfg, text, str(config), out, forces, resume, overwrite, threads, max_minutes)

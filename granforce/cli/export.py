@@ -27,8 +27,8 @@ def export_cmd(
 ):
     """Solve one pattern and export the scene and its state: --lammps FILE.data, --vtk FILE.vtp."""
     from granforce.cli.simulate import resolve_genome_arg
-    from granforce.config import case_names, case_scenes, check_one_load, load_config, solver_settings
-    from granforce.config.build import refuse_unused_keys
+    from granforce.config import case_names, case_scenes, load_config, solver_settings
+    from granforce.config.build import check_one_state, refuse_unused_keys
     from granforce.dem.geometry.network import contact_list
     from granforce.dem.solve import solve
     from granforce.io.export import lammps_input_path, vtk_format, write_lammps, write_vtk
@@ -39,7 +39,7 @@ def export_cmd(
     refuse_unused_keys(cfg, "export", config)
     if cfg.scene.is_vibration:
         raise UserError(f"{config}: export takes the force scene (a lattice or scene.disks), not the vibration scene")
-    check_one_load(cfg, "export", config)
+    check_one_state(cfg, "export", config)
     bits = resolve_genome_arg(genome, cfg.scene.n_particles)
     names = case_names(cfg)
     if case is not None and case not in names:
@@ -62,6 +62,8 @@ def export_cmd(
         raise UserError("export needs meshio (a granforce dependency): pip install meshio") from None
     if cfg.scene.is_composed:
         return _export_composed(cfg, config, bits, lammps_out, vtk_out, json_out)
+    if cfg.scene.friction is not None:
+        return _export_frictional(cfg, bits, lammps_out, vtk_out, json_out)
     settings = solver_settings(cfg, source=config)
     scene = case_scenes(cfg)[index]
     g = (np.frombuffer(bits.encode("ascii"), np.uint8) - 48)[None, :]
@@ -115,3 +117,22 @@ def _export_composed(cfg, config, bits: str, lammps_out, vtk_out, json_out: bool
     out_console.print(f"{written}: {summary['n']} disks, {what}{summary['contacts']} contacts "
                       f"({summary['wall_contacts']} with walls), forces in {summary['units']}, residual "
                       f"{summary['residual']:.1e}", highlight=False)
+
+
+def _export_frictional(cfg, bits: str, lammps_out, vtk_out, json_out: bool) -> None:
+    """The paper's scene with friction: its ramp's last state as VTK
+    (granforce.pipeline.friction.states.frictional_export)."""
+    from granforce.pipeline.friction.states import frictional_export
+
+    if lammps_out is not None:
+        raise UserError(f"--lammps {lammps_out}: the paper scene's frictional ramp is run in LAMMPS by "
+                        "tests/lammps_dem.py (benchmarks/friction_ramp.py); export writes its last state with --vtk")
+    done = frictional_export(cfg, bits, vtk_out)
+    summary = {"genome": bits, "case": "default", "n": cfg.scene.n_particles, **done, "lammps": None,
+               "lammps_input": None, "vtk": str(vtk_out)}
+    if json_out:
+        emit_json(summary)
+        return
+    out_console.print(f"{vtk_out}: {summary['n']} disks, the frictional ramp's last state (F_i = {done['load']:g}): "
+                      f"{done['contacts']} contacts ({done['wall_contacts']} with walls), forces over F_i",
+                      highlight=False)

@@ -167,12 +167,12 @@ def _named_ends(cfg, config, from_, to, what: str) -> tuple[str, str]:
 
 
 def _friction_plan(cfg, config, from_, to, files, json_out, unused: dict, in_place_options: dict) -> None:
-    """The plan of a friction scene (granforce.pipeline.switch_friction): both packings relaxed
+    """The plan of a friction scene (granforce.pipeline.friction.switch): both packings relaxed
     fresh along the scene's ramp, their forces and objectives, and the heat model's schedule."""
     from granforce.cli.gates import refuse_flags
     from granforce.config.build import refuse_unused_keys
     from granforce.pipeline.switch import check_switch_request
-    from granforce.pipeline.switch_friction import friction_switch_plan
+    from granforce.pipeline.friction.switch import friction_switch_plan
 
     refuse_unused_keys(cfg, "switch of a friction scene", config)
     refuse_flags(unused, "the switch plan of a friction scene (docs/switching.md)")

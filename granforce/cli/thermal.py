@@ -77,17 +77,17 @@ def thermal_cmd(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object instead of a table."),
 ):
     """Least heater power that holds a pattern (soft cores molten, stiff ones solid), or a heating transient."""
-    from granforce.config import check_one_load, load_config, solver_settings, thermal_params
-    from granforce.config.build import refuse_unused_keys
+    from granforce.config import load_config, solver_settings, thermal_params
+    from granforce.config.build import check_one_state, refuse_unused_keys
 
     cfg, _text = load_config(config)
     refuse_unused_keys(cfg, "thermal", config)
     if cfg.scene.is_vibration:
         raise UserError(f"{config}: the heat model holds soft/stiff patterns of the paper's scene, not vibration "
                         "designs")
-    check_one_load(cfg, "thermal", config)
-    if not (cfg.scene.is_composed and cfg.scene.friction is not None):   # relaxed by pipeline.composed.thermal
-        solver_settings(cfg, source=config)   # a friction scene is refused before any other check
+    check_one_state(cfg, "thermal", config)
+    if cfg.scene.friction is None:
+        solver_settings(cfg, source=config)
     n = cfg.scene.n_particles
     bits = resolve_genome_arg(genome, n)
     params = thermal_params(cfg)
@@ -108,9 +108,9 @@ def thermal_cmd(
             raise UserError(f"--seconds {seconds:g}: expected a finite number of seconds > 0")
         if out is not None and len(powers) != 1:
             raise UserError("--log writes one transient: give one --power")
-    if cfg.scene.is_composed:
-        return _composed(cfg, config, params, bits, heated if heat is not None else None,
-                         powers if heat is not None else None, float(seconds), out, plot, overwrite, json_out)
+    if cfg.scene.is_composed or cfg.scene.friction is not None:
+        return _relaxed(cfg, config, params, bits, heated if heat is not None else None,
+                        powers if heat is not None else None, float(seconds), out, plot, overwrite, json_out)
     log = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite, figure=True)
 
@@ -123,20 +123,29 @@ def thermal_cmd(
     _transient(params, network, bits, heated, powers, float(seconds), log, plot, json_out, case)
 
 
-def _composed(cfg, config, params, bits: str, heated, powers, seconds: float, out, plot, overwrite: bool,
-              json_out: bool) -> None:
-    """thermal of a composed scene (granforce.pipeline.composed.thermal): the pattern solved by the
-    composed static solver, the heat model on its contacts; the JSON names the scene."""
+def _relaxed(cfg, config, params, bits: str, heated, powers, seconds: float, out, plot, overwrite: bool,
+             json_out: bool) -> None:
+    """thermal of a composed scene (granforce.pipeline.composed.thermal: the pattern solved by the
+    composed static solver, or relaxed with its friction; the JSON names the scene), or of the
+    paper's scene with friction (granforce.pipeline.friction.states: the ramp's last state; the
+    JSON gives its load): the heat model on the state's contacts."""
     from granforce.pipeline.composed.thermal import composed_network, drawn_state, refuse_plot, scene_keys
 
     if heated is None:
         refuse_plot(cfg, plot, "thermal")   # the holding figure draws the packing; a transient's does not
     log = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite, figure=True)
-    scene, genome_bits, q, network = composed_network(cfg, bits, config)
-    label = {"scene": scene_keys(scene)["scene"]}
+    if cfg.scene.is_composed:
+        scene, genome_bits, q, network = composed_network(cfg, bits, config)
+        label = {"scene": scene_keys(scene)["scene"]}
+        q = drawn_state(scene, q)
+    else:
+        from granforce.pipeline.friction.states import frictional_network
+
+        scene, genome_bits, q, network = frictional_network(cfg, bits)
+        label = {"load": float(scene.load), "friction": cfg.scene.friction.law().mu}
     if heated is None:
-        _hold(cfg, params, scene, genome_bits, drawn_state(scene, q), network, bits, plot, json_out, label)
+        _hold(cfg, params, scene, genome_bits, q, network, bits, plot, json_out, label)
         return
     _transient(params, network, bits, heated, powers, seconds, log, plot, json_out, label)
 

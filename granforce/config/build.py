@@ -28,6 +28,15 @@ def check_one_load(cfg: Config, what: str, source: str) -> None:
         raise UserError(f"{source}: {what} solves at one load, but scene.load is a sweep (start/stop/count)")
 
 
+def check_one_state(cfg: Config, what: str, source: str) -> None:
+    """A command that reads one state (export, thermal): at one load, or with friction the last
+    state of the ramp a load sweep is, its keys those that ramp uses."""
+    if cfg.scene.friction is None:
+        check_one_load(cfg, what, source)
+    else:
+        refuse_unused_keys(cfg, f"{what} of a friction scene", source)
+
+
 def refuse_static_gate(cfg: Config) -> None:
     """A static gate config (its inputs and gate objectives) is not a soft/stiff pattern's."""
     if cfg.is_static_gate:
@@ -258,8 +267,8 @@ def solver_settings(cfg: Config, threads: int | None = None, source: str | None 
         # every caller solves with the frictionless solvers; a frictional state needs its path
         raise UserError(("" if source is None else f"{source}: ")
                         + "key 'scene.friction': this command solves frictionless scenes only; friction scenes "
-                        "run in simulate, compare, fit-friction, evolve, random-search, enumerate, sensitivity and "
-                        "switch (docs/solver.md)")
+                        "run in simulate, compare, fit-friction, evolve, random-search, enumerate, sensitivity, "
+                        "export, thermal and switch (docs/solver.md)")
 
     s = cfg.solver
     if cfg.scene.is_composed:
@@ -389,10 +398,10 @@ KEY_USERS = {
     **dict.fromkeys(("scene.disks", "scene.width"), "a scene from a file of disks (every command but vibrate and "
                                                     "fit-photo)"),
     **dict.fromkeys(("scene.friction", "scene.ramp_steps"),
-                    "simulate, compare --config, fit-friction, evolve, random-search, enumerate, sensitivity and "
-                    "switch"),
+                    "simulate, compare --config, fit-friction, evolve, random-search, enumerate, sensitivity, "
+                    "export, thermal and switch"),
     "scene.ensemble": "simulate, compare --config, evolve and random-search",
-    "scene.ramp_solver": "simulate, evolve, random-search, enumerate, sensitivity and switch",
+    "scene.ramp_solver": "simulate, evolve, random-search, enumerate, sensitivity, export, thermal and switch",
     "solver": "the force scene's solves (every command but bench, which times every relaxer, vibrate and fit-photo)",
     "solver.method": "the frictionless solves (a friction scene is relaxed by md)",
     "solver.max_newton": "the frictionless solves (a friction ramp is md's)",
@@ -457,6 +466,9 @@ UNUSED_KEYS = {
     # a friction search's ramps take solver.tol and solver.max_steps only
     "evolve of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "load_cases"),
     "random-search of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "load_cases"),
+    # the ramp's last state (the paper scene's by scene.ramp_solver, a composed scene's by its md)
+    "export of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "scene.ensemble", "load_cases"),
+    "thermal of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "scene.ensemble", "load_cases"),
     # every pattern's ramp, one after another in this process
     "enumerate of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "load_cases", "executor"),
     # md's ramp of the scene itself, at the fit's values of mu

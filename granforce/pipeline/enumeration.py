@@ -183,9 +183,9 @@ def plan_enumeration(cfg, config_text: str, source: str, out: Optional[Path] = N
                      max_minutes: float = 30.0) -> EnumerationPlan:
     """Refuse an enumeration that cannot be certified or would take longer than ``max_minutes``,
     before any file is made; ``resume``: continue the chunks kept beside ``out``. A friction
-    scene's is granforce.pipeline.enumeration_friction's."""
+    scene's is granforce.pipeline.friction.enumeration's."""
     if cfg.scene.friction is not None:
-        from granforce.pipeline.enumeration_friction import plan_friction_enumeration
+        from granforce.pipeline.friction.enumeration import plan_friction_enumeration
 
         return plan_friction_enumeration(cfg, config_text, source, out, forces, resume, overwrite, max_minutes)
     started = time.perf_counter()

@@ -155,7 +155,7 @@ def friction_in_place_from_config(cfg, start: str, target: str, steps: Optional[
     plan is made on the networks of A's and B's ramped states."""
     from granforce.config import scene_from_config
     from granforce.design.in_place_friction import cycle_in_place_frictional, switch_in_place_frictional
-    from granforce.pipeline.switch_friction import ramp_options
+    from granforce.pipeline.friction.states import ramp_options
 
     steps, schedule = STEPS if steps is None else steps, schedule or "linear"
     check_in_place(start, target, steps, schedule, what=IN_PLACE_OPTIONS)
@@ -182,7 +182,7 @@ def _frictional_heat_paths(cfg, scene, friction, start: str, target: str, steps:
     from granforce.design.heat import network_of
     from granforce.thermal import plan_switch
 
-    from granforce.pipeline.switch_friction import ramped_states
+    from granforce.pipeline.friction.states import ramped_states
 
     thermal = thermal_params(cfg)
     genomes = parse_genome(start, scene.n), parse_genome(target, scene.n)

@@ -71,10 +71,10 @@ def composed_vtk(cfg, config, bits: str, path) -> dict:
 
 
 def _write_vtk(scene, k, state, top: float, path) -> None:
-    _state_vtk(scene, k, state.q, top, state.contact_i, state.contact_j, state.contact_force, None, path)
+    state_vtk(scene, k, state.q, top, state.contact_i, state.contact_j, state.contact_force, None, path)
 
 
-def _state_vtk(scene, k, q, top: float, i, j, force, tangential, path) -> None:
+def state_vtk(scene, k, q, top: float, i, j, force, tangential, path) -> None:
     """One state for ParaView: each contact's normal force (``force``, over F_i under a load,
     else in the law's units; a wall w as j = -1 - w) and, with friction, its tangential spring
     force (``tangential``)."""
@@ -102,7 +102,7 @@ def _write_frictional_vtk(scene, k, friction, state, path) -> None:
     n = scene.n
     i, j, fn, ft = cf.frictional_contacts(scene, k, friction, state)
     top = state.q[2 * n] if scene.free_top else scene.height
-    _state_vtk(scene, k, state.q, top, i, np.where(j >= n, -1 - (j - n), j), fn, ft, path)
+    state_vtk(scene, k, state.q, top, i, np.where(j >= n, -1 - (j - n), j), fn, ft, path)
 
 
 def composed_friction_export(cfg, config, bits: str, lammps_out, vtk_out) -> dict:
@@ -120,7 +120,12 @@ def composed_friction_export(cfg, config, bits: str, lammps_out, vtk_out) -> dic
     g = np.frombuffer(bits.encode("ascii"), np.uint8) - 48
     k = scene.stiffness(g).astype(float)
     options = relax_options(cfg)
-    run = cf.relax(scene, k, friction, None, **options)
+    # under a free top a load sweep is the relaxation's ramp (as simulate relaxes it)
+    loads = np.asarray(cfg.scene.loads(), dtype=float) if scene.free_top and len(cfg.scene.loads()) > 1 else None
+    if loads is not None and lammps_out is not None:
+        raise UserError(f"--lammps {lammps_out}: the LAMMPS input relaxes the scene at one load; {config} ramps it "
+                        f"over {loads.size} loads (export writes the ramp's last state with --vtk)")
+    run = cf.relax(scene, k, friction, loads, **options)
     last = run.stages[-1]
     if not run.converged:
         raise UserError(f"{config}: the relaxation of {bits} did not converge ({last.reason}); nothing was written")

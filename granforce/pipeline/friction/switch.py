@@ -11,31 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from granforce.errors import UserError
 from granforce.genome import genome_to_str, parse_genome
-
-
-def ramp_options(cfg) -> dict:
-    """The paper scene's ramp as the config gives it (granforce.design.in_place_friction's keywords)."""
-    return dict(loads=np.asarray(cfg.scene.loads(), dtype=float), ramp_steps=cfg.scene.ramp_steps,
-                tol=cfg.solver.tol, max_steps=cfg.solver.max_steps, ramp_solver=cfg.scene.ramp_solver)
-
-
-def ramped_states(scene, friction, genomes, options: dict) -> list:
-    """Each pattern's frictional state at the ramp's last load, from the touching lattice; a ramp
-    that does not converge is refused (the heat model has no packing to heat)."""
-    from granforce.dem.status import CONVERGED, REASONS
-    from granforce.design.in_place_friction import ramped_state
-
-    load = float(options["loads"][-1])
-    states = []
-    for g, what in zip(genomes, ("start", "target")):
-        state, status = ramped_state(scene, friction, g, load, **options)
-        if status != CONVERGED:
-            raise UserError(f"{what} genome {genome_to_str(g)}: its frictional ramp to {load} does not converge "
-                            f"({REASONS.get(status, status)}), so the heat model has no packing to heat")
-        states.append(state)
-    return states
+from granforce.pipeline.friction.states import ramp_options, ramped_states
 
 
 def friction_switch_plan(cfg, start: str, target: str, source) -> dict:

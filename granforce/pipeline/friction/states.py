@@ -1,0 +1,77 @@
+"""The state of a pattern on the paper's scene with friction, as the commands that read one state
+take it: its frictional ramp along the config's ``scene.load`` (``ramp_steps``, ``ramp_solver``,
+``solver.tol``) from the touching lattice to the ramp's last load, springs and all
+(granforce.design.in_place_friction.ramped_state, frictional_ramp's steps). A composed scene's
+is granforce.pipeline.composed.thermal.relaxed_stage."""
+from __future__ import annotations
+
+import numpy as np
+
+from granforce.errors import UserError
+from granforce.genome import genome_to_str, parse_genome
+
+
+def ramp_options(cfg) -> dict:
+    """The paper scene's ramp as the config gives it (granforce.design.in_place_friction's keywords)."""
+    return dict(loads=np.asarray(cfg.scene.loads(), dtype=float), ramp_steps=cfg.scene.ramp_steps,
+                tol=cfg.solver.tol, max_steps=cfg.solver.max_steps, ramp_solver=cfg.scene.ramp_solver)
+
+
+def ramped_states(scene, friction, genomes, options: dict, whats=("start", "target")) -> list:
+    """Each pattern's frictional state at the ramp's last load, from the touching lattice; a ramp
+    that does not converge is refused (``whats`` name the patterns in that refusal)."""
+    from granforce.dem.status import CONVERGED, REASONS
+    from granforce.design.in_place_friction import ramped_state
+
+    load = float(options["loads"][-1])
+    states = []
+    for g, what in zip(genomes, whats):
+        state, status = ramped_state(scene, friction, g, load, **options)
+        if status != CONVERGED:
+            raise UserError(f"{what} genome {genome_to_str(g)}: its frictional ramp to {load} does not converge "
+                            f"({REASONS.get(status, status)}), so the heat model has no packing to heat")
+        states.append(state)
+    return states
+
+
+def frictional_network(cfg, genome: str):
+    """(scene at the ramp's last load, genome bits, q, thermal network) of the pattern's ramped
+    state: the heat model on the contacts the ramp left (as pipeline.composed.thermal's)."""
+    from granforce.config import scene_from_config, thermal_params
+    from granforce.design.heat import network_of
+
+    options = ramp_options(cfg)
+    scene = scene_from_config(cfg)
+    bits = parse_genome(genome, scene.n)
+    state = ramped_states(scene, cfg.scene.friction.law(), [bits], options, whats=("the",))[0]
+    scene = scene.with_load(float(options["loads"][-1]))
+    return scene, bits, state.q, network_of(thermal_params(cfg), scene, bits, state.q)
+
+
+def frictional_export(cfg, genome: str, vtk_out) -> dict:
+    """The pattern's ramped state as VTK (each contact's normal and tangential spring force over
+    the last load's F_i, granforce.pipeline.composed.export.state_vtk's layout): what export
+    writes of the paper's scene with friction; the summary export prints."""
+    from granforce.config import scene_from_config
+    from granforce.design.in_place_friction import contact_forces
+    from granforce.pipeline.composed.export import state_vtk
+
+    options = ramp_options(cfg)
+    scene = scene_from_config(cfg)
+    bits = parse_genome(genome, scene.n)
+    friction = cfg.scene.friction.law()
+    state = ramped_states(scene, friction, [bits], options, whats=("the",))[0]
+    scene = scene.with_load(float(options["loads"][-1]))
+    k = scene.stiffness(bits).astype(float)
+    contacts = contact_forces(scene, k, friction, state)
+    n = scene.n
+    i = np.array([a for a, _ in contacts], np.int64)
+    j = np.array([b if b < n else -1 - (b - n) for _, b in contacts], np.int64)
+    fn = np.array([f for f, _ in contacts.values()], float)
+    ft = np.array([t for _, t in contacts.values()], float)
+    if vtk_out is not None:
+        state_vtk(scene, k, state.q, float(state.q[2 * n]), i, j, fn, ft, vtk_out)
+    from granforce.dem.friction.ramp import bottom_forces
+
+    return {"contacts": len(contacts), "wall_contacts": int((j < 0).sum()), "load": float(scene.load),
+            "units": "F_i", "forces": bottom_forces(scene, k, state.q, scene.f_in).tolist()}

@@ -1,0 +1,99 @@
+"""export and thermal of friction scenes under a load ramp (granforce.pipeline.friction.states):
+the state is the ramp's last, springs and all. Checked against frictional_ramp's own last state
+(the heat model's holding power on its contacts, computed here), force balance on the floor with
+frictionless walls, the frictionless commands at mu = 0, `simulate`'s relaxation of a composed
+scene, and the refusals."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from granforce.config import scene_from_config, thermal_params
+from granforce.config.load import parse_config
+from granforce.design.heat import network_of
+from granforce.dem.friction.ramp import frictional_ramp
+from granforce.genome import NAMED_GENOMES, parse_genome
+from granforce.thermal.steady import hold
+from tests.conftest import run_cli
+
+PAPER = ("scene:\n  load: {start: 0.01, stop: 0.05, count: 5}\n  ramp_steps: 200\n  ramp_solver: quasistatic\n"
+         "  friction: {FRICTION}\nsolver: {method: md, tol: 1.0e-10}\n")
+C_STAR = NAMED_GENOMES["C*"]
+
+
+def _json(capsys, args) -> dict:
+    capsys.readouterr()
+    assert run_cli([*args, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def _ramp_end(text: str, genome: str):
+    cfg = parse_config(text)
+    scene = scene_from_config(cfg)
+    ramp = frictional_ramp(scene, genome, cfg.scene.friction.law(), cfg.scene.loads(), ramp_steps=200, tol=1e-10,
+                           solver="quasistatic")
+    return cfg, scene.with_load(float(ramp.loads[-1])), ramp
+
+
+def test_thermal_holds_the_ramp_s_last_state(tmp_path, capsys):
+    text = PAPER.replace("{FRICTION}", "{mu: 0.3}")
+    path = tmp_path / "c.yaml"
+    path.write_text(text)
+    got = _json(capsys, ["thermal", str(path), "--genome", "C*"])
+    cfg, scene, ramp = _ramp_end(text, C_STAR)
+    bits = parse_genome(C_STAR, scene.n)
+    held = hold(network_of(thermal_params(cfg), scene, bits, ramp.q[-1]), thermal_params(cfg), bits == 0)
+    assert got["power_W"] == pytest.approx(float(held.power_W), rel=1e-12)
+    assert got["load"] == 0.05
+
+
+def test_at_mu_zero_thermal_is_the_frictionless_one(tmp_path, capsys):
+    path = tmp_path / "c.yaml"
+    path.write_text(PAPER.replace("{FRICTION}", "{mu: 0.0, mu_wall: 0.0}"))
+    fr = _json(capsys, ["thermal", str(path), "--genome", "C*"])
+    plain = tmp_path / "p.yaml"
+    plain.write_text("scene: {load: 0.05}\n")
+    ref = _json(capsys, ["thermal", str(plain), "--genome", "C*"])
+    assert fr["power_W"] == pytest.approx(ref["power_W"], rel=1e-6)
+    assert fr["contacts"] == ref["contacts"]
+
+
+def test_export_writes_the_ramp_s_last_state(tmp_path, capsys):
+    """mu = 0.3 between disks, frictionless walls: the floor forces are the ramp's, and the floor
+    carries the whole top load (the side walls cannot hold any of it up)."""
+    text = PAPER.replace("{FRICTION}", "{mu: 0.3, mu_wall: 0.0}")
+    path = tmp_path / "c.yaml"
+    path.write_text(text)
+    vtp = tmp_path / "s.vtp"
+    got = _json(capsys, ["export", str(path), "--genome", "C*", "--vtk", str(vtp)])
+    _, _, ramp = _ramp_end(text, C_STAR)
+    np.testing.assert_allclose(got["forces"], ramp.forces[-1], rtol=0, atol=1e-12)
+    assert sum(got["forces"]) == pytest.approx(1.0, abs=1e-8)
+    assert vtp.stat().st_size > 0 and "<VTKFile" in vtp.read_text()[:200]
+
+
+def test_a_composed_ramp_exports_the_state_simulate_reports(tmp_path, capsys):
+    path = tmp_path / "c.yaml"
+    path.write_text("scene:\n  rows: [3, 2, 3]\n  contact: harmonic\n  boundary: {x: walls, top: load}\n"
+                    "  friction: {mu: 0.3, tangential: linear_history}\n  load: {start: 0.01, stop: 0.03, count: 3}\n"
+                    "  ramp_steps: 50\nsolver: {tol: 1.0e-8}\n")
+    sim = _json(capsys, ["simulate", str(path), "--genome", "01010101"])
+    got = _json(capsys, ["export", str(path), "--genome", "01010101", "--vtk", str(tmp_path / "s.vtp")])
+    assert got["forces"] == sim["results"][0]["forces"]
+    capsys.readouterr()
+    assert run_cli(["export", str(path), "--genome", "01010101", "--lammps", str(tmp_path / "s.data")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "relaxes the scene at one load" in err and "ramps it over 3 loads" in err
+    assert not (tmp_path / "s.data").exists()
+
+
+def test_the_paper_ramp_s_lammps_export_is_refused(tmp_path, capsys):
+    path = tmp_path / "c.yaml"
+    path.write_text(PAPER.replace("{FRICTION}", "{mu: 0.3}"))
+    capsys.readouterr()
+    assert run_cli(["export", str(path), "--genome", "C*", "--lammps", str(tmp_path / "s.data")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "tests/lammps_dem.py" in err
+    assert not (tmp_path / "s.data").exists()

@@ -182,7 +182,7 @@ def test_simulate_relaxes_a_frictional_box(tmp_path, capsys):
      "mindlin is Hertz's tangential law"),
     (BOX.format(law="linear", tangential="linear_history")
      + "objectives:\n  - {name: F, kind: force, particles: [2]}\n",
-     ["switch", "--from", "0110100110", "--to", "1001011001", "--in-place"], "this command does not serve friction on"),
+     ["bench"], "key 'scene.friction': bench does not use it"),
 ])
 def test_the_commands_refuse_in_one_line(tmp_path, capsys, text, args, says):
     path = tmp_path / "box.yaml"

@@ -133,7 +133,8 @@ def _friction_in_place(cfg, text, config, from_, to, steps, schedule, cycles, fi
     if out is not None and plot is not None and out.resolve() == plot.resolve():
         raise UserError(f"--out and --plot are the same file {out}")
     moved, heat = friction_in_place_from_config(cfg, start, target, steps, cycles, schedule)
-    payload = {"start": start, "target": target, "in_place": friction_in_place_json(moved)}
+    payload = {"start": start, "target": target, "in_place": friction_in_place_json(moved),
+               **_composed_keys(cfg)}
     if heat is not None:
         from granforce.pipeline.switch import heat_json
 
@@ -148,10 +149,21 @@ def _friction_in_place(cfg, text, config, from_, to, steps, schedule, cycles, fi
         emit_json(payload)
         return
     out_console.print(f"switch in place {start} -> {target} with friction (mu {cfg.scene.friction.mu:g})")
-    _print_in_place(payload["in_place"])
+    _print_in_place(payload["in_place"], payload.get("units", "F_i"))
     if heat is not None:
         h = payload["heat"]
         out_console.print(f"heat model on the frictional states: {h['duration_s']:.0f} s, {h['energy_J']:.0f} J")
+
+
+def _composed_keys(cfg) -> dict:
+    """A composed scene's name and force unit for the JSON (its forces in a box are in the law's
+    units, not over F_i); nothing for the paper's scene."""
+    if not cfg.scene.is_composed:
+        return {}
+    from granforce.config.composed import composed_scene_from_config
+    from granforce.pipeline.composed.thermal import scene_keys
+
+    return scene_keys(composed_scene_from_config(cfg))
 
 
 def _named_ends(cfg, config, from_, to, what: str) -> tuple[str, str]:

@@ -159,6 +159,8 @@ def friction_in_place_from_config(cfg, start: str, target: str, steps: Optional[
 
     steps, schedule = STEPS if steps is None else steps, schedule or "linear"
     check_in_place(start, target, steps, schedule, what=IN_PLACE_OPTIONS)
+    if cfg.scene.is_composed:
+        return _composed_friction_in_place(cfg, start, target, steps, cycles, schedule)
     options = ramp_options(cfg)
     scene, friction = scene_from_config(cfg), cfg.scene.friction.law()
     load = float(options["loads"][-1])
@@ -166,8 +168,10 @@ def friction_in_place_from_config(cfg, start: str, target: str, steps: Optional[
         if cycles is None:
             return switch_in_place_frictional(scene, friction, start, target, load, steps, **options), None
         return cycle_in_place_frictional(scene, friction, start, target, load, cycles, steps, **options), None
-    states, paths, heat = _frictional_heat_paths(cfg, scene, friction, start, target, steps, options,
-                                                 both=cycles is not None)
+    from granforce.pipeline.friction.states import ramped_states
+
+    states = ramped_states(scene, friction, (parse_genome(start, scene.n), parse_genome(target, scene.n)), options)
+    paths, heat = _frictional_heat_paths(cfg, scene, start, target, steps, states, both=cycles is not None)
     if cycles is None:
         return switch_in_place_frictional(scene, friction, start, target, load, start=states[0], fresh=states[1],
                                           path=paths[0], **options), heat
@@ -175,18 +179,37 @@ def friction_in_place_from_config(cfg, start: str, target: str, steps: Optional[
                                      **options), heat
 
 
-def _frictional_heat_paths(cfg, scene, friction, start: str, target: str, steps: int, options: dict, both: bool):
-    """((A's, B's ramped states), the thermal paths A to B (and B to A where ``both``), the heat
-    plan A to B): the heat model on the contact networks of the two frictional states."""
+def _composed_friction_in_place(cfg, start: str, target: str, steps: int, cycles, schedule: str):
+    """friction_in_place_from_config on a composed scene (granforce.design.friction.in_place):
+    A relaxed as simulate relaxes it, then each step relaxed by the composed frictional md."""
+    from granforce.config.composed import composed_scene_from_config, relax_options
+    from granforce.design.friction.in_place import cycle_in_place_composed, relaxed_state, switch_in_place_composed
+
+    scene, friction = composed_scene_from_config(cfg), cfg.scene.friction.law()
+    options = {"loads": np.asarray(cfg.scene.loads(), dtype=float) if scene.free_top else None, **relax_options(cfg)}
+    if schedule == "linear":
+        if cycles is None:
+            return switch_in_place_composed(scene, friction, start, target, options, steps), None
+        return cycle_in_place_composed(scene, friction, start, target, options, cycles, steps), None
+    runs = [relaxed_state(scene, friction, g, options, what) for g, what in ((start, "start"), (target, "target"))]
+    paths, heat = _frictional_heat_paths(cfg, scene, start, target, steps, [r.stages[-1].state for r in runs],
+                                         both=cycles is not None)
+    if cycles is None:
+        return switch_in_place_composed(scene, friction, start, target, options, path=paths[0],
+                                        start=runs[0].stages[-1].state, fresh=runs[1]), heat
+    return cycle_in_place_composed(scene, friction, start, target, options, cycles, paths=paths,
+                                   start=runs[0].stages[-1].state), heat
+
+
+def _frictional_heat_paths(cfg, scene, start: str, target: str, steps: int, states, both: bool):
+    """(the thermal paths A to B (and B to A where ``both``), the heat plan A to B): the heat
+    model on the contact networks of the two frictional ``states`` (A's and B's)."""
     from granforce.config import thermal_params
     from granforce.design.heat import network_of
     from granforce.thermal import plan_switch
 
-    from granforce.pipeline.friction.states import ramped_states
-
     thermal = thermal_params(cfg)
     genomes = parse_genome(start, scene.n), parse_genome(target, scene.n)
-    states = ramped_states(scene, friction, genomes, options)
     nets = [network_of(thermal, scene, g, st.q) for g, st in zip(genomes, states)]
     soft = [(g == 0) & scene.active for g in genomes]
     k = [scene.stiffness(g).astype(float) for g in genomes]
@@ -198,7 +221,7 @@ def _frictional_heat_paths(cfg, scene, friction, start: str, target: str, steps:
         paths.append(_thermal_leg(heat, back, (k[order[0]], k[order[1]]), k_soft, k_stiff, steps, cfg.switch.modulus,
                                   scene.active))
         heats.append(heat)
-    return states, tuple(paths), heats[0]
+    return tuple(paths), heats[0]
 
 
 def _friction_switch_json(r) -> dict:

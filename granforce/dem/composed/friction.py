@@ -526,6 +526,31 @@ def _on_a_saddle(scene, k, friction, state, load, dt, tol_abs, max_steps, mirror
 
 # ---- the protocol ------------------------------------------------------------------------------
 
+def settle(scene: ComposedScene, k, friction: Friction, state: ComposedFrictionalState, load: float, ramp_steps: int,
+           dt: float, tol_abs: float, max_steps: int, rng: np.random.Generator, mirror=None,
+           press=None) -> tuple[int, int, float, bool]:
+    """One stage in place (``advance``), then off a saddle: a converged state that is one is
+    nudged (``rng``'s noise) and relaxed again, and SADDLE where it is one still. ``mirror``:
+    the scene's mirror permutation (_mirror_of), where a symmetric state is tested by it.
+    Returns (status, md steps, residual, nudged)."""
+    status, used, res = advance(scene, k, friction, state, load, ramp_steps, dt, tol_abs, max_steps, press)
+    buckled = False
+    if status == CONVERGED and _on_a_saddle(scene, k, friction, state, load, dt, tol_abs, max_steps, mirror):
+        buckled = True
+        _nudge(scene, state, rng.standard_normal(state.q.size))
+        status, more, res = advance(scene, k, friction, state, load, 0, dt, tol_abs, max_steps)
+        used += more
+        if status == CONVERGED and _on_a_saddle(scene, k, friction, state, load, dt, tol_abs, max_steps, mirror):
+            status = SADDLE
+    return status, used, res, buckled
+
+
+def mirror_of(scene: ComposedScene) -> np.ndarray | None:
+    """The scene's mirror permutation of its dofs (None where it has none): what settle tests a
+    symmetric state by."""
+    return _mirror_of(scene)
+
+
 def relax(scene: ComposedScene, k, friction: Friction, loads=None, ramp_steps: int = RAMP_STEPS, tol: float = TOL,
           max_steps: int = MAX_MD_STEPS, progress=None, points=None) -> ComposedFrictionalRun:
     """The frictional state of per-particle stiffness ``k`` on ``scene`` (module doc): under a
@@ -562,16 +587,8 @@ def relax(scene: ComposedScene, k, friction: Friction, loads=None, ramp_steps: i
         stage_scene = with_load(scene if press is None else replace(scene, points=press), load)
         scale = force_scale(stage_scene, k)
         tol_abs = tol * scale
-        status, used, res = advance(scene, k, friction, state, load, 0 if s == 0 else ramp_steps, dt, tol_abs,
-                                    max_steps, press)
-        buckled = False
-        if status == CONVERGED and _on_a_saddle(scene, k, friction, state, load, dt, tol_abs, max_steps, mirror):
-            buckled = True
-            _nudge(scene, state, rng.standard_normal(state.q.size))
-            status, more, res = advance(scene, k, friction, state, load, 0, dt, tol_abs, max_steps)
-            used += more
-            if status == CONVERGED and _on_a_saddle(scene, k, friction, state, load, dt, tol_abs, max_steps, mirror):
-                status = SADDLE
+        status, used, res, buckled = settle(scene, k, friction, state, load, 0 if s == 0 else ramp_steps, dt,
+                                            tol_abs, max_steps, rng, mirror, press)
         unit = stage_scene.f_in or 1.0
         stages.append(FrictionalStage(float(load), int(status), res / scale, int(used),
                                       floor_forces(scene, k, friction, state, unit),

@@ -143,6 +143,20 @@ def _resolved_objective(scene, k, friction, state, touching, particles, unit):
     return float(np.prod(floor) ** (1.0 / len(floor)))
 
 
+def resolved_gradient(scene, k, friction, state, particles, unit) -> np.ndarray:
+    """dO/dk_p by central differences of the sticking state re-solved here, springs held."""
+    touching = _touching(scene, k, friction, state)
+    fd = np.empty(scene.n)
+    for p in range(scene.n):
+        h = 1e-5 * k[p]
+        up, down = k.copy(), k.copy()
+        up[p] += h
+        down[p] -= h
+        fd[p] = (_resolved_objective(scene, up, friction, state, touching, particles, unit)
+                 - _resolved_objective(scene, down, friction, state, touching, particles, unit)) / (2 * h)
+    return fd
+
+
 def _check_against_resolves(text: str, genome: str, particles=(1,), loads=None):
     cfg = parse_config(text)
     scene = composed_scene_from_config(cfg)
@@ -156,14 +170,7 @@ def _check_against_resolves(text: str, genome: str, particles=(1,), loads=None):
     assert not s.reason, s.reason
     state = run.stages[-1].state
     touching = _touching(scene, k, friction, state)
-    fd = np.empty(scene.n)
-    for p in range(scene.n):
-        h = 1e-5 * k[p]
-        up, down = k.copy(), k.copy()
-        up[p] += h
-        down[p] -= h
-        fd[p] = (_resolved_objective(scene, up, friction, state, touching, particles, run.force_unit)
-                 - _resolved_objective(scene, down, friction, state, touching, particles, run.force_unit)) / (2 * h)
+    fd = resolved_gradient(scene, k, friction, state, particles, run.force_unit)
     # the value itself: this file's floor force at the state
     value = _resolved_objective(scene, k, friction, state, touching, particles, run.force_unit)
     assert abs(s.value - value) < 1e-9 * value

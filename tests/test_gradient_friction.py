@@ -54,7 +54,7 @@ def test_the_model_is_central_differences_of_the_sticking_state():
     forces): a frictional state is its path's, so a fresh relaxation at k_p +- h is another path."""
     from granforce.config.build import problem_from_config
     from granforce.design.friction.gradient import FrictionalPhysics
-    from tests.test_composed_friction_search import _resolved_objective, _touching
+    from tests.test_composed_friction_search import resolved_gradient
 
     text = BOX.replace("contact: hertz", "contact: linear").replace("{mu: 0.3}",
                                                                     "{mu: 0.3, tangential: linear_history}")
@@ -66,16 +66,7 @@ def test_the_model_is_central_differences_of_the_sticking_state():
     model = physics.model(g, run)
     assert ok and model is not None and model.values[0] == pytest.approx(row[0], rel=1e-12)
     scene, friction, k = prob.scene, cfg.scene.friction.law(), prob.scene.stiffness(g).astype(float)
-    state = run.stages[-1].state
-    touching = _touching(scene, k, friction, state)
-    fd = np.empty(scene.n)
-    for p in range(scene.n):
-        h = 1e-5 * k[p]
-        up, down = k.copy(), k.copy()
-        up[p] += h
-        down[p] -= h
-        fd[p] = (_resolved_objective(scene, up, friction, state, touching, (1,), run.force_unit)
-                 - _resolved_objective(scene, down, friction, state, touching, (1,), run.force_unit)) / (2 * h)
+    fd = resolved_gradient(scene, k, friction, run.stages[-1].state, (1,), run.force_unit)
     assert np.abs(model.dk[0] - fd).max() < 1e-6 * np.abs(fd).max()
 
 

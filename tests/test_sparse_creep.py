@@ -14,21 +14,11 @@ from granforce.dem.static import sparse_flow
 from granforce.dem.static.large import SparsePacking, max_step
 from granforce.dem.status import CONVERGED
 from tests.conftest import packed_scene
+from tests.test_file_in_place import _floor_force_sum, _genome
 
 TOL = 1e-12
 
 
-def _genome(scene, seed, flips):
-    g = np.zeros(scene.n, np.uint8)
-    g[np.random.default_rng(seed).choice(scene.n, flips, replace=False)] = 1
-    return g
-
-
-def _floor_force_sum(scene, k, q):
-    """Every disk's Hertz force on the floor, from the positions alone (k sqrt(R) d^1.5)."""
-    n, r = scene.n, scene.radius
-    d = np.maximum(r - q[1:2 * n:2], 0.0)
-    return float(np.sum(k * np.sqrt(r) * d ** 1.5))
 
 
 def _band_md_step(scene, q, k, tol_abs, packing):

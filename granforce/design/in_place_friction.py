@@ -498,21 +498,30 @@ class FrictionalCycles:
                     # from A's own ramped state, / F_i; with friction it need not come back
 
 
+def chained_legs(switch, genome_a, genome_b, cycles: int, paths: tuple | None = None, start=None) -> list:
+    """The 2 ``cycles`` legs A to B to A ..., each ``switch(here, there, path, start)`` from the
+    leg before's end state (``paths``: the (A to B, B to A) stiffness paths, None: the switch's
+    default; ``start``: A's state where the caller has it)."""
+    if not (isinstance(cycles, (int, np.integer)) and not isinstance(cycles, bool) and cycles >= 1):
+        raise UserError(f"--cycles {cycles}: a cycle is at least one switch there and back")
+    legs = []
+    here, there = genome_a, genome_b
+    for leg_number in range(2 * cycles):
+        leg = switch(here, there, None if paths is None else paths[leg_number % 2], start)
+        legs.append(leg)
+        here, there, start = there, here, leg.path[-1].state
+    return legs
+
+
 def cycle_in_place_frictional(scene: Scene, friction: Friction, genome_a, genome_b, load: float, cycles: int,
                               steps: int = STEPS, paths: tuple | None = None, start: FrictionalState | None = None,
                               **options) -> FrictionalCycles:
     """``cycles`` switches A to B and back in place, each from the leg before's end state
     (switch_in_place_frictional's ``options``). ``paths``: the (A to B, B to A) stiffness paths
     (default the linear schedule's); ``start``: A's ramped state, where the caller has it."""
-    if not (isinstance(cycles, (int, np.integer)) and not isinstance(cycles, bool) and cycles >= 1):
-        raise UserError(f"--cycles {cycles}: a cycle is at least one switch there and back")
-    legs = []
-    here, there = genome_a, genome_b
-    for leg_number in range(2 * cycles):
-        path = None if paths is None else paths[leg_number % 2]
-        leg = switch_in_place_frictional(scene, friction, here, there, load, steps, start=start, path=path, **options)
-        legs.append(leg)
-        here, there, start = there, here, leg.path[-1].state
+    legs = chained_legs(lambda here, there, path, begin: switch_in_place_frictional(
+        scene, friction, here, there, load, steps, start=begin, path=path, **options), genome_a, genome_b, cycles,
+        paths, start)
     k_a = scene.stiffness(parse_genome(genome_a, scene.n)).astype(float)
     own = contact_forces(scene, k_a, friction, legs[0].path[0].state)
     drift = tuple(contact_difference(contact_forces(scene, k_a, friction, leg.path[-1].state), own) / leg.force_unit

@@ -60,6 +60,18 @@ class EnumerationProgress:
                             "pass --overwrite to start over")
         return cls(folder)
 
+    @classmethod
+    def prepare(cls, out, config_text: str, config_name: str, resume: bool,
+                overwrite: bool) -> "EnumerationProgress | None":
+        """The progress a run of ``out`` continues (``resume``), else None after making room: an
+        interrupted run's progress is refused unless ``overwrite`` throws it away."""
+        if out is not None and not resume and progress_path(out).exists():
+            if not overwrite:
+                raise UserError(f"{progress_path(out)}: holds an interrupted enumeration of {out}; pass --resume to "
+                                "continue it, or --overwrite to start over")
+            discard(progress_path(out))
+        return cls.reopen(out, config_text, config_name) if resume else None
+
     @property
     def chunk(self) -> int:
         return int(json.loads((self.folder / "meta.json").read_text())["chunk"])

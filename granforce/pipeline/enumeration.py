@@ -23,7 +23,7 @@ from granforce.design.executor import make_executor
 from granforce.errors import UserError
 from granforce.genome import genome_to_str
 from granforce.io.enumerate_h5 import read_table, table_summary, write_enumeration
-from granforce.io.enumerate_progress import EnumerationProgress, discard, progress_path
+from granforce.io.enumerate_progress import EnumerationProgress
 from granforce.pipeline.durations import human_duration
 
 # past this, the 2^n table would not fit in memory
@@ -212,14 +212,8 @@ def plan_enumeration(cfg, config_text: str, source: str, out: Optional[Path] = N
 
 
 def _plan_solves(plan: EnumerationPlan, source: str, resume: bool, overwrite: bool, max_minutes: float) -> None:
-    out, scenes, scene = plan.out, plan.scenes, plan.scenes[0]
-    if out is not None and not resume and progress_path(out).exists():
-        if not overwrite:
-            raise UserError(f"{progress_path(out)}: holds an interrupted enumeration of {out}; pass --resume to "
-                            "continue it, or --overwrite to start over")
-        discard(progress_path(out))
-    if resume:
-        plan.store = EnumerationProgress.reopen(out, plan.config_text, source)
+    scenes, scene = plan.scenes, plan.scenes[0]
+    plan.store = EnumerationProgress.prepare(plan.out, plan.config_text, source, resume, overwrite)
     # read here, not bound at import: the chunk size and the mirror test are the module's to change
     plan.chunk = plan.store.chunk if plan.store else exhaustive.CHUNK
     solved = solved_cases(scenes)

@@ -22,7 +22,7 @@ import numpy as np
 from granforce.dem.composed import friction as cf
 from granforce.dem.status import CONVERGED, REASONS
 from granforce.design.in_place_friction import (NOT_SOLVED, FrictionalCycles, FrictionalInPlaceSwitch,
-                                                FrictionalStep, contact_difference)
+                                                FrictionalStep, chained_legs, contact_difference)
 from granforce.design.in_place_path import StiffnessPath, linear_path
 from granforce.errors import UserError
 from granforce.genome import genome_to_str, parse_genome
@@ -115,15 +115,8 @@ def cycle_in_place_composed(scene, friction, genome_a, genome_b, options: dict, 
                             paths: tuple | None = None, start=None) -> FrictionalCycles:
     """A to B to A, ``cycles`` times, each leg from the leg before's end; each return's drift
     from A's own relaxed state (its largest contact force difference over the unit)."""
-    if not (isinstance(cycles, (int, np.integer)) and not isinstance(cycles, bool) and cycles >= 1):
-        raise UserError(f"--cycles {cycles}: a cycle is at least one switch there and back")
-    legs = []
-    here, there = genome_a, genome_b
-    for leg_number in range(2 * cycles):
-        path = None if paths is None else paths[leg_number % 2]
-        leg = switch_in_place_composed(scene, friction, here, there, options, steps, path=path, start=start)
-        legs.append(leg)
-        here, there, start = there, here, leg.path[-1].state
+    legs = chained_legs(lambda here, there, path, begin: switch_in_place_composed(
+        scene, friction, here, there, options, steps, path=path, start=begin), genome_a, genome_b, cycles, paths, start)
     k_a = scene.stiffness(parse_genome(genome_a, scene.n) if isinstance(genome_a, str) else genome_a).astype(float)
     own = cf.contact_forces_of(scene, k_a, friction, legs[0].path[0].state)
     drift = tuple(contact_difference(cf.contact_forces_of(scene, k_a, friction, leg.path[-1].state), own)

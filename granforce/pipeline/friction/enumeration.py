@@ -19,7 +19,7 @@ from granforce.design.friction import enumeration as ef
 from granforce.design.exhaustive import genomes_of
 from granforce.design.problems.plain import EXCLUDED_REASONS
 from granforce.errors import UserError
-from granforce.io.enumerate_progress import EnumerationProgress, discard, progress_path
+from granforce.io.enumerate_progress import EnumerationProgress
 from granforce.pipeline.durations import human_duration
 
 # relaxations timed for the estimate; the first of a process also compiles the kernels, so the
@@ -121,13 +121,8 @@ def plan_friction_enumeration(cfg, config_text: str, source: str, out: Optional[
         raise UserError(f"{source}: enumerate needs a force or slope objective in 'objectives'")
     indices = ef.allowed_patterns(prob)
     plan = FrictionEnumerationPlan(cfg, config_text, out, prob, indices, started)
-    if out is not None and not resume and progress_path(out).exists():
-        if not overwrite:
-            raise UserError(f"{progress_path(out)}: holds an interrupted enumeration of {out}; pass --resume to "
-                            "continue it, or --overwrite to start over")
-        discard(progress_path(out))
-    if resume:
-        plan.store = EnumerationProgress.reopen(out, config_text, source)
+    plan.store = EnumerationProgress.prepare(out, config_text, source, resume, overwrite)
+    if plan.store is not None:
         kept = plan.store.solved_arrays(0)
         plan.done = None if kept is None else ef.FrictionRows.from_arrays(kept)
         plan.stored = 0 if kept is None else plan.done.reason.size

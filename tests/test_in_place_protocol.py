@@ -184,9 +184,31 @@ def test_bad_input_is_refused_in_one_line_before_any_solve(tmp_path, capsys, mon
     assert len(err.splitlines()) == 1 and err.startswith(f"granforce: error: {path}: ") and words in err, err
 
 
-def test_the_gradient_design_refuses_the_protocol_in_one_line(tmp_path, capsys):
+def test_the_gradient_design_in_place_values_each_pattern_at_its_switch_s_end(tmp_path, capsys):
+    """Frictionless: the gradient design under the protocol (its model the static adjoint at each
+    switch's end, granforce.design.gradient.InPlacePhysics), from a random start with 60
+    evaluations. Every pattern it solved is valued at the paper solver's fresh state of that
+    pattern (one stable state: the switch ends there) to 1e-9 F_i, and its best is the best of them."""
+    import granforce
+    from granforce.dem.scene import paper_scene
+
     _, path = _config(tmp_path, "objectives:\n" + O0 + "protocol: {in_place_from: 'C*'}\n")
+    out = tmp_path / "g.h5"
+    assert run_cli(["evolve", path, "--algorithm", "gradient", "--evaluations", "60", "--seed", "2", "--json",
+                    "--out", str(out)]) == 0
+    got = json.loads(capsys.readouterr().out)
+    with h5py.File(out) as h5:
+        genomes, values = h5["archive/genomes"][()], h5["archive/objectives"][()][:, 0]
+    fresh = granforce.solve(paper_scene(), genomes)
+    ok = fresh.converged & ~fresh.multistable
+    assert ok.sum() >= 20 and np.abs(values[ok] - fresh.forces[ok, 2]).max() < 1e-9
+    assert got["best"]["objectives"]["O0"] == pytest.approx(np.nanmax(values), abs=0)
+    assert got["adjoints"] >= 2
+
+
+def test_the_gradient_design_refuses_the_frictional_protocol_in_one_line(tmp_path, capsys):
+    _, path = _config(tmp_path, FRICTION + "objectives:\n" + O0 + "protocol: {in_place_from: 'C*'}\n")
     assert run_cli(["evolve", path, "--algorithm", "gradient", "--json"]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "key 'protocol': --algorithm gradient" in err
+    assert len(err.splitlines()) == 1 and "key 'protocol': --algorithm gradient in place" in err
     assert genome_to_str(parse_genome("C*")) == GENOME

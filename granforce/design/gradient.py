@@ -274,13 +274,40 @@ class StaticPhysics:
         return q
 
 
+class InPlacePhysics(StaticPhysics):
+    """The design under the in-place protocol (granforce.design.problems.in_place, frictionless):
+    a pattern's state is its switch in place from the protocol's start, and the model the static
+    adjoint at that end state. The end is a minimum of the pattern's own energy, so its response
+    to the moduli is the fresh state's formula taken at the state the switch reached."""
+
+    def solve(self, genome: np.ndarray):
+        q, forces, ok = self.prob.start.end_state(genome)
+        conv = bool(ok and np.isfinite(forces).all())
+        row = self.prob.values_of(genome[None, :], forces[None, :], np.array([conv]))[0]
+        return row, conv, q
+
+    def model(self, genome: np.ndarray, q) -> LinearModel | None:
+        from granforce.dem.composed.scene import ComposedScene
+
+        scene = self.prob.scene
+        k = scene.stiffness(genome[None, :])[0].astype(float)
+        if isinstance(scene, ComposedScene):
+            from granforce.design.sensitivity.composed import composed_linear_model
+
+            return composed_linear_model(self.spec, scene, k, q, self.prob.start.options)
+        return linear_model(self.spec, scene, k, q)
+
+
 def physics_of(problem):
     """The design's physics for ``problem``: a composed scene with friction relaxes along its path
-    (granforce.design.friction.gradient), every other scene solves statically."""
+    (granforce.design.friction.gradient), a protocol in place switches from its start, every
+    other scene solves statically."""
     if hasattr(problem, "relax"):
         from granforce.design.friction.gradient import FrictionalPhysics
 
         return FrictionalPhysics(problem)
+    if hasattr(problem, "start") and hasattr(problem.start, "end_state"):
+        return InPlacePhysics(problem)
     return StaticPhysics(problem)
 
 

@@ -31,15 +31,17 @@ def gradient_problem(cfg, threads=None, source: str = "the config"):
     if cfg.scene.is_vibration:
         raise UserError(f"{source}: --algorithm gradient differentiates a static scene's forces, not a vibration "
                         "design's gains; use --algorithm afpo")
+    if cfg.protocol is not None and cfg.scene.friction is not None:
+        # a frictional switch's end is a state of its path: its springs' anchors are the path's
+        raise UserError(f"{source}: key 'protocol': --algorithm gradient in place differentiates the frictionless "
+                        "switch's end state; the sticking tangent at a frictional switch's end is not served: use "
+                        "--algorithm afpo")
     if cfg.scene.friction is not None and not cfg.scene.is_composed:
         # the paper scene's frictional searches value slopes along the ramp: a fit over the path,
         # whose derivative would need the adjoint of every load step, not of the last state
         raise UserError(f"{source}: --algorithm gradient with friction designs a floor force of a composed scene's "
                         "last state (granforce.design.friction.gradient); the paper scene's frictional objectives "
                         "are slopes along its ramp: use --algorithm afpo")
-    if cfg.protocol is not None:
-        raise UserError(f"{source}: key 'protocol': --algorithm gradient differentiates a pattern's state solved "
-                        "afresh; the adjoint of a path in place is not served: use --algorithm afpo")
     from granforce.config import problem_from_config
 
     prob = problem_from_config(cfg, threads, "evolve")

@@ -75,10 +75,16 @@ class FrictionlessStart:
     def end_forces(self, genome) -> tuple:
         """(F_o,p / F_i of the bottom disks at the end of the switch to ``genome``, whether
         every step ended on a minimum); the start itself: its own state."""
+        _, forces, ok = self.end_state(genome)
+        return forces, ok
+
+    def end_state(self, genome) -> tuple:
+        """(the switch's end q, its floor forces as end_forces gives them, whether every step
+        ended on a minimum)."""
         if genome_to_str(genome) == self.genome:
-            return self.forces.copy(), True
+            return self.state.q.copy(), self.forces.copy(), True
         state, ok = self.switch(genome)
-        return self.floor_forces(state), ok
+        return state.q.copy(), self.floor_forces(state), ok
 
     def describe(self) -> dict:
         return {"scene": "composed", "steps": self.steps, **self.options}
@@ -104,13 +110,18 @@ class FileOrigin:
         self.forces = self.start.forces
 
     def end_forces(self, genome) -> tuple:
+        _, forces, ok = self.end_state(genome)
+        return forces, ok
+
+    def end_state(self, genome) -> tuple:
+        """(the switch's end q, its floor forces / F_i, whether it ended on a stable minimum)."""
         from granforce.dem.static.continuation import switch_file_state
 
         if genome_to_str(genome) == self.genome:
-            return self.forces.copy(), True
+            return self.start.q.copy(), self.forces.copy(), True
         k = self.scene.stiffness(parse_genome(genome, self.scene.n)).astype(float)
         r = switch_file_state(self.scene, self.start, k)
-        return r.forces.copy(), bool(r.converged and r.stable)
+        return r.q.copy(), r.forces.copy(), bool(r.converged and r.stable)
 
     def describe(self) -> dict:
         return {"scene": "file", "steps": "adaptive", "tol": self.start.tol}
@@ -207,8 +218,6 @@ class InPlaceProblem(ValueBounded):
         return self.flips is not None
 
     def evaluator(self, genomes: np.ndarray):
-        from granforce.design.objectives import quantity_value
-
         genomes = np.atleast_2d(np.asarray(genomes, dtype=np.uint8))
         forces = np.full((genomes.shape[0], len(self.scene.bottom)), np.nan)
         conv = np.zeros(genomes.shape[0], dtype=bool)
@@ -217,10 +226,17 @@ class InPlaceProblem(ValueBounded):
             conv[r] = ok and bool(np.isfinite(f).all())
             if conv[r]:
                 forces[r] = f
+        return self.values_of(genomes, forces, conv), conv
+
+    def values_of(self, genomes: np.ndarray, forces: np.ndarray, conv: np.ndarray) -> np.ndarray:
+        """Every objective and bound of the patterns from their end states' floor forces (NaN
+        where the switch did not end on a minimum)."""
+        from granforce.design.objectives import quantity_value
+
         quantities = list(self.specs) + [b[0] for b in self.value_bounds]
         values = np.column_stack([quantity_value(q, genomes, forces) for q in quantities])
         values[~conv] = np.nan
-        return values, conv
+        return values
 
     def describe(self, genome) -> dict:
         """A design as JSON: its genome and the protocol that valued it."""
@@ -233,11 +249,9 @@ class InPlaceProblem(ValueBounded):
 
     @property
     def scenes(self):
-        from granforce.errors import UserError
-
-        # what the gradient design (and only it) reads: its adjoint is of a fresh solve's state
-        raise UserError("key 'protocol': the gradient design differentiates a pattern's state solved "
-                        "afresh; the adjoint of a path in place is not served: use --algorithm afpo")
+        """What the gradient design's run file sizes its states by (granforce.design.gradient:
+        InPlacePhysics solves and differentiates, not these)."""
+        return [self.scene]
 
 
 def protocol_name(genome: str) -> str:

@@ -93,3 +93,44 @@ def test_what_the_friction_plan_refuses(tmp_path, capsys, args, words):
     assert run_cli(["switch", str(path), *args]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and words in err, err
+
+
+BOX_FLIPS = ("scene:\n  rows: [3, 2, 3]\n  contact: harmonic\n  boundary: {x: walls, top: fixed, compression: 0.02}\n"
+             "  friction: {mu: 0.3, tangential: linear_history}\nsolver: {tol: 1.0e-10}\n"
+             "afpo: {population: 8, generations: 6, seed: 1}\nobjectives:\n  - {name: F, kind: force, particles: [2]}\n"
+             "  - {name: flips, kind: flips, start: '11111111'}\n")
+
+
+def test_a_composed_box_s_plan_is_the_topsis_pick_of_its_front(tmp_path, capsys):
+    """Force against flips on a box with friction: `evolve` writes the front (as the frictionless
+    patterns'), and `switch --run` plans to its TOPSIS pick: with W = [0, 1] the front's largest
+    force, whose relaxation here gives the plan's forces; a fresh search of the same seed is
+    that run."""
+    import h5py
+
+    path = tmp_path / "box.yaml"
+    path.write_text(BOX_FLIPS)
+    run = tmp_path / "run.h5"
+    capsys.readouterr()
+    assert run_cli(["evolve", str(path), "--out", str(run)]) == 0
+    with h5py.File(run) as h5:
+        genomes, values = h5["front_archive/genomes"][()], h5["front_archive/value"][()]
+    best = "".join(map(str, genomes[int(np.argmax(values))]))
+    p = _plan(tmp_path, capsys, BOX_FLIPS, "--run", str(run), "--weights", "0,1")
+    assert p["to"] == best and p["candidates"] == len(values) and p["run"] == str(run)
+    cfg = parse_config(BOX_FLIPS)
+    scene = composed_scene_from_config(cfg)
+    g = np.array(list(best), np.uint8)
+    relaxed = cf.relax(scene, scene.stiffness(g), cfg.scene.friction.law(), None, tol=1e-10)
+    np.testing.assert_allclose(p["forces_after"], relaxed.stages[-1].floor, rtol=0, atol=1e-15)
+    fresh = _plan(tmp_path, capsys, BOX_FLIPS, "--weights", "0,1")
+    assert fresh["to"] == best and fresh["seed"] == 1
+
+
+def test_the_paper_scene_s_plan_needs_its_target_named(tmp_path, capsys):
+    path = tmp_path / "c.yaml"
+    path.write_text(PAPER.replace("{FRICTION}", "{mu: 0.3}"))
+    capsys.readouterr()
+    assert run_cli(["switch", str(path), "--from", "C*", "--weights", "0,1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--to: with scene.friction" in err and "composed scene" in err

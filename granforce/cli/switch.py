@@ -62,7 +62,7 @@ def switch_cmd(
         if in_place:
             return _friction_in_place(cfg, text, config, from_, to, steps, schedule, cycles, (out, plot), overwrite,
                                       json_out, unused)
-        return _friction_plan(cfg, config, from_, to, (out, plot), json_out, unused,
+        return _friction_plan(cfg, text, config, from_, to, (out, plot), json_out, unused,
                               {"steps": steps, "schedule": schedule, "cycles": cycles})
     refuse_unused_keys(cfg, "switch", config)
     check_one_load(cfg, "switch", config)
@@ -167,38 +167,75 @@ def _composed_keys(cfg) -> dict:
 
 
 def _named_ends(cfg, config, from_, to, what: str) -> tuple[str, str]:
-    """A friction scene's start and target, which it needs named: it has no flips objective, and
-    TOPSIS picks from a frictionless search's front."""
+    """A friction scene's start and target, which it needs named: TOPSIS picks a target only for
+    the plan of a composed scene, from its force-against-flips search (the paper scene's frictional
+    searches value slopes along the ramp)."""
     for flag, value in (("--from", from_), ("--to", to)):
         if value is None:
-            raise UserError(f"{flag}: with scene.friction of {config} {what} needs its start and target named (a "
-                            "friction scene has no flips objective, and TOPSIS picks from a frictionless search's "
-                            "front)")
+            raise UserError(f"{flag}: with scene.friction of {config} {what} needs its start and target named "
+                            "(TOPSIS picks a target only for the plan of a composed scene with a force and a flips "
+                            "objective)")
     n = cfg.scene.n_particles
     return resolve_genome_arg(from_, n, "--from"), resolve_genome_arg(to, n, "--to")
 
 
-def _friction_plan(cfg, config, from_, to, files, json_out, unused: dict, in_place_options: dict) -> None:
+def _friction_plan(cfg, text, config, from_, to, files, json_out, unused: dict, in_place_options: dict) -> None:
     """The plan of a friction scene (granforce.pipeline.friction.switch): both packings relaxed
-    fresh along the scene's ramp, their forces and objectives, and the heat model's schedule."""
+    fresh along the scene's ramp, their forces and objectives, and the heat model's schedule; the
+    target named, or on a composed scene the TOPSIS pick of a force-against-flips search's front."""
     from granforce.cli.gates import refuse_flags
     from granforce.config.build import refuse_unused_keys
-    from granforce.pipeline.switch import check_switch_request
     from granforce.pipeline.friction.switch import friction_switch_plan
+    from granforce.pipeline.switch import check_switch_request
 
     refuse_unused_keys(cfg, "switch of a friction scene", config)
-    refuse_flags(unused, "the switch plan of a friction scene (docs/switching.md)")
     for flag, path in zip(("--out", "--plot"), files):
         if path is not None:
             raise UserError(f"{flag} {path}: the plan of a friction scene is printed (--json); its file and figure "
                             "are the frictionless plan's, or the switch in place's (add --in-place)")
-    start, target = _named_ends(cfg, config, from_, to, "the switch plan")
-    check_switch_request(start, target, in_place=False, chooser={}, out=None, **in_place_options)
-    payload = friction_switch_plan(cfg, start, target, config)
+    if to is not None or not cfg.scene.is_composed:
+        start, target = _named_ends(cfg, config, from_, to, "the switch plan")
+        refuse_flags(unused, "the switch plan of a friction scene with its target named (docs/switching.md)")
+        check_switch_request(start, target, in_place=False, chooser={}, out=None, **in_place_options)
+        payload = friction_switch_plan(cfg, start, target, config)
+    else:
+        refuse_flags({"--threads": unused.pop("--threads")}, "the switch plan of a friction scene")
+        check_switch_request("", None, in_place=False, chooser={}, out=None, **in_place_options)
+        payload = _friction_topsis(cfg, text, config, from_, unused, json_out)
     if json_out:
         emit_json(payload)
         return
     _print_friction_plan(payload, cfg.scene.friction.mu)
+
+
+def _friction_topsis(cfg, text, config, from_, chosen: dict, quiet: bool) -> dict:
+    """A composed friction scene's plan to the TOPSIS pick of the force-against-flips front: of a
+    fresh search (its seed, population, generations) or of a finished run (--run)."""
+    from granforce.cli.common import parse_weights
+    from granforce.config import start_genome
+    from granforce.pipeline.friction.switch import friction_switch_plan
+    from granforce.pipeline.switch import run_fronts, switch_objectives, with_start
+    from granforce.search.topsis import rank_front
+
+    force_obj, flips_obj = switch_objectives(cfg, config)
+    n = cfg.scene.n_particles
+    start = resolve_genome_arg(from_, n, "--from") if from_ is not None else genome_to_str(start_genome(flips_obj, n))
+    weights, run, seed = chosen["--weights"], chosen["--run"], chosen["--seed"]
+    w = parse_weights(weights) if weights is not None else tuple(float(v) for v in cfg.switch.weights)
+    if run is not None:
+        for flag in ("--seed", "--population", "--generations"):
+            if chosen[flag] is not None:
+                raise UserError(f"{flag} {chosen[flag]}: a new search takes it; --run {run} reuses a finished one")
+        front = run_fronts(run, start, force_obj.name, "--from" if from_ else f"{config}: its start", config)["archive"]
+    else:
+        seed = cfg.afpo.seed if seed is None else seed
+        cfg, text = with_start(cfg, text, flips_obj, start, str(config))
+        front = _search(cfg, text, seed, None, chosen["--population"], chosen["--generations"], quiet=quiet)["archive"]
+    ranking = rank_front(list(front.genomes), front.flips, front.values, w, cfg.switch.normalize)
+    payload = friction_switch_plan(cfg, start, ranking.genomes[ranking.best], config)
+    return {**payload, "weights": list(w), "normalize": cfg.switch.normalize,
+            "score": float(ranking.result.scores[ranking.best]), "candidates": len(ranking.genomes),
+            "run": None if run is None else str(run), "seed": None if run is not None else seed}
 
 
 def _print_friction_plan(p: dict, mu: float) -> None:

@@ -44,7 +44,7 @@ class ComposedFrictionProblem(PlainProblem):
     names: list = field(default_factory=list)
     maximize: list = field(default_factory=list)
     primary: int = 0
-    flips: None = None
+    flips: int | None = None     # the flips objective of a force-against-flips run (the switch's front)
     value_bounds: list = field(default_factory=list)
     table: None = None
     # the load cases' paths, [(name, loads, point loads per stage)] (granforce.config.composed.case_paths):
@@ -59,6 +59,11 @@ class ComposedFrictionProblem(PlainProblem):
         self.maximize = [s.maximize for s in self.specs]
         solved = [c for c, s in enumerate(self.specs) if s.solved]
         self.primary = solved[0] if solved else 0
+        flips = [c for c, s in enumerate(self.specs) if s.kind == "flips"]
+        if len(self.specs) == 2 and len(flips) == 1 and len(solved) == 1 and self.specs[solved[0]].kind == "force":
+            # as the frictionless patterns' (PatternProblem): a front of the force against the
+            # flips from the start, which `switch` ranks by TOPSIS
+            self.flips = flips[0]
         for s in self.specs:
             if self.cases is not None and s.kind == "slope":
                 raise ValueError(f"objective {s.name}: a slope is measured along the scene's own ramp, and with "
@@ -72,6 +77,10 @@ class ComposedFrictionProblem(PlainProblem):
     @property
     def k(self) -> int:
         return len(self.specs)
+
+    @property
+    def bi_objective(self) -> bool:
+        return self.flips is not None
 
     @property
     def scenes(self) -> list:

@@ -32,10 +32,11 @@ def gradient_problem(cfg, threads=None, source: str = "the config"):
         raise UserError(f"{source}: --algorithm gradient differentiates a static scene's forces, not a vibration "
                         "design's gains; use --algorithm afpo")
     if cfg.protocol is not None and cfg.scene.friction is not None:
-        # a frictional switch's end is a state of its path: its springs' anchors are the path's
+        # a switch in place slips: from C* at mu = 0.3 and 1.0 every switch tried ended with 1-9
+        # contacts at the Coulomb limit, where the derivative is one-sided (docs/switching.md)
         raise UserError(f"{source}: key 'protocol': --algorithm gradient in place differentiates the frictionless "
-                        "switch's end state; the sticking tangent at a frictional switch's end is not served: use "
-                        "--algorithm afpo")
+                        "switch's end state; a frictional switch's end has contacts sliding at the Coulomb limit, "
+                        "where a derivative is one-sided: use --algorithm afpo")
     if cfg.scene.friction is not None and not cfg.scene.is_composed:
         # the paper scene's frictional searches value slopes along the ramp: a fit over the path,
         # whose derivative would need the adjoint of every load step, not of the last state

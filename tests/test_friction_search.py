@@ -137,8 +137,9 @@ def test_a_random_search_on_quasi_static_ramps_reports_mds_value_of_its_best(tmp
      "key 'objectives.0': a slope is measured along the frictional ramp; it needs scene.friction and a scene.load sweep"),
     (RAMP.replace("MU", "0.3").replace("EXTRA", "") + "objectives:\n  - {name: S, kind: slope, particles: [3], loads: [0.01, 0.3]}\n",
      "key 'objectives.0.loads': [0.01, 0.3] must be an increasing range inside the scene.load sweep (0.02 to 0.1)"),
-    (RAMP.replace("MU", "0.3").replace("EXTRA", "") + "objectives:\n  - {name: O, kind: force, particles: [3]}\n",
-     "key 'objectives.0': a friction scene's states follow the load path; measure it with kind slope, not force"),
+    (RAMP.replace("MU", "0.3").replace("EXTRA", "") + "objectives:\n  - {name: O, kind: force, particles: [3], wall: top}\n",
+     "key 'objectives.0': a friction scene's states follow the load path; measure it with kind slope, or a force on "
+     "the bottom wall at the path's end, not force on the top wall"),
     (RAMP.replace("MU", "0.3").replace("EXTRA", "") + "objectives:\n  - {name: S, kind: slope, particles: [3], loads: [0.04, 0.1], over: worst}\n",
      "key 'objectives.0.over': needs scene.ensemble (the draws it is taken over)"),
     (RAMP.replace("MU", "0.3").replace("EXTRA", "  ensemble: {size: 3}\n") + "objectives:\n  - {name: S, kind: slope, particles: [3], loads: [0.04, 0.1]}\n",

@@ -100,11 +100,17 @@ def test_a_killed_run_resumes_to_the_uninterrupted_run(tmp_path, monkeypatch):
     _same_datasets(full, killed)
 
 
-def test_the_paper_scene_s_slopes_are_refused(tmp_path, capsys):
+@pytest.mark.parametrize("objective, words", [
+    ("{name: S, kind: slope, particles: [3], loads: [0.01, 0.05]}", "slides contacts at its last state"),
+    ("{name: O0, kind: force, particles: [3]}", "slides contacts at its last state"),
+])
+def test_the_paper_scene_s_ramp_is_refused(tmp_path, capsys, objective, words):
+    """The Instron ramp's last state slides contacts (21-26 on 8 random patterns at mu = 0.3):
+    no sticking tangent to rank by."""
     path = tmp_path / "paper.yaml"
     path.write_text("scene:\n  load: {start: 0.01, stop: 0.05, count: 5}\n  friction: {mu: 0.3}\n"
-                    "solver: {method: md}\nobjectives:\n  - {name: S, kind: slope, particles: [3], loads: [0.01, 0.05]}\n")
+                    f"solver: {{method: md}}\nobjectives:\n  - {objective}\n")
     capsys.readouterr()
     assert run_cli(["evolve", str(path), "--algorithm", "gradient"]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "slopes along its ramp: use --algorithm afpo" in err, err
+    assert len(err.splitlines()) == 1 and words in err, err

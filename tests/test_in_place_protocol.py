@@ -167,8 +167,9 @@ GENOME = "00100011001010100110001"
      "protocol: {in_place_from: 'C*'}\n", "key 'objectives.0': kind slope"),
     ("load_cases:\n  - {name: a, top: 0.02}\nobjectives:\n" + O0 + "protocol: {in_place_from: 'C*'}\n",
      "key 'protocol': a search in place values one scene under one load"),
-    # without the protocol a friction scene's force objective keeps its refusal
-    (FRICTION + "objectives:\n" + O0, "a friction scene's states follow the load path"),
+    # a friction scene's contact objective keeps its refusal (a force on the bottom wall is read at the path's end)
+    (FRICTION + "objectives:\n  - {name: C, kind: contact, particles: [12]}\n",
+     "a friction scene's states follow the load path"),
 ])
 def test_bad_input_is_refused_in_one_line_before_any_solve(tmp_path, capsys, monkeypatch, text, words):
     import granforce.dem.composed.static as static

@@ -133,4 +133,4 @@ def test_the_paper_scene_s_plan_needs_its_target_named(tmp_path, capsys):
     capsys.readouterr()
     assert run_cli(["switch", str(path), "--from", "C*", "--weights", "0,1"]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "--to: with scene.friction" in err and "composed scene" in err
+    assert len(err.splitlines()) == 1 and "--to: with scene.friction" in err and "flips" in err

@@ -168,12 +168,11 @@ def _composed_keys(cfg) -> dict:
 
 def _named_ends(cfg, config, from_, to, what: str) -> tuple[str, str]:
     """A friction scene's start and target, which it needs named: TOPSIS picks a target only for
-    the plan of a composed scene, from its force-against-flips search (the paper scene's frictional
-    searches value slopes along the ramp)."""
+    the plan, from a force-against-flips search's front."""
     for flag, value in (("--from", from_), ("--to", to)):
         if value is None:
             raise UserError(f"{flag}: with scene.friction of {config} {what} needs its start and target named "
-                            "(TOPSIS picks a target only for the plan of a composed scene with a force and a flips "
+                            "(TOPSIS picks a target only for the plan, from the front of a force and a flips "
                             "objective)")
     n = cfg.scene.n_particles
     return resolve_genome_arg(from_, n, "--from"), resolve_genome_arg(to, n, "--to")
@@ -193,7 +192,7 @@ def _friction_plan(cfg, text, config, from_, to, files, json_out, unused: dict, 
         if path is not None:
             raise UserError(f"{flag} {path}: the plan of a friction scene is printed (--json); its file and figure "
                             "are the frictionless plan's, or the switch in place's (add --in-place)")
-    if to is not None or not cfg.scene.is_composed:
+    if to is not None or not any(o.kind == "flips" for o in cfg.objectives):
         start, target = _named_ends(cfg, config, from_, to, "the switch plan")
         refuse_flags(unused, "the switch plan of a friction scene with its target named (docs/switching.md)")
         check_switch_request(start, target, in_place=False, chooser={}, out=None, **in_place_options)

@@ -978,12 +978,12 @@ class Config(_Strict):
             if not (ramp.size >= 2 and ramp[0] - 1e-12 <= lo < hi <= ramp[-1] + 1e-12):
                 raise ValueError(f"key '{key}.loads': [{lo:g}, {hi:g}] must be an increasing range inside the "
                                  f"scene.load sweep ({ramp[0]:g} to {ramp[-1]:g})")
-        elif friction and q.solved and not ((self.protocol is not None or self.scene.is_composed)
-                                            and q.kind == "force" and q.wall_name == "bottom"):
-            # in place (protocol), or a composed scene's relaxation (its ramp's last state, or the
-            # box's one state), a friction scene's end state is read: a force on the bottom wall
+        elif friction and q.solved and not (q.kind == "force" and q.wall_name == "bottom"):
+            # a friction scene's state is its path's end (the ramp's last, a box's one relaxation,
+            # a switch in place's end): its force on the bottom wall is read there, or a slope along it
             raise ValueError(f"key '{key}': a friction scene's states follow the load path; measure it with "
-                             f"kind slope, not {q.kind}")
+                             f"kind slope, or a force on the bottom wall at the path's end, not {q.kind}"
+                             + ("" if q.kind != "force" else f" on the {q.wall_name} wall"))
         if q.over is not None and self.scene.ensemble is None:
             raise ValueError(f"key '{key}.over': needs scene.ensemble (the draws it is taken over)")
         if q.particles is not None:

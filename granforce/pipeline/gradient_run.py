@@ -38,14 +38,20 @@ def gradient_problem(cfg, threads=None, source: str = "the config"):
                         "switch's end state; a frictional switch's end has contacts sliding at the Coulomb limit, "
                         "where a derivative is one-sided: use --algorithm afpo")
     if cfg.scene.friction is not None and not cfg.scene.is_composed:
-        # the paper scene's frictional searches value slopes along the ramp: a fit over the path,
-        # whose derivative would need the adjoint of every load step, not of the last state
-        raise UserError(f"{source}: --algorithm gradient with friction designs a floor force of a composed scene's "
-                        "last state (granforce.design.friction.gradient); the paper scene's frictional objectives "
-                        "are slopes along its ramp: use --algorithm afpo")
+        # measured: the Instron ramp's last state has 21-26 contacts at the Coulomb limit on 8 of 8
+        # random patterns at mu = 0.3 (7-11 at mu = 1.0), where the sticking tangent is one-sided
+        raise UserError(f"{source}: --algorithm gradient with friction designs through the sticking tangent of a "
+                        "composed scene's relaxation; the paper scene's ramp slides contacts at its last state (21-26 "
+                        "of them at mu = 0.3), where a derivative is one-sided: use --algorithm afpo")
     from granforce.config import problem_from_config
 
     prob = problem_from_config(cfg, threads, "evolve")
+    slopes = [s.name for s in prob.specs if s.kind == "slope"]
+    if slopes:
+        # a fit over the path: its derivative would need the adjoint of every load step
+        raise UserError(f"{source}: --algorithm gradient differentiates a force of the relaxation's last state; "
+                        f"{slopes[0]} is a slope along the ramp: give a force objective on the bottom wall, or use "
+                        "--algorithm afpo")
     if prob.k != 1 or prob.specs[0].kind not in ("force", "contact"):
         names = ", ".join(f"{s.name} ({s.kind})" for s in prob.specs)
         raise UserError(f"{source}: --algorithm gradient designs one force or contact objective, the config has "

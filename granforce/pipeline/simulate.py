@@ -215,6 +215,13 @@ def slope_values(spec, ramps) -> tuple[list, Optional[str]]:
     return values, why
 
 
+def end_values(spec, g: np.ndarray, ramps: list) -> tuple[list, str]:
+    """(a force objective's value on each ramp's last state, None where that ramp did not reach
+    it; why not, or "")."""
+    values = [float(quantity_value(spec, g, r.forces[-1:])[0]) if r.converged.all() else None for r in ramps]
+    return values, ("" if all(v is not None for v in values) else "the ramp did not converge to its last load")
+
+
 def ramp_objectives(specs, genome: str, ramps: list, over_draws: bool = True) -> dict:
     """{name: {value, reason}} of ``genome``'s objectives on its friction ramps: a slope's value
     over the ramps by its ``over`` (the draws of scene.ensemble), with ``over_draws`` its
@@ -222,10 +229,10 @@ def ramp_objectives(specs, genome: str, ramps: list, over_draws: bool = True) ->
     out = {}
     g = np.frombuffer(genome.encode("ascii"), np.uint8)[None, :] - np.uint8(48)
     for spec in specs:
-        if spec.kind != "slope":
+        if not spec.solved:
             out[spec.name] = {"value": float(quantity_value(spec, g, None)[0])}
             continue
-        values, why = slope_values(spec, ramps)
+        values, why = slope_values(spec, ramps) if spec.kind == "slope" else end_values(spec, g, ramps)
         v = np.array([np.nan if x is None else x for x in values])
         value = None if why else float((v.min() if spec.maximize else v.max()) if spec.over == "worst"
                                        else v.mean())

@@ -36,7 +36,7 @@ class FrictionProblem(PlainProblem):
     names: list = field(default_factory=list)
     maximize: list = field(default_factory=list)
     primary: int = 0
-    flips: None = None
+    flips: int | None = None     # the flips objective of a force-against-flips run (the switch's front)
     value_bounds: list = field(default_factory=list)
     table: None = None
     ramp_solver: str = "md"      # scene.ramp_solver: the search's ramps; the best is checked by md's
@@ -50,7 +50,17 @@ class FrictionProblem(PlainProblem):
         self.maximize = [s.maximize for s in self.specs]
         solved = [c for c, s in enumerate(self.specs) if s.solved]
         self.primary = solved[0] if solved else 0
-        self.top = max(s.loads[1] for s in self.specs if s.kind == "slope") if solved else 0.0
+        # a force reads the ramp's last state; a slope only the ramp up to its range's top
+        forces = any(s.kind == "force" for s in self.specs)
+        slopes = [s.loads[1] for s in self.specs if s.kind == "slope"]
+        self.top = float(self.loads[-1]) if forces else (max(slopes) if slopes else 0.0)
+        flips = [c for c, s in enumerate(self.specs) if s.kind == "flips"]
+        if len(self.specs) == 2 and len(flips) == 1 and len(solved) == 1 and self.specs[solved[0]].kind == "force":
+            self.flips = flips[0]   # a front of the force against the flips, as the frictionless patterns'
+
+    @property
+    def bi_objective(self) -> bool:
+        return self.flips is not None
 
     @property
     def k(self) -> int:
@@ -74,28 +84,43 @@ class FrictionProblem(PlainProblem):
         return self.loads[self.loads <= self.top + 1e-12]
 
     def slopes(self, genome: np.ndarray, solver: str | None = None) -> tuple[np.ndarray, int]:
-        """(values of every slope objective on every draw (draws, k), 0 where every ramp is
+        """(values of every solved objective on every draw (draws, k), 0 where every ramp is
         usable, else why not: NOT_CONVERGED or REARRANGED), by the ramps of ``solver`` (the
         problem's ramp_solver where None)."""
+        out, why, _ = self.ramp_values(genome, solver)
+        return out, why
+
+    def ramp_values(self, genome: np.ndarray, solver: str | None = None) -> tuple[np.ndarray, int, list]:
+        """slopes() and the ramps it read, one a draw (up to the one that ended it). A slope is
+        d F_o,p / d F_i over its loads; a force (on the bottom wall) is read off the ramp's last
+        state, as a composed scene's is off its relaxation's."""
         from granforce.dem.friction.ramp import frictional_ramp
+        from granforce.design.objectives import quantity_value
 
         text = genome_to_str(genome)
         loads = self._loads_needed()
         out = np.full((len(self.scenes), self.k), np.nan)
+        ramps = []
         for d, scene in enumerate(self.scenes):
             ramp = frictional_ramp(scene, text, self.friction, loads, self.ramp_steps, self.tol, self.max_steps,
                                    solver=solver or self.ramp_solver)
+            ramps.append(ramp)
             for c, spec in enumerate(self.specs):
+                if spec.kind == "force":
+                    if not ramp.converged.all():
+                        return out, NOT_CONVERGED, ramps
+                    out[d, c] = quantity_value(spec, np.asarray(genome, np.uint8)[None, :], ramp.forces[-1:])[0]
+                    continue
                 if spec.kind != "slope":
                     continue
                 lo, hi = spec.loads
                 inside = (loads >= lo - 1e-12) & (loads <= hi + 1e-12)
                 if not ramp.converged[loads <= hi + 1e-12].all():
-                    return out, NOT_CONVERGED
+                    return out, NOT_CONVERGED, ramps
                 if ramp.rearranged[inside].any():
-                    return out, REARRANGED
+                    return out, REARRANGED, ramps
                 out[d, c] = np.mean([ramp.slope(p, lo, hi) for p in spec.particles])
-        return out, 0
+        return out, 0, ramps
 
     def evaluator(self, genomes: np.ndarray, solver: str | None = None):
         from granforce.design.objectives import quantity_value
@@ -104,20 +129,29 @@ class FrictionProblem(PlainProblem):
         obj = np.full((genomes.shape[0], self.k), np.nan)
         conv = np.zeros(genomes.shape[0], dtype=bool)
         for r, g in enumerate(genomes):
-            per_draw, why = self.slopes(g, solver) if any(s.kind == "slope" for s in self.specs) else (None, 0)
+            per_draw, why = self.slopes(g, solver) if any(s.solved for s in self.specs) else (None, 0)
             conv[r] = why == 0
             if why:
                 if solver is None:   # the search's own ramps, not md's check of its best
                     self.reasons[g.tobytes()] = why
                 continue
-            for c, spec in enumerate(self.specs):
-                if spec.kind == "slope":
-                    v = per_draw[:, c]
-                    worst = v.min() if spec.maximize else v.max()
-                    obj[r, c] = worst if spec.over == "worst" else v.mean()
-                else:
-                    obj[r, c] = quantity_value(spec, g[None, :], None, None)[0]
+            obj[r] = self.row(g, per_draw)
         return obj, conv
+
+    def row(self, genome: np.ndarray, per_draw: np.ndarray | None) -> np.ndarray:
+        """Every objective of a pattern from its solved objectives' values on each draw
+        (slopes' (draws, k)): over the draws by each one's ``over``, counts and flips its own."""
+        from granforce.design.objectives import quantity_value
+
+        out = np.full(self.k, np.nan)
+        for c, spec in enumerate(self.specs):
+            if spec.solved:
+                v = per_draw[:, c]
+                worst = v.min() if spec.maximize else v.max()
+                out[c] = worst if spec.over == "worst" else v.mean()
+            else:
+                out[c] = quantity_value(spec, np.asarray(genome)[None, :], None, None)[0]
+        return out
 
     def md_check(self, genome) -> dict | None:
         """The best of a search whose ramps were quasi-static, valued again by md's ramps (the

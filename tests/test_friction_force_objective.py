@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 
-import h5py
 import numpy as np
 import pytest
 
@@ -66,15 +65,12 @@ def test_enumerate_certifies_the_largest_last_force(tmp_path, capsys):
 
 
 def test_switch_plans_to_the_topsis_pick_of_the_paper_scene_s_front(tmp_path, capsys):
+    from tests.test_switch_friction import largest_force_of_a_run
+
     text = PAPER + "  - {name: flips, kind: flips, start: 'C*'}\n"
+    run, best, _ = largest_force_of_a_run(tmp_path, capsys, text)
     path = tmp_path / "c.yaml"
     path.write_text(text)
-    run = tmp_path / "run.h5"
-    capsys.readouterr()
-    assert run_cli(["evolve", str(path), "--out", str(run)]) == 0
-    with h5py.File(run) as h5:
-        genomes, values = h5["front_archive/genomes"][()], h5["front_archive/value"][()]
-    best = "".join(map(str, genomes[int(np.argmax(values))]))
     p = _json(capsys, ["switch", str(path), "--run", str(run), "--weights", "0,1"])
     assert p["to"] == best and p["from"] == C_STAR
     assert p["objectives_after"]["O0"] == pytest.approx(_o0(text, best), abs=1e-14)

@@ -101,23 +101,29 @@ BOX_FLIPS = ("scene:\n  rows: [3, 2, 3]\n  contact: harmonic\n  boundary: {x: wa
              "  - {name: flips, kind: flips, start: '11111111'}\n")
 
 
-def test_a_composed_box_s_plan_is_the_topsis_pick_of_its_front(tmp_path, capsys):
-    """Force against flips on a box with friction: `evolve` writes the front (as the frictionless
-    patterns'), and `switch --run` plans to its TOPSIS pick: with W = [0, 1] the front's largest
-    force, whose relaxation here gives the plan's forces; a fresh search of the same seed is
-    that run."""
+def largest_force_of_a_run(tmp_path, capsys, text: str) -> tuple:
+    """(an evolve run file of ``text``, its front's largest-force genome, the front's size): the
+    pick of TOPSIS with W = [0, 1]."""
     import h5py
 
-    path = tmp_path / "box.yaml"
-    path.write_text(BOX_FLIPS)
+    path = tmp_path / "front.yaml"
+    path.write_text(text)
     run = tmp_path / "run.h5"
     capsys.readouterr()
     assert run_cli(["evolve", str(path), "--out", str(run)]) == 0
     with h5py.File(run) as h5:
         genomes, values = h5["front_archive/genomes"][()], h5["front_archive/value"][()]
-    best = "".join(map(str, genomes[int(np.argmax(values))]))
+    return run, "".join(map(str, genomes[int(np.argmax(values))])), len(values)
+
+
+def test_a_composed_box_s_plan_is_the_topsis_pick_of_its_front(tmp_path, capsys):
+    """Force against flips on a box with friction: `evolve` writes the front (as the frictionless
+    patterns'), and `switch --run` plans to its TOPSIS pick: with W = [0, 1] the front's largest
+    force, whose relaxation here gives the plan's forces; a fresh search of the same seed is
+    that run."""
+    run, best, candidates = largest_force_of_a_run(tmp_path, capsys, BOX_FLIPS)
     p = _plan(tmp_path, capsys, BOX_FLIPS, "--run", str(run), "--weights", "0,1")
-    assert p["to"] == best and p["candidates"] == len(values) and p["run"] == str(run)
+    assert p["to"] == best and p["candidates"] == candidates and p["run"] == str(run)
     cfg = parse_config(BOX_FLIPS)
     scene = composed_scene_from_config(cfg)
     g = np.array(list(best), np.uint8)

@@ -245,7 +245,8 @@ def values_histogram(path, columns, names, certificates, title: str):
     fig, axes = plt.subplots(1, len(columns), figsize=(4.5 * len(columns), 3.4), squeeze=False)
     for ax, v, name, cert in zip(axes[0], columns, names, certificates):
         v = v[np.isfinite(v)]
-        ax.hist(v, bins=200, color="0.55")
+        # 200 bins for the 2^23 table; a few patterns a bin where there are only hundreds
+        ax.hist(v, bins=int(np.clip(v.size // 4, 10, 200)), color="0.55")
         ax.axvline(cert.value, color="C3", lw=1.5, label=f"optimum {cert.value:.4f}")
         ax.set_yscale("log")
         ax.set_xlabel(name)

@@ -83,7 +83,7 @@ def test_a_box_s_plan_is_each_pattern_s_relaxation(tmp_path, capsys):
 @pytest.mark.parametrize("args, words", [
     (["--from", "C*"], "--to: with scene.friction"),
     (["--from", "C*", "--to", "C2*", "--weights", "0.5,0.5"], "--weights: the switch plan of a friction scene"),
-    (["--from", "C*", "--to", "C2*", "--out", "x.h5"], "--out x.h5: the plan of a friction scene is printed"),
+    (["--from", "C*", "--to", "C2*", "--plot", "x.png"], "--plot x.png: the plan's figure draws the frictionless"),
     (["--from", "C*", "--to", "C2*", "--steps", "5"], "--steps 5: it sets the switch in place; add --in-place"),
 ])
 def test_what_the_friction_plan_refuses(tmp_path, capsys, args, words):
@@ -140,3 +140,19 @@ def test_the_paper_scene_s_plan_needs_its_target_named(tmp_path, capsys):
     assert run_cli(["switch", str(path), "--from", "C*", "--weights", "0,1"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--to: with scene.friction" in err and "flips" in err
+
+
+def test_the_plan_s_file_holds_what_the_json_says(tmp_path, capsys):
+    import h5py
+
+    text = PAPER.replace("{FRICTION}", "{mu: 0.3}")
+    out = tmp_path / "plan.h5"
+    p = _plan(tmp_path, capsys, text, "--from", "C*", "--to", "C2*", "--out", str(out))
+    with h5py.File(out) as h5:
+        assert h5.attrs["kind"] == "switch" and h5.attrs["config_yaml"] == text
+        assert str(h5.attrs["source_run"]).startswith("none: the target named by --to")
+        g = h5["plan"]
+        assert (g.attrs["from"], g.attrs["to"]) == (p["from"], p["to"])
+        np.testing.assert_array_equal(g["forces_after"][()], p["forces_after"])
+        assert json.loads(g.attrs["objectives_after"]) == p["objectives_after"]
+        assert g.attrs["energy_J"] == p["energy_J"]

@@ -62,7 +62,7 @@ def switch_cmd(
         if in_place:
             return _friction_in_place(cfg, text, config, from_, to, steps, schedule, cycles, (out, plot), overwrite,
                                       json_out, unused)
-        return _friction_plan(cfg, text, config, from_, to, (out, plot), json_out, unused,
+        return _friction_plan(cfg, text, config, from_, to, (out, plot), overwrite, json_out, unused,
                               {"steps": steps, "schedule": schedule, "cycles": cycles})
     refuse_unused_keys(cfg, "switch", config)
     check_one_load(cfg, "switch", config)
@@ -178,7 +178,8 @@ def _named_ends(cfg, config, from_, to, what: str) -> tuple[str, str]:
     return resolve_genome_arg(from_, n, "--from"), resolve_genome_arg(to, n, "--to")
 
 
-def _friction_plan(cfg, text, config, from_, to, files, json_out, unused: dict, in_place_options: dict) -> None:
+def _friction_plan(cfg, text, config, from_, to, files, overwrite, json_out, unused: dict,
+                   in_place_options: dict) -> None:
     """The plan of a friction scene (granforce.pipeline.friction.switch): both packings relaxed
     fresh along the scene's ramp, their forces and objectives, and the heat model's schedule; the
     target named, or on a composed scene the TOPSIS pick of a force-against-flips search's front."""
@@ -188,10 +189,11 @@ def _friction_plan(cfg, text, config, from_, to, files, json_out, unused: dict, 
     from granforce.pipeline.switch import check_switch_request
 
     refuse_unused_keys(cfg, "switch of a friction scene", config)
-    for flag, path in zip(("--out", "--plot"), files):
-        if path is not None:
-            raise UserError(f"{flag} {path}: the plan of a friction scene is printed (--json); its file and figure "
-                            "are the frictionless plan's, or the switch in place's (add --in-place)")
+    out, plot = files
+    if plot is not None:
+        raise UserError(f"--plot {plot}: the plan's figure draws the frictionless solver's packings; a friction "
+                        "scene's plan writes its file (--out) and JSON, and --in-place draws its switch")
+    out = check_new_output(out, overwrite)
     if to is not None or not any(o.kind == "flips" for o in cfg.objectives):
         start, target = _named_ends(cfg, config, from_, to, "the switch plan")
         refuse_flags(unused, "the switch plan of a friction scene with its target named (docs/switching.md)")
@@ -201,6 +203,10 @@ def _friction_plan(cfg, text, config, from_, to, files, json_out, unused: dict, 
         refuse_flags({"--threads": unused.pop("--threads")}, "the switch plan of a friction scene")
         check_switch_request("", None, in_place=False, chooser={}, out=None, **in_place_options)
         payload = _friction_topsis(cfg, text, config, from_, unused, json_out)
+    if out is not None:
+        from granforce.io.switch_h5 import write_friction_plan
+
+        write_friction_plan(out, payload, text)
     if json_out:
         emit_json(payload)
         return

@@ -132,6 +132,41 @@ def write_in_place_only(path, payload: dict, config_text: str) -> None:
         write_in_place(h5, payload["in_place"])
 
 
+def write_plan(h5, payload: dict) -> None:
+    """The ``plan`` group of a switch file (docs/hdf5.md), from the plan as ``switch --json``
+    prints it; a friction scene's plan adds its objectives before and after and its friction."""
+    g = h5.create_group("plan")
+    # with --to there is no ranking: no normalisation and no score ("" and NaN)
+    for key in ("from", "to", "objective", "normalize"):
+        g.attrs[key] = "" if payload.get(key) is None else payload[key]
+    for key in ("score", "value_before", "value_after"):
+        g.attrs[key] = np.nan if payload.get(key) is None else float(payload[key])
+    # the heat model's answer (docs/thermal.md); NaN where no schedule makes the switch
+    for key in ("energy_J", "duration_s", "molten_s", "solidified_s", "holding_W_before", "holding_W_after"):
+        g.attrs[key] = np.nan if payload[key] is None else float(payload[key])
+    g.attrs["thermal_feasible"] = bool(payload["thermal_feasible"])
+    g.attrs["thermal_reason"] = payload["thermal_reason"]
+    g.attrs["schedule"] = json.dumps(payload["schedule"])
+    g.attrs["peak_stiff_C"] = json.dumps(payload["peak_stiff_C"])
+    g.attrs["weights"] = np.asarray(payload.get("weights"), float)
+    g.create_dataset("heat", data=np.asarray(payload["heat"], np.int64))
+    g.create_dataset("cool", data=np.asarray(payload["cool"], np.int64))
+    g.create_dataset("forces_before", data=np.asarray(payload["forces_before"]))
+    g.create_dataset("forces_after", data=np.asarray(payload["forces_after"]))
+    for key in ("objectives_before", "objectives_after", "friction"):
+        if key in payload:
+            g.attrs[key] = json.dumps(payload[key])
+
+
+def write_friction_plan(path, payload: dict, config_text: str) -> None:
+    """A friction scene's ``switch --out`` (the plan, not in place): its ``plan`` group, and the
+    TOPSIS pick's origin where one picked the target."""
+    with new_file(path) as h5:
+        source = NAMED_TARGET if payload.get("weights") is None else (payload.get("run") or FRESH_SEARCH)
+        write_provenance(h5, "switch", config_text, payload.get("seed"), source_run=source)
+        write_plan(h5, payload)
+
+
 def write_switch(path, payload: dict, ranking, fronts: dict, config_text: str, seed) -> None:
     """``payload``: the plan as ``switch --json`` prints it; ``ranking``: the
     :class:`granforce.search.topsis.FrontRanking`, None where --to named the target; ``fronts``:
@@ -141,24 +176,7 @@ def write_switch(path, payload: dict, ranking, fronts: dict, config_text: str, s
         source = NAMED_TARGET if ranking is None else (payload["run"] or FRESH_SEARCH)
         table = {"main_table": IN_PLACE_TABLE} if ranking is None and "in_place" in payload else {}
         write_provenance(h5, "switch", config_text, seed, source_run=source, **budget, **table)
-        g = h5.create_group("plan")
-        # with --to there is no ranking: no normalisation and no score ("" and NaN)
-        for key in ("from", "to", "objective", "normalize"):
-            g.attrs[key] = "" if payload[key] is None else payload[key]
-        for key in ("score", "value_before", "value_after"):
-            g.attrs[key] = np.nan if payload[key] is None else float(payload[key])
-        # the heat model's answer (docs/thermal.md); NaN where no schedule makes the switch
-        for key in ("energy_J", "duration_s", "molten_s", "solidified_s", "holding_W_before", "holding_W_after"):
-            g.attrs[key] = np.nan if payload[key] is None else float(payload[key])
-        g.attrs["thermal_feasible"] = bool(payload["thermal_feasible"])
-        g.attrs["thermal_reason"] = payload["thermal_reason"]
-        g.attrs["schedule"] = json.dumps(payload["schedule"])
-        g.attrs["peak_stiff_C"] = json.dumps(payload["peak_stiff_C"])
-        g.attrs["weights"] = np.asarray(payload["weights"], float)
-        g.create_dataset("heat", data=np.asarray(payload["heat"], np.int64))
-        g.create_dataset("cool", data=np.asarray(payload["cool"], np.int64))
-        g.create_dataset("forces_before", data=np.asarray(payload["forces_before"]))
-        g.create_dataset("forces_after", data=np.asarray(payload["forces_after"]))
+        write_plan(h5, payload)
         if "in_place" in payload:
             write_in_place(h5, payload["in_place"])
         if ranking is None:

@@ -79,9 +79,7 @@ def switch_cmd(
                          chooser={"--weights": weights, "--run": run, "--seed": seed, "--population": population,
                                   "--generations": generations})
     w = parse_weights(weights) if weights is not None else tuple(float(v) for v in cfg.switch.weights)
-    for flag, value in (("--seed", seed), ("--population", population), ("--generations", generations)):
-        if run is not None and value is not None:
-            raise UserError(f"{flag} {value}: a new search takes it; --run {run} reuses a finished one")
+    _refuse_search_with_run(run, seed, population, generations)
     out = check_new_output(out, overwrite)
     plot = check_new_output(plot, overwrite, figure=True)
     if plot is not None and not in_place:
@@ -214,32 +212,22 @@ def _friction_plan(cfg, text, config, from_, to, files, overwrite, json_out, unu
 
 
 def _friction_topsis(cfg, text, config, from_, chosen: dict, quiet: bool) -> dict:
-    """A composed friction scene's plan to the TOPSIS pick of the force-against-flips front: of a
-    fresh search (its seed, population, generations) or of a finished run (--run)."""
+    """A friction scene's plan to the TOPSIS pick of the force-against-flips front: of a fresh
+    search (its seed, population, generations) or of a finished run (--run)."""
     from granforce.cli.common import parse_weights
     from granforce.config import start_genome
-    from granforce.pipeline.friction.switch import friction_switch_plan
-    from granforce.pipeline.switch import run_fronts, switch_objectives, with_start
-    from granforce.search.topsis import rank_front
+    from granforce.pipeline.friction.switch import friction_switch_from_front
+    from granforce.pipeline.switch import switch_objectives
 
-    force_obj, flips_obj = switch_objectives(cfg, config)
+    _, flips_obj = switch_objectives(cfg, config)
     n = cfg.scene.n_particles
     start = resolve_genome_arg(from_, n, "--from") if from_ is not None else genome_to_str(start_genome(flips_obj, n))
-    weights, run, seed = chosen["--weights"], chosen["--run"], chosen["--seed"]
+    weights, run = chosen["--weights"], chosen["--run"]
     w = parse_weights(weights) if weights is not None else tuple(float(v) for v in cfg.switch.weights)
-    if run is not None:
-        for flag in ("--seed", "--population", "--generations"):
-            if chosen[flag] is not None:
-                raise UserError(f"{flag} {chosen[flag]}: a new search takes it; --run {run} reuses a finished one")
-        front = run_fronts(run, start, force_obj.name, "--from" if from_ else f"{config}: its start", config)["archive"]
-    else:
-        seed = cfg.afpo.seed if seed is None else seed
-        cfg, text = with_start(cfg, text, flips_obj, start, str(config))
-        front = _search(cfg, text, seed, None, chosen["--population"], chosen["--generations"], quiet=quiet)["archive"]
-    ranking = rank_front(list(front.genomes), front.flips, front.values, w, cfg.switch.normalize)
-    payload = friction_switch_plan(cfg, start, ranking.genomes[ranking.best], config)
-    return {**payload, "weights": list(w), "normalize": cfg.switch.normalize,
-            "score": float(ranking.result.scores[ranking.best]), "candidates": len(ranking.genomes),
+    _refuse_search_with_run(run, chosen["--seed"], chosen["--population"], chosen["--generations"])
+    fronts, seed, cfg, _ = _fronts(cfg, text, config, start, run, chosen["--seed"], chosen["--population"],
+                                   chosen["--generations"], None, quiet, from_ is not None)
+    return {**friction_switch_from_front(cfg, fronts["archive"], start, w, config),
             "run": None if run is None else str(run), "seed": None if run is not None else seed}
 
 
@@ -264,20 +252,34 @@ def _print_friction_plan(p: dict, mu: float) -> None:
 def _plan(cfg, text, config, start, target, w, run, seed, population, generations, threads, quiet, from_given):
     """(summary, fronts, seed, config, text) of the plan to the target: named by --to, or the
     TOPSIS pick of a finished run's front or of a fresh search's (the config then its start)."""
-    from granforce.pipeline.switch import run_fronts, switch_from_front, switch_objectives, switch_to, with_start
+    from granforce.pipeline.switch import switch_from_front, switch_to
 
     if target is not None:
         return switch_to(cfg, start, target, threads, config), None, None, cfg, text
+    fronts, used_seed, cfg, text = _fronts(cfg, text, config, start, run, seed, population, generations, threads,
+                                           quiet, from_given)
+    return switch_from_front(cfg, fronts["archive"], start, w, threads, config), fronts, used_seed, cfg, text
+
+
+def _fronts(cfg, text, config, start, run, seed, population, generations, threads, quiet, from_given):
+    """(fronts, seed, config, text) TOPSIS picks from: a finished run's (its start and force
+    objective checked against the config's) or a fresh search's from ``start``."""
+    from granforce.pipeline.switch import run_fronts, switch_objectives, with_start
+
     force_obj, flips_obj = switch_objectives(cfg, config)
     if run is not None:
         origin = "--from" if from_given else f"{config}: objective {flips_obj.name} start"
         fronts = run_fronts(run, start, force_obj.name, origin, config)
-        used_seed = fronts["archive"].seed
-    else:
-        used_seed = cfg.afpo.seed if seed is None else seed
-        cfg, text = with_start(cfg, text, flips_obj, start, str(config))
-        fronts = _search(cfg, text, used_seed, threads, population, generations, quiet=quiet)
-    return switch_from_front(cfg, fronts["archive"], start, w, threads, config), fronts, used_seed, cfg, text
+        return fronts, fronts["archive"].seed, cfg, text
+    used_seed = cfg.afpo.seed if seed is None else seed
+    cfg, text = with_start(cfg, text, flips_obj, start, str(config))
+    return _search(cfg, text, used_seed, threads, population, generations, quiet=quiet), used_seed, cfg, text
+
+
+def _refuse_search_with_run(run, seed, population, generations) -> None:
+    for flag, value in (("--seed", seed), ("--population", population), ("--generations", generations)):
+        if run is not None and value is not None:
+            raise UserError(f"{flag} {value}: a new search takes it; --run {run} reuses a finished one")
 
 
 def _search(cfg, text: str, seed: int, threads, population=None, generations=None, quiet=False) -> dict:

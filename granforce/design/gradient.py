@@ -257,13 +257,21 @@ class StaticPhysics:
     def model(self, genome: np.ndarray, q) -> LinearModel | None:
         from granforce.dem.composed.scene import ComposedScene
 
-        scene = self.prob.scenes[self.spec.case]
+        scene = self.scene()
         k = scene.stiffness(genome[None, :])[0].astype(float)
         if isinstance(scene, ComposedScene):
             from granforce.design.sensitivity.composed import composed_linear_model
 
-            return composed_linear_model(self.spec, scene, k, q, self.prob.settings.options())
+            return composed_linear_model(self.spec, scene, k, q, self.solve_options())
         return linear_model(self.spec, scene, k, q)
+
+    def scene(self):
+        """The scene of the objective's load case, whose state the model is taken at."""
+        return self.prob.scenes[self.spec.case]
+
+    def solve_options(self) -> dict:
+        """The composed solver's keywords (granforce.dem.composed.static.static_state)."""
+        return self.prob.settings.options()
 
     def stored(self, q) -> np.ndarray:
         """The state as the run file keeps it (gradient/q)."""
@@ -286,16 +294,11 @@ class InPlacePhysics(StaticPhysics):
         row = self.prob.values_of(genome[None, :], forces[None, :], np.array([conv]))[0]
         return row, conv, q
 
-    def model(self, genome: np.ndarray, q) -> LinearModel | None:
-        from granforce.dem.composed.scene import ComposedScene
+    def scene(self):
+        return self.prob.scene
 
-        scene = self.prob.scene
-        k = scene.stiffness(genome[None, :])[0].astype(float)
-        if isinstance(scene, ComposedScene):
-            from granforce.design.sensitivity.composed import composed_linear_model
-
-            return composed_linear_model(self.spec, scene, k, q, self.prob.start.options)
-        return linear_model(self.spec, scene, k, q)
+    def solve_options(self) -> dict:
+        return self.prob.start.options
 
 
 def physics_of(problem):

@@ -37,6 +37,10 @@ class FrictionRows:
     def valued(self) -> np.ndarray:
         return self.reason == VALUED
 
+    def excluded(self) -> dict:
+        """{why: patterns} of those without a value, by EXCLUDED_REASONS."""
+        return {why: int(np.sum(self.reason == code)) for code, why in EXCLUDED_REASONS.items()}
+
     def arrays(self) -> dict:
         """As granforce.io.enumerate_progress keeps a chunk."""
         return {"values": self.values, "reason": self.reason, "converged": self.valued,
@@ -117,9 +121,9 @@ def certify(problem, indices: np.ndarray, rows: FrictionRows, column: int) -> Ce
     md_difference = None   # where md did not value it again (an md search, or md's ramp unusable)
     if md is not None and md.get(name) is not None:
         md_difference = abs(float(md[name]) - best)
-    excluded = {why: int(np.sum(rows.reason == code)) for code, why in EXCLUDED_REASONS.items()}
     how = (f"every one of {indices.size:,} patterns relaxed along its own path, the best of the "
-           f"{int(ok.sum()):,} valued (excluded: " + ", ".join(f"{n:,} {why}" for why, n in excluded.items()) + ")")
+           f"{int(ok.sum()):,} valued (excluded: " + ", ".join(f"{n:,} {why}" for why, n in rows.excluded().items())
+           + ")")
     if md is not None:
         how += "; the best valued again by md's ramps"
     top = np.flatnonzero(ok)[np.argsort(-sign * v[ok], kind="stable")[:5]]

@@ -17,8 +17,8 @@ import numpy as np
 
 from granforce.design.friction import enumeration as ef
 from granforce.design.exhaustive import genomes_of
-from granforce.design.problems.plain import EXCLUDED_REASONS
 from granforce.errors import UserError
+from granforce.genome import genome_to_str
 from granforce.io.enumerate_progress import EnumerationProgress
 from granforce.pipeline.durations import human_duration
 
@@ -72,15 +72,15 @@ class FrictionEnumerationPlan:
         if not rows.valued.any():
             if self.store:
                 self.store.remove()   # complete, and nothing in it to certify: a rerun starts afresh
-            excluded = ", ".join(f"{int(np.sum(rows.reason == code)):,} {why}" for code, why in EXCLUDED_REASONS.items())
+            excluded = ", ".join(f"{n:,} {why}" for why, n in rows.excluded().items())
             raise UserError(f"no pattern of the {self.indices.size:,} has a value ({excluded}); check the solver "
                             "settings (solver.tol, solver.max_steps) and scene.load")
         certificates = [ef.certify(prob, self.indices, rows, c) for c in solved]
         genomes = genomes_of(self.indices, prob.n)
         front = None
-        if prob.k == 2 and rows.valued.any():
+        if prob.k == 2:
             fr = pareto_2d(prob.specs, genomes[rows.valued], rows.values[rows.valued], prob.n)
-            front = [{"genome": "".join(map(str, g)),
+            front = [{"genome": genome_to_str(g),
                       "objectives": {nm: (int(v) if not s.solved else float(v))
                                      for nm, v, s in zip(fr["names"], o, prob.specs)}}
                      for g, o in zip(fr["genomes"], fr["objectives"])]
@@ -97,7 +97,7 @@ class FrictionEnumerationPlan:
         return EnumerationSummary(
             int(self.indices.size), int(self.indices.size), rows.seconds, int(rows.valued.sum()), None, None,
             certificates, ["max" if prob.maximize[c] else "min" for c in solved], list(prob.names), 1, front,
-            excluded={why: int(np.sum(rows.reason == code)) for code, why in EXCLUDED_REASONS.items()})
+            excluded=rows.excluded())
 
 
 def refuse_scheduler(scheduler: Optional[str]) -> None:

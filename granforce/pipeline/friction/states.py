@@ -34,17 +34,24 @@ def ramped_states(scene, friction, genomes, options: dict, whats=("start", "targ
     return states
 
 
-def frictional_network(cfg, genome: str):
-    """(scene at the ramp's last load, genome bits, q, thermal network) of the pattern's ramped
-    state: the heat model on the contacts the ramp left (as pipeline.composed.thermal's)."""
-    from granforce.config import scene_from_config, thermal_params
-    from granforce.design.heat import network_of
+def ramped_end(cfg, genome: str) -> tuple:
+    """(the scene at the ramp's last load, genome bits, the pattern's ramped state there)."""
+    from granforce.config import scene_from_config
 
     options = ramp_options(cfg)
     scene = scene_from_config(cfg)
     bits = parse_genome(genome, scene.n)
     state = ramped_states(scene, cfg.scene.friction.law(), [bits], options, whats=("the",))[0]
-    scene = scene.with_load(float(options["loads"][-1]))
+    return scene.with_load(float(options["loads"][-1])), bits, state
+
+
+def frictional_network(cfg, genome: str):
+    """(scene at the ramp's last load, genome bits, q, thermal network) of the pattern's ramped
+    state: the heat model on the contacts the ramp left (as pipeline.composed.thermal's)."""
+    from granforce.config import thermal_params
+    from granforce.design.heat import network_of
+
+    scene, bits, state = ramped_end(cfg, genome)
     return scene, bits, state.q, network_of(thermal_params(cfg), scene, bits, state.q)
 
 
@@ -52,16 +59,12 @@ def frictional_export(cfg, genome: str, vtk_out) -> dict:
     """The pattern's ramped state as VTK (each contact's normal and tangential spring force over
     the last load's F_i, granforce.pipeline.composed.export.state_vtk's layout): what export
     writes of the paper's scene with friction; the summary export prints."""
-    from granforce.config import scene_from_config
+    from granforce.dem.friction.ramp import bottom_forces
     from granforce.design.in_place_friction import contact_forces
     from granforce.pipeline.composed.export import state_vtk
 
-    options = ramp_options(cfg)
-    scene = scene_from_config(cfg)
-    bits = parse_genome(genome, scene.n)
+    scene, bits, state = ramped_end(cfg, genome)
     friction = cfg.scene.friction.law()
-    state = ramped_states(scene, friction, [bits], options, whats=("the",))[0]
-    scene = scene.with_load(float(options["loads"][-1]))
     k = scene.stiffness(bits).astype(float)
     contacts = contact_forces(scene, k, friction, state)
     n = scene.n
@@ -71,7 +74,5 @@ def frictional_export(cfg, genome: str, vtk_out) -> dict:
     ft = np.array([t for _, t in contacts.values()], float)
     if vtk_out is not None:
         state_vtk(scene, k, state.q, float(state.q[2 * n]), i, j, fn, ft, vtk_out)
-    from granforce.dem.friction.ramp import bottom_forces
-
     return {"contacts": len(contacts), "wall_contacts": int((j < 0).sum()), "load": float(scene.load),
             "units": "F_i", "forces": bottom_forces(scene, k, state.q, scene.f_in).tolist()}

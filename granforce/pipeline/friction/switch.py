@@ -61,3 +61,15 @@ def friction_switch_plan(cfg, start: str, target: str, source) -> dict:
         "friction": {"mu": fr.mu, "mu_wall": fr.mu_wall, "tangential": fr.tangential, "kt_ratio": fr.kt_ratio},
         **extra,
     }
+
+
+def friction_switch_from_front(cfg, front, start: str, weights, source) -> dict:
+    """The plan (friction_switch_plan) to the TOPSIS pick of ``front`` (a force-against-flips
+    front, granforce.io.switch_h5.RunFront) with ``weights`` (W_flips, W_force), and the ranking's
+    keys beside it."""
+    from granforce.search.topsis import rank_front
+
+    ranking = rank_front(list(front.genomes), front.flips, front.values, weights, cfg.switch.normalize)
+    payload = friction_switch_plan(cfg, start, ranking.genomes[ranking.best], source)
+    return {**payload, "weights": list(weights), "normalize": cfg.switch.normalize,
+            "score": float(ranking.result.scores[ranking.best]), "candidates": len(ranking.genomes)}

@@ -82,18 +82,3 @@ def test_a_composed_ramp_exports_the_state_simulate_reports(tmp_path, capsys):
     sim = _json(capsys, ["simulate", str(path), "--genome", "01010101"])
     got = _json(capsys, ["export", str(path), "--genome", "01010101", "--vtk", str(tmp_path / "s.vtp")])
     assert got["forces"] == sim["results"][0]["forces"]
-    capsys.readouterr()
-    assert run_cli(["export", str(path), "--genome", "01010101", "--lammps", str(tmp_path / "s.data")]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "relaxes the scene at one load" in err and "ramps it over 3 loads" in err
-    assert not (tmp_path / "s.data").exists()
-
-
-def test_the_paper_ramp_s_lammps_export_is_refused(tmp_path, capsys):
-    path = tmp_path / "c.yaml"
-    path.write_text(PAPER.replace("{FRICTION}", "{mu: 0.3}"))
-    capsys.readouterr()
-    assert run_cli(["export", str(path), "--genome", "C*", "--lammps", str(tmp_path / "s.data")]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "tests/lammps_dem.py" in err
-    assert not (tmp_path / "s.data").exists()

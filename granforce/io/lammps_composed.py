@@ -188,7 +188,8 @@ def composed_data(scene, k, q, top: float, title: str, input_name: str, friction
 def composed_input(scene, k, top: float, data_name: str, title: str, dt: float, friction=None,
                    relax: dict | None = None) -> str:
     """The input beside the data file (module doc). ``relax`` (with friction): {"tol_abs",
-    "max_steps"} of granforce's relaxation."""
+    "max_steps"} of granforce's relaxation, and for the Instron ramp of a free top "stages":
+    [(load, tol_abs)] and "ramp_steps" (module doc)."""
     from granforce.dem.relax.md import DRAG
 
     types = ComposedTypes.of(scene, k)
@@ -276,10 +277,44 @@ def composed_input(scene, k, top: float, data_name: str, title: str, dt: float, 
           f"variable dw atom {_num(b)}*v_spindrag*abs(c_spin[1])/radius",
           "variable dxy atom ternary(v_dvx>v_dvy,v_dvx,v_dvy)", "variable dall atom ternary(v_dxy>v_dw,v_dxy,v_dw)",
           "compute dmax all reduce max v_dall", "variable rest equal ternary(c_dmax>v_res,c_dmax,v_res)",
-          "thermo 0", "velocity all set 0.0 0.0 0.0",
-          f"fix stop all halt 1 v_rest < {_num(tol_abs)} error continue message no",
-          f"run {max_steps} pre yes post no"]
+          "thermo 0", "velocity all set 0.0 0.0 0.0"]
+    stages = relax.get("stages")
+    if not stages or len(stages) == 1:
+        c += [f"fix stop all halt 1 v_rest < {_num(tol_abs)} error continue message no",
+              f"run {max_steps} pre yes post no"]
+    else:
+        c += ramp_stages(stages, int(relax["ramp_steps"]), max_steps)
     return "\n".join(c) + "\n"
+
+
+def ramp_stages(stages, ramp_steps: int, max_steps: int) -> list[str]:
+    """The Instron ramp (granforce.dem.composed.friction.relax's stages): the first load switched
+    on at once and relaxed, each next one reached from the last linearly over ``ramp_steps`` md
+    steps (md step j of the ramp carries from + (to - from) j / ramp_steps, as granforce's) and
+    relaxed to its own tolerance, the halt test off while the load rises; a line printed at each
+    stage's end. A stage is one run: a new run's set-up takes the drag at the whole-step velocity,
+    which mid-ramp, where the disks still move, put a 50-step ramp 3e-9 D off granforce's."""
+    c = []
+    count = len(stages)
+    for s, (load, tol_abs) in enumerate(stages, 1):
+        if s == 1:
+            c += ["", f"# stage 1 of {count}: the load {_num(load)} switched on at once, relaxed",
+                  f"variable load equal {_num(load)}",
+                  f"fix stop all halt 1 v_rest < {_num(tol_abs)} error continue message no",
+                  f"run {max_steps} pre yes post no"]
+        else:
+            before = float(stages[s - 2][0])
+            c += ["", f"# stage {s} of {count}: the load from {_num(before)} to {_num(load)} over {ramp_steps} md "
+                  "steps, relaxed",
+                  "variable s0 equal $(step)",
+                  f"variable load equal ternary(step-v_s0<={ramp_steps},{_num(before)}+({_num(float(load) - before)})"
+                  f"*(step-v_s0)/{ramp_steps},{_num(load)})",
+                  f"variable settled equal ternary(step-v_s0>{ramp_steps},v_rest,1.0e300)",
+                  f"fix stop all halt 1 v_settled < {_num(tol_abs)} error continue message no",
+                  f"run {ramp_steps + max_steps} pre yes post no"]
+        c += ["unfix stop",
+              f'print "granforce stage {s} of {count}: load {_num(load)}, md step $(step), top y $(v_ytop:%.17g)"']
+    return c
 
 
 def refuse_buckled(run, config, bits: str) -> None:

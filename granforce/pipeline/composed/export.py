@@ -111,8 +111,8 @@ def composed_friction_export(cfg, config, bits: str, lammps_out, vtk_out) -> dic
     and/or its relaxed state as VTK."""
     from granforce.config.composed import composed_scene_from_config
     from granforce.dem.composed import friction as cf
-    from granforce.io.export import lammps_input_path, write_pair
-    from granforce.io.lammps_composed import composed_data, composed_input, refuse_buckled
+    from granforce.io.export import write_pair
+    from granforce.io.lammps_composed import refuse_buckled
     from granforce.config.composed import relax_options
 
     scene = composed_scene_from_config(cfg)
@@ -122,9 +122,6 @@ def composed_friction_export(cfg, config, bits: str, lammps_out, vtk_out) -> dic
     options = relax_options(cfg)
     # under a free top a load sweep is the relaxation's ramp (as simulate relaxes it)
     loads = np.asarray(cfg.scene.loads(), dtype=float) if scene.free_top and len(cfg.scene.loads()) > 1 else None
-    if loads is not None and lammps_out is not None:
-        raise UserError(f"--lammps {lammps_out}: the LAMMPS input relaxes the scene at one load; {config} ramps it "
-                        f"over {loads.size} loads (export writes the ramp's last state with --vtk)")
     run = cf.relax(scene, k, friction, loads, **options)
     last = run.stages[-1]
     if not run.converged:
@@ -132,22 +129,46 @@ def composed_friction_export(cfg, config, bits: str, lammps_out, vtk_out) -> dic
     refuse_buckled(run, config, bits)
     if vtk_out is not None:
         _write_frictional_vtk(scene, k, friction, last.state, vtk_out)
-    dt = cf.md_step(scene, k)
-    tol_abs = options["tol"] * cf.force_scale(scene, k)
-    top = float(scene.top_start) if scene.free_top else float(scene.height)
-    title = _title(cfg, config, bits)
-    n = scene.n
-    end = ("top y " + repr(float(last.state.q[2 * n])) + ", ") if scene.free_top else ""
-    note = (f"the state: the start of granforce's frictional relaxation (at rest, every spring unstretched); the "
-            f"input relaxes it, as granforce.dem.composed.friction.relax does in {last.md_steps} md steps of "
-            f"{dt!r} to {end}residual {last.residual:.1e} of the force scale {cf.force_scale(scene, k)!r}")
     if lammps_out is not None:
-        write_pair(lammps_out, composed_data(scene, k, scene.q0, top, title, lammps_input_path(lammps_out).name,
-                                             friction, note),
-                   composed_input(scene, k, top, lammps_out.name, title, dt, friction,
-                                  {"tol_abs": tol_abs, "max_steps": options["max_steps"]}))
+        title = _title(cfg, config, bits)
+        write_pair(lammps_out, *relaxation_deck(scene, k, friction, run, options, title, lammps_out))
     contacts = cf.contact_forces_of(scene, k, friction, last.state)
+    n = scene.n
     return {"contacts": len(contacts), "wall_contacts": sum(j >= n for _, j in contacts),
-            "residual": float(last.residual),
-            "units": run.units, "md_steps": int(last.md_steps), "sliding": int(last.sliding),
+            "residual": float(last.residual), "units": run.units, "stages": len(run.stages),
+            "md_steps": int(sum(s.md_steps for s in run.stages)), "sliding": int(last.sliding),
             "forces": last.floor.tolist()}
+
+
+def relaxation_deck(scene, k, friction, run, options: dict, title: str, lammps_out) -> tuple[str, str]:
+    """(data file, input) of a frictional relaxation ``run`` (granforce.dem.composed.friction.relax's,
+    with ``options`` its ramp_steps, tol and max_steps): its start in the data file, its stages in
+    the input, and where granforce's stages ended in the data file's header, to compare."""
+    from granforce.dem.composed import friction as cf
+    from granforce.dem.composed.friction import with_load
+    from granforce.io.export import lammps_input_path
+    from granforce.io.lammps_composed import composed_data, composed_input
+
+    dt = cf.md_step(scene, k)
+    n = scene.n
+    top = float(scene.top_start) if scene.free_top else float(scene.height)
+    stages = [(s.load, options["tol"] * cf.force_scale(with_load(scene, s.load), k)) for s in run.stages]
+    last = run.stages[-1]
+    end = ("top y " + repr(float(last.state.q[2 * n])) + ", ") if scene.free_top else ""
+    if len(stages) == 1:
+        note = (f"the state: the start of granforce's frictional relaxation (at rest, every spring unstretched); the "
+                f"input relaxes it, as granforce.dem.composed.friction.relax does in {last.md_steps} md steps of "
+                f"{dt!r} to {end}residual {last.residual:.1e} of the force scale {cf.force_scale(scene, k)!r}")
+    else:
+        done = np.cumsum([s.md_steps for s in run.stages])
+        note = (f"the state: the start of granforce's frictional ramp (at rest, every spring unstretched); the input "
+                f"runs its {len(stages)} stages, each one's load reached over {options['ramp_steps']} md steps of "
+                f"{dt!r} and relaxed, as granforce.dem.composed.friction.relax does; granforce's stages end at md "
+                "step, top y: " + "; ".join(f"{int(d)}, {float(s.state.q[2 * n])!r}"
+                                             for d, s in zip(done, run.stages)))
+    data = composed_data(scene, k, scene.q0, top, title, lammps_input_path(lammps_out).name, friction, note)
+    deck = composed_input(scene, k, top, lammps_out.name, title, dt, friction,
+                          {"tol_abs": stages[0][1] if len(stages) == 1 else stages[-1][1],
+                           "max_steps": options["max_steps"], "stages": stages,
+                           "ramp_steps": options["ramp_steps"]})
+    return data, deck

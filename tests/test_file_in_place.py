@@ -160,3 +160,20 @@ def test_a_search_in_place_from_the_file_values_each_pattern_by_its_switch(tmp_p
     r = cont.switch_file_state(sc, cont.file_start(sc), sc.stiffness(g).astype(float))
     assert r.converged
     assert abs(best["objectives"]["F"] - r.forces[1]) < 1e-12
+
+
+def test_a_switch_on_the_start_s_kept_lists_is_the_switch_on_fresh_ones(scene):
+    """Every switch from one start after the first reuses its candidate list, pattern and
+    symbolic factorisation (FileStart.lists): the same bits as each switch from a start of its
+    own, in any order, and a pickled start (another process) builds its own."""
+    import pickle
+
+    genomes = [_genome(scene, 5, 1), _genome(scene, 6, 3), _genome(scene, 7, 10)]
+    shared = cont.file_start(scene, tol=TOL)
+    kept = [cont.switch_file_state(scene, shared, scene.stiffness(g).astype(float)) for g in reversed(genomes)]
+    assert len(shared.lists) == 1
+    for g, mine in zip(reversed(genomes), kept):
+        own = cont.switch_file_state(scene, cont.file_start(scene, tol=TOL), scene.stiffness(g).astype(float))
+        assert np.array_equal(own.q, mine.q) and (own.tries, own.iterations) == (mine.tries, mine.iterations)
+    copied = pickle.loads(pickle.dumps(shared))
+    assert copied.lists == {} and np.array_equal(copied.q, shared.q)

@@ -82,3 +82,16 @@ def test_a_composed_ramp_exports_the_state_simulate_reports(tmp_path, capsys):
     sim = _json(capsys, ["simulate", str(path), "--genome", "01010101"])
     got = _json(capsys, ["export", str(path), "--genome", "01010101", "--vtk", str(tmp_path / "s.vtp")])
     assert got["forces"] == sim["results"][0]["forces"]
+
+
+def test_a_key_export_of_a_friction_scene_does_not_use_is_refused_without_contradiction(tmp_path, capsys):
+    """load_cases, which export reads on a frictionless scene: the refusal says so, not that
+    export uses it."""
+    path = tmp_path / "c.yaml"
+    path.write_text(PAPER.replace("{FRICTION}", "{mu: 0.3}") + "load_cases:\n  - {name: a, top: 0.02}\n")
+    capsys.readouterr()
+    assert run_cli(["export", str(path), "--genome", "C*", "--vtk", str(tmp_path / "s.vtp")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("export of a friction scene does not use it; it is used by simulate, evolve, random-search, "
+                        "enumerate, sensitivity, export and thermal (export on other scenes)")
+    assert not (tmp_path / "s.vtp").exists()

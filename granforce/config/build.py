@@ -573,4 +573,16 @@ def _refuse(cfg: Config, who: str, entries, source) -> None:
                             f"used by {key_users(key)}")
         why = UNUSED_WHY.get((who, key))
         raise UserError(f"{source}: key '{given[0]}': {who} does not use it{f' ({why})' if why else ''}; it is "
-                        f"used by {key_users(given[0])}")
+                        f"used by {_users_besides(who, given[0])}")
+
+
+def _users_besides(who: str, key: str) -> str:
+    """key_users, saying where the refusing command itself ("export of a friction scene") uses
+    the key: on other scenes, not this one."""
+    users = key_users(key)
+    if " of " not in who:
+        return users
+    command = who.split()[0]
+    if command in users.replace(",", " ").split():
+        return f"{users} ({command} on other scenes)"
+    return users

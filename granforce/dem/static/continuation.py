@@ -30,7 +30,8 @@ state (tests/test_file_in_place.py). It costs a few Newton iterations, not md's 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import threading
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -65,6 +66,12 @@ class FileStart:
     stable: bool
     forces: np.ndarray     # F_o,p / F_i of the bottom disks
     tol: float             # the residual tolerance / F_i it was solved to
+    # per thread, the candidate list, Hessian pattern and symbolic factorisation at q that every
+    # switch from here starts on (_Packing.at_start): a fifth of a one-step switch at 1,000 disks
+    lists: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __getstate__(self):   # a factorisation does not pickle: another process builds its own
+        return {**self.__dict__, "lists": {}}
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,6 +150,26 @@ class _Packing:
         self.pk = SparsePacking(scene, np.array(k, dtype=float))
         self.pk.rebuild(q)
 
+    @classmethod
+    def at_start(cls, scene: Scene, start: FileStart) -> "_Packing":
+        """A packing at the start's state and k: its list, pattern and symbolic factorisation
+        those of the last switch from ``start`` in this thread (a switch runs to its end before
+        the next one starts in a thread, and refactors every value it solves with), else new."""
+        kept = start.lists.get(threading.get_ident())
+        if kept is None:
+            packing = cls(scene, start.k, start.q)
+            pk = packing.pk
+            start.lists[threading.get_ident()] = (pk.npairs, pk.pairs.copy(), pk.cpair.copy(), pk.ref.copy(),
+                                                  pk.pattern, pk.ldl)
+            return packing
+        packing = cls.__new__(cls)
+        pk = packing.pk = SparsePacking(scene, np.array(start.k, dtype=float))
+        npairs, pairs, cpair, ref, pattern, ldl = kept
+        pk.npairs, pk.pattern, pk.ldl = npairs, pattern, ldl
+        pk.pairs[:], pk.cpair[:], pk.ref[:] = pairs, cpair, ref
+        pk.data = np.zeros(pattern.indices.size)
+        return packing
+
     def cover(self, q):
         """The candidate list rebuilt where it no longer covers q (a rejected try moved it)."""
         if not list_still_valid(q, self.pk.ref, self.pk.radius, SKIN):
@@ -153,12 +180,22 @@ class _Packing:
         pk.k = k
         pair_constants(k, pk.radius, pk.pairs, pk.npairs, pk.cpair)
 
+    def newton(self, q, k, tol_abs, cap, max_newton=MAX_NEWTON):
+        """Newton from q (in place) at k, its state's stability not yet tested: (status,
+        iterations, residual)."""
+        self.set_k(k)
+        return newton(q, self.pk, tol_abs, max_newton, cap)
+
+    def stable(self, q, status) -> tuple[int, bool]:
+        """(status, stable) of a Newton's end: SADDLE where it converged on no minimum."""
+        stable = status == CONVERGED and stability(q, self.pk)
+        return (SADDLE if status == CONVERGED and not stable else status), stable
+
     def solve(self, q, k, tol_abs, cap, max_newton=MAX_NEWTON):
         """Newton from q (in place) at k: (status, iterations, residual, stable)."""
-        self.set_k(k)
-        status, it, res = newton(q, self.pk, tol_abs, max_newton, cap)
-        stable = status == CONVERGED and stability(q, self.pk)
-        return (SADDLE if status == CONVERGED and not stable else status), it, res, stable
+        status, it, res = self.newton(q, k, tol_abs, cap, max_newton)
+        status, stable = self.stable(q, status)
+        return status, it, res, stable
 
 
 def file_start(scene: Scene, k: np.ndarray | None = None, tol: float = TOL) -> FileStart:
@@ -204,7 +241,7 @@ def switch_file_state(scene: Scene, start: FileStart, k_to, tol: float | None = 
     cap = max_step(scene.q0)
     tol_force = network_tol * scene.f_in
     q = start.q.copy()
-    packing = _Packing(scene, k_from, q)
+    packing = _Packing.at_start(scene, start)
     net0 = net = network(scene, packing.pk, q)
     lo, h = 0.0, 1.0
     steps = tries = depth = iterations = md_steps = 0
@@ -218,16 +255,20 @@ def switch_file_state(scene: Scene, start: FileStart, k_to, tol: float | None = 
         k = k_to if hi == 1.0 else k_from + (k_to - k_from) * hi
         tol_abs = tolerance(scene, k, tol)
         trial = q.copy()
-        st, it, r, ok = packing.solve(trial, k, tol_abs, cap, max_newton)
+        st, it, r = packing.newton(trial, k, tol_abs, cap, max_newton)
         tries += 1
         iterations += it
         level = int(np.ceil(-np.log2(h) - 1e-9))
-        changes = network_changes(net, network(scene, packing.pk, trial), tol_force) if ok else -1
+        coarse = h > finest * (1.0 + 1e-9)
+        net_trial = network(scene, packing.pk, trial) if st == CONVERGED else None
+        changes = network_changes(net, net_trial, tol_force) if st == CONVERGED else -1
+        if coarse and changes > 0:
+            ok = False   # halved whatever its stability: the test's two factorisations are spared
+        else:
+            st, ok = packing.stable(trial, st)
+            changes = changes if ok else -1
         if trace is not None:
             trace.append((lo, hi, st, it, r / scene.f_in, changes))
-        coarse = h > finest * (1.0 + 1e-9)
-        if ok and coarse and changes:
-            ok = False
         if not ok and coarse:
             # halve the step from the same state; the candidate list follows q back
             h *= 0.5
@@ -242,9 +283,9 @@ def switch_file_state(scene: Scene, start: FileStart, k_to, tol: float | None = 
             if qm is None:
                 q, status, res, stable = q, st, r, False
                 break
-            trial, r = qm, r_m
+            trial, r, net_trial = qm, r_m, network(scene, packing.pk, qm)
         q, res, status, stable = trial, r, CONVERGED, True
-        net = network(scene, packing.pk, q)
+        net = net_trial
         steps += 1
         depth = max(depth, level)
         lo = hi

@@ -12,11 +12,15 @@ re-issued every 10 md steps, linearly over 1,000 md steps, then relaxed to 1e-8 
   are LAMMPS's in both (docs/solver.md, "Friction": slip at the full radii, torque at R - d/2),
   so no convention is left between them; tests/test_friction_lammps.py's docstring still names
   the old one.
-* granforce's default, one return-map increment a step, is within the issue's 3e-3 of LAMMPS on
-  five pairs (5.8e-5 to 1.4e-3; C* to Random 2 2.9e-4) and 3.4e-3 off on Random 2 to C*: there the
-  last step changes the contact network, and where it lands depends on how fast it is taken (md
-  ramped over 1,000, 4,000, 16,000 md steps: 3.4e-3, 2.6e-3, 1.8e-3 from the return map; the
-  return map at 50 steps and md over 16,000 meet to 3.9e-4).
+* granforce's default, the return map a step (a step that changes the contact network in parts
+  doubled until two ends agree to 1e-4 F_i, _refined), is within the issue's 3e-3 of LAMMPS on all six pairs
+  (5.8e-5 to 2.0e-3: C* to Random 1 1.8e-4, C* to Random 2 1.3e-3, Random 1 to C* 4.6e-4, Random 1
+  to Random 2 5.8e-5, Random 2 to C* 2.0e-3, Random 2 to Random 1 1.4e-3), and within 6.4e-5 of
+  160 one-part steps (the path's own limit). One part a step, as before, was 3.4e-3 off on
+  Random 2 to C* (1.4e-3 from that limit): with contacts sliding the end moves with the parts.
+  What is left is LAMMPS's rate: md ramped over 1,000, 4,000, 16,000 md steps ended 3.4e-3,
+  2.6e-3, 1.8e-3 from the one-part return map, and the return map at 50 steps and md over 16,000
+  met to 3.9e-4.
 * the jump (LAMMPS's ``every=0`` and granforce's default md step: the new moduli at once, 1,000 md
   steps, relaxed): the two agree to 2.2e-5 F_i, and the return map is 3e-4 to 4.4e-3 from them
   (Random 2 to Random 1 4.4e-3, Random 2 to C* 3.0e-3); the ramp moves LAMMPS's ends by 2.2e-4 to
@@ -207,7 +211,7 @@ def _against_lammps(a: str, b: str):
 @needs_lammps
 def test_c_star_to_random_2_in_place_as_lammps_measures_it():
     """The issue's pair: granforce's in-place end within 3e-3 F_i of LAMMPS's, each step ramped
-    (measured 2.9e-4; md ramped 7.7e-7), LAMMPS's O0 the issue's 0.230 in place and 0.249 fresh,
+    (measured 1.3e-3; md ramped 7.7e-7), LAMMPS's O0 the issue's 0.230 in place and 0.249 fresh,
     and in place told from fresh by more than the tolerance on both sides."""
     ours, md, theirs = _against_lammps("C*", "Random 2")
     assert np.abs(ours.forces_end - theirs["forces"][-1]).max() < 3e-3
@@ -217,7 +221,8 @@ def test_c_star_to_random_2_in_place_as_lammps_measures_it():
     assert not ours.same_state and ours.max_difference > 3e-3
 
 
-OTHER_PAIRS = [("C*", "Random 1"), ("Random 1", "C*"), ("Random 1", "Random 2"), ("Random 2", "Random 1")]
+OTHER_PAIRS = [("C*", "Random 1"), ("Random 1", "C*"), ("Random 1", "Random 2"), ("Random 2", "C*"),
+               ("Random 2", "Random 1")]
 
 
 @needs_lammps
@@ -226,22 +231,27 @@ OTHER_PAIRS = [("C*", "Random 1"), ("Random 1", "C*"), ("Random 1", "Random 2"),
 def test_fig4_pair_in_place_as_lammps_switches_it(a, b):
     """md ramped: LAMMPS's path to 1e-5 (measured 2.5e-6 at worst). The return map: within the
     issue's 3e-3 of LAMMPS ramped (C* to Random 1 1.8e-4, Random 1 to C* 4.6e-4, Random 1 to
-    Random 2 5.8e-5, Random 2 to Random 1 1.4e-3)."""
+    Random 2 5.8e-5, Random 2 to C* 2.0e-3, Random 2 to Random 1 1.4e-3)."""
     ours, md, theirs = _against_lammps(a, b)
     assert np.abs(ours.forces_end - theirs["forces"][-1]).max() < 3e-3
     assert np.abs(theirs["forces"][-1] - theirs["forces_fresh"]).max() > 5e-3
 
 
-@needs_lammps
-@pytest.mark.slow
-def test_random_2_to_c_star_is_the_pair_past_the_issues_bound():
-    """Random 2 to C*: md ramped is LAMMPS ramped (1.1e-6), the return map 3.4e-3 off, over the
-    issue's 3e-3: the last step changes the contact network and its end moves with the rate the
-    step is taken at (module doc), so 5e-3 is held here."""
-    ours, md, theirs = _against_lammps("Random 2", "C*")
-    gap = np.abs(ours.forces_end - theirs["forces"][-1]).max()
-    assert 2e-3 < gap < 5e-3, gap
-    assert np.abs(theirs["forces"][-1] - theirs["forces_fresh"]).max() > 5e-3
+@pytest.mark.parametrize("a, b", [("Random 2", "C*"), ("C*", "Random 2")])
+def test_a_step_that_changes_the_network_follows_the_path_s_own_limit(a, b, monkeypatch):
+    """Ten steps, each in the parts _refined takes where the contact network changes, end within
+    2e-4 F_i of 160 one-part steps (an independent, finer walk of the same linear path; measured
+    6.4e-5 and 9e-6), where ten one-part steps are more than 1e-3 off (1.4e-3 and 1.6e-3)."""
+    import granforce.design.in_place_friction as ipf
+
+    def walk(steps):   # not _ours, which is cached
+        return switch_in_place_frictional(paper_scene(LOAD), LAMMPS_MU, FIG4[a], FIG4[b], LOAD, steps, fresh=False)
+
+    refined = walk(STEPS)
+    monkeypatch.setattr(ipf, "MAX_PARTS", 1)
+    one_part, fine = walk(STEPS), walk(160)
+    assert np.abs(refined.forces_end - fine.forces_end).max() < 2e-4
+    assert np.abs(one_part.forces_end - fine.forces_end).max() > 1e-3
 
 
 @needs_lammps

@@ -6,7 +6,9 @@ granforce.dem.friction.ramp: switched on at the first load on the touching latti
 load reached from the state before). Then every changing particle's stiffness moves linearly
 from A's modulus to B's in ``steps`` steps (exactly B's at the last), each one increment from the
 state before with every spring carried: the quasi-static return map first (qs_ramp.qs_step, its
-tries as the ramp's (qs_tries), a try's substeps splitting the stiffness increment); where no try
+tries as the ramp's (qs_tries), a try's substeps splitting the stiffness increment, and a step
+that changes the contact network split until its end no longer moves with the split: _refined);
+where no try
 converges, or the increment ends on a saddle, md takes the step (the new stiffnesses at once,
 then ``ramp_steps`` md steps at the load and relaxed, as an Instron stage is) and the step is
 listed in ``md_steps``. ``stiffness_ramp_every`` = n > 0 gives md's step the Instron stage's
@@ -51,6 +53,11 @@ from granforce.errors import UserError
 from granforce.genome import genome_to_str, mirror_permutation, parse_genome
 
 STEPS = 10
+# a stiffness step that changes the contact network: its parts doubled until two ends agree to
+# this, x F_i (_refined), up to MAX_PARTS parts
+REFINE_TOL = 1e-4
+MAX_PARTS = 16
+NETWORK_TOL = 1e-3    # x F_i: a contact carrying more than this that opens or closes changes the network
 NOT_SOLVED = -1     # fresh_status where B's own ramp was skipped (``fresh=False``)
 LOAD_STEP = 0.005   # configs/friction_ramp.yaml's Instron ramp: 0.005 a step from 0.005
 
@@ -326,10 +333,12 @@ def _ramp(proto: _Protocol, k, loads, solver, rng):
     return state, CONVERGED
 
 
-def _switch_step(proto: _Protocol, k_from, k_to, state, load, predictor, rng, ramp_every: int = 0):
+def _switch_step(proto: _Protocol, k_from, k_to, state, load, predictor, rng, ramp_every: int = 0,
+                 contacts: dict | None = None):
     """One stiffness step at ``load`` (md's, where it takes it, ``proto.md_step``'s with
-    ``ramp_every``). Returns (state, status, md steps, residual, took md,
-    iterations, buckled, the increment's move or None)."""
+    ``ramp_every``); ``contacts``: contact_forces of ``state`` (None: computed here). Returns
+    (state, status, md steps, residual, took md, iterations, buckled, the increment's move or
+    None)."""
     tol_abs = proto.tol_abs(k_to, load)
     iters = 0
     for attempt, (substeps, soft) in enumerate(qs_tries(proto.scene.n)):
@@ -337,6 +346,11 @@ def _switch_step(proto: _Protocol, k_from, k_to, state, load, predictor, rng, ra
         new, it, move = proto.qs(k_from, k_to, state, load, tol_abs, substeps, soft, guess)
         iters += it
         if new is not None:
+            if contacts is None:
+                contacts = contact_forces(proto.scene, k_from, proto.friction, state)
+            new, more, move = _refined(proto, k_from, k_to, state, load, tol_abs, substeps, soft, new, move,
+                                       contacts)
+            iters += more
             if not proto.saddle(k_to, new, tol_abs):
                 return new, CONVERGED, 0, 0.0, False, iters, False, move
             break   # a saddle is not where the packing goes, and every try would find it again: md's step
@@ -352,6 +366,42 @@ def _switch_step(proto: _Protocol, k_from, k_to, state, load, predictor, rng, ra
         status, used, res = proto.md_step(k_from, k_to, state, load, tol_abs, ramp_every)
     status, used, res, buckled = proto.settle(k_to, state, load, status, used, res, tol_abs, rng)
     return state, status, used, res, True, iters, buckled, None
+
+
+def _refined(proto: _Protocol, k_from, k_to, state, load, tol_abs, parts, soft, new, move, before: dict):
+    """The increment's end where its path matters. Where a step keeps the contact network (no
+    contact carrying more than NETWORK_TOL F_i opens or closes: granforce.dem.static.
+    continuation's test, and the issue's), one part is its path: measured on the 1,000-disk file,
+    more parts moved the ends by at most 2.6e-5 F_i. Where the network changes, the return map's
+    end moves with the parts the stiffness change is taken in (one part a step of ten put Random
+    2 to C* 3.4e-3 F_i off LAMMPS's ramp, and 1.4e-3 off 160 one-part steps), so the parts are
+    doubled until two ends agree to REFINE_TOL F_i in every contact force (or MAX_PARTS, or a
+    finer try that fails: the last converged one stands). ``before``: contact_forces of
+    ``state``. Returns (state, Newton iterations, move)."""
+    scene, friction = proto.scene, proto.friction
+    here = contact_forces(scene, k_to, friction, new)
+    if not _network_changed(before, here, NETWORK_TOL * proto.f_in(load)):
+        return new, 0, move
+    f_in, iters = proto.f_in(load), 0
+    while parts < MAX_PARTS:
+        parts *= 2
+        finer, it, finer_move = proto.qs(k_from, k_to, state, load, tol_abs, parts, soft, None)
+        iters += it
+        if finer is None:
+            break
+        there = contact_forces(scene, k_to, friction, finer)
+        new, move, agree = finer, finer_move, contact_difference(here, there) / f_in <= REFINE_TOL
+        if agree:
+            break
+        here = there
+    return new, iters, move
+
+
+def _network_changed(before: dict, after: dict, carried: float) -> bool:
+    """A contact closed at one end and open at the other that carries more than ``carried`` at
+    the end where it is closed (granforce.dem.static.continuation's test of a step)."""
+    return (any(fn > carried for key, (fn, _) in before.items() if key not in after)
+            or any(fn > carried for key, (fn, _) in after.items() if key not in before))
 
 
 def _residual(proto, k, state):
@@ -466,7 +516,7 @@ def switch_in_place_frictional(scene: Scene, friction: Friction, genome_a, genom
             md, iters, move = True, 0, None
         else:
             state, status, used, res, md, iters, buckled, move = _switch_step(proto, k_prev, k, state, load,
-                                                                               predictor, rng, ramp_every)
+                                                                               predictor, rng, ramp_every, contacts)
         step, contacts = record(s, k, state, status, used, md, iters, buckled, contacts)
         path.append(step)
         k_prev, predictor = k, move   # equal steps: the last move predicts the next

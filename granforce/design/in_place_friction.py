@@ -338,7 +338,7 @@ def _switch_step(proto: _Protocol, k_from, k_to, state, load, predictor, rng, ra
     """One stiffness step at ``load`` (md's, where it takes it, ``proto.md_step``'s with
     ``ramp_every``); ``contacts``: contact_forces of ``state`` (None: computed here). Returns
     (state, status, md steps, residual, took md, iterations, buckled, the increment's move or
-    None)."""
+    None, the state's contact_forces or None)."""
     tol_abs = proto.tol_abs(k_to, load)
     iters = 0
     for attempt, (substeps, soft) in enumerate(qs_tries(proto.scene.n)):
@@ -348,11 +348,11 @@ def _switch_step(proto: _Protocol, k_from, k_to, state, load, predictor, rng, ra
         if new is not None:
             if contacts is None:
                 contacts = contact_forces(proto.scene, k_from, proto.friction, state)
-            new, more, move = _refined(proto, k_from, k_to, state, load, tol_abs, substeps, soft, new, move,
-                                       contacts)
+            new, more, move, here = _refined(proto, k_from, k_to, state, load, tol_abs, substeps, soft, new,
+                                             move, contacts)
             iters += more
             if not proto.saddle(k_to, new, tol_abs):
-                return new, CONVERGED, 0, 0.0, False, iters, False, move
+                return new, CONVERGED, 0, 0.0, False, iters, False, move, here
             break   # a saddle is not where the packing goes, and every try would find it again: md's step
     state = _copy(state)
     if proto.scene.n >= SPARSE_FROM:
@@ -365,7 +365,7 @@ def _switch_step(proto: _Protocol, k_from, k_to, state, load, predictor, rng, ra
     else:
         status, used, res = proto.md_step(k_from, k_to, state, load, tol_abs, ramp_every)
     status, used, res, buckled = proto.settle(k_to, state, load, status, used, res, tol_abs, rng)
-    return state, status, used, res, True, iters, buckled, None
+    return state, status, used, res, True, iters, buckled, None, None
 
 
 def _refined(proto: _Protocol, k_from, k_to, state, load, tol_abs, parts, soft, new, move, before: dict):
@@ -377,11 +377,11 @@ def _refined(proto: _Protocol, k_from, k_to, state, load, tol_abs, parts, soft, 
     2 to C* 3.4e-3 F_i off LAMMPS's ramp, and 1.4e-3 off 160 one-part steps), so the parts are
     doubled until two ends agree to REFINE_TOL F_i in every contact force (or MAX_PARTS, or a
     finer try that fails: the last converged one stands). ``before``: contact_forces of
-    ``state``. Returns (state, Newton iterations, move)."""
+    ``state``. Returns (state, Newton iterations, move, its contact_forces)."""
     scene, friction = proto.scene, proto.friction
     here = contact_forces(scene, k_to, friction, new)
     if not _network_changed(before, here, NETWORK_TOL * proto.f_in(load)):
-        return new, 0, move
+        return new, 0, move, here
     f_in, iters = proto.f_in(load), 0
     while parts < MAX_PARTS:
         parts *= 2
@@ -394,7 +394,7 @@ def _refined(proto: _Protocol, k_from, k_to, state, load, tol_abs, parts, soft, 
         if agree:
             break
         here = there
-    return new, iters, move
+    return new, iters, move, here
 
 
 def _network_changed(before: dict, after: dict, carried: float) -> bool:
@@ -491,8 +491,9 @@ def switch_in_place_frictional(scene: Scene, friction: Friction, genome_a, genom
         raise UserError(f"start genome {genome_to_str(a)}: its frictional ramp to {load} does not converge "
                         f"({REASONS.get(status, status)}), so there is nothing to switch from")
 
-    def record(s, k, st, status, used, md, iters, buckled, before):
-        contacts = contact_forces(scene, k, friction, st)
+    def record(s, k, st, status, used, md, iters, buckled, before, known=None):
+        # a Python loop over every contact (42 ms at 1,000 disks): the step's own where it has them
+        contacts = contact_forces(scene, k, friction, st) if known is None else known
         changed = before is not None and contacts.keys() != before.keys()
         slide = int(sliding_contacts(st.q, k, scene.radius, scene.active, st.pairs, int(st.counts[0]), scene.width,
                                      st.xi, st.xiw, friction.mu, friction.mu_wall, friction.kt_ratio,
@@ -513,11 +514,11 @@ def switch_in_place_frictional(scene: Scene, friction: Friction, genome_a, genom
             tol_abs = proto.tol_abs(k, load)
             status, used, res = proto.md_step(k_prev, k, state, load, tol_abs, ramp_every)
             status, used, res, buckled = proto.settle(k, state, load, status, used, res, tol_abs, rng)
-            md, iters, move = True, 0, None
+            md, iters, move, known = True, 0, None, None
         else:
-            state, status, used, res, md, iters, buckled, move = _switch_step(proto, k_prev, k, state, load,
-                                                                               predictor, rng, ramp_every, contacts)
-        step, contacts = record(s, k, state, status, used, md, iters, buckled, contacts)
+            state, status, used, res, md, iters, buckled, move, known = _switch_step(
+                proto, k_prev, k, state, load, predictor, rng, ramp_every, contacts)
+        step, contacts = record(s, k, state, status, used, md, iters, buckled, contacts, known)
         path.append(step)
         k_prev, predictor = k, move   # equal steps: the last move predicts the next
     if fresh is False:

@@ -371,3 +371,23 @@ def test_thermal_schedule_without_friction_is_the_frictionless_thermal_switch(tm
     assert abs(ours["heat"]["duration_s"] - theirs["duration_s"]) < 1e-6 * theirs["duration_s"]
     assert abs(ours["heat"]["energy_J"] - theirs["energy_J"]) < 1e-6 * theirs["energy_J"]
     assert m["same_state"] and not m["md_steps"]
+
+
+def test_the_contact_list_is_the_floor_s_forces_and_within_the_coulomb_cap():
+    """contact_forces (a compiled loop since this stop) at a frictional switch's end: each bottom
+    disk's floor contact carries its reported F_o,p (bottom_forces, computed apart), no other disk
+    touches the floor, and every spring force is within mu (mu_wall at a wall) of its normal
+    force."""
+    from granforce.design.in_place_friction import contact_forces
+
+    friction = Friction(mu=0.3, mu_wall=0.2)
+    r = _ours("C*", "Random 2", friction=friction)
+    scene = paper_scene(LOAD)
+    k = scene.stiffness(parse_genome(FIG4["Random 2"])).astype(float)
+    contacts = contact_forces(scene, k, friction, r.path[-1].state)
+    floor = {i: fn for (i, j), (fn, _) in contacts.items() if j == scene.n + 2}
+    assert sorted(floor) == sorted(int(b) for b in scene.bottom)
+    np.testing.assert_allclose([floor[int(b)] / r.force_unit for b in scene.bottom], r.forces_end, rtol=0, atol=1e-12)
+    for (i, j), (fn, ft) in contacts.items():
+        assert abs(ft) <= (friction.mu if j < scene.n else friction.mu_wall) * fn * (1 + 1e-12)
+    assert any(ft != 0.0 for fn, ft in contacts.values())

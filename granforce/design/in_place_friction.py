@@ -32,17 +32,15 @@ import numpy as np
 
 from granforce.dem.core import require
 from granforce.dem.forces import pair_constants
-from granforce.dem.friction.md import (FrictionalState, advance, inertia, residual, sliding_contacts, start_state,
-                                      state_forces)
+from granforce.dem.friction.md import (FrictionalState, advance, contact_list, inertia, residual, sliding_contacts,
+                                      start_state, state_forces)
 from granforce.dem.friction.qs_ramp import qs_step, store
 from granforce.dem.friction.qs_ramp import SPARSE_FROM
 from granforce.dem.friction.ramp import (PROBE_DT_FACTOR, PROBE_FAST_STEPS, QS_PREDICT, QS_SWITCH_ON_TOL, QS_TRIES,
                                          RAMP_MAX_STEPS, RAMP_SOLVERS, RAMP_STEPS, RAMP_TOL, bottom_forces,
                                          md_then_increment, qs_tries)
-from granforce.dem.geometry.boundary import disk_wall_overlap, pair_separation
 from granforce.dem.geometry.contacts import SKIN, build_pairs
-from granforce.dem.laws.friction import Friction, coulomb_spring, tangential_stiffness
-from granforce.dem.laws.normal import hertz_force, hertz_wall_constant, reduced_radius, series
+from granforce.dem.laws.friction import Friction
 from granforce.dem.relax.md import md_timestep
 from granforce.dem.relax.protocol import check_minimum, roundoff_floor
 from granforce.dem.scene import Scene
@@ -120,29 +118,14 @@ class FrictionalInPlaceSwitch(PathReport):
 
 def contact_forces(scene: Scene, k, friction: Friction, state: FrictionalState) -> dict:
     """{(i, j): (F_n, F_t)} of every closed contact, a wall w of disk i keyed (i, n + w)."""
-    n, q, r = scene.n, state.q, scene.radius
-    out = {}
-    for c in range(int(state.counts[0])):
-        i, j = int(state.pairs[c, 0]), int(state.pairs[c, 1])
-        _, _, r2, s = pair_separation(q, r, i, j)
-        if r2 >= s * s:
-            continue
-        d = s - np.sqrt(r2)
-        k_eff, r_eff = series(k[i], k[j]), reduced_radius(r[i], r[j])
-        fn = hertz_force(k_eff * np.sqrt(r_eff), d)
-        kt = tangential_stiffness(friction.kt_ratio, k_eff, r_eff, d, friction.mindlin)
-        ft = coulomb_spring(state.xi[c], 0.0, kt, friction.mu * fn)[1] if friction.mu > 0 else 0.0
-        out[(min(i, j), max(i, j))] = (fn, ft)
-    for i in np.flatnonzero(scene.active):
-        for w in range(4):
-            d = disk_wall_overlap(q, r, i, w, scene.width)[0]
-            if d <= 0.0:
-                continue
-            fn = hertz_force(hertz_wall_constant(k[i], r[i]), d)
-            kt = tangential_stiffness(friction.kt_ratio, k[i], r[i], d, friction.mindlin)
-            ft = coulomb_spring(state.xiw[i, w], 0.0, kt, friction.mu_wall * fn)[1] if friction.mu_wall > 0 else 0.0
-            out[(int(i), n + w)] = (fn, ft)
-    return out
+    n, m = scene.n, int(state.counts[0])
+    size = m + 4 * n
+    i, j, fn, ft = np.zeros(size, np.int64), np.zeros(size, np.int64), np.zeros(size), np.zeros(size)
+    count = contact_list(state.q, np.asarray(k, dtype=float), scene.radius, scene.active, state.pairs, m, scene.width,
+                         state.xi, state.xiw, friction.mu, friction.mu_wall, friction.kt_ratio, friction.mindlin,
+                         i, j, fn, ft)
+    return {(a, b): (f, t) for a, b, f, t in zip(i[:count].tolist(), j[:count].tolist(), fn[:count].tolist(),
+                                                  ft[:count].tolist())}
 
 
 def contact_difference(a: dict, b: dict) -> float:

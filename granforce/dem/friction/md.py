@@ -137,6 +137,47 @@ def sliding_contacts(q, k, radius, active, pairs, npairs, width, xi, xiw, mu, mu
 
 
 @kernel
+def contact_list(q, k, radius, active, pairs, npairs, width, xi, xiw, mu, mu_wall, kt_ratio, mindlin, i_out, j_out,
+                 fn_out, ft_out):
+    """Every closed contact's disks (a wall w of disk i as j = n + w), normal force and tangential
+    spring force (0 without friction there), into the ``*_out`` arrays (npairs + 4 n long);
+    returns how many."""
+    n = radius.size
+    count = 0
+    for c in range(npairs):
+        i = pairs[c, 0]
+        j = pairs[c, 1]
+        dx, dy, r2, s = pair_separation(q, radius, i, j)
+        if r2 >= s * s:
+            continue
+        d = s - np.sqrt(r2)
+        k_eff = series(k[i], k[j])
+        r_eff = reduced_radius(radius[i], radius[j])
+        fn = hertz_force(k_eff * np.sqrt(r_eff), d)
+        ft = 0.0
+        if mu > 0.0:
+            kt = tangential_stiffness(kt_ratio, k_eff, r_eff, d, mindlin)
+            ft = coulomb_spring(xi[c], 0.0, kt, mu * fn)[1]
+        i_out[count], j_out[count], fn_out[count], ft_out[count] = min(i, j), max(i, j), fn, ft
+        count += 1
+    for i in range(n):
+        if not active[i]:
+            continue
+        for w in range(4):
+            d, nx, ny = disk_wall_overlap(q, radius, i, w, width)
+            if d <= 0.0:
+                continue
+            fn = hertz_force(hertz_wall_constant(k[i], radius[i]), d)
+            ft = 0.0
+            if mu_wall > 0.0:
+                kt = tangential_stiffness(kt_ratio, k[i], radius[i], d, mindlin)
+                ft = coulomb_spring(xiw[i, w], 0.0, kt, mu_wall * fn)[1]
+            i_out[count], j_out[count], fn_out[count], ft_out[count] = i, n + w, fn, ft
+            count += 1
+    return count
+
+
+@kernel
 def residual(f, tau, radius, active):
     """The largest force component, the top wall's included, or torque / R."""
     res = 0.0

@@ -102,41 +102,6 @@ def contact_forces(q, vh, wh, k, radius, active, pairs, npairs, width, fext, mu,
 
 
 @kernel
-def sliding_contacts(q, k, radius, active, pairs, npairs, width, xi, xiw, mu, mu_wall, kt_ratio, mindlin):
-    """The contacts at the Coulomb limit, |F_t| >= (1 - 1e-9) mu F_n: the slack takes the
-    round-off of a spring that sliding cut back to exactly the cap."""
-    n = radius.size
-    count = 0
-    if mu > 0.0:
-        for c in range(npairs):
-            i = pairs[c, 0]
-            j = pairs[c, 1]
-            dx, dy, r2, s = pair_separation(q, radius, i, j)
-            if r2 >= s * s:
-                continue
-            d = s - np.sqrt(r2)
-            k_eff = series(k[i], k[j])
-            r_eff = reduced_radius(radius[i], radius[j])
-            fn = hertz_force(k_eff * np.sqrt(r_eff), d)
-            kt = tangential_stiffness(kt_ratio, k_eff, r_eff, d, mindlin)
-            if abs(kt * xi[c]) >= (1.0 - 1e-9) * mu * fn:
-                count += 1
-    if mu_wall > 0.0:
-        for i in range(n):
-            if not active[i]:
-                continue
-            for w in range(4):
-                d, nx, ny = disk_wall_overlap(q, radius, i, w, width)
-                if d <= 0.0:
-                    continue
-                fn = hertz_force(hertz_wall_constant(k[i], radius[i]), d)
-                kt = tangential_stiffness(kt_ratio, k[i], radius[i], d, mindlin)
-                if abs(kt * xiw[i, w]) >= (1.0 - 1e-9) * mu_wall * fn:
-                    count += 1
-    return count
-
-
-@kernel
 def contact_list(q, k, radius, active, pairs, npairs, width, xi, xiw, mu, mu_wall, kt_ratio, mindlin, i_out, j_out,
                  fn_out, ft_out):
     """Every closed contact's disks (a wall w of disk i as j = n + w), normal force and tangential
@@ -173,6 +138,25 @@ def contact_list(q, k, radius, active, pairs, npairs, width, xi, xiw, mu, mu_wal
                 kt = tangential_stiffness(kt_ratio, k[i], radius[i], d, mindlin)
                 ft = coulomb_spring(xiw[i, w], 0.0, kt, mu_wall * fn)[1]
             i_out[count], j_out[count], fn_out[count], ft_out[count] = i, n + w, fn, ft
+            count += 1
+    return count
+
+
+@kernel
+def sliding_contacts(q, k, radius, active, pairs, npairs, width, xi, xiw, mu, mu_wall, kt_ratio, mindlin):
+    """The contacts at the Coulomb limit, |F_t| >= (1 - 1e-9) mu F_n: the slack takes the
+    round-off of a spring that sliding cut back to exactly the cap."""
+    n = radius.size
+    size = npairs + 4 * n
+    i_out, j_out = np.empty(size, np.int64), np.empty(size, np.int64)
+    fn, ft = np.empty(size), np.empty(size)
+    closed = contact_list(q, k, radius, active, pairs, npairs, width, xi, xiw, mu, mu_wall, kt_ratio, mindlin, i_out,
+                          j_out, fn, ft)
+    count = 0
+    for c in range(closed):
+        cap = (mu if j_out[c] < n else mu_wall) * fn[c]
+        # ft is the spring's force capped at mu F_n: at the cap exactly where |k_t xi| reaches it
+        if cap > 0.0 and abs(ft[c]) >= (1.0 - 1e-9) * cap:
             count += 1
     return count
 

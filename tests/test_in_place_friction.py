@@ -391,3 +391,16 @@ def test_the_contact_list_is_the_floor_s_forces_and_within_the_coulomb_cap():
     for (i, j), (fn, ft) in contacts.items():
         assert abs(ft) <= (friction.mu if j < scene.n else friction.mu_wall) * fn * (1 + 1e-12)
     assert any(ft != 0.0 for fn, ft in contacts.values())
+
+
+def test_a_split_step_reports_its_own_end():
+    """Random 2 to C*, whose last step is split: the switch's max_difference is its end state's
+    contacts against B fresh, computed here from the two states."""
+    from granforce.design.in_place_friction import contact_difference, contact_forces
+
+    r = _ours("Random 2", "C*")
+    scene = paper_scene(LOAD)
+    k = scene.stiffness(parse_genome(FIG4["C*"])).astype(float)
+    end = contact_forces(scene, k, r.friction, r.path[-1].state)
+    fresh = contact_forces(scene, k, r.friction, r.fresh)
+    assert r.max_difference == contact_difference(end, fresh) / r.force_unit

@@ -373,10 +373,10 @@ def _refined(proto: _Protocol, k_from, k_to, state, load, tol_abs, parts, soft, 
         if finer is None:
             break
         there = contact_forces(scene, k_to, friction, finer)
-        new, move, agree = finer, finer_move, contact_difference(here, there) / f_in <= REFINE_TOL
+        agree = contact_difference(here, there) / f_in <= REFINE_TOL
+        new, move, here = finer, finer_move, there
         if agree:
             break
-        here = there
     return new, iters, move, here
 
 

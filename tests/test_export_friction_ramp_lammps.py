@@ -142,3 +142,13 @@ def test_on_the_paper_scene_the_deck_ends_where_the_paper_md_ramp_does(tmp_path,
     floor = _floor(lmp, scene, 2) / run.force_unit
     lmp.close()
     assert np.abs(floor - paper.forces[-1]).max() < 3e-5
+
+
+def test_a_ramp_that_does_not_converge_writes_nothing(tmp_path, capsys):
+    path = tmp_path / "c.yaml"
+    path.write_text(PAPER.replace("tol: 1.0e-8}", "tol: 1.0e-8, max_steps: 50}"))
+    capsys.readouterr()
+    assert run_cli(["export", str(path), "--genome", "C*", "--lammps", str(tmp_path / "s.data")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "does not converge at load 0.005" in err and "nothing was written" in err
+    assert not (tmp_path / "s.data").exists() and not (tmp_path / "s.data.in").exists()

@@ -112,7 +112,9 @@ def _export_composed(cfg, config, bits: str, lammps_out, vtk_out, json_out: bool
         emit_json(summary)
         return
     written = ", ".join(str(p) for p in (lammps_out, lammps_in, vtk_out) if p is not None)
-    what = (f"a relaxation of {summary['md_steps']} md steps (the LAMMPS files its start, the VTK file its end), "
+    stages = summary.get("stages", 1)
+    path = f"a ramp of {stages} stages" if stages > 1 else "a relaxation"
+    what = (f"{path} of {summary['md_steps']} md steps (the LAMMPS files its start, the VTK file its end), "
             "whose end has " if s.friction is not None else "")
     out_console.print(f"{written}: {summary['n']} disks, {what}{summary['contacts']} contacts "
                       f"({summary['wall_contacts']} with walls), forces in {summary['units']}, residual "

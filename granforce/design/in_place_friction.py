@@ -316,10 +316,9 @@ def _ramp(proto: _Protocol, k, loads, solver, rng):
     return state, CONVERGED
 
 
-def _switch_step(proto: _Protocol, k_from, k_to, state, load, predictor, rng, ramp_every: int = 0,
-                 contacts: dict | None = None):
+def _switch_step(proto: _Protocol, k_from, k_to, state, load, predictor, rng, ramp_every: int, contacts: dict):
     """One stiffness step at ``load`` (md's, where it takes it, ``proto.md_step``'s with
-    ``ramp_every``); ``contacts``: contact_forces of ``state`` (None: computed here). Returns
+    ``ramp_every``); ``contacts``: contact_forces of ``state``. Returns
     (state, status, md steps, residual, took md, iterations, buckled, the increment's move or
     None, the state's contact_forces or None)."""
     tol_abs = proto.tol_abs(k_to, load)
@@ -329,8 +328,6 @@ def _switch_step(proto: _Protocol, k_from, k_to, state, load, predictor, rng, ra
         new, it, move = proto.qs(k_from, k_to, state, load, tol_abs, substeps, soft, guess)
         iters += it
         if new is not None:
-            if contacts is None:
-                contacts = contact_forces(proto.scene, k_from, proto.friction, state)
             new, more, move, here = _refined(proto, k_from, k_to, state, load, tol_abs, substeps, soft, new,
                                              move, contacts)
             iters += more
@@ -363,9 +360,9 @@ def _refined(proto: _Protocol, k_from, k_to, state, load, tol_abs, parts, soft, 
     ``state``. Returns (state, Newton iterations, move, its contact_forces)."""
     scene, friction = proto.scene, proto.friction
     here = contact_forces(scene, k_to, friction, new)
-    if not _network_changed(before, here, NETWORK_TOL * proto.f_in(load)):
-        return new, 0, move, here
     f_in, iters = proto.f_in(load), 0
+    if not _network_changed(before, here, NETWORK_TOL * f_in):
+        return new, 0, move, here
     while parts < MAX_PARTS:
         parts *= 2
         finer, it, finer_move = proto.qs(k_from, k_to, state, load, tol_abs, parts, soft, None)

@@ -30,6 +30,11 @@ from granforce.genome import genome_to_str, parse_genome
 STEPS = 50
 
 
+def _bits(scene, genome) -> np.ndarray:
+    """A genome given as a string or as 0/1 values, as 0/1 bits."""
+    return parse_genome(genome, scene.n) if isinstance(genome, str) else np.asarray(genome, np.uint8)
+
+
 def _relaxed(scene, k, friction, options: dict, what: str, genome):
     run = cf.relax(scene, k, friction, options.get("loads"), ramp_steps=options["ramp_steps"], tol=options["tol"],
                    max_steps=options["max_steps"])
@@ -44,7 +49,7 @@ def _relaxed(scene, k, friction, options: dict, what: str, genome):
 def relaxed_state(scene, friction, genome, options: dict, what: str = "start"):
     """The pattern's relaxation (granforce.dem.composed.friction.relax with ``options``: loads,
     ramp_steps, tol, max_steps); refused where it reaches no rest."""
-    g = parse_genome(genome, scene.n) if isinstance(genome, str) else np.asarray(genome, np.uint8)
+    g = _bits(scene, genome)
     return _relaxed(scene, scene.stiffness(g).astype(float), friction, options, what, g)
 
 
@@ -55,8 +60,7 @@ def switch_in_place_composed(scene, friction, genome_a, genome_b, options: dict,
     max_steps); ``path``: the stiffness path (default linear in ``steps``); ``start``: A's state
     where the caller has it (a cycle's leg); ``fresh``: B's relaxation to set the end beside
     (True: made here; a ComposedFrictionalRun: given)."""
-    a = parse_genome(genome_a, scene.n) if isinstance(genome_a, str) else np.asarray(genome_a, np.uint8)
-    b = parse_genome(genome_b, scene.n) if isinstance(genome_b, str) else np.asarray(genome_b, np.uint8)
+    a, b = _bits(scene, genome_a), _bits(scene, genome_b)
     k_a, k_b = scene.stiffness(a).astype(float), scene.stiffness(b).astype(float)
     path_ = linear_path(k_a, k_b, steps) if path is None else path
     if start is None:
@@ -117,7 +121,7 @@ def cycle_in_place_composed(scene, friction, genome_a, genome_b, options: dict, 
     from A's own relaxed state (its largest contact force difference over the unit)."""
     legs = chained_legs(lambda here, there, path, begin: switch_in_place_composed(
         scene, friction, here, there, options, steps, path=path, start=begin), genome_a, genome_b, cycles, paths, start)
-    k_a = scene.stiffness(parse_genome(genome_a, scene.n) if isinstance(genome_a, str) else genome_a).astype(float)
+    k_a = scene.stiffness(_bits(scene, genome_a)).astype(float)
     own = cf.contact_forces_of(scene, k_a, friction, legs[0].path[0].state)
     drift = tuple(contact_difference(cf.contact_forces_of(scene, k_a, friction, leg.path[-1].state), own)
                   / leg.force_unit for leg in legs[1::2])

@@ -15,8 +15,9 @@ Runs, one after the other on one core (numba one thread, OMP_NUM_THREADS=1):
   how much md's own ending moves with its ramp's rate (the reference's own spread);
 - with --in-place K, instead of the ramps above: the frictional switch in place of this file
   (granforce.design.in_place_friction, 2 linear steps, the return map, md where it fails) from
-  the end of its quasi-static ramp to K seeded patterns each of 1, 3 and 10 stiff disks, each
-  one's CPU seconds and md steps (the issue-34 target: 0.5 s a pattern).
+  the end of its quasi-static ramp to K seeded patterns each of 1, 3, 10, 30 and 100 stiff
+  disks, each one's CPU seconds and md steps (the issue-34 target: 0.5 s a pattern), after one
+  untimed switch that compiles what the ramp did not; writes runs/friction_pack/in_place.json.
 
 Prints one JSON object and writes it to runs/friction_pack/summary.json: per route its seconds
 (CPU), md steps, converged steps and rearranged steps; the largest |F_o,p / F_i| difference of
@@ -136,6 +137,11 @@ def _in_place(scene, friction, loads, count: int, seed: int) -> dict:
                                  ramp_solver="quasistatic")
     out = {"n": n, "load": float(loads[-1]), "start_seconds": round(time.process_time() - t, 3),
            "start_status": int(status), "switches": []}
+    # the switch's own kernels compile on its first call (a second each): not a switch's cost
+    warm = np.zeros(n, int)
+    warm[0] = 1
+    switch_in_place_frictional(scene, friction, "0" * n, "".join(map(str, warm)), float(loads[-1]), 2, loads,
+                               RAMP_STEPS, TOL, start=start, fresh=False)
     rng = np.random.default_rng(seed + 200)
     for stiff in (1, 3, 10, 30, 100):
         for _ in range(count):

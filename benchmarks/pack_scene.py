@@ -28,6 +28,9 @@ load: the pattern the file was jammed with (all soft), and PATTERNS seeded patte
   each: CPU time, the steps the continuation took, whether md took a step, and the largest
   |difference| / F_i of its floor forces from the same switch made in 50 equal steps (each a
   fresh sparse Newton from the one before; None where a step of those fails to converge).
+  Beside it, the same switch with a step that changed the contact network halved
+  (``events=False``, the rule before the event-located steps): its CPU time, its tries, and the
+  largest difference of the two ends' floor forces.
 
 Also writes the JSON to runs/pack_scene/summary.json.
 
@@ -132,11 +135,13 @@ def in_place(scene, count: int, flips: list[int], seed: int, settings) -> dict:
         g[rng.choice(scene.n, f, replace=False)] = 1
         k = scene.stiffness(g).astype(float)
         r, cpu = timed(lambda: continuation.switch_file_state(scene, start, k))
+        halved, cpu_halved = timed(lambda: continuation.switch_file_state(scene, start, k, events=False))
         d, cpu_default = timed(lambda: solve(scene, g[None], settings))
         slow = fifty_steps(scene, start, k, continuation.tolerance(scene, k, TOL))
         row = {"stiff": f, "cpu": cpu, "converged": r.converged, "steps": r.steps, "tries": r.tries,
                "depth": r.depth, "md": r.md, "md_steps": r.md_steps, "iterations": r.iterations,
-               "changed": r.changed,
+               "changed": r.changed, "halving_cpu": cpu_halved, "halving_tries": halved.tries, "halving_md": halved.md,
+               "vs_halving": float(np.abs(r.forces - halved.forces).max()),
                "vs_50_steps": None if slow is None else float(np.abs(r.forces - slow).max()),
                "default_cpu": cpu_default, "default_converged": bool(d.converged[0]),
                "vs_default": float(np.abs(r.forces - d.forces[0]).max())}
@@ -148,6 +153,8 @@ def in_place(scene, count: int, flips: list[int], seed: int, settings) -> dict:
         "patterns": count, "flips": flips, "start_cpu": cpu_start, "start_residual": start.residual,
         "median_cpu": statistics.median(r["cpu"] for r in rows),
         "median_cpu_without_md": statistics.median(newton_only) if newton_only else None,
+        "halving_median_cpu": statistics.median(r["halving_cpu"] for r in rows),
+        "same_state_as_halving": sum(r["vs_halving"] <= 1e-6 for r in rows),
         "default_median_cpu": statistics.median(r["default_cpu"] for r in rows),
         "one_step": sum(r["steps"] == 1 and not r["md"] for r in rows) / count,
         "split": sum(r["steps"] > 1 for r in rows) / count,
@@ -237,7 +244,9 @@ def main(argv=None) -> dict:
                          f"{statistics.median(r['default_cpu'] for r in sel):.3g} s | "
                          + (f"{max(diffs):.1e} ({len(diffs)}/{len(sel)})" if diffs else "-") + " |")
         table.append(f"\nIn place, all {ip['patterns']}: median {ip['median_cpu']:.3g} s a solve "
-                     f"(start state once: {ip['start_cpu']:.3g} s), default {ip['default_median_cpu']:.3g} s")
+                     f"(start state once: {ip['start_cpu']:.3g} s), default {ip['default_median_cpu']:.3g} s; "
+                     f"halving the steps that change the network: median {ip['halving_median_cpu']:.3g} s, "
+                     f"the same end state (1e-6 F_i) on {ip['same_state_as_halving']} of {ip['patterns']}")
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
     summary = ROOT / "runs" / "pack_scene" / "summary.json"

@@ -177,3 +177,43 @@ def test_a_switch_on_the_start_s_kept_lists_is_the_switch_on_fresh_ones(scene):
         assert np.array_equal(own.q, mine.q) and (own.tries, own.iterations) == (mine.tries, mine.iterations)
     copied = pickle.loads(pickle.dumps(shared))
     assert copied.lists == {} and np.array_equal(copied.q, shared.q)
+
+
+def test_the_first_event_is_where_an_overlap_crosses_zero(scene, start):
+    """first_event interpolates each changed contact's overlap linearly between the two states:
+    a disk lowered from 0.01 D above the floor to 0.03 D into it touches it a quarter of the way,
+    a neighbour moved from 0.03 D apart to 0.03 D into it halfway; the first of the two counts."""
+    n, r = scene.n, scene.radius
+    i, j = 0, 1
+    q_from, q_to = start.q.copy(), start.q.copy()
+    q_from[2 * i + 1], q_to[2 * i + 1] = r[i] + 0.01, r[i] - 0.03
+    floor = i * (n + 4) + n + 2
+    for q, gap in ((q_from, 0.03), (q_to, -0.03)):
+        q[2 * j] = q[2 * i] + r[i] + r[j] + gap
+        q[2 * j + 1] = q[2 * i + 1]
+    pair = min(i, j) * (n + 4) + max(i, j)
+    assert np.allclose(cont.overlaps(scene, q_from, np.array([floor, pair])), [-0.01, -0.03], atol=1e-14)
+    assert abs(cont.first_event(scene, q_from, q_to, np.array([pair])) - 0.5) <= 1e-12
+    assert abs(cont.first_event(scene, q_from, q_to, np.array([floor, pair])) - 0.25) <= 1e-12
+    assert cont.first_event(scene, q_from, q_from, np.array([floor, pair])) == 1.0
+    # the network's Hertz forces are those of these overlaps: k sqrt(R) d^1.5 at a wall
+    pk = SparsePacking(scene, start.k.copy())
+    pk.rebuild(start.q)
+    keys, forces = cont.network(scene, pk, start.q)
+    d = cont.overlaps(scene, start.q, keys)
+    walls = keys % (n + 4) >= n
+    who = keys[walls] // (n + 4)
+    assert (d > 0.0).all()
+    assert np.allclose(forces[walls], start.k[who] * np.sqrt(r[who]) * d[walls] ** 1.5, rtol=1e-12, atol=0.0)
+
+
+@pytest.mark.parametrize("seed,flips", [(0, 3), (2, 10), (0, 50)])
+def test_steps_shortened_to_their_events_end_where_halved_ones_do(scene, start, seed, flips):
+    """A step that changed the network is shortened to just before its first change (events) or
+    halved (the rule before): two different sequences of steps along one path, one end state."""
+    k = scene.stiffness(_genome(scene, seed, flips)).astype(float)
+    located = cont.switch_file_state(scene, start, k)
+    halved = cont.switch_file_state(scene, start, k, events=False)
+    assert located.converged and halved.converged and not located.md and not halved.md
+    assert located.steps > 1 and halved.steps > 1
+    assert np.abs(located.forces - halved.forces).max() <= 1e-9

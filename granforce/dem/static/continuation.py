@@ -10,14 +10,17 @@ and the packing follows it as a sequence of static solves, each from the one bef
 The steps are chosen adaptively: first the whole change in one Newton solve; a step is taken
 where its Newton converges, its state is stable (the Hessian positive definite,
 large.stability) and it keeps the contact network of the step before (no contact carrying
-more than ``NETWORK_TOL`` F_i opened or closed). A step that fails is halved, each half from
-the state before it, down to 2^-``MAX_DEPTH`` of the path; after a step is taken the next one
-doubles again. Why the network: a continuous path opens a contact only after its force has
-gone to zero, so over a short enough step it carries little force at the step's start; a
+more than ``NETWORK_TOL`` F_i opened or closed). A step that fails is shortened, from the state
+before it: one whose Newton converged but changed the network ends just before its first
+changed contact opens or closes (_shortened), any other is halved, down to 2^-``MAX_DEPTH`` of
+the path; after a step is taken the next one doubles again. Why the network: a continuous
+path opens a contact only after its force has gone to zero, so over a short enough step it
+carries little force at the step's start; a
 converged, stable Newton state reached through a contact that carried real force may be
 another branch, a jump the packing does not make quasi-statically. At the finest step a
 converged, stable state is taken even where a contact changed (the change is then continuous
-at that resolution); where even the finest step ends on no minimum, the path has a snap there
+at that resolution); where even the finest step ends on no minimum (twice: a step shortened
+to an event can come under the finest where nothing failed), the path has a snap there
 (an instability, where the packing moves dynamically), and md (granforce.dem.relax.protocol.
 md_decides' protocol, the paper's damped dynamics, its creep on the sparse Hessian:
 granforce.dem.static.sparse_flow) takes that step from the last good state, polished by the
@@ -52,6 +55,8 @@ TRY_NEWTON = 15
 NETWORK_TOL = 1e-3     # x F_i: a contact carrying more than this at a step's end that opens or closes is a change
 TOL = 1e-12            # residual / F_i, the solver's default (granforce.dem.solve.SolverSettings.tol)
 MAX_NEWTON = 60
+EVENT_AIM = 0.9        # a step shortened to a change ends this fraction of the way to it (_shortened)
+EVENT_FLOOR = 1.0 / 64.0
 MD_MAX_STEPS = 2_000_000
 
 
@@ -84,7 +89,7 @@ class FileSwitch:
     stable: bool
     steps: int             # the static solves taken (1: the whole change at once)
     tries: int             # static solves tried, the rejected ones included
-    depth: int             # the most halvings any step needed (0: none)
+    depth: int             # the finest step taken: -log2 of its share of the path, rounded up (0: one step)
     md: bool               # md took a step where even the finest step ended on no minimum
     md_steps: int          # md's time steps, all its steps together
     iterations: int        # Newton iterations, every try's together
@@ -133,13 +138,41 @@ def network(scene: Scene, pk: SparsePacking, q: np.ndarray) -> tuple[np.ndarray,
     return keys[order], forces[order]
 
 
-def network_changes(before, after, tol_force: float) -> int:
-    """Contacts closed at one end and open at the other that carry more than tol_force at the
-    end where they are closed."""
+def changed_keys(before, after, tol_force: float) -> np.ndarray:
+    """The keys of the contacts closed at one end and open at the other that carry more than
+    tol_force at the end where they are closed."""
     (kb, fb), (ka, fa) = before, after
     lost = ~np.isin(kb, ka, assume_unique=True) & (fb > tol_force)
     gained = ~np.isin(ka, kb, assume_unique=True) & (fa > tol_force)
-    return int(lost.sum() + gained.sum())
+    return np.concatenate([kb[lost], ka[gained]])
+
+
+def network_changes(before, after, tol_force: float) -> int:
+    """How many contacts changed_keys lists."""
+    return int(changed_keys(before, after, tol_force).size)
+
+
+def overlaps(scene: Scene, q: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """The overlap (negative: the gap) at q of each contact key of ``network``."""
+    n, r = scene.n, scene.radius
+    i, rest = np.divmod(keys, n + 4)
+    x, y = q[0:2 * n:2], q[1:2 * n:2]
+    pair = rest < n
+    j = np.where(pair, rest, 0)
+    wall = np.where(pair, 0, rest - n)
+    to_wall = np.choose(wall, (r[i] - x[i], x[i] + r[i] - scene.width, r[i] - y[i], y[i] + r[i] - q[2 * n]))
+    return np.where(pair, r[i] + r[j] - np.hypot(x[j] - x[i], y[j] - y[i]), to_wall)
+
+
+def first_event(scene: Scene, q_from: np.ndarray, q_to: np.ndarray, keys: np.ndarray) -> float:
+    """The fraction of the move q_from -> q_to at which the first of the contacts ``keys``
+    opens or closes, its overlap interpolated linearly between the two (1.0 where none
+    crosses zero in between)."""
+    d0, d1 = overlaps(scene, q_from, keys), overlaps(scene, q_to, keys)
+    crossing = (d0 > 0.0) != (d1 > 0.0)
+    if not crossing.any():
+        return 1.0
+    return float(np.min(d0[crossing] / (d0[crossing] - d1[crossing])))
 
 
 class _Packing:
@@ -225,16 +258,31 @@ def _md_step(scene: Scene, q, k, tol_abs, packing: _Packing):
     return (qm if st == CONVERGED else None), steps, it, res
 
 
+def _shortened(scene: Scene, q, trial, net, net_trial, tol_force: float, changes: int) -> float:
+    """The factor a rejected try's step is multiplied by: a half, or less where a converged try
+    that changed the network saw its first change early. The next try then ends EVENT_AIM of
+    the way to where that contact's overlap crosses zero (linearly between the two states):
+    there it still carries a fraction of its force, the step after it crosses with less, and
+    within two or three such steps under the network's tolerance. Halving alone spent a
+    rejected try on every level down to an early change. Any other failure is halved."""
+    if changes <= 0:
+        return 0.5
+    t = first_event(scene, q, trial, changed_keys(net, net_trial, tol_force))
+    return min(max(EVENT_AIM * t, EVENT_FLOOR), 0.5)
+
+
 def switch_file_state(scene: Scene, start: FileStart, k_to, tol: float | None = None, max_depth: int = MAX_DEPTH,
                       network_tol: float = NETWORK_TOL, md: bool = True, max_newton: int = TRY_NEWTON,
-                      trace: list | None = None) -> FileSwitch:
+                      trace: list | None = None, events: bool = True) -> FileSwitch:
     """The state of the per-particle stiffness ``k_to`` (units of k_soft) as ``start``'s packing
     switched to it in place (module doc). ``tol``: the residual / F_i (default the start's);
-    ``max_depth``: the most halvings of a step; ``network_tol``: x F_i, the force above which an
+    ``max_depth``: the finest step, 2^-max_depth of the path, under which a change is taken and a
+    second failure goes to md; ``network_tol``: x F_i, the force above which an
     opened or closed contact rejects a step; ``md``: let md take a step the finest Newton step
     cannot (False: report the failure); ``max_newton``: a try's Newton iterations; ``trace``: a
     list that receives (s from, s to, status, iterations, residual / F_i, contacts changed) of
-    every try."""
+    every try; ``events``: a step that changed the network early shortened to just before its
+    first change, halved at most (_shortened; False: halved)."""
     k_from = start.k
     k_to = np.asarray(k_to, dtype=float)
     tol = start.tol if tol is None else float(tol)
@@ -245,7 +293,7 @@ def switch_file_state(scene: Scene, start: FileStart, k_to, tol: float | None = 
     net0 = net = network(scene, packing.pk, q)
     lo, h = 0.0, 1.0
     steps = tries = depth = iterations = md_steps = 0
-    used_md = False
+    used_md = failed = False
     status, res, stable = CONVERGED, start.residual * scene.f_in, start.stable
     finest = 0.5 ** max_depth
     while lo < 1.0:
@@ -263,15 +311,19 @@ def switch_file_state(scene: Scene, start: FileStart, k_to, tol: float | None = 
         net_trial = network(scene, packing.pk, trial) if st == CONVERGED else None
         changes = network_changes(net, net_trial, tol_force) if st == CONVERGED else -1
         if coarse and changes > 0:
-            ok = False   # halved whatever its stability: the test's two factorisations are spared
+            ok = False   # shortened whatever its stability: the test's two factorisations are spared
         else:
             st, ok = packing.stable(trial, st)
             changes = changes if ok else -1
         if trace is not None:
             trace.append((lo, hi, st, it, r / scene.f_in, changes))
-        if not ok and coarse:
-            # halve the step from the same state; the candidate list follows q back
-            h *= 0.5
+        no_minimum = not ok and changes < 0
+        # a shortened step can come under the finest without the path having failed there: md,
+        # the most expensive step by far, waits for a second failure (halving came to two)
+        if not ok and (coarse or (events and no_minimum and not failed)):
+            # shorten the step from the same state; the candidate list follows q back
+            h *= _shortened(scene, q, trial, net, net_trial, tol_force, changes) if events else 0.5
+            failed = no_minimum
             packing.cover(q)
             continue
         if not ok:
@@ -290,6 +342,7 @@ def switch_file_state(scene: Scene, start: FileStart, k_to, tol: float | None = 
         depth = max(depth, level)
         lo = hi
         h = min(1.0, 2.0 * h)   # a step taken: try twice as far next
+        failed = False
     return FileSwitch(q, floor_forces(scene, k_to, q), int(status), float(res / scene.f_in), bool(stable), steps,
                       tries, depth, used_md, md_steps, iterations, network_changes(net0, net, tol_force))
 

@@ -323,9 +323,6 @@ def test_random_search_enumerate_and_sensitivity_read_the_objective_case(tmp_pat
 
 @pytest.mark.parametrize("text, args, says", [
     (BOX + "load_cases:\n  - {name: a, top: 0.02}\n", ["simulate", "--genome", "01011010"], "the box holds the top"),
-    (SWEEP.replace("objectives", "  friction: {mu: 0.3, tangential: linear_history}\nobjectives", 1)
-     + "load_cases:\n  - {name: a, points: {6: [0.0, -0.01]}}\n", ["random-search", "--n", "3"],
-     "random-search of a friction scene does not use it"),
     (BOX.replace("compression: 0.02}", "compression: 0.02}\n  friction: {mu: 0.3, tangential: linear_history}")
      + "load_cases:\n  - {name: a, points: {6: [0.0, -0.01]}}\n", ["simulate", "--genome", "01011010"],
      "relaxes once, as the box is closed"),

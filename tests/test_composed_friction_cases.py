@@ -117,3 +117,26 @@ def _frictionless_cases(summary: dict) -> dict:
     """{case: its floor forces} of the frictionless simulate's one pattern."""
     result = summary["results"][0]
     return {name: c["forces"] for name, c in result["cases"].items()}
+
+
+@pytest.mark.parametrize("command", [["random-search", "--n", "3"], ["enumerate"]])
+def test_a_search_values_each_pattern_on_its_cases_as_simulate_does(tmp_path, capsys, command):
+    """random-search and enumerate (all 256 patterns) of the harmonic lattice with friction and
+    two load cases: the best's objectives are simulate's of that pattern, each off its own case's
+    final stage, to the bit."""
+    friction = "  friction: {mu: 0.3, mu_wall: 0.3, tangential: linear_history}\n"
+    path = tmp_path / "search.yaml"
+    path.write_text(SCENE.format(load="{start: 0.01, stop: 0.04, count: 4}", friction=friction)
+                    + "afpo: {seed: 2}\n")
+    capsys.readouterr()
+    assert run_cli([command[0], str(path), *command[1:], "--json"]) == 0
+    found = json.loads(capsys.readouterr().out)
+    if command[0] == "enumerate":
+        best = {"genome": found["optima"]["FL"]["genome"], "objectives": {"FL": found["optima"]["FL"]["value"]}}
+    else:
+        best = found["best"]
+    assert run_cli(["simulate", str(path), "--genome", best["genome"], "--json"]) == 0
+    mine = json.loads(capsys.readouterr().out)["results"][0]["objectives"]
+    for name, value in best["objectives"].items():
+        assert value == mine[name], name
+    assert mine["FL"] != mine["FH"]

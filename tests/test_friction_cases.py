@@ -185,22 +185,59 @@ def test_friction_cases_the_scene_cannot_ramp_are_refused(tmp_path, capsys, body
     assert captured.out == "" and captured.err.strip() == f"granforce: error: {path}: {message}"
 
 
-def test_a_friction_search_and_a_written_ramp_refuse_load_cases(tmp_path, capsys):
+def test_a_written_ramp_refuses_load_cases(tmp_path, capsys):
     cases = "load_cases:\n  - {name: a, points: {20: [0.0, -0.01]}}\n"
-    path = _config(tmp_path, cases=cases + "objectives: [{name: n, kind: count}]\nafpo: {population: 4, "
-                                            "generations: 1}\n")
-    assert run_cli(["evolve", str(path), "--out", str(tmp_path / "run")]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.startswith(f"granforce: error: {path}: key 'load_cases': evolve of a friction scene does not use it "
-                          "(a pattern is valued on the scene's own ramp; simulate ramps a friction scene's load "
-                          "cases)") and "\n" not in err
-    assert not (tmp_path / "run").exists()
+    path = _config(tmp_path, cases=cases + "objectives: [{name: n, kind: count}]\n")
     out = tmp_path / "x.h5"
     assert run_cli(["simulate", str(path), "--genome", C_STAR, "--out", str(out)]) == 2
     assert capsys.readouterr().err.strip() == (f"granforce: error: --out {out}: writes one ramp, and the load_cases "
                                                f"of {path} are 1; read them with --json, or drop load_cases to write "
                                                "the ramp")
     assert not out.exists()
+
+
+SHORT = ("scene:\n  load: {start: 0.005, stop: 0.03, count: 4}\n  ramp_steps: 100\n  friction: {mu: 0.3}\n"
+         "  ramp_solver: SOLVER\nsolver: {method: md, tol: 1.0e-6}\n"
+         "load_cases:\n  - {name: a}\n  - {name: b, top: 0.02, points: {21: [0.0, -0.01]}}\n"
+         "objectives:\n  - {name: Fa, kind: force, particles: [2], case: a}\n"
+         "  - {name: Fb, kind: force, particles: [2], case: b}\nafpo: {population: 4, generations: 2, seed: 3}\n")
+
+
+def _short(tmp_path, solver="md", name="short.yaml"):
+    path = tmp_path / name
+    path.write_text(SHORT.replace("SOLVER", solver))
+    return path
+
+
+def test_each_objective_reads_the_last_state_of_its_own_case(tmp_path, capsys):
+    """A force objective's ``case:`` names the ramp it is read off (they were once averaged over
+    every case): each value is the floor force of disk 2 at the end of its case's ramp, run here
+    through the API from case_path."""
+    path = _short(tmp_path)
+    got = _simulate(capsys, path, C_STAR)["objectives"]
+    cfg, _ = load_config(path)
+    scene, loads = scene_from_config(cfg), cfg.scene.loads()
+    for name, top, press in (("Fa", 0.03, {}), ("Fb", 0.02, {20: (0.0, -0.01)})):
+        path_loads, points = case_path(loads[0], top, len(loads), scene.with_loads(top, press).points)
+        ramp = frictional_ramp(scene, C_STAR, cfg.scene.friction.law(), path_loads, 100, 1e-6, points=points)
+        assert ramp.converged.all()
+        assert got[name]["value"] == ramp.forces[-1][1] and got[name]["reason"] == ""
+    assert abs(got["Fa"]["value"] - got["Fb"]["value"]) > 1e-3   # the two cases differ
+
+
+@pytest.mark.parametrize("command", [["random-search", "--n", "3"], ["evolve"]])
+def test_a_friction_search_values_each_pattern_on_its_cases_as_simulate_does(tmp_path, capsys, command):
+    """evolve and random-search of a friction scene with load_cases: each pattern's objectives
+    are its cases' ramps read as simulate reads them (the best's values, to the bit); with
+    quasi-static ramps the best is valued again by md's, which simulate with md's ramps gives."""
+    path = _short(tmp_path, "quasistatic" if command[0] == "evolve" else "md")
+    assert run_cli([command[0], str(path), *command[1:], "--json"]) == 0
+    best = json.loads(capsys.readouterr().out)["best"]
+    mine = _simulate(capsys, path, best["genome"])["objectives"]
+    assert best["objectives"] == {name: v["value"] for name, v in mine.items()}
+    if command[0] == "evolve":
+        md = _simulate(capsys, _short(tmp_path, "md", "md.yaml"), best["genome"])["objectives"]
+        assert best["objectives_md"] == {name: v["value"] for name, v in md.items()}
 
 
 def test_simulate_prints_each_cases_ramp(tmp_path, capsys):

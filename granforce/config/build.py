@@ -334,9 +334,26 @@ def friction_problem(cfg: Config) -> FrictionProblem:
 
     if cfg.scene.is_composed:
         return composed_friction_problem(cfg)
+    cases = friction_case_paths(cfg)[1] if cfg.load_cases else None
     return FrictionProblem(ensemble_scenes(cfg), cfg.scene.friction.law(), cfg.scene.loads(), cfg.scene.ramp_steps,
                            cfg.solver.tol, cfg.solver.max_steps, objective_specs(cfg), check_satisfiable(cfg),
-                           cfg.scene.n_particles, ramp_solver=cfg.scene.ramp_solver)
+                           cfg.scene.n_particles, ramp_solver=cfg.scene.ramp_solver, cases=cases)
+
+
+def friction_case_paths(cfg) -> tuple:
+    """(the scene, [(name, loads, point loads per step)]) of a friction scene's load cases: each
+    a ramp from the sweep's start, where no press is on, to the case's top (default the sweep's
+    stop) in the sweep's count steps, its presses raised in proportion to the top load's rise
+    (granforce.dem.friction.ramp.case_path; docs/solver.md, "Friction")."""
+    from granforce.dem.friction.ramp import case_path
+
+    scene, loads = scene_from_config(cfg), cfg.scene.loads()
+    paths = []
+    for case in cfg.load_cases:
+        top = case.top_load(float(loads[-1]))
+        points = scene.with_loads(top, {p - 1: f for p, f in case.points.items()}).points
+        paths.append((case.name, *case_path(loads[0], top, len(loads), points)))
+    return scene, paths
 
 
 def check_composed_ramp_solver(cfg: Config) -> None:
@@ -464,13 +481,13 @@ UNUSED_KEYS = {
     "switch of a friction scene": ("load_cases", "scene.ensemble", *_FRICTION_MD),
     "switch --in-place of a friction scene": ("load_cases", "scene.ensemble", *_FRICTION_MD),
     # a friction search's ramps take solver.tol and solver.max_steps only
-    "evolve of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "load_cases"),
-    "random-search of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "load_cases"),
+    "evolve of a friction scene": (("solver.method", "md"), *_FRICTION_MD),
+    "random-search of a friction scene": (("solver.method", "md"), *_FRICTION_MD),
     # the ramp's last state (the paper scene's by scene.ramp_solver, a composed scene's by its md)
     "export of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "scene.ensemble", "load_cases"),
     "thermal of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "scene.ensemble", "load_cases"),
     # every pattern's ramp, one after another in this process
-    "enumerate of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "load_cases", "executor"),
+    "enumerate of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "executor"),
     # md's ramp of the scene itself, at the fit's values of mu
     "fit-friction": ("scene.ensemble", ("scene.ramp_solver", "md"), ("solver.method", "md"), *_FRICTION_MD,
                      "load_cases"),
@@ -485,9 +502,6 @@ UNUSED_WHY = {
     ("compare --config of a friction scene", "load_cases"): "the Fig. 4 packings are ramped as the experiment was, "
                                                             "by the top wall",
     ("switch", "load_cases"): "its plan is solved under scene.load",
-    **{(f"{who} of a friction scene", "load_cases"): "a pattern is valued on the scene's own ramp; simulate "
-                                                      "ramps a friction scene's load cases"
-       for who in ("evolve", "random-search")},
     ("fit-friction", "load_cases"): "the Fig. 4 packings are ramped as the experiment was, by the top wall",
     **{("fit-photo", key): "it reads the images and the photo section only" for key in _PHOTO_UNUSED},
 }

@@ -121,7 +121,7 @@ def relax_options(cfg) -> dict:
 
 def case_paths(cfg, scene) -> list:
     """[(name, loads, point loads per stage)] of a composed frictional scene's load cases, as the
-    paper scene's (granforce.pipeline.simulate.friction_case_paths): each a ramp from the sweep's
+    paper scene's (granforce.config.build.friction_case_paths): each a ramp from the sweep's
     start, no press on, to the case's top in the sweep's count stages, its presses raised in
     proportion to the top load's rise (granforce.dem.friction.ramp.case_path)."""
     from granforce.dem.friction.ramp import case_path

@@ -587,8 +587,9 @@ def random_search(cfg, config_text: str, seed: int, n: int, out_path=None, overw
             obj[lo:hi] = np.where(conv[:, None], o, np.nan)
             if progress is not None:
                 col = obj[:hi, prob.primary]
-                pbest = np.nanmax(col) if prob.maximize[prob.primary] else np.nanmin(col)
-                progress(Progress(seed, hi, n, float(pbest), float(np.nanmean(col)), cache.solves,
+                col = col[~np.isnan(col)]   # none yet converged: the progress line shows nan, as it should
+                pbest = (col.max() if prob.maximize[prob.primary] else col.min()) if col.size else np.nan
+                progress(Progress(seed, hi, n, float(pbest), float(col.mean()) if col.size else np.nan, cache.solves,
                                   time.perf_counter() - t0, cache.solves))
         ok = prob.feasible(obj)
         if not ok.any():

@@ -12,6 +12,7 @@ import numpy as np
 
 from granforce.config import (HOLDABLE_MAX, bound_specs, case_names, case_scenes, ensemble_scenes, objective_specs,
                               pattern_constraints, scene_from_config, solver_settings)
+from granforce.config.build import friction_case_paths
 from granforce.dem.solve import OVERLAP_BOUND
 from granforce.design.evaluate import Simulation, SweepResult, simulate_genomes, sweep_load
 from granforce.design.executor import make_executor
@@ -331,22 +332,6 @@ def ramp_tail_json(ramp) -> dict:
     return out
 
 
-def friction_case_paths(cfg) -> tuple:
-    """(the scene, [(name, loads, point loads per step)]) of a friction scene's load cases: each
-    a ramp from the sweep's start, where no press is on, to the case's top (default the sweep's
-    stop) in the sweep's count steps, its presses raised in proportion to the top load's rise
-    (granforce.dem.friction.ramp.case_path; docs/solver.md, "Friction")."""
-    from granforce.dem.friction.ramp import case_path
-
-    scene, loads = scene_from_config(cfg), cfg.scene.loads()
-    paths = []
-    for case in cfg.load_cases:
-        top = case.top_load(float(loads[-1]))
-        points = scene.with_loads(top, {p - 1: f for p, f in case.points.items()}).points
-        paths.append((case.name, *case_path(loads[0], top, len(loads), points)))
-    return scene, paths
-
-
 @dataclass(frozen=True, eq=False)
 class CaseRampsSummary:
     """One genome's friction ramp on every load case of the config."""
@@ -371,8 +356,18 @@ class CaseRampsSummary:
                "cases": {name: self.case_json(c) for c, name in enumerate(self.names)},
                "md_steps": int(sum(r.steps.sum() for r in self.ramps)), "seconds": self.seconds}
         if self.specs:
-            out["objectives"] = ramp_objectives(self.specs, self.genome, self.ramps, over_draws=False)
+            out["objectives"] = case_objectives(self.specs, self.genome, self.ramps)
         return out
+
+
+def case_objectives(specs, genome: str, ramps: list) -> dict:
+    """ramp_objectives with load cases: each solved objective read off its own ``case``'s ramp
+    (``ramps`` one per case), a count's or flips' from the pattern."""
+    out = {}
+    for spec in specs:
+        on = [ramps[spec.case]] if spec.solved else []
+        out.update(ramp_objectives([spec], genome, on, over_draws=False))
+    return out
 
 
 def simulate_friction_cases(cfg, genome: str, progress: Callable[[int, int], None] | None = None) -> CaseRampsSummary:

@@ -40,6 +40,9 @@ class FrictionProblem(PlainProblem):
     value_bounds: list = field(default_factory=list)
     table: None = None
     ramp_solver: str = "md"      # scene.ramp_solver: the search's ramps; the best is checked by md's
+    # the load cases' paths [(name, loads, point loads per step)] (granforce.config.build.
+    # friction_case_paths): a force objective reads its ``case``'s ramp; None: the scene's own ramp
+    cases: list | None = None
     GENOME_KIND = "pattern"
     # a ramp costs about a second under load: the up-front estimate times a few, not 64
     estimate_sample = 2
@@ -97,6 +100,8 @@ class FrictionProblem(PlainProblem):
         from granforce.dem.friction.ramp import frictional_ramp
         from granforce.design.objectives import quantity_value
 
+        if self.cases is not None:
+            return self._case_values(genome, solver)
         text = genome_to_str(genome)
         loads = self._loads_needed()
         out = np.full((len(self.scenes), self.k), np.nan)
@@ -121,6 +126,29 @@ class FrictionProblem(PlainProblem):
                     return out, REARRANGED, ramps
                 out[d, c] = np.mean([ramp.slope(p, lo, hi) for p in spec.particles])
         return out, 0, ramps
+
+    def _case_values(self, genome: np.ndarray, solver: str | None) -> tuple[np.ndarray, int, list]:
+        """ramp_values with load cases (no slopes, no ensemble: the config refuses both): each
+        force off the last state of its case's ramp, as simulate reads it, each case ramped
+        once; NOT_CONVERGED where a case an objective reads did not converge."""
+        from granforce.dem.friction.ramp import frictional_ramp
+        from granforce.design.objectives import quantity_value
+
+        text = genome_to_str(genome)
+        out = np.full((1, self.k), np.nan)
+        ramps = [None] * len(self.cases)
+        for c, spec in enumerate(self.specs):
+            if spec.kind != "force":
+                continue
+            if ramps[spec.case] is None:
+                _, loads, points = self.cases[spec.case]
+                ramps[spec.case] = frictional_ramp(self.scene, text, self.friction, loads, self.ramp_steps, self.tol,
+                                                   self.max_steps, solver=solver or self.ramp_solver, points=points)
+            ramp = ramps[spec.case]
+            if not ramp.converged.all():
+                return out, NOT_CONVERGED, [r for r in ramps if r is not None]
+            out[0, c] = quantity_value(spec, np.asarray(genome, np.uint8)[None, :], ramp.forces[-1:])[0]
+        return out, 0, [r for r in ramps if r is not None]
 
     def evaluator(self, genomes: np.ndarray, solver: str | None = None):
         from granforce.design.objectives import quantity_value

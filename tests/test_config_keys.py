@@ -152,8 +152,11 @@ def _gradient_needs(cfg: dict) -> dict:
 
 def _enumerate_needs(cfg: dict) -> dict:
     cfg = _objectives()(cfg)
-    if not {"disks", "lattice"} & set(cfg.setdefault("scene", {})):
-        cfg["scene"].setdefault("rows", [3, 2, 3])   # 2^7 patterns, mirror pairs once
+    scene = cfg.setdefault("scene", {})
+    if not {"disks", "lattice"} & set(scene):
+        # 2^7 patterns, mirror pairs once; a friction scene's enumeration ramps every one of its 2^n
+        # in md, so its scene is smaller: 2^5 (each friction key's outcome is the same as on 3, 2, 3)
+        scene.setdefault("rows", [3, 2] if "friction" in scene else [3, 2, 3])
     return cfg
 
 

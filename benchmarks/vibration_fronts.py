@@ -8,14 +8,16 @@ other error, then to the first stored), each with the `granforce vibrate` comman
 re-evaluates it, run here for --method linear and md, and its gate errors at the objectives'
 frequencies (unrounded worst |target - g| over the four cases).
 Usage: python benchmarks/vibration_fronts.py CONFIG RUN.h5 [RUN.h5 ...]; JSON on stdout."""
+import contextlib
+import io
 import json
 import shlex
-import subprocess
 import sys
 
 import h5py
 import numpy as np
 
+from granforce.cli.app import main
 from granforce.config import load_config
 from granforce.vibration.design import describe_row
 
@@ -34,8 +36,15 @@ def command(design: dict, method: str) -> list[str]:
 def errors(design: dict, method: str) -> list[float]:
     """Each gate objective's unrounded error, from the gains the command prints."""
     cmd = command(design, method)
-    out = json.loads(subprocess.run([sys.executable, "-m", "granforce", *cmd[1:], "--json"], check=True,
-                                    capture_output=True, text=True).stdout)
+    # in this process: a child interpreter per command spent seconds importing what this one has
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        try:
+            main([*cmd[1:], "--json"])
+        except SystemExit as exc:
+            if exc.code:
+                raise SystemExit(f"{shlex.join(cmd)}: exit {exc.code}") from None
+    out = json.loads(printed.getvalue())
     result = []
     for g in gates:
         gains = np.array(out["gains"][out["omegas"].index(g.omega)][out["outputs"].index(g.output)])

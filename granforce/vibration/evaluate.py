@@ -18,8 +18,9 @@ def evaluate_kernel(q0, n, diameter, lx, ly, tenths, rule, reach, slot, drives, 
     """gains (F, O, 4) of one design; returns (status, residual). nan gains unless converged."""
     q = q0.copy()
     k = tenths / 10.0
+    # np.int64: a module constant is a literal to Numba, and each compiles a version of its own
     status, res, contacts, nf, nn = static_kernel(q, n, diameter, lx, ly, k, tenths, rule, reach, slot, HANDOVER, TOL,
-                                                  MAX_FIRE, MAX_NEWTON)
+                                                  np.int64(MAX_FIRE), np.int64(MAX_NEWTON))
     if status != st.CONVERGED:
         gains[:, :, :] = np.nan
         return status, res

@@ -102,8 +102,11 @@ def assemble(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio, mindl
                     xi_pairs[c] = xi[i, j]
                     c += 1
     none = np.empty(0, np.int64)
-    sliding, _ = contact_terms(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio, mindlin, pairs, count,
-                               xi0_pairs, xiw0, xi_pairs, xiw, r, jac, none, none, np.empty(0), True, want_jac, soft)
+    # np.int64, np.bool_: a constant argument would compile contact_terms once per value (Numba
+    # types it as a literal), and its seven versions took 57 s of a cold kernel cache
+    sliding, _ = contact_terms(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio, mindlin, pairs,
+                               np.int64(count), xi0_pairs, xiw0, xi_pairs, xiw, r, jac, none, none, np.empty(0),
+                               np.bool_(True), np.bool_(want_jac), soft)
     for c in range(count):
         xi[pairs[c, 0], pairs[c, 1]] = xi_pairs[c]
     return sliding
@@ -115,8 +118,9 @@ def assemble_sparse(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio
     """assemble on a candidate list (``pairs[:count]``, their springs ``xi0`` and ``xi`` one a
     pair), the Jacobian as (rows, cols, vals) triplets (room: triplet_capacity). Returns
     (contacts at the Coulomb limit, the triplets' count): the large scenes' sparse Newton."""
-    return contact_terms(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio, mindlin, pairs, count, xi0,
-                         xiw0, xi, xiw, r, np.empty((1, 1)), rows, cols, vals, False, want_jac, soft)
+    return contact_terms(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio, mindlin, pairs,
+                         np.int64(count), xi0, xiw0, xi, xiw, r, np.empty((1, 1)), rows, cols, vals, np.bool_(False),
+                         np.bool_(want_jac), soft)
 
 
 @kernel

@@ -123,8 +123,9 @@ def solve_increment(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio
     forced = 0
     best = np.inf
     it_best = 0
+    # np.bool_: a constant would compile assemble once per value (qs_kernel.assemble's note)
     sliding = assemble(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio, mindlin, xi0, xiw0, xi, xiw,
-                       r, jac, True, soft)
+                       r, jac, np.bool_(True), soft)
     res = _max_abs(r)
     norm = _norm(r)
     it = 0
@@ -164,7 +165,7 @@ def solve_increment(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio
                 for a in range(m):
                     zt[a] = z[a] + t * step[a]
                 assemble(zt, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio, mindlin, xi0, xiw0, xi, xiw,
-                         rt, dummy, False, soft)
+                         rt, dummy, np.bool_(False), soft)
                 norm_t = _norm(rt)
                 if norm_t < (1.0 - 1e-4 * t) * norm:
                     accepted = True
@@ -189,7 +190,7 @@ def solve_increment(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio
         for a in range(m):
             z[a] = zt[a]
         sliding = assemble(z, z0, k, radius, active, width, fext, mu, mu_wall, kt_ratio, mindlin, xi0, xiw0, xi,
-                           xiw, r, jac, True, soft)
+                           xiw, r, jac, np.bool_(True), soft)
         res = _max_abs(r)
         norm = _norm(r)
         if norm < 0.5 * best:

@@ -224,7 +224,8 @@ def _pressed_ramp(q, v, a_old, w, alpha_old, mass, inertia_, k, radius, active, 
             fext[a] = p0[a] + (press[a] - p0[a]) * (j / ramp_steps)
         status, _, res = advance_kernel(q, v, a_old, w, alpha_old, mass, inertia_, k, radius, active, pairs, counts,
                                         ref, xi, xiw, width, fext, mu, mu_wall, kt_ratio, mindlin,
-                                        load0 + (load_to - load0) * j / ramp_steps, 1, dt, drag, tol_abs, 0, f, tau)
+                                        load0 + (load_to - load0) * j / ramp_steps, np.int64(1), dt, drag, tol_abs,
+                                        np.int64(0), f, tau)   # np.int64: one compiled version, not one a constant
         if status != MAX_STEPS:   # a non-finite state or a full candidate list
             return status, j, res
     for a in range(m - 1):

@@ -91,8 +91,10 @@ def _batch_loads(q, kmat, radius, active, width, f_in, cmax, csum, walls):
     dummy_f = np.zeros(0)
     counts = np.zeros(q.shape[0], dtype=np.int64)
     for g in range(q.shape[0]):
-        counts[g] = _state_contacts(q[g], kmat[g], radius, active, width, f_in, False, False, dummy_i, dummy_i,
-                                    dummy_f, dummy_f, dummy_f, 0, cmax[g], csum[g], walls[g])
+        # np.bool_, np.int64: constants would compile a version of their own (Numba literals)
+        counts[g] = _state_contacts(q[g], kmat[g], radius, active, width, f_in, np.bool_(False), np.bool_(False),
+                                    dummy_i, dummy_i, dummy_f, dummy_f, dummy_f, np.int64(0), cmax[g], csum[g],
+                                    walls[g])
     return counts
 
 
@@ -113,8 +115,9 @@ def _batch_report(q, kmat, radius, active, width, f_in, normals, lo, offsets, bi
         start = offsets[g]
         if start + most > cap:
             return g
-        offsets[g + 1] = start + _state_contacts(q[g], kmat[g], radius, active, width, f_in, True, normals, bi, bj,
-                                                 bf, bnx, bny, start, cmax[g], csum[g], walls[g])
+        offsets[g + 1] = start + _state_contacts(q[g], kmat[g], radius, active, width, f_in, np.bool_(True),
+                                                 np.bool_(normals), bi, bj, bf, bnx, bny, start, cmax[g], csum[g],
+                                                 walls[g])
     return q.shape[0]
 
 

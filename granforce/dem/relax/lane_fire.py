@@ -145,8 +145,8 @@ def fire_lanes(q0, mass, kmat, radius, active, width, fext, f_in, dt0, tol_abs, 
                 res0 = _load_lane(lane, g, q0, kmat, radius, active, pairs, npairs, width, fext, f_in, dt0, q, ref, v,
                                   k, cpair, st, f, cpair_one, f_one)
                 if res0 < tol_abs:
-                    _record(g, lane, q, v, ref, st, 0, res0, q_out, v_out, ref_out, st_out, status_out, steps_out,
-                            res_out)
+                    _record(g, lane, q, v, ref, st, np.int64(0), res0, q_out, v_out, ref_out, st_out, status_out,
+                            steps_out, res_out)   # np.int64: a constant would compile a version of its own
                 else:
                     genome[lane] = g
                     steps[lane] = 0

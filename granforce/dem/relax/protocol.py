@@ -289,7 +289,9 @@ def _newton_from_precompressed(scene, tol_abs, max_newton, candidates):
     q0, mass, k, radius, active, width, fext, f_in, bottom = scene
     pairs, cpair, ref = candidates
     q = precompressed(q0, radius, k, f_in, width, bottom.size)
-    status, iters, res, npairs = _polish(q, k, radius, active, pairs, cpair, -1, ref, width, fext, tol_abs, max_newton)
+    # np.int64: a constant argument compiles a version of its own (Numba types it as a literal)
+    status, iters, res, npairs = _polish(q, k, radius, active, pairs, cpair, np.int64(-1), ref, width, fext, tol_abs,
+                                         max_newton)
     return q, status, iters, res, npairs
 
 
@@ -319,8 +321,9 @@ def _fire_from_touching(scene, fire_lane, dt0, first_tol, max_steps, candidates,
         q = q0.copy()
         v = np.zeros(q.size)
         st = fire_state(dt0, f_in)
-        status, steps, res, npairs = fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, -1, ref, SKIN,
-                                                width, fext, first_tol, max_steps, f)
+        # np.int64: a constant argument compiles a version of its own (Numba types it as a literal)
+        status, steps, res, npairs = fire_relax(q, v, st, mass, k, radius, active, pairs, cpair, np.int64(-1), ref,
+                                                SKIN, width, fext, first_tol, max_steps, f)
         return q, v, st, status, steps, res, npairs
     # the lane ran fire_relax bit for bit; its list is the one built at the touching lattice,
     # last built at lane_ref

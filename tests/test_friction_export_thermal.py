@@ -84,14 +84,47 @@ def test_a_composed_ramp_exports_the_state_simulate_reports(tmp_path, capsys):
     assert got["forces"] == sim["results"][0]["forces"]
 
 
-def test_a_key_export_of_a_friction_scene_does_not_use_is_refused_without_contradiction(tmp_path, capsys):
-    """load_cases, which export reads on a frictionless scene: the refusal says so, not that
-    export uses it."""
+def test_a_key_thermal_of_a_friction_scene_does_not_use_is_refused_without_contradiction(tmp_path, capsys):
+    """load_cases, which thermal reads on a frictionless scene: the refusal says so, not that
+    thermal uses it."""
     path = tmp_path / "c.yaml"
     path.write_text(PAPER.replace("{FRICTION}", "{mu: 0.3}") + "load_cases:\n  - {name: a, top: 0.02}\n")
     capsys.readouterr()
-    assert run_cli(["export", str(path), "--genome", "C*", "--vtk", str(tmp_path / "s.vtp")]) == 2
+    assert run_cli(["thermal", str(path), "--genome", "C*"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.endswith("export of a friction scene does not use it; it is used by simulate, evolve, random-search, "
-                        "enumerate, sensitivity, export and thermal (export on other scenes)")
-    assert not (tmp_path / "s.vtp").exists()
+    assert err.endswith("thermal of a friction scene does not use it; it is used by simulate, evolve, random-search, "
+                        "enumerate, sensitivity, export and thermal (thermal on other scenes)")
+
+
+CASES = "load_cases:\n  - {name: plain}\n  - {name: press, top: 0.04, points: {21: [0.002, -0.01]}}\n"
+
+
+@pytest.mark.parametrize("case", ["plain", "press"])
+def test_export_of_a_load_case_writes_that_case_s_last_state(tmp_path, capsys, case):
+    """`export --case` of a friction scene with load_cases: the state at the end of that case's
+    ramp, as simulate reports it (its floor forces over the case's F_i); with frictionless walls
+    the floor carries the top load and the press's downward part, F_i = 0.05 for the press."""
+    path = tmp_path / "c.yaml"
+    path.write_text(PAPER.replace("{FRICTION}", "{mu: 0.3, mu_wall: 0.0}") + CASES)
+    vtp = tmp_path / "s.vtp"
+    got = _json(capsys, ["export", str(path), "--genome", "C*", "--vtk", str(vtp), "--case", case])
+    sim = _json(capsys, ["simulate", str(path), "--genome", "C*"])["cases"][case]
+    assert got["case"] == case and got["f_in"] == sim["f_in"][-1]
+    np.testing.assert_allclose(got["forces"], sim["forces"][-1], rtol=0, atol=1e-12)
+    assert sum(got["forces"]) == pytest.approx(1.0, abs=1e-8)
+    assert got["f_in"] == pytest.approx(0.05, abs=1e-15)   # plain: the sweep's stop; press: 0.04 + 0.01
+    assert vtp.stat().st_size > 0 and "<VTKFile" in vtp.read_text()[:200]
+
+
+def test_a_load_case_s_lammps_deck_is_refused_before_anything_is_written(tmp_path, capsys):
+    path = tmp_path / "c.yaml"
+    path.write_text(PAPER.replace("{FRICTION}", "{mu: 0.3}") + CASES)
+    deck, vtp = tmp_path / "d.data", tmp_path / "s.vtp"
+    capsys.readouterr()
+    assert run_cli(["export", str(path), "--genome", "C*", "--lammps", str(deck), "--vtk", str(vtp),
+                    "--case", "press"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.strip() == (
+        f"granforce: error: --lammps {deck}: the deck runs the ramp of {path}'s scene itself, without a load case's "
+        "presses; --vtk writes the state of load case press")
+    assert not deck.exists() and not vtp.exists()

@@ -63,7 +63,8 @@ def export_cmd(
     if cfg.scene.is_composed:
         return _export_composed(cfg, config, bits, lammps_out, vtk_out, json_out)
     if cfg.scene.friction is not None:
-        return _export_frictional(cfg, config, bits, lammps_out, vtk_out, json_out)
+        return _export_frictional(cfg, config, bits, lammps_out, vtk_out, json_out,
+                                  index if cfg.load_cases else None, names[index])
     settings = solver_settings(cfg, source=config)
     scene = case_scenes(cfg)[index]
     g = (np.frombuffer(bits.encode("ascii"), np.uint8) - 48)[None, :]
@@ -121,18 +122,23 @@ def _export_composed(cfg, config, bits: str, lammps_out, vtk_out, json_out: bool
                       f"{summary['residual']:.1e}", highlight=False)
 
 
-def _export_frictional(cfg, config, bits: str, lammps_out, vtk_out, json_out: bool) -> None:
+def _export_frictional(cfg, config, bits: str, lammps_out, vtk_out, json_out: bool, case: int | None,
+                       name: str) -> None:
     """The paper's scene with friction: its ramp as a LAMMPS deck
     (granforce.pipeline.friction.lammps) and its ramp's last state as VTK
-    (granforce.pipeline.friction.states.frictional_export)."""
+    (granforce.pipeline.friction.states.frictional_export); with load cases, load case ``case``'s
+    last state as VTK."""
     from granforce.io.export import lammps_input_path
     from granforce.pipeline.friction.lammps import frictional_ramp_deck
     from granforce.pipeline.friction.states import frictional_export
 
+    if case is not None and lammps_out is not None:
+        raise UserError(f"--lammps {lammps_out}: the deck runs the ramp of {config}'s scene itself, without a load "
+                        f"case's presses; --vtk writes the state of load case {name}")
     deck = frictional_ramp_deck(cfg, config, bits, lammps_out) if lammps_out is not None else {}
-    done = frictional_export(cfg, bits, vtk_out) if vtk_out is not None else {}
+    done = frictional_export(cfg, bits, vtk_out, case) if vtk_out is not None else {}
     lammps_in = lammps_input_path(lammps_out) if lammps_out is not None else None
-    summary = {"genome": bits, "case": "default", "n": cfg.scene.n_particles, "units": "F_i", **done, **deck,
+    summary = {"genome": bits, "case": name, "n": cfg.scene.n_particles, "units": "F_i", **done, **deck,
                "lammps": str(lammps_out) if lammps_out else None,
                "lammps_input": str(lammps_in) if lammps_in else None, "vtk": str(vtk_out) if vtk_out else None}
     if json_out:
@@ -143,6 +149,7 @@ def _export_frictional(cfg, config, bits: str, lammps_out, vtk_out, json_out: bo
         lines.append(f"{lammps_out}, {lammps_in}: {summary['n']} disks, the frictional ramp's {deck['stages']} stages "
                      f"({deck['md_steps']} md steps) from the touching lattice")
     if vtk_out is not None:
-        lines.append(f"{vtk_out}: the frictional ramp's last state (F_i = {done['load']:g}): {done['contacts']} "
+        whose = "the frictional ramp's" if case is None else f"load case {name}'s frictional ramp's"
+        lines.append(f"{vtk_out}: {whose} last state (F_i = {done['f_in']:g}): {done['contacts']} "
                      f"contacts ({done['wall_contacts']} with walls), forces over F_i")
     out_console.print("\n".join(lines), highlight=False)

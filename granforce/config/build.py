@@ -484,7 +484,7 @@ UNUSED_KEYS = {
     "evolve of a friction scene": (("solver.method", "md"), *_FRICTION_MD),
     "random-search of a friction scene": (("solver.method", "md"), *_FRICTION_MD),
     # the ramp's last state (the paper scene's by scene.ramp_solver, a composed scene's by its md)
-    "export of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "scene.ensemble", "load_cases"),
+    "export of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "scene.ensemble"),
     "thermal of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "scene.ensemble", "load_cases"),
     # every pattern's ramp, one after another in this process
     "enumerate of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "executor"),

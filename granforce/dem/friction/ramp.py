@@ -17,7 +17,7 @@ import numpy as np
 from granforce.dem.laws.friction import Friction
 from granforce.dem.compile_note import note_kernels
 from granforce.dem.core import require
-from granforce.dem.friction.md import advance, advance_kernel, inertia, sliding_contacts, start_state
+from granforce.dem.friction.md import FrictionalState, advance, advance_kernel, inertia, sliding_contacts, start_state
 from granforce.dem.jit import kernel
 from granforce.dem.relax.md import DRAG, md_timestep
 from granforce.dem.relax.protocol import roundoff_floor
@@ -294,7 +294,17 @@ def md_then_increment(scene: Scene, k, friction: Friction, state, load: float, t
 def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_steps: int = RAMP_STEPS,
                     tol: float = RAMP_TOL, max_steps: int = RAMP_MAX_STEPS, progress=None,
                     solver: str = "md", points=None) -> Ramp:
-    """The protocol above at ``loads`` (increasing or not: an unloading is a ramp down).
+    """The protocol above at ``loads`` (frictional_ramp_state's Ramp)."""
+    return frictional_ramp_state(scene, genome, friction, loads, ramp_steps, tol, max_steps, progress, solver,
+                                 points)[0]
+
+
+def frictional_ramp_state(scene: Scene, genome: str, friction: Friction, loads, ramp_steps: int = RAMP_STEPS,
+                          tol: float = RAMP_TOL, max_steps: int = RAMP_MAX_STEPS, progress=None,
+                          solver: str = "md", points=None) -> tuple[Ramp, FrictionalState]:
+    """(the Ramp, the state it ended in, springs and all) of the protocol above at ``loads``
+    (increasing or not: an unloading is a ramp down). The state is the last converged step's
+    where every step converged, else the one the failing step stopped in.
 
     ``solver`` "md" runs every step with md; "quasistatic" runs every step after the first as
     one static increment from the state before (granforce.dem.friction.qs_ramp), history carried, and
@@ -443,4 +453,4 @@ def frictional_ramp(scene: Scene, genome: str, friction: Friction, loads, ramp_s
             progress(step + 1, s)
     ok = out["converged"]
     out["rearranged"][ok] = rearranged(scene, out["q"][ok])
-    return Ramp(genome, friction, loads, **out)
+    return Ramp(genome, friction, loads, **out), state

@@ -45,6 +45,26 @@ def ramped_end(cfg, genome: str) -> tuple:
     return scene.with_load(float(options["loads"][-1])), bits, state
 
 
+def case_end(cfg, genome: str, case: int) -> tuple:
+    """(the scene at load case ``case``'s top load and presses, genome bits, the pattern's state
+    at the end of that case's ramp: simulate's, from the sweep's start with the presses raised
+    with the load, granforce.config.build.friction_case_paths)."""
+    from granforce.config.build import friction_case_paths
+    from granforce.dem.friction.ramp import frictional_ramp_state
+
+    scene, paths = friction_case_paths(cfg)
+    name, loads, points = paths[case]
+    bits = parse_genome(genome, scene.n)
+    s = cfg.scene
+    ramp, state = frictional_ramp_state(scene, genome_to_str(bits), s.friction.law(), loads, s.ramp_steps,
+                                        cfg.solver.tol, cfg.solver.max_steps, solver=s.ramp_solver, points=points)
+    if not ramp.converged.all():
+        step = int(np.flatnonzero(~ramp.converged)[0])
+        raise UserError(f"genome {genome_to_str(bits)}: load case {name}'s frictional ramp does not converge at "
+                        f"step {step + 1} of {loads.size} ({ramp.reason(step)}); nothing was written")
+    return scene.with_loads(float(loads[-1]), points[-1]), bits, state
+
+
 def frictional_network(cfg, genome: str):
     """(scene at the ramp's last load, genome bits, q, thermal network) of the pattern's ramped
     state: the heat model on the contacts the ramp left (as pipeline.composed.thermal's)."""
@@ -55,15 +75,16 @@ def frictional_network(cfg, genome: str):
     return scene, bits, state.q, network_of(thermal_params(cfg), scene, bits, state.q)
 
 
-def frictional_export(cfg, genome: str, vtk_out) -> dict:
+def frictional_export(cfg, genome: str, vtk_out, case: int | None = None) -> dict:
     """The pattern's ramped state as VTK (each contact's normal and tangential spring force over
     the last load's F_i, granforce.pipeline.composed.export.state_vtk's layout): what export
-    writes of the paper's scene with friction; the summary export prints."""
+    writes of the paper's scene with friction, or of load case ``case``'s ramp (case_end); the
+    summary export prints."""
     from granforce.dem.friction.ramp import bottom_forces
     from granforce.design.in_place_friction import contact_forces
     from granforce.pipeline.composed.export import state_vtk
 
-    scene, bits, state = ramped_end(cfg, genome)
+    scene, bits, state = ramped_end(cfg, genome) if case is None else case_end(cfg, genome, case)
     friction = cfg.scene.friction.law()
     k = scene.stiffness(bits).astype(float)
     contacts = contact_forces(scene, k, friction, state)
@@ -75,4 +96,4 @@ def frictional_export(cfg, genome: str, vtk_out) -> dict:
     if vtk_out is not None:
         state_vtk(scene, k, state.q, float(state.q[2 * n]), i, j, fn, ft, vtk_out)
     return {"contacts": len(contacts), "wall_contacts": int((j < 0).sum()), "load": float(scene.load),
-            "units": "F_i", "forces": bottom_forces(scene, k, state.q, scene.f_in).tolist()}
+            "f_in": float(scene.f_in), "units": "F_i", "forces": bottom_forces(scene, k, state.q, scene.f_in).tolist()}

@@ -84,16 +84,20 @@ def test_a_composed_ramp_exports_the_state_simulate_reports(tmp_path, capsys):
     assert got["forces"] == sim["results"][0]["forces"]
 
 
-def test_a_key_thermal_of_a_friction_scene_does_not_use_is_refused_without_contradiction(tmp_path, capsys):
-    """load_cases, which thermal reads on a frictionless scene: the refusal says so, not that
-    thermal uses it."""
+def test_a_key_sensitivity_of_a_friction_scene_does_not_use_is_refused_without_contradiction(tmp_path, capsys):
+    """load_cases, which sensitivity reads on a frictionless scene: the refusal says so, not that
+    sensitivity uses it (it had differentiated the scene's own ramp and said nothing)."""
     path = tmp_path / "c.yaml"
-    path.write_text(PAPER.replace("{FRICTION}", "{mu: 0.3}") + "load_cases:\n  - {name: a, top: 0.02}\n")
+    path.write_text(PAPER.replace("{FRICTION}", "{mu: 0.3}") + "load_cases:\n  - {name: a, top: 0.02}\n"
+                    + "objectives: [{name: F, kind: force, particles: [2], case: a}]\n")
     capsys.readouterr()
-    assert run_cli(["thermal", str(path), "--genome", "C*"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.endswith("thermal of a friction scene does not use it; it is used by simulate, evolve, random-search, "
-                        "enumerate, sensitivity, export and thermal (thermal on other scenes)")
+    assert run_cli(["sensitivity", str(path), "--genome", "C*"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and "\n" not in captured.err.strip()
+    assert captured.err.strip().endswith(
+        "sensitivity of a friction scene does not use it (it differentiates the scene's own ramp, whose replay takes "
+        "no presses; simulate ramps the cases); it is used by simulate, evolve, random-search, enumerate, "
+        "sensitivity, export and thermal (sensitivity on other scenes)")
 
 
 CASES = "load_cases:\n  - {name: plain}\n  - {name: press, top: 0.04, points: {21: [0.002, -0.01]}}\n"
@@ -128,3 +132,26 @@ def test_a_load_case_s_lammps_deck_is_refused_before_anything_is_written(tmp_pat
         f"granforce: error: --lammps {deck}: the deck runs the ramp of {path}'s scene itself, without a load case's "
         "presses; --vtk writes the state of load case press")
     assert not deck.exists() and not vtp.exists()
+
+
+def test_thermal_of_load_cases_holds_the_first_case_s_last_state(tmp_path, capsys):
+    """With load_cases, thermal holds the state at the end of the first case's ramp (the
+    frictionless thermal solves the first case too): its holding power is the heat model's on
+    that ramp's last state, run here through the API from case_path."""
+    from granforce.dem.friction.ramp import case_path
+
+    text = PAPER.replace("{FRICTION}", "{mu: 0.3}")
+    path = tmp_path / "c.yaml"
+    path.write_text(text + "load_cases:\n  - {name: press, top: 0.04, points: {21: [0.002, -0.01]}}\n"
+                    "  - {name: plain}\n")
+    got = _json(capsys, ["thermal", str(path), "--genome", "C*"])
+    cfg = parse_config(text)
+    scene, loads = scene_from_config(cfg), cfg.scene.loads()
+    pressed = scene.with_loads(0.04, {20: (0.002, -0.01)})
+    path_loads, points = case_path(loads[0], 0.04, len(loads), pressed.points)
+    ramp = frictional_ramp(scene, C_STAR, cfg.scene.friction.law(), path_loads, ramp_steps=200, tol=1e-10,
+                           solver="quasistatic", points=points)
+    bits = parse_genome(C_STAR, scene.n)
+    held = hold(network_of(thermal_params(cfg), pressed, bits, ramp.q[-1]), thermal_params(cfg), bits == 0)
+    assert got["case"] == "press" and got["load"] == 0.04
+    assert got["power_W"] == pytest.approx(float(held.power_W), rel=1e-12)

@@ -110,9 +110,11 @@ def _friction_sensitivity(config, cfg, spec, bits: str, plot, json_out: bool) ->
     (granforce.dem.friction.sensitivity); a state with sliding contacts is refused."""
     from granforce.cli.simulate_ramp import check_friction_run
     from granforce.config import scene_from_config
+    from granforce.config.build import refuse_unused_keys
     from granforce.dem.friction.sensitivity import frictional_sensitivity
 
     check_friction_run(config, cfg, [bits])
+    refuse_unused_keys(cfg, "sensitivity of a friction scene", config)
     if cfg.scene.ensemble is not None:
         raise UserError(f"{config}: key 'scene.ensemble': sensitivity differentiates one scene's ramp, not an "
                         f"ensemble of {cfg.scene.ensemble.size} draws")

@@ -143,7 +143,8 @@ def _relaxed(cfg, config, params, bits: str, heated, powers, seconds: float, out
         from granforce.pipeline.friction.states import frictional_network
 
         scene, genome_bits, q, network = frictional_network(cfg, bits)
-        label = {"load": float(scene.load), "friction": cfg.scene.friction.law().mu}
+        label = {"load": float(scene.load), "friction": cfg.scene.friction.law().mu,
+                 **({"case": cfg.load_cases[0].name} if cfg.load_cases else {})}
     if heated is None:
         _hold(cfg, params, scene, genome_bits, q, network, bits, plot, json_out, label)
         return

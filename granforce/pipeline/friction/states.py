@@ -67,11 +67,12 @@ def case_end(cfg, genome: str, case: int) -> tuple:
 
 def frictional_network(cfg, genome: str):
     """(scene at the ramp's last load, genome bits, q, thermal network) of the pattern's ramped
-    state: the heat model on the contacts the ramp left (as pipeline.composed.thermal's)."""
+    state: the heat model on the contacts the ramp left (as pipeline.composed.thermal's). With
+    load cases, the first case's ramp, as the frictionless thermal solves the first case."""
     from granforce.config import thermal_params
     from granforce.design.heat import network_of
 
-    scene, bits, state = ramped_end(cfg, genome)
+    scene, bits, state = case_end(cfg, genome, 0) if cfg.load_cases else ramped_end(cfg, genome)
     return scene, bits, state.q, network_of(thermal_params(cfg), scene, bits, state.q)
 
 

@@ -84,22 +84,6 @@ def test_a_composed_ramp_exports_the_state_simulate_reports(tmp_path, capsys):
     assert got["forces"] == sim["results"][0]["forces"]
 
 
-def test_a_key_sensitivity_of_a_friction_scene_does_not_use_is_refused_without_contradiction(tmp_path, capsys):
-    """load_cases, which sensitivity reads on a frictionless scene: the refusal says so, not that
-    sensitivity uses it (it had differentiated the scene's own ramp and said nothing)."""
-    path = tmp_path / "c.yaml"
-    path.write_text(PAPER.replace("{FRICTION}", "{mu: 0.3}") + "load_cases:\n  - {name: a, top: 0.02}\n"
-                    + "objectives: [{name: F, kind: force, particles: [2], case: a}]\n")
-    capsys.readouterr()
-    assert run_cli(["sensitivity", str(path), "--genome", "C*"]) == 2
-    captured = capsys.readouterr()
-    assert captured.out == "" and "\n" not in captured.err.strip()
-    assert captured.err.strip().endswith(
-        "sensitivity of a friction scene does not use it (it differentiates the scene's own ramp, whose replay takes "
-        "no presses; simulate ramps the cases); it is used by simulate, evolve, random-search, enumerate, "
-        "sensitivity, export and thermal (sensitivity on other scenes)")
-
-
 CASES = "load_cases:\n  - {name: plain}\n  - {name: press, top: 0.04, points: {21: [0.002, -0.01]}}\n"
 
 

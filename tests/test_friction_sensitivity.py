@@ -172,3 +172,48 @@ def test_a_slope_objective_is_refused_in_one_line(tmp_path, capsys):
     out, err = capsys.readouterr()
     assert out == "" and len(err.strip().splitlines()) == 1
     assert "objective S is a slope of the ramp's forces" in err
+
+
+def test_a_load_case_s_derivative_is_the_central_differences_of_its_re_solved_last_step(tmp_path, capsys):
+    """A load case (Random 2 pressed on 21 at (0.0005, -0.002), from 0.005 to 0.02 in 4 steps,
+    soft tangential springs: its last state sticks): dO/dk_p of the case's last state against
+    central differences of the last step re-solved from the state before under the case's end
+    loads; and `sensitivity` of a config with that case gives the same numbers, to the bit."""
+    from granforce.dem.friction.ramp import case_path, frictional_ramp_state
+    from tests.conftest import run_cli
+
+    scene = paper_scene(0.005)
+    friction = Friction(0.3, 0.3, kt_ratio=0.02)
+    spec = SPECS["O0"]
+    end_scene = scene.with_loads(0.02, {20: (0.0005, -0.002)})
+    loads, points = case_path(0.005, 0.02, 4, end_scene.points)
+    s = frictional_sensitivity(scene, RANDOM2, friction, loads, spec, ramp_steps=200, tol=1e-9, points=points)
+    assert s.reason == "" and s.sliding == 0 and s.shift < 1e-9
+    k = _k(scene, RANDOM2)
+    before = frictional_ramp_state(scene, RANDOM2, friction, loads[:-1], 200, 1e-9, solver="quasistatic",
+                                   points=points[:-1])[1]
+    n = scene.n
+    z = np.zeros(3 * n + 1)
+    z[0:3 * n:3], z[1:3 * n:3], z[3 * n] = s.q[0:2 * n:2], s.q[1:2 * n:2], s.q[2 * n]
+    assert abs(_resolved_objective(end_scene, k, friction, before, 0.02, z, spec) - s.value) < 1e-12
+    fd = np.empty(n)
+    for p in range(n):
+        h = 1e-4 * k[p]
+        up, down = k.copy(), k.copy()
+        up[p] += h
+        down[p] -= h
+        fd[p] = (_resolved_objective(end_scene, up, friction, before, 0.02, z, spec)
+                 - _resolved_objective(end_scene, down, friction, before, 0.02, z, spec)) / (2 * h)
+    scale = np.abs(fd).max()
+    assert np.abs(s.dk - fd).max() < 1e-5 * scale, np.abs(s.dk - fd).max() / scale
+    cfg = tmp_path / "case.yaml"
+    cfg.write_text("scene:\n  load: {start: 0.005, stop: 0.02, count: 4}\n  ramp_steps: 200\n"
+                   "  ramp_solver: quasistatic\n  friction: {mu: 0.3, kt_ratio: 0.02}\nsolver: {tol: 1.0e-9}\n"
+                   "load_cases:\n  - {name: free}\n  - {name: press, points: {21: [0.0005, -0.002]}}\n"
+                   "objectives: [{name: F, kind: force, particles: [3], case: press}]\n")   # O0's particle
+    capsys.readouterr()
+    assert run_cli(["sensitivity", str(cfg), "--genome", RANDOM2, "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["case"] == "press" and payload["load"] == 0.02 and payload["reason"] == ""
+    assert payload["value"] == s.value
+    np.testing.assert_array_equal(payload["dk"], s.dk)

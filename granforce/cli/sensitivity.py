@@ -110,11 +110,10 @@ def _friction_sensitivity(config, cfg, spec, bits: str, plot, json_out: bool) ->
     (granforce.dem.friction.sensitivity); a state with sliding contacts is refused."""
     from granforce.cli.simulate_ramp import check_friction_run
     from granforce.config import scene_from_config
-    from granforce.config.build import refuse_unused_keys
+    from granforce.config.build import friction_case_paths
     from granforce.dem.friction.sensitivity import frictional_sensitivity
 
     check_friction_run(config, cfg, [bits])
-    refuse_unused_keys(cfg, "sensitivity of a friction scene", config)
     if cfg.scene.ensemble is not None:
         raise UserError(f"{config}: key 'scene.ensemble': sensitivity differentiates one scene's ramp, not an "
                         f"ensemble of {cfg.scene.ensemble.size} draws")
@@ -122,18 +121,24 @@ def _friction_sensitivity(config, cfg, spec, bits: str, plot, json_out: bool) ->
         raise UserError(f"{config}: objective {spec.name} is a slope of the ramp's forces over F_i {spec.loads[0]:g}-"
                         f"{spec.loads[1]:g}: sensitivity differentiates a force of the ramp's last state (a force "
                         "objective on the bottom wall), not a fit along the path")
-    scene = scene_from_config(cfg)
     friction = cfg.scene.friction.law()
+    if cfg.load_cases:   # the objective's case: its ramp, the presses raised with the load
+        scene, paths = friction_case_paths(cfg)
+        name, loads, points = paths[spec.case]
+        case = {"case": name}
+    else:
+        scene, loads, points, case = scene_from_config(cfg), cfg.scene.loads(), None, {}
     g = np.frombuffer(bits.encode("ascii"), np.uint8) - np.uint8(48)
     k = scene.stiffness(g).astype(float)
-    s = frictional_sensitivity(scene, bits, friction, cfg.scene.loads(), spec, cfg.scene.ramp_steps, cfg.solver.tol,
-                               cfg.solver.max_steps, solver=cfg.scene.ramp_solver)
+    s = frictional_sensitivity(scene, bits, friction, loads, spec, cfg.scene.ramp_steps, cfg.solver.tol,
+                               cfg.solver.max_steps, solver=cfg.scene.ramp_solver, points=points)
     if s.sliding:
         raise UserError(f"genome {bits}: {s.reason}")
     payload = {
         "genome": bits,
         "objective": spec.name,
         "load": float(s.ramp.loads[-1]),
+        **case,
         **_derivatives(s),
         "sliding": int(s.sliding),
         "ramp_solver": cfg.scene.ramp_solver,

@@ -486,8 +486,6 @@ UNUSED_KEYS = {
     # the ramp's last state (the paper scene's by scene.ramp_solver, a composed scene's by its md)
     "export of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "scene.ensemble"),
     "thermal of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "scene.ensemble"),
-    # the paper scene's: the replay of the ramp (dem.friction.sensitivity.ramp_states) takes no presses
-    "sensitivity of a friction scene": ("load_cases",),
     # every pattern's ramp, one after another in this process
     "enumerate of a friction scene": (("solver.method", "md"), *_FRICTION_MD, "executor"),
     # md's ramp of the scene itself, at the fit's values of mu
@@ -505,8 +503,6 @@ UNUSED_WHY = {
                                                             "by the top wall",
     ("switch", "load_cases"): "its plan is solved under scene.load",
     ("fit-friction", "load_cases"): "the Fig. 4 packings are ramped as the experiment was, by the top wall",
-    ("sensitivity of a friction scene", "load_cases"): "it differentiates the scene's own ramp, whose replay takes "
-                                                        "no presses; simulate ramps the cases",
     **{("fit-photo", key): "it reads the images and the photo section only" for key in _PHOTO_UNUSED},
 }
 

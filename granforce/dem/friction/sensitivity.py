@@ -42,7 +42,8 @@ from granforce.dem.friction.md import (FrictionalState, advance, inertia, slidin
 from granforce.dem.friction.qs_kernel import assemble
 from granforce.dem.friction.qs_ramp import QS_SOFT, SPARSE_FROM, qs_step, store
 from granforce.dem.friction.ramp import (QS_PREDICT, QS_SWITCH_ON_TOL, RAMP_MAX_STEPS, RAMP_STEPS, RAMP_TOL, Ramp,
-                                         bottom_forces, frictional_ramp, md_then_increment, qs_tries)
+                                         bottom_forces, frictional_ramp, frictional_ramp_state, md_then_increment,
+                                         qs_tries)
 from granforce.dem.laws.friction import Friction
 from granforce.dem.relax.md import md_timestep
 from granforce.dem.relax.protocol import roundoff_floor
@@ -331,16 +332,21 @@ def _none(n, reason, ramp, sliding=0, value=np.nan, q=None, shift=np.nan):
 
 def frictional_sensitivity(scene: Scene, genome: str, friction: Friction, loads, spec,
                            ramp_steps: int = RAMP_STEPS, tol: float = RAMP_TOL, max_steps: int = RAMP_MAX_STEPS,
-                           solver: str = "quasistatic") -> FrictionalSensitivity:
+                           solver: str = "quasistatic", points=None) -> FrictionalSensitivity:
     """dO/dk_p at the last state of ``genome``'s frictional ramp over ``loads`` (frictional_ramp's
-    arguments) for objective ``spec`` (granforce.design.objectives.ObjectiveSpec: a force on the
-    bottom wall). ``reason`` says why there is none: the objective, a ramp that did not converge,
-    contacts sliding at the last state (``sliding`` > 0), a singular tangent."""
+    arguments, ``points`` a load case's presses at each step) for objective ``spec``
+    (granforce.design.objectives.ObjectiveSpec: a force on the bottom wall). ``reason`` says why
+    there is none: the objective, a ramp that did not converge, contacts sliding at the last
+    state (``sliding`` > 0), a singular tangent."""
     from granforce.genome import parse_genome
 
     n = scene.n
     k = scene.stiffness(parse_genome(genome, n)).astype(float)
-    ramp = frictional_ramp(scene, genome, friction, loads, ramp_steps, tol, max_steps, solver=solver)
+    if points is None:
+        ramp = frictional_ramp(scene, genome, friction, loads, ramp_steps, tol, max_steps, solver=solver)
+    else:
+        ramp, last = frictional_ramp_state(scene, genome, friction, loads, ramp_steps, tol, max_steps, solver=solver,
+                                           points=points)
     if spec.kind != "force" or spec.wall != "bottom":
         return _none(n, f"{spec.name} is a {spec.kind} {'on the ' + spec.wall + ' wall' if spec.kind == 'force' else ''}"
                      .rstrip() + ": a friction scene's derivative is of floor forces", ramp)
@@ -353,8 +359,18 @@ def frictional_sensitivity(scene: Scene, genome: str, friction: Friction, loads,
     if off:
         return _none(n, f"particle {', '.join(map(str, off))} is not on the bottom row", ramp)
     if ramp.sliding[-1] > 0:
-        return _none(n, sliding_reason(int(ramp.sliding[-1]), float(ramp.loads[-1])), ramp, int(ramp.sliding[-1]))
-    end = ramp_states(scene, k, friction, ramp, ramp_steps, tol, max_steps, solver)
+        f_in = float(ramp.loads[-1] if ramp.f_in is None else ramp.f_in[-1])
+        return _none(n, sliding_reason(int(ramp.sliding[-1]), f_in), ramp, int(ramp.sliding[-1]))
+    if points is None:
+        end = ramp_states(scene, k, friction, ramp, ramp_steps, tol, max_steps, solver)
+    else:
+        # a load case's presses: the state before the last step is the same ramp one step
+        # shorter (a step depends on those before it alone), the last step re-solved under the
+        # case's end loads (the scene at its top and presses)
+        before = frictional_ramp_state(scene, genome, friction, loads[:-1], ramp_steps, tol, max_steps,
+                                       solver=solver, points=points[:-1])[1] if len(loads) > 1 else None
+        end = RampEnd(before, last, None)
+        scene = scene.with_loads(float(ramp.loads[-1]), np.asarray(points, dtype=float)[-1])
     inc = last_increment(scene, k, friction, end, float(ramp.loads[-1]))
     if inc is None:
         return _none(n, "the last load step does not re-solve as one quasi-static increment from the state before "
@@ -380,7 +396,7 @@ def increment_sensitivity(inc: Increment, k: np.ndarray, spec, ramp: Ramp | None
     shift = float(np.abs(q - ramp.q[-1]).max()) if ramp is not None else np.nan
     sliding = count_sliding(scene, k, inc.friction, inc)
     if sliding:
-        return _none(n, sliding_reason(sliding, inc.load), ramp, sliding, q=q, shift=shift)
+        return _none(n, sliding_reason(sliding, inc.f_in), ramp, sliding, q=q, shift=shift)
     value, dodz, dodk = objective_gradients(scene, k, inc.z, spec, inc.f_in)
     if not value > 0.0:
         return _none(n, "a particle of the objective has lost its floor contact, so the geometric mean is 0 and "

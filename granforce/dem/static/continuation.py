@@ -258,16 +258,16 @@ def _md_step(scene: Scene, q, k, tol_abs, packing: _Packing):
     return (qm if st == CONVERGED else None), steps, it, res
 
 
-def _shortened(scene: Scene, q, trial, net, net_trial, tol_force: float, changes: int) -> float:
+def _shortened(scene: Scene, q, trial, changed: np.ndarray | None) -> float:
     """The factor a rejected try's step is multiplied by: a half, or less where a converged try
     that changed the network saw its first change early. The next try then ends EVENT_AIM of
     the way to where that contact's overlap crosses zero (linearly between the two states):
     there it still carries a fraction of its force, the step after it crosses with less, and
     within two or three such steps under the network's tolerance. Halving alone spent a
     rejected try on every level down to an early change. Any other failure is halved."""
-    if changes <= 0:
+    if changed is None or changed.size == 0:
         return 0.5
-    t = first_event(scene, q, trial, changed_keys(net, net_trial, tol_force))
+    t = first_event(scene, q, trial, changed)
     return min(max(EVENT_AIM * t, EVENT_FLOOR), 0.5)
 
 
@@ -309,7 +309,8 @@ def switch_file_state(scene: Scene, start: FileStart, k_to, tol: float | None = 
         level = int(np.ceil(-np.log2(h) - 1e-9))
         coarse = h > finest * (1.0 + 1e-9)
         net_trial = network(scene, packing.pk, trial) if st == CONVERGED else None
-        changes = network_changes(net, net_trial, tol_force) if st == CONVERGED else -1
+        changed = changed_keys(net, net_trial, tol_force) if st == CONVERGED else None
+        changes = changed.size if changed is not None else -1
         if coarse and changes > 0:
             ok = False   # shortened whatever its stability: the test's two factorisations are spared
         else:
@@ -322,7 +323,7 @@ def switch_file_state(scene: Scene, start: FileStart, k_to, tol: float | None = 
         # the most expensive step by far, waits for a second failure (halving came to two)
         if not ok and (coarse or (events and no_minimum and not failed)):
             # shorten the step from the same state; the candidate list follows q back
-            h *= _shortened(scene, q, trial, net, net_trial, tol_force, changes) if events else 0.5
+            h *= _shortened(scene, q, trial, changed if changes > 0 else None) if events else 0.5
             failed = no_minimum
             packing.cover(q)
             continue

@@ -27,6 +27,9 @@ FRICTION = (False, True)
 COMMANDS = ("simulate", "evolve", "random-search", "enumerate", "sensitivity", "export", "thermal", "switch",
             "vibrate")
 ROWS = (3, 2, 3)
+# the lattice geometry's own rows x columns: 2^8 patterns for enumerate (3 x 4 took 2^12, most of
+# the table's time: 28 s for its friction row alone)
+LATTICE = (2, 4)
 
 
 def _disk_file(folder) -> str:
@@ -46,7 +49,7 @@ def _config(geometry, boundary, law, friction, folder) -> dict:
     elif geometry == "disks":
         scene["disks"] = _disk_file(folder)
     else:
-        scene["lattice"] = {"rows": 3, "columns": 4}
+        scene["lattice"] = {"rows": LATTICE[0], "columns": LATTICE[1]}
     vibration = _is_vibration(geometry, boundary, law, friction)
     if vibration:
         scene["compression"] = 0.1
@@ -54,9 +57,9 @@ def _config(geometry, boundary, law, friction, folder) -> dict:
         scene["boundary"]["compression"] = 0.02
     cfg: dict = {"scene": scene, "afpo": {"population": 4, "generations": 1, "seed": 1},
                  "switch": {"weights": [0.0, 1.0]}}
-    n = 12 if geometry == "lattice" else sum(ROWS)
+    n = LATTICE[0] * LATTICE[1] if geometry == "lattice" else sum(ROWS)
     if vibration:
-        cfg["response"] = {"source": 1, "output": 12}
+        cfg["response"] = {"source": 1, "output": LATTICE[0] * LATTICE[1]}
         cfg["objectives"] = [{"name": "g", "kind": "gate", "truth": "NAND", "omega": 10}]
     elif friction:
         # Mindlin is Hertz's tangential law; the linear and harmonic laws take the linear history
@@ -119,7 +122,7 @@ def build_table(folder, capsys) -> str:
         cfg = _config(geometry, boundary, law, friction, folder)
         path = folder / f"c{count}.yaml"
         path.write_text(yaml.safe_dump(copy.deepcopy(cfg), sort_keys=False))
-        n = 12 if geometry == "lattice" else sum(ROWS)
+        n = LATTICE[0] * LATTICE[1] if geometry == "lattice" else sum(ROWS)
         cells = []
         for command in COMMANDS:
             capsys.readouterr()

@@ -2,7 +2,7 @@
 mu = 0.3 on the 1,000-disk file of ``granforce pack --n 1000 --seed 1``, from 0.001 W to 0.04 W
 (W the width), each step ramped over 1,000 md steps and relaxed to 1e-8 F_i, all disks soft.
 
-Usage: python benchmarks/friction_pack.py [--no-lammps] [--slow-md F] [--n N] [--steps S]
+Usage: python benchmarks/friction_pack.py [--no-lammps] [--slow-md F[,F...]] [--n N] [--steps S]
                                          [--in-place K]
 
 Runs, one after the other on one core (numba one thread, OMP_NUM_THREADS=1):
@@ -11,8 +11,10 @@ Runs, one after the other on one core (numba one thread, OMP_NUM_THREADS=1):
   return map carrying the springs, md where it does not converge);
 - LAMMPS's ramp of the same model (tests/lammps_dem.py: pair granular hertz/mindlin, wall/gran
   walls, the free top wall a dummy atom), where LAMMPS is installed;
-- with --slow-md F, granforce's md ramp again with each step ramped over F x 1,000 md steps:
-  how much md's own ending moves with its ramp's rate (the reference's own spread);
+- with --slow-md F (or a list, 4,16), granforce's md ramp again with each step ramped over
+  F x 1,000 md steps: how much md's own ending moves with its ramp's rate (the reference's own
+  spread), each slower ramp against the 1,000-step one, the one before it and the quasi-static
+  ramp;
 - with --in-place K, instead of the ramps above: the frictional switch in place of this file
   (granforce.design.in_place_friction, 2 linear steps, the return map, md where it fails) from
   the end of its quasi-static ramp to K seeded patterns each of 1, 3, 10, 30 and 100 stiff
@@ -74,7 +76,7 @@ def main(argv=None) -> dict:
     args.add_argument("--seed", type=int, default=1)
     args.add_argument("--steps", type=int, default=40)
     args.add_argument("--no-lammps", action="store_true")
-    args.add_argument("--slow-md", type=int, default=0)
+    args.add_argument("--slow-md", default="")
     args.add_argument("--in-place", type=int, default=0)
     opts = args.parse_args(argv)
     numba.set_num_threads(1)
@@ -97,12 +99,18 @@ def main(argv=None) -> dict:
     qs = ramps["quasistatic"]
     out["quasistatic"]["newton_iterations"] = int(np.sum(qs.iterations))
     out["quasistatic_vs_md_per_step"] = np.round(np.nanmax(np.abs(qs.forces - md.forces), axis=1), 6).tolist()
-    if opts.slow_md:
+    before, previous = md, 1
+    for factor in (int(f) for f in opts.slow_md.split(",") if f):
         t = time.process_time()
-        slow = frictional_ramp(scene, genome, friction, loads, opts.slow_md * RAMP_STEPS, TOL)
-        out[f"md_ramp_x{opts.slow_md}"] = _route(slow, time.process_time() - t)
-        out[f"md_vs_md_ramp_x{opts.slow_md}"] = _largest(md, slow)
-        out[f"quasistatic_vs_md_ramp_x{opts.slow_md}"] = _largest(qs, slow)
+        slow = frictional_ramp(scene, genome, friction, loads, factor * RAMP_STEPS, TOL)
+        out[f"md_ramp_x{factor}"] = _route(slow, time.process_time() - t)
+        out[f"md_vs_md_ramp_x{factor}"] = _largest(md, slow)
+        if previous != 1:
+            out[f"md_ramp_x{previous}_vs_md_ramp_x{factor}"] = _largest(before, slow)
+        out[f"quasistatic_vs_md_ramp_x{factor}"] = _largest(qs, slow)
+        out[f"quasistatic_vs_md_ramp_x{factor}_median_step"] = float(np.nanmedian(
+            np.nanmax(np.abs(qs.forces - slow.forces), axis=1)))
+        before, previous = slow, factor
     out["mean_floor_force"] = float(np.nanmean(md.forces[md.converged]))
     out["quasistatic_vs_md"] = _largest(ramps["quasistatic"], md)
     out["md_cpu_over_quasistatic"] = out["md"]["seconds"] / max(out["quasistatic"]["seconds"], 1e-9)

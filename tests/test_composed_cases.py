@@ -333,9 +333,11 @@ def test_random_search_enumerate_and_sensitivity_read_the_objective_case(tmp_pat
     (SWEEP, ["enumerate"], "enumerate solves at one load, but scene.load is a sweep"),
     (SWEEP, ["sensitivity", "--genome", "01011010"], "scene.load is a sweep"),
     (SWEEP, ["simulate", "--genomes", "GENOMES"], "takes a single --genome"),
-    (LOAD + _cases_yaml(CASES, False), ["export", "--genome", "01011010", "--vtk", "OUT.vtp"],
-     "export of harmonic contacts (series), side walls, a loaded top wall solves the scene without load cases"),
-    (LOAD + _cases_yaml(CASES, False), ["thermal", "--genome", "01011010"], "solves the scene without load cases"),
+    (LOAD + _cases_yaml(CASES, False) + "switch: {weights: [0.0, 1.0]}\n", ["switch", "--from", "11111111",
+                                                                          "--to", "01011010"],
+     "key 'load_cases': switch does not use it (its plan is solved under scene.load)"),
+    (LOAD + _cases_yaml(CASES, False), ["export", "--genome", "01011010", "--vtk", "OUT.vtp", "--case", "nine"],
+     "--case nine: "),
 ])
 def test_refusals_are_one_line(tmp_path, capsys, text, args, says):
     path = _write(tmp_path, text)
@@ -344,3 +346,57 @@ def test_refusals_are_one_line(tmp_path, capsys, text, args, says):
     code, out, err = _cli(capsys, args[0], path, *args[1:])
     assert code == 2
     assert says in err and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("box", [False, True], ids=["load", "box"])
+def test_export_and_thermal_read_a_case_as_the_hand_built_scene(tmp_path, capsys, box):
+    """export --case of a frictionless composed scene with load cases writes that case's state:
+    its floor forces are the composed static solver's on the scene built here with the case's
+    top load and presses (1e-12), under a free top over that case's F_i; its LAMMPS input
+    presses the case's particles with the case's forces. Without --case it is the first case's.
+    thermal holds the first case's state: the heat model's holding power on the hand-built
+    scene's solved state."""
+    from granforce.config import thermal_params
+    from granforce.design.heat import network_of
+    from granforce.thermal.steady import hold
+
+    base = BOX if box else LOAD
+    path = _write(tmp_path, base + _cases_yaml(CASES, box))
+    bits = "01011010"
+    g = parse_genome(bits, 8)
+    vtp, deck = tmp_path / "h.vtp", tmp_path / "h.data"
+    code, out, err = _cli(capsys, "export", path, "--genome", bits, "--vtk", str(vtp), "--lammps", str(deck),
+                          "--case", "heavy", "--json")
+    assert code == 0, err
+    got = json.loads(out)
+    top, points = CASES["heavy"]
+    heavy = _hand_scene(base, None if box else top, points)
+    state = static_state(heavy, heavy.stiffness(g))
+    unit = heavy.f_in if heavy.free_top else 1.0
+    assert got["case"] == "heavy" and got["units"] == ("k_soft D" if box else "F_i")
+    np.testing.assert_allclose(got["forces"], state.wall_forces(BOTTOM)[heavy.bottom] / unit, rtol=0, atol=1e-12)
+    if not box:   # frictionless side walls push along x: the floor carries the top load and the presses' y
+        assert heavy.f_in == pytest.approx(0.035 + 0.006, abs=1e-15)
+        assert sum(got["forces"]) == pytest.approx(1.0, abs=1e-9)
+    deck_in = (tmp_path / "h.data.in").read_text()
+    for particle, (fx, fy) in points.items():
+        assert f"fix load{particle} point{particle} addforce " in deck_in
+    assert deck_in.count("addforce") == len(points)
+    assert vtp.stat().st_size > 0 and "<VTKFile" in vtp.read_text()[:200]
+    code, out, err = _cli(capsys, "export", path, "--genome", bits, "--vtk", str(tmp_path / "l.vtp"), "--json")
+    assert code == 0, err
+    first = json.loads(out)
+    left = _hand_scene(base, None, CASES["left"][1])
+    left_state = static_state(left, left.stiffness(g))
+    assert first["case"] == "left"
+    np.testing.assert_allclose(first["forces"], left_state.wall_forces(BOTTOM)[left.bottom] /
+                               (left.f_in if left.free_top else 1.0), rtol=0, atol=1e-12)
+    code, out, err = _cli(capsys, "thermal", path, "--genome", bits, "--json")
+    assert code == 0, err
+    held = json.loads(out)
+    params = thermal_params(parse_config(base))
+    expected = hold(network_of(params, left, g, left_state.q), params, g == 0)
+    assert held["case"] == "left" and held["holdable"] == expected.holdable
+    if expected.holdable:
+        assert held["power_W"] == pytest.approx(float(expected.power_W), rel=1e-9)
+    assert held["heaters_W"] == pytest.approx(expected.heaters_W.tolist(), rel=1e-9, abs=1e-12)

@@ -139,3 +139,58 @@ def test_thermal_of_load_cases_holds_the_first_case_s_last_state(tmp_path, capsy
     held = hold(network_of(thermal_params(cfg), pressed, bits, ramp.q[-1]), thermal_params(cfg), bits == 0)
     assert got["case"] == "press" and got["load"] == 0.04
     assert got["power_W"] == pytest.approx(float(held.power_W), rel=1e-12)
+
+
+COMPOSED_CASES = ("scene:\n  rows: [3, 2, 3]\n  contact: harmonic\n  boundary: {x: walls, top: load}\n"
+                  "  friction: {mu: 0.3, mu_wall: 0.0, tangential: linear_history}\n"
+                  "  load: {start: 0.01, stop: 0.03, count: 3}\n  ramp_steps: 50\nsolver: {tol: 1.0e-8}\n"
+                  "load_cases:\n  - {name: left, points: {6: [0.0, -0.01]}}\n"
+                  "  - {name: heavy, top: 0.035, points: {7: [0.004, -0.006]}}\n")
+
+
+@pytest.mark.parametrize("case", ["left", "heavy"])
+def test_a_composed_case_exports_the_last_state_simulate_ramps_it_to(tmp_path, capsys, case):
+    """export --case of a composed scene with friction and load cases: the last state of that
+    case's ramp, the floor forces simulate reports for it to the bit; with frictionless side walls
+    the floor carries the case's F_i (its top load and the press's downward part)."""
+    path = tmp_path / "c.yaml"
+    path.write_text(COMPOSED_CASES)
+    vtp = tmp_path / "s.vtp"
+    got = _json(capsys, ["export", str(path), "--genome", "01010101", "--vtk", str(vtp), "--case", case])
+    sim = _json(capsys, ["simulate", str(path), "--genome", "01010101"])["results"][0]["cases"][case]
+    assert got["case"] == case and got["forces"] == sim["forces"]
+    assert sum(got["forces"]) == pytest.approx(1.0, abs=1e-6)   # md's tol 1e-8 of the force scale
+    assert vtp.stat().st_size > 0 and "<VTKFile" in vtp.read_text()[:200]
+
+
+def test_a_composed_case_s_lammps_deck_is_refused_and_thermal_holds_the_first_case(tmp_path, capsys):
+    """The deck runs the relaxation without a case's presses: refused in one line, nothing
+    written. thermal holds the end of the first case's ramp: the heat model's holding power on
+    that state, ramped here through the API along the case's path (case_path)."""
+    from granforce.config.composed import composed_scene_from_config
+    from granforce.dem.composed import friction as cf
+    from granforce.dem.friction.ramp import case_path
+
+    path = tmp_path / "c.yaml"
+    path.write_text(COMPOSED_CASES)
+    deck, vtp = tmp_path / "d.data", tmp_path / "s.vtp"
+    capsys.readouterr()
+    assert run_cli(["export", str(path), "--genome", "01010101", "--lammps", str(deck), "--vtk", str(vtp),
+                    "--case", "heavy"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and len(captured.err.strip().splitlines()) == 1
+    assert "without a load case's presses" in captured.err
+    assert not deck.exists() and not vtp.exists()
+    got = _json(capsys, ["thermal", str(path), "--genome", "01010101"])
+    cfg = parse_config(COMPOSED_CASES)
+    scene = composed_scene_from_config(cfg)
+    points = np.zeros((scene.n, 2))
+    points[5] = (0.0, -0.01)
+    loads, stage_points = case_path(0.01, 0.03, 3, points)
+    bits = parse_genome("01010101", scene.n)
+    run = cf.relax(scene, scene.stiffness(bits), cfg.scene.friction.law(), loads, points=stage_points, ramp_steps=50,
+                   tol=1e-8)
+    assert run.converged
+    held = hold(network_of(thermal_params(cfg), scene, bits, run.stages[-1].state.q), thermal_params(cfg), bits == 0)
+    assert got["case"] == "left" and got["holdable"] == held.holdable
+    assert got["heaters_W"] == pytest.approx(held.heaters_W.tolist(), rel=1e-12, abs=1e-15)

@@ -61,7 +61,7 @@ def export_cmd(
     except ImportError:   # pragma: no cover - a dependency; a broken install says so in one line
         raise UserError("export needs meshio (a granforce dependency): pip install meshio") from None
     if cfg.scene.is_composed:
-        return _export_composed(cfg, config, bits, lammps_out, vtk_out, json_out)
+        return _export_composed(cfg, config, bits, lammps_out, vtk_out, json_out, index, names[index])
     if cfg.scene.friction is not None:
         return _export_frictional(cfg, config, bits, lammps_out, vtk_out, json_out,
                                   index if cfg.load_cases else None, names[index])
@@ -94,7 +94,8 @@ def export_cmd(
                       f"walls), residual {summary['residual']:.1e} F_i", highlight=False)
 
 
-def _export_composed(cfg, config, bits: str, lammps_out, vtk_out, json_out: bool) -> None:
+def _export_composed(cfg, config, bits: str, lammps_out, vtk_out, json_out: bool, case: int, name: str) -> None:
+    """A composed scene (granforce.pipeline.composed.export), load case ``case`` where it has load cases."""
     from granforce.config.build import refuse_static_gate
     from granforce.io.export import lammps_input_path
     from granforce.pipeline.composed.export import composed_export, composed_friction_export
@@ -102,11 +103,14 @@ def _export_composed(cfg, config, bits: str, lammps_out, vtk_out, json_out: bool
     refuse_static_gate(cfg)
     s = cfg.scene
     if s.friction is not None:
-        done = composed_friction_export(cfg, config, bits, lammps_out, vtk_out)
+        if cfg.load_cases and lammps_out is not None:
+            raise UserError(f"--lammps {lammps_out}: the deck runs {config}'s relaxation without a load case's "
+                            f"presses; --vtk writes the last state of load case {name}'s ramp")
+        done = composed_friction_export(cfg, config, bits, lammps_out, vtk_out, case)
     else:
-        done = composed_export(cfg, config, bits, lammps_out, vtk_out)
+        done = composed_export(cfg, config, bits, lammps_out, vtk_out, case)
     lammps_in = lammps_input_path(lammps_out) if lammps_out is not None else None
-    summary = {"genome": bits, "case": "default", "n": cfg.scene.n_particles, **done,
+    summary = {"genome": bits, "case": name, "n": cfg.scene.n_particles, **done,
                "lammps": str(lammps_out) if lammps_out else None,
                "lammps_input": str(lammps_in) if lammps_in else None, "vtk": str(vtk_out) if vtk_out else None}
     if json_out:

@@ -137,7 +137,7 @@ def _relaxed(cfg, config, params, bits: str, heated, powers, seconds: float, out
     plot = check_new_output(plot, overwrite, figure=True)
     if cfg.scene.is_composed:
         scene, genome_bits, q, network = composed_network(cfg, bits, config)
-        label = {"scene": scene_keys(scene)["scene"]}
+        label = {"scene": scene_keys(scene)["scene"], **({"case": cfg.load_cases[0].name} if cfg.load_cases else {})}
         q = drawn_state(scene, q)
     else:
         from granforce.pipeline.friction.states import frictional_network

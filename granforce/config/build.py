@@ -494,8 +494,9 @@ UNUSED_KEYS = {
     "fit-photo": _PHOTO_UNUSED,
 }
 # the commands that solve a composed scene as it is (granforce.config.composed.composed_scene_from_config),
-# not case by case: load_cases there would be read silently as no cases at all
-COMPOSED_ONE_CASE = ("export", "thermal", "switch", "switch --in-place of a friction scene")
+# not case by case: load_cases there would be read silently as no cases at all (export takes
+# --case, thermal the first case, as on the paper's scene)
+COMPOSED_ONE_CASE = ("switch", "switch --in-place of a friction scene")
 # why a command does not use a key, where its name does not say
 UNUSED_WHY = {
     ("compare", "load_cases"): "the Fig. 4 packings are compared under the experiment's own loading, the top wall's",
@@ -545,8 +546,8 @@ def refuse_unused_keys(cfg: Config, command: str, source) -> None:
     _refuse(cfg, command, UNUSED_KEYS.get(command, ()), source)
     if cfg.scene.is_composed and cfg.load_cases and command in COMPOSED_ONE_CASE:
         raise UserError(f"{source}: key 'load_cases': {command} of {cfg.scene.composed_label} solves the scene "
-                        "without load cases; simulate, evolve, random-search, enumerate and sensitivity serve "
-                        "its cases (docs/scenes.md)")
+                        "without load cases; simulate, evolve, random-search, enumerate, sensitivity, export "
+                        "(--case) and thermal (the first case) serve its cases (docs/scenes.md)")
 
 
 def refuse_scene_unused(cfg: Config, source) -> None:

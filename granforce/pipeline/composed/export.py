@@ -3,34 +3,49 @@ static solver, written by granforce.io.export's VTK writer (forces over F_i unde
 in the law's units: a box has no F_i; the top wall's contact points at its solved height (free)
 or at the box's (fixed)) and by granforce.io.lammps_composed as a LAMMPS data file and input.
 With friction the pattern is relaxed by granforce.dem.composed.friction, and the LAMMPS files
-are that relaxation's start and protocol (its end is where the path leads)."""
+are that relaxation's start and protocol (its end is where the path leads).
+
+With load_cases, one case (``case``, an index into them; the first by default) is exported:
+frictionless, the pattern solved in that case's scene (its top load and point loads,
+granforce.config.build.composed_case_scenes), as ``simulate`` solves it there; with friction,
+the last state of that case's ramp (granforce.config.composed.case_paths), as ``simulate``
+ramps it, as VTK only (the LAMMPS deck's stages carry no presses)."""
 from __future__ import annotations
 
 from types import SimpleNamespace
 
 import numpy as np
 
+from granforce.dem.composed.batch import force_unit
+from granforce.dem.geometry.boundary import BOTTOM
 from granforce.errors import UserError
 
 
-def _title(cfg, config, bits: str) -> str:
+def _title(cfg, config, bits: str, case: int | None = None) -> str:
     s = cfg.scene
     text = f"granforce export {config} --genome {bits}; {s.composed_label}"
+    if case is not None and cfg.load_cases:
+        c = cfg.load_cases[case]
+        text += f"; load case {c.name} ({len(c.points)} point load{'' if len(c.points) == 1 else 's'})"
     if s.friction is not None:
         f = s.friction
         text += f", friction mu {f.mu!r}, mu_wall {f.mu_wall!r} ({f.tangential}, kt_ratio {f.kt_ratio!r})"
     if s.boundary.top == "load":
-        text += f"; top wall load {float(s.loads()[0])!r}"
+        load = float(s.loads()[0])
+        if case is not None and cfg.load_cases:
+            load = cfg.load_cases[case].top_load(load)
+        text += f"; top wall load {load!r}"
     return text
 
 
-def solve_composed(cfg, config, bits: str):
-    """(scene, k, state) of ``bits`` on the config's composed scene, frictionless; refused where
-    the solve does not reach a stable state."""
-    from granforce.config.composed import composed_scene_from_config, solve_options
+def solve_composed(cfg, config, bits: str, case: int = 0):
+    """(scene, k, state) of ``bits`` on the config's composed scene (load case ``case``'s where it
+    has load_cases), frictionless; refused where the solve does not reach a stable state."""
+    from granforce.config.build import composed_case_scenes
+    from granforce.config.composed import solve_options
     from granforce.dem.composed.static import static_state
 
-    scene = composed_scene_from_config(cfg)
+    scene = composed_case_scenes(cfg)[case]
     g = np.frombuffer(bits.encode("ascii"), np.uint8) - 48
     k = scene.stiffness(g).astype(float)
     state = static_state(scene, k, **solve_options(cfg))
@@ -40,19 +55,20 @@ def solve_composed(cfg, config, bits: str):
     return scene, k, state
 
 
-def composed_export(cfg, config, bits: str, lammps_out, vtk_out) -> dict:
-    """Solve ``bits`` (frictionless) and write the LAMMPS files and/or the VTK file."""
+def composed_export(cfg, config, bits: str, lammps_out, vtk_out, case: int = 0) -> dict:
+    """Solve ``bits`` (frictionless; in load case ``case``) and write the LAMMPS files and/or the
+    VTK file."""
     from granforce.dem.composed import friction as cf
     from granforce.io.export import write_pair
     from granforce.io.lammps_composed import composed_data, composed_input
 
-    scene, k, state = solve_composed(cfg, config, bits)
+    scene, k, state = solve_composed(cfg, config, bits, case)
     n = scene.n
     top = float(state.q[2 * n]) if scene.free_top else float(scene.height)
     if lammps_out is not None:
         from granforce.io.export import lammps_input_path
 
-        title = _title(cfg, config, bits)
+        title = _title(cfg, config, bits, case)
         note = (f"the state: granforce's solved static state (the composed static solver, residual "
                 f"{float(state.residual / state.force_scale):.1e} of the force scale {state.force_scale!r})")
         write_pair(lammps_out, composed_data(scene, k, state.q, top, title, lammps_input_path(lammps_out).name,
@@ -60,9 +76,10 @@ def composed_export(cfg, config, bits: str, lammps_out, vtk_out) -> dict:
                    composed_input(scene, k, top, lammps_out.name, title, cf.md_step(scene, k)))
     if vtk_out is not None:
         _write_vtk(scene, k, state, top, vtk_out)
+    floor = state.wall_forces(BOTTOM)[scene.bottom] / force_unit(scene)
     return {"contacts": int(state.contact_i.size), "wall_contacts": int((state.contact_j < 0).sum()),
             "residual": float(state.residual / state.force_scale),
-            "units": cf.units(scene)}
+            "units": cf.units(scene), "forces": floor.tolist()}
 
 
 def composed_vtk(cfg, config, bits: str, path) -> dict:
@@ -105,24 +122,30 @@ def _write_frictional_vtk(scene, k, friction, state, path) -> None:
     state_vtk(scene, k, state.q, top, i, np.where(j >= n, -1 - (j - n), j), fn, ft, path)
 
 
-def composed_friction_export(cfg, config, bits: str, lammps_out, vtk_out) -> dict:
+def composed_friction_export(cfg, config, bits: str, lammps_out, vtk_out, case: int | None = None) -> dict:
     """Relax ``bits`` on the config's composed scene with friction (as simulate does) and write
     the LAMMPS files of that relaxation (its start in the data file, its protocol in the input)
-    and/or its relaxed state as VTK."""
-    from granforce.config.composed import composed_scene_from_config
+    and/or its relaxed state as VTK. With load cases, ``case``'s ramp (its presses raised with
+    the top load), its last state as VTK only."""
+    from granforce.config.composed import case_paths, composed_scene_from_config, relax_options
     from granforce.dem.composed import friction as cf
     from granforce.io.export import write_pair
     from granforce.io.lammps_composed import refuse_buckled
-    from granforce.config.composed import relax_options
 
     scene = composed_scene_from_config(cfg)
     friction = cfg.scene.friction.law()
     g = np.frombuffer(bits.encode("ascii"), np.uint8) - 48
     k = scene.stiffness(g).astype(float)
     options = relax_options(cfg)
-    # under a free top a load sweep is the relaxation's ramp (as simulate relaxes it)
-    loads = np.asarray(cfg.scene.loads(), dtype=float) if scene.free_top and len(cfg.scene.loads()) > 1 else None
-    run = cf.relax(scene, k, friction, loads, **options)
+    points = None
+    if cfg.load_cases:
+        if lammps_out is not None:   # the CLI refuses it before anything is written
+            raise UserError(f"--lammps {lammps_out}: the deck's stages carry no load case's presses")
+        _, loads, points = case_paths(cfg, scene)[0 if case is None else case]
+    else:
+        # under a free top a load sweep is the relaxation's ramp (as simulate relaxes it)
+        loads = np.asarray(cfg.scene.loads(), dtype=float) if scene.free_top and len(cfg.scene.loads()) > 1 else None
+    run = cf.relax(scene, k, friction, loads, points=points, **options)
     last = run.stages[-1]
     if not run.converged:
         raise UserError(f"{config}: the relaxation of {bits} did not converge ({last.reason}); nothing was written")

@@ -4,7 +4,8 @@ solver (granforce.dem.composed), and the heat model (granforce.design.heat) take
 from the solved state's contact list, the walls it touches included: the floor, the side walls
 where there are any, the top wall, loaded or fixed. Forces under a loaded top are over F_i; in
 a box of fixed size there is no F_i, and they are in the law's units (k_soft D, or k_soft D^2
-under Hertz), as ``simulate`` reports them."""
+under Hertz), as ``simulate`` reports them. With load_cases, ``thermal`` holds the first case's
+state (its scene, or with friction its ramp), as it does on the paper's scene."""
 from __future__ import annotations
 
 import numpy as np
@@ -43,10 +44,13 @@ def composed_network(cfg, genome: str, source):
     from granforce.dem.solve import solve
     from granforce.design.heat import network_of
 
+    from granforce.config.build import composed_case_scenes
+
     scene = composed_scene(cfg, "thermal", friction=True)
     if cfg.scene.friction is not None:
         bits, q = _relaxed(cfg, scene, genome, source)
     else:
+        scene = composed_case_scenes(cfg)[0]   # the scene itself without load cases
         res = solve(scene, [genome], composed_settings(cfg))
         if not res.converged[0]:
             raise UserError(f"{source}: genome {genome}: the composed solver reaches no stable state "
@@ -63,15 +67,21 @@ def _relaxed(cfg, scene, genome: str, source) -> tuple:
 
 
 def relaxed_stage(cfg, scene, genome: str, source):
-    """The last stage of the pattern's frictional relaxation, as ``simulate`` relaxes it; one that
-    reaches no rest is refused (its contacts are no equilibrium's)."""
-    from granforce.config.composed import relax_options
+    """The last stage of the pattern's frictional relaxation, as ``simulate`` relaxes it (with
+    load_cases, the first case's ramp); one that reaches no rest is refused (its contacts are no
+    equilibrium's)."""
+    from granforce.config.composed import case_paths, relax_options
     from granforce.dem.composed import friction as cf
     from granforce.genome import parse_genome
 
     bits = parse_genome(genome, scene.n)
-    loads = np.asarray(cfg.scene.loads(), dtype=float) if scene.free_top else None
-    run = cf.relax(scene, scene.stiffness(bits), cfg.scene.friction.law(), loads, **relax_options(cfg))
+    points = None
+    if cfg.load_cases:
+        _, loads, points = case_paths(cfg, scene)[0]
+    else:
+        loads = np.asarray(cfg.scene.loads(), dtype=float) if scene.free_top else None
+    run = cf.relax(scene, scene.stiffness(bits), cfg.scene.friction.law(), loads, points=points,
+                   **relax_options(cfg))
     last = run.stages[-1]
     if not run.converged:
         raise UserError(f"{source}: genome {genome}: the frictional relaxation reaches no rest at load "

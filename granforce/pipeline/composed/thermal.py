@@ -40,11 +40,10 @@ def composed_network(cfg, genome: str, source):
     its last stage's state: the heat runs through the contacts the path left); a state that is no
     converged minimum is refused (its contacts are no equilibrium's)."""
     from granforce.config import thermal_params
+    from granforce.config.build import composed_case_scenes
     from granforce.config.composed import composed_settings
     from granforce.dem.solve import solve
     from granforce.design.heat import network_of
-
-    from granforce.config.build import composed_case_scenes
 
     scene = composed_scene(cfg, "thermal", friction=True)
     if cfg.scene.friction is not None:
